@@ -1,0 +1,19 @@
+# vcan hardware-in-the-loop tests (tests/hil/README.md).
+# make hil runs them alone; make test runs them with everything else.
+HIL_SRC   := tests/hil
+HIL_BUILD := $(BUILD)/hil
+HIL_PYTEST = $(PY) -m pytest -q -p no:cacheprovider -rs
+
+# Static helpers that run inside the initramfs (or directly on a vcan host).
+$(HIL_BUILD)/canpingpong: $(HIL_SRC)/src/canpingpong.c
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -static -o $@ $<
+
+.PHONY: hil-selftest
+## hil-selftest: the harness itself: two CAN_RAW sockets and candump on vcan0 (in the VM here)
+hil-selftest: $(HIL_BUILD)/canpingpong
+	$(HIL_PYTEST) $(HIL_SRC)/test_selftest.py
+
+ALL_TARGETS  += $(HIL_BUILD)/canpingpong
+HIL_TARGETS  += hil-selftest
+TEST_TARGETS += hil-selftest

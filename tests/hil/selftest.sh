@@ -1,0 +1,24 @@
+#!/bin/sh
+# Harness self-test (tests/hil/README.md): frames between CAN_RAW sockets on
+# $HIL_IFACE, recorded by candump; the host checks the artifacts
+# (tests/hil/test_selftest.py). Runs the same in the VM and directly.
+set -u
+out=$HIL_OUT
+uname -r > "$out/uname.txt"
+candump -d -L "$HIL_IFACE" > "$out/candump.log" &
+dump=$!
+sleep 1
+for i in 0 1 2 3 4 5 6 7 8 9; do
+    cansend "$HIL_IFACE" "12$i#DEADBEEF0$i" || echo "cansend $i failed"
+done
+canpingpong "$HIL_IFACE" 20000 7f0 > "$out/pingpong.txt"
+echo "pingpong_rc=$?" >> "$out/pingpong.txt"
+# candump -d reports drops when the next frame arrives: a last marker frame
+# makes the host's count exact (logged + dropped == sent).
+sleep 1
+cansend "$HIL_IFACE" "7FF#E0F0" || echo "cansend marker failed"
+sleep 1
+kill "$dump"
+wait "$dump"
+cat "$out/pingpong.txt"
+echo "candump lines: $(wc -l < "$out/candump.log")"
