@@ -17,3 +17,11 @@ hil-selftest: $(HIL_BUILD)/canpingpong
 ALL_TARGETS  += $(HIL_BUILD)/canpingpong
 HIL_TARGETS  += hil-selftest
 TEST_TARGETS += hil-selftest
+
+# The scenarios' LCM hand on the executor (state, wait, control), linked against
+# the project's generated types (lcmtypes/build.mk) and liblcm.
+$(HIL_BUILD)/hilctl: $(HIL_SRC)/src/hilctl.c $(LCMTYPES_LIB)
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) $(LCM_CFLAGS) -isystem $(LCMGEN_C_DIR) -o $@ $< $(LCMTYPES_LIB) $(LCM_LIBS)
+
+ALL_TARGETS  += $(HIL_BUILD)/hilctl
