@@ -20,5 +20,15 @@ cansend "$HIL_IFACE" "7FF#E0F0" || echo "cansend marker failed"
 sleep 1
 kill "$dump"
 wait "$dump"
-cat "$out/pingpong.txt"
+# LCM on the loopback multicast route: a control message hilctl publishes
+# (nobody answers it) must land in lcm-logger's log, decoded on the host.
+lcm-logger -q -f "$out/lcm.log" &
+logger=$!
+sleep 1
+hilctl --name hiltest --timeout 2 send period 1.25 /hil/in/none --run-id 4242 > "$out/hilctl.txt" 2>&1
+echo "hilctl_rc=$?" >> "$out/hilctl.txt"
+sleep 1
+kill -INT "$logger"
+wait "$logger"
+cat "$out/pingpong.txt" "$out/hilctl.txt"
 echo "candump lines: $(wc -l < "$out/candump.log")"

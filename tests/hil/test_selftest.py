@@ -10,18 +10,22 @@ import re
 import pytest
 
 import hil
+import lcmlog
 
 REPO = hil.REPO
 OUT = os.path.join(REPO, "build", "hil", "selftest")
 PINGPONG = os.path.join(REPO, "build", "hil", "canpingpong")
+HILCTL = os.path.join(REPO, "build", "hil", "hilctl")
 PING_COUNT = 20000
 LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\w+) ([0-9A-F]{3})#([0-9A-F]*)$")
 
 
 @pytest.fixture(scope="module")
 def run():
-    assert os.path.isfile(PINGPONG), "build it first: make build/hil/canpingpong"
-    s = hil.run(os.path.join(hil.HERE, "selftest.sh"), OUT, bins=[PINGPONG], timeout=180)
+    for b in (PINGPONG, HILCTL):
+        assert os.path.isfile(b), "build it first: make %s" % os.path.relpath(b, REPO)
+    s = hil.run(os.path.join(hil.HERE, "selftest.sh"), OUT,
+                bins=[PINGPONG, HILCTL, "/usr/bin/lcm-logger"], timeout=180)
     print("harness summary:", json.dumps(s))
     return s
 
@@ -81,6 +85,18 @@ def test_candump_accounts_for_every_frame(run):
         assert seq > last
         assert d[4:] == bytes([0xA5, (seq * 7) & 0xFF, 0x5A, (~seq) & 0xFF])
         last = seq
+
+
+def test_lcm_multicast_works_inside(run):
+    """hilctl published one vsa.control_t; nobody replied (exit 3 = timeout); the
+    logger recorded it and it decodes with the generated types."""
+    txt = open(os.path.join(OUT, "hilctl.txt")).read()
+    assert "hilctl_rc=3" in txt, txt
+    log = lcmlog.decode(os.path.join(OUT, "lcm.log"), {".control": "control_t"})
+    assert log["undecodable"] == 0
+    assert len(log[".control"]) == 1
+    _t, m = log[".control"][0]
+    assert (m.target, m.run_id, m.command, m.value, m.arg) == ("hiltest", 4242, 5, 1.25, "/hil/in/none")
 
 
 def test_exit_status_comes_back(tmp_path):
