@@ -1,0 +1,29 @@
+# executor/linux: the Linux runtime vsaexec, the CAN transports, and vsacan.
+# The protocol encoder (executor/core/protocol.c) is compiled here into our own
+# objects as well; the core library builds its own copy.
+
+RT_OBJ      := $(OBJ)/rt
+RT_CAN_SRC  := executor/core/protocol.c executor/linux/can_transport.c \
+               executor/linux/can_socketcan.c executor/linux/can_loop.c
+RT_CAN_HDRS := executor/core/protocol.h executor/linux/can_transport.h executor/linux/frame_conv.h
+RT_CAN_OBJ  := $(patsubst %.c,$(RT_OBJ)/%.o,$(notdir $(RT_CAN_SRC)))
+RT_CAN_LIB  := $(BUILD)/lib/libvsacan.a
+VSACAN      := $(BIN)/vsacan
+
+$(RT_OBJ)/protocol.o: executor/core/protocol.c executor/core/protocol.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -c $< -o $@
+
+$(RT_OBJ)/%.o: executor/linux/%.c $(RT_CAN_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -c $< -o $@
+
+$(RT_CAN_LIB): $(RT_CAN_OBJ)
+	@mkdir -p $(dir $@)
+	$(AR) rcs $@ $^
+
+$(VSACAN): $(RT_OBJ)/vsacan.o $(RT_CAN_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -o $@ $^
+
+ALL_TARGETS += $(VSACAN)
