@@ -1,0 +1,38 @@
+# planner/: libvsaplan (the library, C++17) and the thin CLI vsaplan.
+PLANNER_SRC  := $(wildcard planner/src/*.cpp)
+PLANNER_OBJ  := $(patsubst planner/src/%.cpp,$(OBJ)/planner/%.o,$(PLANNER_SRC))
+PLANNER_LIB  := $(BUILD)/lib/libvsaplan.a
+PLANNER_INC  := -Iplanner/include $(EIGEN_CFLAGS)
+PLANNER_LIBS := -lnlopt -lm
+PLANNER_TEST_SRC := $(wildcard planner/test/*_test.cpp)
+PLANNER_TEST_BIN := $(BUILD)/test/planner_tests
+
+ALL_TARGETS  += $(BIN)/vsaplan
+TEST_TARGETS += planner-test
+
+$(OBJ)/planner/%.o: planner/src/%.cpp $(wildcard planner/include/vsaplan/*.hpp)
+	@mkdir -p $(@D)
+	$(CXX) $(CXXFLAGS) $(PLANNER_INC) -c $< -o $@
+
+$(PLANNER_LIB): $(PLANNER_OBJ)
+	@mkdir -p $(@D)
+	ar rcs $@ $^
+
+$(BIN)/vsaplan: planner/cli/vsaplan.cpp $(PLANNER_LIB)
+	@mkdir -p $(@D)
+	$(CXX) $(CXXFLAGS) $(PLANNER_INC) $< $(PLANNER_LIB) $(PLANNER_LIBS) -o $@
+
+$(PLANNER_TEST_BIN): $(PLANNER_TEST_SRC) $(PLANNER_LIB)
+	@mkdir -p $(@D)
+	$(CXX) $(CXXFLAGS) $(PLANNER_INC) $(PLANNER_TEST_SRC) $(PLANNER_LIB) $(PLANNER_LIBS) $(GTEST_LIBS) -o $@
+
+.PHONY: planner-test
+planner-test: $(PLANNER_TEST_BIN)
+	$(PLANNER_TEST_BIN)
+
+# The plot scripts, next to the binaries so vsaplan finds them from anywhere.
+PLANNER_PLOTS := $(patsubst planner/plot/%,$(BUILD)/share/vsaplan/%,$(wildcard planner/plot/*.py))
+ALL_TARGETS   += $(PLANNER_PLOTS)
+$(BUILD)/share/vsaplan/%.py: planner/plot/%.py
+	@mkdir -p $(@D)
+	cp $< $@

@@ -1,0 +1,32 @@
+// Machine-readable outputs: JSON documents (schemas in planner/REPORT_FORMAT.md),
+// the surface grid as a .npy array, and the pictures drawn by planner/plot/.
+// Files are written to a temporary name and renamed, so a reader never sees a
+// half-written file.
+#pragma once
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "vsaplan/analysis.hpp"
+
+namespace vsaplan {
+
+/// JSON of a configuration q (qp, qc, phi).
+nlohmann::json config_json(const Robot& r, const Vec6& q);
+
+/// The analysis part of analysis.json (schema: REPORT_FORMAT.md, "analysis").
+nlohmann::json analysis_json(const Robot& r, const Analysis& a);
+
+/// Writes text to path atomically (temporary file + rename); throws on failure.
+void write_file_atomic(const std::string& path, const std::string& text);
+
+/// Writes the surface grid as a float32 .npy array of shape (2, nt, npsi, 4).
+void write_surface_npy(const std::string& path, const SurfaceGrid& g);
+
+/// Runs planner/plot/<script> on DIR with the project's Python; returns "" on
+/// success or the reason it failed (the caller reports it).
+std::string run_plot(const std::string& script, const std::string& dir);
+
+/// One-paragraph human summary of an analysis.
+std::string analysis_summary(const Analysis& a);
+
+}  // namespace vsaplan

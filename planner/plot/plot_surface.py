@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""Draws DIR/surface.png: the feasible solution surface over (t, psi) per elbow branch.
+
+Colour is the normalised VSA actuator positions (phi_c1, phi_c2, phi_c3) as RGB,
+white where no configuration is feasible. Alignment curves are dashed; coregular
+values are marked (filled: feasible singularity, hollow: infeasible). When the
+roadmap (roadmap section of analysis.json) or an optimal path (path.csv, report.json)
+is present, bifurcation points, premature terminations and the path are drawn too.
+Usage: plot_surface.py DIR
+"""
+import json
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+CASE_COLOURS = {"t1||t2": "tab:purple", "t1||t3": "black", "t2||t3": "tab:blue"}
+
+
+def wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def plot_curve(ax, t, psi, **kw):
+    """Plots psi(t), breaking the line where it wraps across +-pi."""
+    t = np.asarray(t)
+    p = wrap(psi)
+    jumps = np.where(np.abs(np.diff(p)) > np.pi)[0]
+    start = 0
+    for j in list(jumps) + [len(p) - 1]:
+        ax.plot(t[start:j + 1], p[start:j + 1], **kw)
+        kw.pop("label", None)
+        start = j + 1
+
+
+def main(d):
+    grid = np.load(os.path.join(d, "surface_grid.npy"))
+    with open(os.path.join(d, "analysis.json")) as f:
+        doc = json.load(f)
+    an = doc["analysis"]
+    path = None
+    if os.path.exists(os.path.join(d, "path.csv")):
+        path = np.genfromtxt(os.path.join(d, "path.csv"), delimiter=",", names=True)
+    opt_elbow = None
+    if os.path.exists(os.path.join(d, "report.json")):
+        with open(os.path.join(d, "report.json")) as f:
+            opt_elbow = json.load(f).get("optimum", {}).get("elbow")
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.2), sharey=True)
+    for e, name in enumerate(["up", "down"]):
+        ax = axes[e]
+        g = grid[e]
+        img = np.ones(g.shape[:2] + (3,))
+        feas = g[..., 0] > 0.5
+        img[feas] = np.clip(g[..., 1:4][feas], 0, 1)
+        ax.imshow(np.transpose(img, (1, 0, 2)), origin="lower", aspect="auto",
+                  extent=[0, 1, -np.pi, np.pi], interpolation="nearest")
+        seen = set()
+        for c in an["alignment_curves"]:
+            if c["elbow"] != name:
+                continue
+            pair = c["case"].split(",")[0]
+            lab = c["case"] if c["case"] not in seen else None
+            seen.add(c["case"])
+            ls = "--" if c["case"].endswith("a>0") else ":"
+            plot_curve(ax, c["t"], c["psi"], color=CASE_COLOURS.get(pair, "grey"), ls=ls, lw=1.2, label=lab)
+        for cv in an["coregular_values"]:
+            if cv["elbow"] != name:
+                continue
+            feasible = cv["singularity"]["feasible"]
+            ax.plot(cv["t"], wrap(cv["psi"]), "o", ms=7, mec="red", mfc="red" if feasible else "none", mew=1.5)
+        rm = doc.get("roadmap", {}).get(name)
+        if rm:
+            for n in rm["nodes"]:
+                if n["kind"] == "joint_limit":
+                    ax.plot(n["t"], wrap(n["psi"]), "D", ms=6, mec="k", mfc="0.6")
+                elif n["kind"] == "premature":
+                    ax.plot(n["t"], wrap(n["psi"]), "X", ms=8, mec="k", mfc="orange")
+        if path is not None and opt_elbow == name:
+            psi = wrap(path["qp1"] + path["qp2"] + path["qp3"])
+            plot_curve(ax, path["t"], psi, color="magenta", lw=2.5, label="optimal path")
+        ax.set_title(f"elbow {name}: feasible surface, colour = (phi_c1, phi_c2, phi_c3)")
+        ax.set_xlabel("t")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(-np.pi, np.pi)
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    axes[0].set_ylabel("psi = qp1+qp2+qp3 [rad]")
+    fig.suptitle(f"{doc.get('task', '')}: dashed a>0 / dotted a<0 alignments; "
+                 "red dots coregular (filled = feasible singularity)", fontsize=10)
+    fig.tight_layout()
+    tmp = os.path.join(d, ".surface.png.tmp")
+    fig.savefig(tmp, dpi=110, format="png")
+    os.replace(tmp, os.path.join(d, "surface.png"))
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        sys.exit(__doc__)
+    main(sys.argv[1])

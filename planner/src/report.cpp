@@ -1,0 +1,178 @@
+// Implements report.hpp.
+#include "vsaplan/report.hpp"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+namespace vsaplan {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+json vec(const Eigen::VectorXd& v) {
+  json a = json::array();
+  for (int i = 0; i < v.size(); ++i) a.push_back(v[i]);
+  return a;
+}
+json sat_json(const Saturation& s) {
+  static const char* names[6] = {"qp1", "qp2", "qp3", "qc1", "qc2", "qc3"};
+  if (s.var < 0) return nullptr;
+  return json{{"var", names[s.var]}, {"limit", s.upper ? "max" : "min"}};
+}
+json feasible_json(const Robot& r, const ManifoldRegistry& reg, const FeasiblePath& p) {
+  return json{{"elbow", elbow_name(p.elbow)},     {"manifold", p.manifold},
+              {"manifold_name", reg.name(p.manifold)},
+              {"psi", {p.psi_lo, p.psi_hi}},      {"lo", {{"q", config_json(r, p.q_lo)}, {"saturated", sat_json(p.sat_lo)}}},
+              {"hi", {{"q", config_json(r, p.q_hi)}, {"saturated", sat_json(p.sat_hi)}}},
+              {"mid", config_json(r, p.q_mid)}};
+}
+}  // namespace
+
+json config_json(const Robot& r, const Vec6& q) {
+  Vec6 phi = q;
+  bool pos = q[3] > 0 && q[4] > 0 && q[5] > 0;
+  if (pos) phi = actuator(r, q);
+  return json{{"qp", vec(q.head<3>())}, {"qc", vec(q.tail<3>())}, {"phi", pos ? vec(phi) : json(nullptr)}};
+}
+
+json analysis_json(const Robot& r, const Analysis& a) {
+  json j;
+  json man = json::array();
+  for (int id = 0; id < a.registry.size(); ++id) {
+    const auto [e, lo, hi] = a.registry.key(id);
+    man.push_back({{"id", id},
+                   {"elbow", elbow_name(e)},
+                   {"name", a.registry.name(id)},
+                   {"lower_alignment", lo < 0 ? json(nullptr) : json(AlignmentCase::from_index(lo).name())},
+                   {"upper_alignment", hi < 0 ? json(nullptr) : json(AlignmentCase::from_index(hi).name())}});
+  }
+  j["manifolds"] = man;
+  json curves = json::array();
+  for (const auto& c : a.curves) {
+    // Thin the samples for the file; the picture needs shape, not every step.
+    json t = json::array(), psi = json::array(), alpha = json::array();
+    const size_t step = std::max<size_t>(1, c.t.size() / 200);
+    for (size_t k = 0; k < c.t.size(); k += step) {
+      t.push_back(c.t[k]);
+      psi.push_back(c.psi[k]);
+      alpha.push_back(c.alpha[k]);
+    }
+    if ((c.t.size() - 1) % step) {
+      t.push_back(c.t.back());
+      psi.push_back(c.psi.back());
+      alpha.push_back(c.alpha.back());
+    }
+    curves.push_back({{"elbow", elbow_name(c.elbow)}, {"case", c.cas.name()}, {"t", t}, {"psi", psi}, {"alpha", alpha}});
+  }
+  j["alignment_curves"] = curves;
+  json cvs = json::array();
+  for (const auto& c : a.coregular)
+    cvs.push_back({{"elbow", elbow_name(c.elbow)},
+                   {"case", c.cas.name()},
+                   {"t", c.t},
+                   {"psi", c.psi},
+                   {"alpha", c.alpha},
+                   {"residual", c.residual},
+                   {"line", {{"qc_c", c.qc_c}, {"qc_k", c.qc_k}, {"s_range", {c.s_lo, c.s_hi}}, {"feasible", c.line_feasible},
+                             {"q_lo", c.line_feasible ? config_json(r, c.q_at(c.s_lo)) : json(nullptr)},
+                             {"q_hi", c.line_feasible ? config_json(r, c.q_at(c.s_hi)) : json(nullptr)}}},
+                   {"singularity", {{"s", c.s_sing}, {"q", config_json(r, c.q_sing)}, {"sigma_min", c.sigma_min},
+                                    {"feasible", c.singularity_feasible}}},
+                   {"manifolds", {c.manifold_lo, c.manifold_hi}}});
+  j["coregular_values"] = cvs;
+  json f0 = json::array(), f1 = json::array();
+  for (const auto& p : a.feasible_t0) f0.push_back(feasible_json(r, a.registry, p));
+  for (const auto& p : a.feasible_t1) f1.push_back(feasible_json(r, a.registry, p));
+  j["feasible_t0"] = f0;
+  j["feasible_t1"] = f1;
+  j["time_s"] = a.time_s;
+  return j;
+}
+
+void write_file_atomic(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    if (!out) throw std::runtime_error(path + ": cannot write");
+    out << text;
+    out.flush();
+    if (!out) throw std::runtime_error(path + ": write failed");
+  }
+  fs::rename(tmp, path);
+}
+
+void write_surface_npy(const std::string& path, const SurfaceGrid& g) {
+  std::ostringstream hdr;
+  hdr << "{'descr': '<f4', 'fortran_order': False, 'shape': (2, " << g.nt << ", " << g.npsi << ", 4), }";
+  std::string h = hdr.str();
+  while ((10 + h.size() + 1) % 64) h += ' ';
+  h += '\n';
+  std::string out("\x93NUMPY\x01\x00", 8);
+  out += static_cast<char>(h.size() & 0xff);
+  out += static_cast<char>(h.size() >> 8);
+  out += h;
+  out.append(reinterpret_cast<const char*>(g.cells.data()), g.cells.size() * sizeof(float));
+  write_file_atomic(path, out);
+}
+
+namespace {
+fs::path exe_dir() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? fs::current_path() : p.parent_path();
+}
+}  // namespace
+
+std::string run_plot(const std::string& script, const std::string& dir) {
+  const fs::path bin = exe_dir();
+  std::string py = "python3";
+  if (const char* e = std::getenv("VSAPLAN_PYTHON")) py = e;
+  else if (fs::exists(bin / "../venv/bin/python")) py = (bin / "../venv/bin/python").string();
+  fs::path sp = bin / "../share/vsaplan" / script;
+  if (!fs::exists(sp)) sp = fs::path("planner/plot") / script;
+  if (!fs::exists(sp)) return "plot script " + script + " not found";
+  const std::string cmd = "'" + py + "' '" + sp.string() + "' '" + dir + "' 2>&1";
+  FILE* f = ::popen(cmd.c_str(), "r");
+  if (!f) return "cannot run " + py;
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, f)) out += buf;
+  const int rc = ::pclose(f);
+  if (rc != 0) return "plotting failed: " + out;
+  return "";
+}
+
+std::string analysis_summary(const Analysis& a) {
+  std::ostringstream s;
+  int nman[2] = {0, 0};
+  for (int id = 0; id < a.registry.size(); ++id) nman[std::get<0>(a.registry.key(id))]++;
+  s << "manifolds: " << a.registry.size() << " open self-motion manifolds (up " << nman[0] << ", down " << nman[1] << ")\n";
+  std::map<std::string, int> cases;
+  for (const auto& c : a.curves) cases[std::string(elbow_name(c.elbow)) + " " + c.cas.name()]++;
+  s << "alignment cases: " << a.curves.size() << " curves:";
+  for (const auto& [k, n] : cases) s << " [" << k << (n > 1 ? " x" + std::to_string(n) : "") << "]";
+  s << "\n";
+  std::map<std::string, std::pair<int, int>> cv;  // case -> (count, feasible singularities)
+  for (const auto& c : a.coregular) {
+    auto& e = cv[std::string(elbow_name(c.elbow)) + " " + c.cas.name()];
+    e.first++;
+    e.second += c.singularity_feasible;
+  }
+  int nfs = 0;
+  for (const auto& c : a.coregular) nfs += c.singularity_feasible;
+  s << "coregular values: " << a.coregular.size() << " (feasible singularities " << nfs << ")\n";
+  for (const auto& [k, e] : cv) s << "  " << k << ": " << e.first << " coregular, " << e.second << " feasible singularities\n";
+  s << "feasible self-motion paths at t=0: " << a.feasible_t0.size() << "\n";
+  for (const auto& p : a.feasible_t0)
+    s << "  " << a.registry.name(p.manifold) << " psi [" << p.psi_lo << ", " << p.psi_hi << "]\n";
+  return s.str();
+}
+
+}  // namespace vsaplan
