@@ -12,7 +12,8 @@ $(HIL_BUILD)/canpingpong: $(HIL_SRC)/src/canpingpong.c
 .PHONY: hil-selftest
 ## hil-selftest: the harness itself: two CAN_RAW sockets and candump on vcan0 (in the VM here)
 hil-selftest: $(HIL_BUILD)/canpingpong $(HIL_BUILD)/hilctl lcmtypes
-	$(HIL_PYTEST) $(HIL_SRC)/test_selftest.py
+	@$(HIL_PYTEST) $(HIL_SRC)/test_selftest.py; rc=$$?; \
+	  $(PY) $(HIL_SRC)/hil.py --summaries $(HIL_BUILD)/selftest; exit $$rc
 
 ALL_TARGETS  += $(HIL_BUILD)/canpingpong
 HIL_TARGETS  += hil-selftest

@@ -221,14 +221,14 @@ def build_initramfs(workdir, script, bins, inputs):
 
 # ---------------------------------------------------------------- runs
 
-def run_vm(script, out, bins, inputs, timeout):
+def run_vm(script, out, bins, inputs, timeout, cpus=2):
     workdir = os.path.join(REPO, "build", "hil", "vm-" + os.path.basename(os.path.abspath(out)))
     os.makedirs(workdir, exist_ok=True)
     t_build = time.monotonic()
     cpio = build_initramfs(workdir, script, bins, inputs)
     build_s = time.monotonic() - t_build
     vmlinuz, _ = kernel_paths()
-    cmd = ["qemu-system-x86_64", "-accel", "tcg", "-m", "256", "-smp", "1", "-nographic",
+    cmd = ["qemu-system-x86_64", "-accel", "tcg", "-m", "256", "-smp", str(cpus), "-nographic",
            "-no-reboot", "-nic", "none",
            "-kernel", vmlinuz, "-initrd", cpio,
            "-append", "console=ttyS0 quiet panic=-1",
@@ -341,18 +341,37 @@ def run(script, out, bins=(), inputs=(), mode="auto", timeout=300):
     return summary
 
 
+def print_summaries(dirs):
+    """One line per run directory: what ran, how, how long the boot and the run took."""
+    for d in dirs:
+        p = os.path.join(d, "hil-summary.json")
+        if not os.path.isfile(p):
+            print("hil: %s: no summary (did not run)" % d)
+            continue
+        s = json.load(open(p))
+        print("hil: %-28s mode=%s rc=%s boot_s=%s (VM uptime at vcan0 up %s s) total_s=%s%s"
+              % (s.get("script"), s.get("mode"), s.get("rc"), s.get("boot_s"), s.get("vm_uptime_s"),
+                 s.get("total_s"), " TIMEOUT" if s.get("timed_out") else ""))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog="example: python3 tests/hil/hil.py --script tests/hil/selftest.sh "
                                         "--bin build/hil/canpingpong --out build/hil/selftest")
-    ap.add_argument("--script", required=True, help="POSIX sh script to run on vcan0")
-    ap.add_argument("--out", required=True, help="host directory that receives HIL_OUT (emptied first)")
+    ap.add_argument("--script", help="POSIX sh script to run on vcan0")
+    ap.add_argument("--out", help="host directory that receives HIL_OUT (emptied first)")
     ap.add_argument("--bin", action="append", default=[], help="executable to put on PATH (repeatable)")
     ap.add_argument("--in", dest="inputs", action="append", default=[], help="input file for HIL_IN (repeatable)")
     ap.add_argument("--mode", choices=["auto", "vm", "direct"], default="auto")
     ap.add_argument("--timeout", type=float, default=300.0, help="hard limit in seconds (default 300)")
+    ap.add_argument("--summaries", nargs="+", metavar="DIR", help="only print the summaries of earlier runs")
     a = ap.parse_args(argv)
+    if a.summaries:
+        print_summaries(a.summaries)
+        return 0
+    if not a.script or not a.out:
+        ap.error("--script and --out are required")
     s = run(a.script, a.out, a.bin, a.inputs, a.mode, a.timeout)
     with open(os.path.join(a.out, "console.log")) as f:
         sys.stdout.write(f.read())
