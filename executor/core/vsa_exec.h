@@ -44,6 +44,7 @@
 #ifndef VSA_EXEC_H
 #define VSA_EXEC_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "vsa_config.h"
@@ -164,14 +165,14 @@ typedef struct {
     const vsa_table *table;
     const vsa_table *pending_table;
     uint8_t mode;
-    uint8_t stop_at_boundary;    /* STOPPING: waiting for the decel point before u = 0 */
-    uint8_t stop_after_ramp;
+    uint8_t stop_at_boundary;    /* STOPPING: 2 = wait for a wrap, 1 = wait for the decel point, 0 = decelerating */
+    uint8_t stop_after_ramp;     /* RAMP ends in STOPPED instead of RUN */
     uint32_t faults;
     int32_t fault_channel;
     vsa_phase phase;
     uint64_t run_period_ns;      /* period to run at after the ramp */
     double tick_s;
-    double turns[VSA_NUM_CHANNELS]; /* 2*pi*(k*cycles + m) added to phi(u), rad */
+    int64_t turn[VSA_NUM_CHANNELS]; /* whole turns added to phi(u): k*cycles + m */
     /* ramp */
     double ramp_from[VSA_NUM_CHANNELS];
     double ramp_to[VSA_NUM_CHANNELS];

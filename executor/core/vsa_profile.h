@@ -13,6 +13,7 @@
 #ifndef VSA_PROFILE_H
 #define VSA_PROFILE_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "vsa_config.h"

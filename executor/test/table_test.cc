@@ -1,0 +1,194 @@
+// table_test.cc -- writer -> reader round trip, interpolation properties (C1
+// across the wrap, exact at knots, bounded lookup), CRC. Spec: SYSTEM.md
+// "Lookup table"; issue 5 "Tests and robustness".
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+
+#include "test_paths.h"
+#include "vsa_crc32.h"
+
+using namespace vsatest;
+
+TEST(Crc32, CheckValueAndIncremental)
+{
+    EXPECT_EQ(vsa_crc32("123456789", 9), 0xCBF43926u);
+    EXPECT_EQ(vsa_crc32("", 0), 0u);
+    uint32_t c = vsa_crc32_update(0, "1234", 4);
+    EXPECT_EQ(vsa_crc32_update(c, "56789", 5), 0xCBF43926u);
+}
+
+class RoundTrip : public ::testing::TestWithParam<char> {};
+
+TEST_P(RoundTrip, ErrorBoundOnDenseGridAgainstTheTruePath)
+{
+    const char which = GetParam();
+    for (double tol : {1e-3, 1e-4, 1e-5}) {
+        vsa_writer_report rep;
+        std::vector<uint8_t> t = build_table(which, tol, &rep);
+        ASSERT_FALSE(t.empty()) << rep.message;
+        vsa_table tab;
+        vsa_table_diag dg;
+        ASSERT_EQ(vsa_table_open(&tab, t.data(), t.size(), &dg), VSA_TABLE_OK) << vsa_table_strerror(dg.status);
+        EXPECT_EQ(rep.size_bytes, t.size());
+        EXPECT_EQ(tab.knot_count, rep.knot_count);
+        EXPECT_LT(rep.knot_count, 2000u) << "adaptive knots should be far fewer than the input rows";
+        EXPECT_DOUBLE_EQ(tab.tolerance, tol);
+        for (int c = 0; c < 6; c++) {
+            EXPECT_EQ(tab.ch[c].winding, path_winding(which, c));
+            EXPECT_LE(rep.max_error[c], tol);
+            EXPECT_LE(tab.ch[c].max_error, tol);
+        }
+        // Independent check against the analytic path on a grid that is neither
+        // the input rows nor the writer's measurement grid. The writer's
+        // reference is a spline through 2001 rows, itself ~1e-11 from the truth.
+        double worst[6] = {0};
+        const int N = 200003;
+        for (int i = 0; i < N; i++) {
+            double u = (i + 0.318) / N, p[6], dp[6], q[6], dq[6];
+            vsa_table_eval(&tab, u, q, dq);
+            path_eval(which, u, p, dp);
+            for (int c = 0; c < 6; c++) worst[c] = std::max(worst[c], std::fabs(q[c] - p[c]));
+        }
+        for (int c = 0; c < 6; c++) {
+            EXPECT_LE(worst[c], tol * 1.001 + 1e-9) << "channel " << c << " tol " << tol;
+            // the writer's own measurement must agree with ours (not be optimistic)
+            EXPECT_GE(rep.max_error[c] * 1.5 + 1e-9, worst[c]) << "channel " << c;
+        }
+        std::printf("  path %c tol %.0e: %u knots, %zu bytes, max error %.3g %.3g %.3g %.3g %.3g %.3g rad\n", which,
+                    tol, rep.knot_count, rep.size_bytes, worst[0], worst[1], worst[2], worst[3], worst[4], worst[5]);
+    }
+}
+
+TEST_P(RoundTrip, C1AcrossTheWrapAndExactAtKnots)
+{
+    const char which = GetParam();
+    std::vector<uint8_t> t = build_table(which);
+    ASSERT_FALSE(t.empty());
+    vsa_table tab;
+    ASSERT_EQ(vsa_table_open(&tab, t.data(), t.size(), nullptr), VSA_TABLE_OK);
+    double p0[6], d0[6];
+    vsa_table_eval_q64(&tab, 0, p0, d0);
+    for (uint64_t back : {uint64_t(1) << 20, uint64_t(1) << 30, uint64_t(1) << 40}) {
+        double p1[6], d1[6];
+        vsa_table_eval_q64(&tab, 0 - back, p1, d1);  // just before the wrap
+        double eps = double(back) / 18446744073709551616.0;
+        for (int c = 0; c < 6; c++) {
+            double closing = p0[c] + kTwoPi * tab.ch[c].winding;
+            // position: continuous, difference ~ slope * eps
+            EXPECT_NEAR(p1[c] + d0[c] * eps, closing, 1e-9 + 50 * eps * eps) << c;
+            // speed: continuous, difference ~ second derivative * eps
+            EXPECT_NEAR(d1[c], d0[c], 1e-7 + 1e4 * eps) << c;
+        }
+    }
+    // At every knot: value and slope equal the stored ones exactly, and the
+    // derivative is continuous from both sides.
+    for (uint32_t i = 0; i < tab.knot_count; i++) {
+        uint64_t q = uint64_t(vsa_table_knot_phase(&tab, i)) << 32;
+        double p[6], d[6], pl[6], dl[6];
+        vsa_table_eval_q64(&tab, q, p, d);
+        vsa_table_eval_q64(&tab, q - 1024, pl, dl);
+        for (int c = 0; c < 6; c++) {
+            double kp, km;
+            vsa_table_knot(&tab, i, c, &kp, &km);
+            EXPECT_EQ(p[c], kp) << "knot " << i << " channel " << c;
+            EXPECT_NEAR(d[c], km, 1e-9 * (1 + std::fabs(km)));
+            double wrap = (i == 0) ? kTwoPi * tab.ch[c].winding : 0.0;
+            EXPECT_NEAR(dl[c], km, 1e-6) << "left derivative at knot " << i;
+            EXPECT_NEAR(pl[c], kp + wrap, 1e-6);
+        }
+    }
+}
+
+TEST_P(RoundTrip, SegmentLookupMatchesLinearScanAndIsBounded)
+{
+    std::vector<uint8_t> t = build_table(GetParam(), 1e-6);
+    vsa_table tab;
+    ASSERT_EQ(vsa_table_open(&tab, t.data(), t.size(), nullptr), VSA_TABLE_OK);
+    std::mt19937_64 rng(42);
+    for (int k = 0; k < 20000; k++) {
+        uint32_t ph = uint32_t(rng());
+        if (k < (int)tab.knot_count) ph = vsa_table_knot_phase(&tab, k);  // exactly at knots too
+        uint32_t lin = 0;
+        for (uint32_t i = 0; i < tab.knot_count; i++)
+            if (vsa_table_knot_phase(&tab, i) <= ph) lin = i;
+        ASSERT_EQ(vsa_table_segment(&tab, ph), lin);
+    }
+}
+
+TEST_P(RoundTrip, MaxSlopeBoundsTheInterpolantAndHeaderFields)
+{
+    const char which = GetParam();
+    std::vector<uint8_t> t = build_table(which);
+    vsa_table tab;
+    ASSERT_EQ(vsa_table_open(&tab, t.data(), t.size(), nullptr), VSA_TABLE_OK);
+    double seen[6] = {0};
+    for (int i = 0; i < 100000; i++) {
+        double p[6], d[6];
+        vsa_table_eval(&tab, i / 100000.0, p, d);
+        for (int c = 0; c < 6; c++) seen[c] = std::max(seen[c], std::fabs(d[c]));
+    }
+    for (int c = 0; c < 6; c++) {
+        EXPECT_LE(seen[c], tab.ch[c].max_abs_slope);
+        EXPECT_GE(seen[c], tab.ch[c].max_abs_slope * 0.999);  // and it is tight
+        EXPECT_LE(tab.ch[c].pos_scale, 1e-8) << "resolution far below the tolerance";
+    }
+    EXPECT_EQ(tab.task_hash, which == 'A' ? 0x1111222233334444ull : 0x5555666677778888ull);
+    EXPECT_DOUBLE_EQ(tab.cost, which == 'A' ? 1.25 : 2.5);
+}
+
+INSTANTIATE_TEST_SUITE_P(Paths, RoundTrip, ::testing::Values('A', 'B'));
+
+TEST(Writer, RefusesBadInput)
+{
+    Samples s = path_samples('A', 101);
+    vsa_writer_params p;
+    vsa_writer_params_default(&p);
+    uint8_t *buf;
+    size_t len;
+    vsa_writer_report rep;
+    // not periodic
+    std::vector<double> phi = s.phi;
+    phi[100 * 6 + 1] += 0.01;
+    EXPECT_EQ(vsa_table_build(s.u.data(), phi.data(), s.n, &p, &buf, &len, &rep), VSA_WRITER_ERR_NOT_PERIODIC);
+    EXPECT_NE(std::strstr(rep.message, "phi2"), nullptr) << rep.message;
+    // NaN
+    phi = s.phi;
+    phi[50 * 6 + 4] = NAN;
+    EXPECT_EQ(vsa_table_build(s.u.data(), phi.data(), s.n, &p, &buf, &len, &rep), VSA_WRITER_ERR_NONFINITE);
+    // phases not increasing
+    std::vector<double> u = s.u;
+    u[10] = u[9];
+    EXPECT_EQ(vsa_table_build(u.data(), s.phi.data(), s.n, &p, &buf, &len, &rep), VSA_WRITER_ERR_ROWS);
+    // outside limits
+    p.pos_max[0] = 0.5;
+    EXPECT_EQ(vsa_table_build(s.u.data(), s.phi.data(), s.n, &p, &buf, &len, &rep), VSA_WRITER_ERR_LIMITS);
+    vsa_writer_params_default(&p);
+    // too few knots allowed
+    p.max_knots = 4;
+    p.tolerance = 1e-8;
+    EXPECT_EQ(vsa_table_build(s.u.data(), s.phi.data(), s.n, &p, &buf, &len, &rep), VSA_WRITER_ERR_TOLERANCE);
+    EXPECT_EQ(buf, nullptr);
+    // too few rows
+    vsa_writer_params_default(&p);
+    EXPECT_EQ(vsa_table_build(s.u.data(), s.phi.data(), 5, &p, &buf, &len, &rep), VSA_WRITER_ERR_ARG);
+}
+
+TEST(Writer, FewerKnotsForLooserTolerance)
+{
+    vsa_writer_report r3, r4, r5;
+    ASSERT_FALSE(build_table('B', 1e-3, &r3).empty());
+    ASSERT_FALSE(build_table('B', 1e-4, &r4).empty());
+    ASSERT_FALSE(build_table('B', 1e-5, &r5).empty());
+    EXPECT_LT(r3.knot_count, r4.knot_count);
+    EXPECT_LT(r4.knot_count, r5.knot_count);
+}
+
+TEST(Hash, Fnv1a64KnownValues)
+{
+    EXPECT_EQ(vsa_fnv1a64("", 0), 0xcbf29ce484222325ull);
+    EXPECT_EQ(vsa_fnv1a64("a", 1), 0xaf63dc4c8601ec8cull);
+    EXPECT_EQ(vsa_fnv1a64("foobar", 6), 0x85944171f73967e8ull);
+}
