@@ -141,11 +141,11 @@ Vec6 actuator_gain(const Robot& r, const Vec6& q) {
 }
 
 Eigen::Matrix<double, 6, 5> weighted_pinv(const Robot& r, const Vec6& q) {
-  const Mat56 J = jacobian(r, q);
-  const Vec6 g = actuator_gain(r, q);
-  const Vec6 winv = g.cwiseInverse().cwiseAbs2();  // W^-1
-  const Eigen::Matrix<double, 6, 5> WJt = winv.asDiagonal() * J.transpose();
-  return WJt * (J * WJt).inverse();
+  // W^-1/2 (J W^-1/2)^#: in actuator coordinates the weighted problem is the plain
+  // minimum-norm one; an orthogonal decomposition keeps it accurate near singularities.
+  const Vec6 wih = actuator_gain(r, q).cwiseInverse();  // W^-1/2
+  const Mat56 Jw = jacobian(r, q) * wih.asDiagonal();
+  return wih.asDiagonal() * Jw.completeOrthogonalDecomposition().pseudoInverse();
 }
 
 double limit_margin(const Robot& r, const Vec6& q, int* which, bool* upper) {

@@ -144,7 +144,7 @@ TaskFile parse_task_file(const std::string& text, const std::string& origin) {
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     throw InputError(origin + ": not valid JSON: " + e.what());
   }
   TaskFile tf;
