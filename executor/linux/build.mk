@@ -27,3 +27,25 @@ $(VSACAN): $(RT_OBJ)/vsacan.o $(RT_CAN_LIB)
 	$(CC) $(CFLAGS) -o $@ $^
 
 ALL_TARGETS += $(VSACAN)
+
+# ---- vsaexec: needs the executor core library (executor/core/build.mk) and the LCM types.
+VSAEXEC      := $(BIN)/vsaexec
+RT_LCMGEN_DIR   := $(BUILD)/lcmgen/c
+RT_LCMGEN_STAMP := $(BUILD)/lcmgen/.c.stamp
+RT_LCMTYPES_LIB := $(BUILD)/lib/libvsalcm.a
+RT_EXEC_SRC  := executor/linux/vsaexec.c executor/linux/lcm_bridge.c executor/linux/table_store.c
+RT_EXEC_HDRS := $(RT_CAN_HDRS) executor/linux/runtime.h executor/linux/rt_mailbox.h executor/linux/lcm_bridge.h \
+                $(wildcard executor/core/vsa_*.h)
+RT_EXEC_OBJ  := $(patsubst executor/linux/%.c,$(RT_OBJ)/exec/%.o,$(RT_EXEC_SRC))
+
+ifneq ($(VSACORE_LIB),)
+$(RT_OBJ)/exec/%.o: executor/linux/%.c $(RT_EXEC_HDRS) $(RT_LCMGEN_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -pthread $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -c $< -o $@
+
+$(VSAEXEC): $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(VSACORE_LIB) $(RT_LCMTYPES_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -pthread -o $@ $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(VSACORE_LIB) $(RT_LCMTYPES_LIB) $(LCM_LIBS)
+
+ALL_TARGETS += $(VSAEXEC)
+endif

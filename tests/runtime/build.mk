@@ -8,6 +8,15 @@ $(RT_TEST_OBJ)/proto_tool: tests/runtime/proto_tool.c executor/core/protocol.c e
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(SANFLAGS) -o $@ tests/runtime/proto_tool.c executor/core/protocol.c
 
+# Table maker on the project's writer (executor/host); only when that library's rules exist.
+ifneq ($(VSAHOST_LIB),)
+$(RT_TEST_OBJ)/mktable: tests/runtime/mktable.c $(VSAHOST_LIB) $(VSACORE_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -Iexecutor/host -Iexecutor/core -o $@ $< $(VSAHOST_LIB) $(VSACORE_LIB) -lm
+RT_TEST_DEPS += $(RT_TEST_OBJ)/mktable
+endif
+RT_TEST_DEPS += $(BIN)/vsafw $(BIN)/vsacan $(VSAEXEC)
+
 .PHONY: test-runtime
 test-runtime: $(RT_TEST_OBJ)/proto_tool $(RT_TEST_DEPS)
 	$(PY) -m pytest -q tests/runtime
