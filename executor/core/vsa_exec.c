@@ -376,6 +376,7 @@ void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
             vsa_exec_status s = begin_ramp(ex, in);
             if (s != VSA_EXEC_OK) {
                 ex->mode = VSA_MODE_IDLE;
+                r.accepted &= ~VSA_REQ_START;
                 reject(&r, VSA_REQ_START, s);
             } else {
                 vsa_ramp_eval(ex->ramp_from, ex->ramp_to, ex->ramp_len, 0u, ex->tick_s, pos, vel);

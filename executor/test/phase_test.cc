@@ -1,0 +1,154 @@
+// phase_test.cc -- tick -> phase exactness (no drift after 10^9 ticks), smooth
+// slews, ramp profile. Spec: SYSTEM.md "Executor" (phase from an integer tick
+// count, no drift; period changeable smoothly).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "vsa_phase.h"
+#include "vsa_profile.h"
+
+namespace {
+typedef unsigned __int128 u128;
+
+// Exact reference: q = floor(N T 2^64 / P) mod 2^64, cycles = floor(N T / P).
+void exact(uint64_t N, uint64_t T, uint64_t P, uint64_t *q, uint64_t *cycles)
+{
+    u128 num = (u128)N * T;                 // < 2^128 / 2^64 for the sizes used
+    *cycles = (uint64_t)(num / P);
+    u128 frac = num % P;                    // < P < 2^62
+    *q = (uint64_t)((frac << 64) / P);
+}
+}  // namespace
+
+TEST(Phase, IncrementMatches128BitDivision)
+{
+    std::mt19937_64 rng(7);
+    for (int i = 0; i < 100000; i++) {
+        uint32_t T = uint32_t(rng() % 10000000u) + 1u;
+        uint64_t P = T + 1 + rng() % (uint64_t(1) << 40);
+        uint64_t inc, rem;
+        vsa_phase_increment(T, P, &inc, &rem);
+        u128 num = (u128)T << 64;
+        ASSERT_EQ(inc, (uint64_t)(num / P));
+        ASSERT_EQ(rem, (uint64_t)(num % P));
+    }
+}
+
+TEST(Phase, ExactAfterOneBillionTicks)
+{
+    // 1 kHz loop, a period that is not a whole number of ticks (1.234567891 s):
+    // after 10^9 ticks (11.6 days) phase and cycle count are exact to the last
+    // of the 64 bits.
+    vsa_phase ph;
+    const uint32_t T = 1000000;
+    const uint64_t P = 1234567891;
+    ASSERT_EQ(vsa_phase_init(&ph, T), VSA_PHASE_OK);
+    ASSERT_EQ(vsa_phase_set_period(&ph, P, 0), VSA_PHASE_OK);
+#ifdef VSA_TEST_SANITIZED
+    const uint64_t N = 100000000ull;  // 10^8 under the sanitizers (speed); 10^9 in the plain run
+#else
+    const uint64_t N = 1000000000ull;
+#endif
+    uint64_t wraps = 0, checkpoint = N / 10;
+    for (uint64_t i = 1; i <= N; i++) {
+        wraps += (uint64_t)vsa_phase_tick(&ph);
+        if (i % checkpoint == 0) {
+            uint64_t q, c;
+            exact(i, T, P, &q, &c);
+            ASSERT_EQ(ph.q, q) << "after " << i << " ticks";
+            ASSERT_EQ(ph.cycles, c);
+            ASSERT_EQ(wraps, c);
+        }
+    }
+    EXPECT_NEAR(vsa_phase_rate(&ph), 1e9 / double(P), 1e-12);
+}
+
+TEST(Phase, ExactForWholeTickPeriods)
+{
+    vsa_phase ph;
+    vsa_phase_init(&ph, 1000000);
+    vsa_phase_set_period(&ph, 2000000000ull, 0);  // 2000 ticks per cycle
+    for (int c = 0; c < 50; c++) {
+        for (int i = 0; i < 2000; i++) vsa_phase_tick(&ph);
+        ASSERT_EQ(ph.q, 0u) << "cycle " << c;
+        ASSERT_EQ(ph.cycles, uint64_t(c + 1));
+    }
+}
+
+TEST(Phase, PeriodSlewIsSmooth)
+{
+    vsa_phase ph;
+    vsa_phase_init(&ph, 1000000);
+    vsa_phase_set_period(&ph, 2000000000ull, 0);
+    for (int i = 0; i < 777; i++) vsa_phase_tick(&ph);
+    const double f0 = double(ph.f);
+    const uint32_t S = 500;
+    ASSERT_EQ(vsa_phase_set_period(&ph, 1000000000ull, S), VSA_PHASE_OK);
+    uint64_t inc1, rem1;
+    vsa_phase_increment(1000000, 1000000000ull, &inc1, &rem1);
+    double prev = f0, maxstep = 0;
+    uint64_t prevq = ph.q;
+    for (uint32_t i = 0; i < S + 100; i++) {
+        vsa_phase_tick(&ph);
+        double f = double(ph.f);
+        maxstep = std::max(maxstep, std::fabs(f - prev));
+        EXPECT_NE(ph.q, prevq);
+        prev = f;
+        prevq = ph.q;
+    }
+    // smoothstep: the largest per-tick change is 1.5 (f1 - f0) / S
+    EXPECT_LE(maxstep, 1.5 * std::fabs(double(inc1) - f0) / S * 1.01 + 2);
+    EXPECT_FALSE(vsa_phase_slewing(&ph));
+    EXPECT_NEAR(vsa_phase_rate(&ph), 1.0, 1e-9);
+}
+
+TEST(Phase, StopAndRangeErrors)
+{
+    vsa_phase ph;
+    EXPECT_EQ(vsa_phase_init(&ph, 0), VSA_PHASE_ERR_TICK);
+    EXPECT_EQ(vsa_phase_init(nullptr, 1), VSA_PHASE_ERR_NULL);
+    vsa_phase_init(&ph, 1000000);
+    EXPECT_EQ(vsa_phase_set_period(&ph, 3000000, 0), VSA_PHASE_ERR_PERIOD);  // 3 ticks
+    EXPECT_EQ(vsa_phase_set_period(&ph, VSA_PHASE_MAX_PERIOD_NS + 1, 0), VSA_PHASE_ERR_PERIOD);
+    EXPECT_TRUE(vsa_phase_stopped(&ph));
+    vsa_phase_set_period(&ph, 1000000000ull, 100);
+    for (int i = 0; i < 300; i++) vsa_phase_tick(&ph);
+    uint64_t predicted = vsa_phase_stop_distance(&ph, 200), q0 = ph.q;
+    vsa_phase_stop(&ph, 200);
+    for (int i = 0; i < 200; i++) vsa_phase_tick(&ph);
+    EXPECT_TRUE(vsa_phase_stopped(&ph));
+    double covered = double(ph.q - q0);
+    EXPECT_NEAR(covered, double(predicted), double(predicted) * 1e-6);
+    uint64_t q = ph.q;
+    vsa_phase_tick(&ph);
+    EXPECT_EQ(ph.q, q);
+    EXPECT_EQ(vsa_phase_rate(&ph), 0.0);
+}
+
+TEST(Profile, RampRespectsSpeedAndEndsAtRest)
+{
+    double from[6] = {0, 1, -2, 0.5, 0.2, 1.5}, to[6] = {1.5, 1, 0.3, 0.1, 1.2, 0.0};
+    double vmax[6] = {1, 1, 2, 0.5, 0.5, 3};
+    const double dt = 1e-3;
+    uint32_t n = vsa_ramp_ticks(from, to, vmax, dt, 10);
+    ASSERT_GT(n, 10u);
+    double pos[6], vel[6], prev[6];
+    vsa_ramp_eval(from, to, n, 0, dt, prev, vel);
+    for (int c = 0; c < 6; c++) EXPECT_EQ(prev[c], from[c]);
+    for (uint32_t k = 1; k <= n; k++) {
+        vsa_ramp_eval(from, to, n, k, dt, pos, vel);
+        for (int c = 0; c < 6; c++) {
+            ASSERT_LE(std::fabs(vel[c]), vmax[c] * (1 + 1e-12));
+            ASSERT_LE(std::fabs(pos[c] - prev[c]), vmax[c] * dt * (1 + 1e-9));
+            prev[c] = pos[c];
+        }
+    }
+    for (int c = 0; c < 6; c++) {
+        EXPECT_EQ(pos[c], to[c]);
+        EXPECT_EQ(vel[c], 0.0);
+    }
+    double bad[6] = {1, 1, 1, 1, 1, 0};
+    EXPECT_EQ(vsa_ramp_ticks(from, to, bad, dt, 1), UINT32_MAX);
+}
