@@ -15,7 +15,10 @@ $(RT_TEST_OBJ)/mktable: tests/runtime/mktable.c $(VSAHOST_LIB) $(VSACORE_LIB)
 	$(CC) $(CFLAGS) -Iexecutor/host -Iexecutor/core -o $@ $< $(VSAHOST_LIB) $(VSACORE_LIB) -lm
 RT_TEST_DEPS += $(RT_TEST_OBJ)/mktable
 endif
-RT_TEST_DEPS += $(BIN)/vsafw $(BIN)/vsacan $(VSAEXEC)
+$(RT_TEST_OBJ)/rtctl: tests/runtime/rtctl.c $(BUILD)/lib/libvsalcm.a
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(LCM_CFLAGS) -I$(BUILD)/lcmgen/c -o $@ $< $(BUILD)/lib/libvsalcm.a $(LCM_LIBS)
+RT_TEST_DEPS += $(RT_TEST_OBJ)/rtctl $(BIN)/vsafw $(BIN)/vsacan $(VSAEXEC)
 
 .PHONY: test-runtime
 test-runtime: $(RT_TEST_OBJ)/proto_tool $(RT_TEST_DEPS)

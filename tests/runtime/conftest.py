@@ -33,3 +33,114 @@ def parse_frame(line):
     data = b"" if hexdata == "-" else bytes.fromhex(hexdata)
     assert len(data) == int(dlc)
     return int(ident, 16), data, int(rc)
+
+
+# ---------------------------------------------------------------- loopback bus node
+import select
+import socket
+import struct
+import sys
+import time
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+VSAEXEC = BIN / "vsaexec"
+VSAFW = BIN / "vsafw"
+VSACAN = BIN / "vsacan"
+MKTABLE = BUILD / "obj" / "runtime_tests" / "mktable"
+RTCTL = BUILD / "obj" / "runtime_tests" / "rtctl"
+CAN_ERR_FLAG = 0x20000000
+_FRAME = struct.Struct("<IB3x8s")   # Linux struct can_frame, 16 bytes
+
+
+class LoopNode:
+    """A node on the user-space loopback bus loop:NAME (executor/linux/can_loop.c),
+    speaking the same datagrams (one struct can_frame each) from Python."""
+
+    SLOTS = 16
+
+    def __init__(self, bus):
+        self.bus = bus
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        for slot in range(self.SLOTS):
+            try:
+                self.sock.bind(self._addr(slot))
+                self.slot = slot
+                break
+            except OSError:
+                continue
+        else:
+            raise RuntimeError("loop bus full")
+        self.sock.setblocking(False)
+
+    def _addr(self, slot):
+        return ("\0vsacan/%s/%02d" % (self.bus, slot)).encode()
+
+    def send(self, can_id, data=b""):
+        pkt = _FRAME.pack(can_id, len(data), bytes(data).ljust(8, b"\0"))
+        for s in range(self.SLOTS):
+            if s == self.slot:
+                continue
+            try:
+                self.sock.sendto(pkt, self._addr(s))
+            except (ConnectionRefusedError, FileNotFoundError, BlockingIOError):
+                pass
+
+    def recv(self, timeout=0.5):
+        """One frame (can_id, data) or None after timeout seconds."""
+        r, _, _ = select.select([self.sock], [], [], timeout)
+        if not r:
+            return None
+        pkt = self.sock.recv(64)
+        can_id, dlc, data = _FRAME.unpack(pkt[:16])
+        return can_id, data[:dlc]
+
+    def drain(self, duration):
+        """All frames received within duration seconds, as (t_monotonic, id, data)."""
+        out, end = [], time.monotonic() + duration
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return out
+            f = self.recv(left)
+            if f:
+                out.append((time.monotonic(), f[0], f[1]))
+
+    def close(self):
+        self.sock.close()
+
+
+_bus_counter = [0]
+
+
+def new_bus():
+    _bus_counter[0] += 1
+    return "t%d_%d" % (os.getpid(), _bus_counter[0])
+
+
+def parse_summary(text, prog):
+    """The 'PROG: summary k=v ...' line as a dict of strings."""
+    lines = [l for l in text.splitlines() if l.startswith(prog + ": summary ")]
+    assert lines, "no summary line from %s in %r" % (prog, text[-2000:])
+    return dict(kv.split("=", 1) for kv in lines[-1].split()[2:])
+
+
+@pytest.fixture(scope="session")
+def tables(tmp_path_factory):
+    """Tables for the synthetic paths (paths.py), built with the project's writer."""
+    import paths
+    d = tmp_path_factory.mktemp("tables")
+    out = {}
+    for v in ("nominal", "crank", "bump", "offset"):
+        csv = d / (v + ".csv")
+        paths.write_csv(str(csv), v)
+        binf = d / (v + ".bin")
+        subprocess.run([str(MKTABLE), str(csv), str(binf)], check=True, capture_output=True)
+        out[v] = binf
+    good = out["nominal"].read_bytes()
+    bad = bytearray(good)
+    bad[len(bad) // 2] ^= 0x10
+    (d / "corrupt.bin").write_bytes(bytes(bad))
+    (d / "truncated.bin").write_bytes(good[: len(good) // 2])
+    out["corrupt"] = d / "corrupt.bin"
+    out["truncated"] = d / "truncated.bin"
+    return out
