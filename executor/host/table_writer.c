@@ -276,6 +276,57 @@ static uint32_t select_knots(const spline *s, const grid *gr, double limit, uint
     return (uint32_t)n;
 }
 
+/* Greedy sweep: from each knot, the longest segment (binary search on the
+ * Q0.32 end phase) whose error is within the limit. Error grows with segment
+ * length for smooth paths, so this gives close to the fewest knots; every
+ * segment is checked, so the limit holds regardless. Returns 0 when more than
+ * max_knots would be needed. */
+static uint32_t select_knots_greedy(const spline *s, const grid *gr, double limit, uint32_t max_knots, uint64_t **out)
+{
+    const uint64_t end = (uint64_t)1 << 32;
+    size_t cap = 64, n = 0;
+    uint64_t *k = malloc(cap * sizeof *k);
+    if (!k) return 0;
+    uint64_t a = 0;
+    /* segments never span more than 1/VSA_MIN_KNOTS of the cycle */
+    const uint64_t max_len = end / VSA_MIN_KNOTS;
+    while (a < end) {
+        if (n + 2 > cap) {
+            uint64_t *nk = realloc(k, 2 * cap * sizeof *k);
+            if (!nk) {
+                free(k);
+                return 0;
+            }
+            k = nk;
+            cap *= 2;
+        }
+        k[n++] = a;
+        if (n > max_knots) {
+            free(k);
+            return 0;
+        }
+        uint64_t hi = a + max_len < end ? a + max_len : end;
+        if (segment_error(s, gr, a, hi) <= limit) {
+            a = hi;
+            continue;
+        }
+        uint64_t lo = a + 1; /* assumed feasible; checked below */
+        while (hi - lo > 1) {
+            uint64_t mid = lo + (hi - lo) / 2;
+            if (segment_error(s, gr, a, mid) <= limit) lo = mid;
+            else hi = mid;
+        }
+        if (segment_error(s, gr, a, lo) > limit) { /* not even one LSB of phase fits */
+            free(k);
+            return 0;
+        }
+        a = lo;
+    }
+    k[n] = end;
+    *out = k;
+    return (uint32_t)n;
+}
+
 /* ---- serialisation ---------------------------------------------------- */
 
 static double pow2_scale(double maxabs, double floor_scale)
@@ -502,11 +553,23 @@ vsa_writer_status vsa_table_build(const double *u, const double *phi, size_t n_r
         REPORT("out of memory");
         goto done;
     }
-    double margin = 0.8;
-    for (int attempt = 0; attempt < 8; attempt++, margin *= 0.5) {
+    /* Selection on one grid, verification on another (offset, twice as dense,
+     * plus the input rows): if verification finds more than the tolerance, the
+     * selection limit is tightened and the search repeated. */
+    double margin = 0.95;
+    for (int attempt = 0; attempt < 12; attempt++, margin *= 0.8) {
         free(kq), free(qp), free(qm), free(buf);
         kq = NULL, qp = qm = NULL, buf = NULL;
-        uint32_t n = select_knots(&sp, &sel, margin * tol, par->max_knots, &kq);
+        uint32_t n = select_knots_greedy(&sp, &sel, margin * tol, par->max_knots, &kq);
+        uint64_t *kq2 = NULL;
+        uint32_t n2 = select_knots(&sp, &sel, margin * tol, par->max_knots, &kq2);
+        if (n2 != 0 && (n == 0 || n2 < n)) { /* keep whichever needs fewer knots */
+            free(kq);
+            kq = kq2;
+            n = n2;
+        } else {
+            free(kq2);
+        }
         if (n == 0) {
             REPORT("tolerance %.3g rad needs more than %u knots", tol, par->max_knots);
             st = VSA_WRITER_ERR_TOLERANCE;

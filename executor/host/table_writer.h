@@ -13,16 +13,19 @@
  * Thread safety: every function is reentrant; no global state.
  *
  * How knots are chosen: the input rows are taken as samples of the optimal path;
- * the reference path is the periodic C2 cubic spline through them (the detrended
- * phi(u) - 2*pi*k*u, so winding channels are periodic too). Starting from 8
- * uniform segments, every segment whose Hermite interpolant (knot positions and
- * slopes from the reference) deviates from the reference by more than a margin
- * below the tolerance on a dense grid (16 points per input interval) is halved;
- * then knots whose removal keeps both neighbours' merged segment within the
- * margin are removed. The result is quantised, written, read back with the
- * core's reader, and its error measured on the dense grid against the reference
- * and at every input row against the input itself; if either exceeds the
- * tolerance the margin is tightened and the search repeated.
+ * the reference path is the periodic C2 cubic spline through them (of the
+ * detrended phi(u) - 2*pi*k*u, so winding channels are periodic too). Knot
+ * positions and slopes are the reference's values at the knot phases (Q0.32).
+ * A greedy sweep from u = 0 makes every segment as long as possible (binary
+ * search on its end phase) while its Hermite interpolant stays within a limit
+ * of the reference on a selection grid (16 points per input interval and the
+ * segment midpoint); a second candidate, halving segments from 8 uniform ones
+ * and then removing knots that are not needed, is kept if it needs fewer knots.
+ * The result is quantised, serialised, read back with the core's reader, and
+ * its error measured on a different grid (32 points per input interval, offset
+ * by half a step) against the reference and at every input row against the
+ * input itself; if any channel exceeds the tolerance the limit (initially 0.95
+ * of the tolerance) is tightened by 0.8 and the search repeated.
  */
 #ifndef VSA_TABLE_WRITER_H
 #define VSA_TABLE_WRITER_H

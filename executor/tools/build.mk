@@ -1,0 +1,17 @@
+# executor/tools: the table tool build/bin/vsatable (validate, info, dump, diff,
+# plot, build, deploy) and its tests (`make vsatable-test`, part of `make test`).
+
+VSATABLE     := $(BIN)/vsatable
+VSATABLE_DEFS := -DVSATABLE_PLOT_SCRIPT='"$(abspath executor/tools/plot_table.py)"' \
+                 -DVSATABLE_PYTHON='"$(abspath $(PY))"'
+
+$(VSATABLE): executor/tools/vsatable.c $(VSAHOST_HDR) $(VSAHOST_LIB) $(VSACORE_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(VSATABLE_DEFS) $(VSAHOST_INC) -o $@ executor/tools/vsatable.c $(VSA_HOST_LIBS)
+
+.PHONY: vsatable-test
+vsatable-test: $(VSATABLE)
+	VSATABLE=$(abspath $(VSATABLE)) $(PY) -m pytest -q executor/tools/test_vsatable.py
+
+ALL_TARGETS  += $(VSATABLE)
+TEST_TARGETS += vsatable-test
