@@ -52,6 +52,18 @@
 #define VSA_MAX_POS_SCALE 1.0e-6
 #endif
 
+/* The reader builds a uniform-cell index of 2^VSA_INDEX_BITS cells inside
+ * vsa_table (2 bytes per cell) so that vsa_table_segment() searches only the
+ * knots of one cell: constant time independent of the knot count for tables
+ * with at most a few knots per cell, and never more than
+ * ceil(log2(VSA_MAX_KNOTS)) + 1 steps. */
+#ifndef VSA_INDEX_BITS
+#define VSA_INDEX_BITS 7
+#endif
+
+#if (VSA_INDEX_BITS < 0) || (VSA_INDEX_BITS > 12)
+#error "VSA_INDEX_BITS must be within [0, 12]"
+#endif
 #if (VSA_MAX_KNOTS < 8u) || (VSA_MAX_KNOTS > 65536u)
 #error "VSA_MAX_KNOTS must be within [8, 65536]"
 #endif

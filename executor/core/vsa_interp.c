@@ -7,9 +7,13 @@
 uint32_t vsa_table_segment(const vsa_table *t, uint32_t phase32)
 {
     /* Invariant: phase[lo] <= phase32 < phase[hi] (phase[n] taken as 2^32).
-     * phase[0] == 0 (validated), so lo = 0 satisfies it initially. The loop
-     * halves hi - lo, so it runs at most ceil(log2(VSA_MAX_KNOTS)) times. */
-    uint32_t lo = 0u, hi = t->knot_count;
+     * The cell index bounds both: every knot in between lies in this cell.
+     * The loop halves hi - lo, so it runs at most ceil(log2(VSA_MAX_KNOTS))
+     * times, and about log2(knots per cell) + 1 times in practice. */
+    const uint32_t cell = (VSA_INDEX_BITS > 0) ? (phase32 >> (32 - VSA_INDEX_BITS)) : 0u;
+    uint32_t lo = t->index[cell];
+    uint32_t hi = (uint32_t)t->index[cell + 1u] + 1u;
+    if (hi > t->knot_count) hi = t->knot_count;
     while (hi - lo > 1u) {
         uint32_t mid = lo + (hi - lo) / 2u;
         if (vsa_le32(t->phases + 4u * mid) <= phase32)
@@ -30,6 +34,7 @@ void vsa_table_eval_q64(const vsa_table *t, uint64_t q, double pos[VSA_NUM_CHANN
     const uint64_t u1 = (j == 0u) ? 0u : ((uint64_t)vsa_le32(t->phases + 4u * j) << 32);
     const uint64_t hq = u1 - u0; /* modular: exact for the closing segment too */
     const double h = (double)hq / TWO_POW_64;
+    const double inv_h = 1.0 / h;
     const double tt = (double)(q - u0) / (double)hq;
     const double t2 = tt * tt, t3 = t2 * tt;
     const double h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
@@ -51,7 +56,7 @@ void vsa_table_eval_q64(const vsa_table *t, uint64_t q, double pos[VSA_NUM_CHANN
         const double m0 = (double)vsa_le32s(ri + 4u * (VSA_NUM_CHANNELS + c)) * ms * h;
         const double m1 = (double)vsa_le32s(rj + 4u * (VSA_NUM_CHANNELS + c)) * ms * h;
         if (pos != NULL) pos[c] = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1;
-        if (dpos != NULL) dpos[c] = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) / h;
+        if (dpos != NULL) dpos[c] = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) * inv_h;
     }
 }
 

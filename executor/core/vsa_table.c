@@ -261,6 +261,15 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
             FAIL_KN(VSA_TABLE_ERR_KNOT_POSITION, VSA_TABLE_HEADER_SIZE + 4u * n + 4u * c, c, 0);
     }
 
+    /* Uniform-cell index for the segment search (see VSA_INDEX_BITS). */
+    {
+        uint32_t seg = 0u;
+        for (uint32_t c = 0; c <= (1u << VSA_INDEX_BITS); c++) {
+            uint64_t start = (uint64_t)c << (32 - VSA_INDEX_BITS);
+            while (seg + 1u < n && (uint64_t)vsa_le32(ph + 4u * (seg + 1u)) <= start) seg++;
+            tmp.index[c] = (uint16_t)(seg > 0xFFFFu ? 0xFFFFu : seg);
+        }
+    }
     tmp.buf = b;
     tmp.size = file_size;
     tmp.knot_count = n;

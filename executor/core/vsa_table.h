@@ -152,6 +152,8 @@ typedef struct {
     vsa_channel_info ch[VSA_NUM_CHANNELS];
     const uint8_t *phases; /* knot_count little-endian u32, Q0.32 */
     const uint8_t *knots;  /* knot_count records of VSA_TABLE_KNOT_RECORD_SIZE bytes */
+    /* index[c]: the segment holding phase c * 2^(32 - VSA_INDEX_BITS) */
+    uint16_t index[(1u << VSA_INDEX_BITS) + 1u];
 } vsa_table;
 
 /* Validate `len` bytes at `buf` as a table and, on success, fill *table.
@@ -171,8 +173,8 @@ typedef struct {
  * diag may be NULL. The buffer must outlive every use of *table.
  * Returns VSA_TABLE_OK, or the specific error; on error *table is zeroed, so a
  * refused table cannot be evaluated by accident.
- * Complexity: linear in len (CRC and knot checks); no allocation; never reads
- * outside [buf, buf+len). */
+ * Complexity: linear in len (CRC, knot checks, building the cell index); no
+ * allocation; never reads outside [buf, buf+len). */
 vsa_table_status vsa_table_open(vsa_table *table, const void *buf, size_t len, vsa_table_diag *diag);
 
 /* A static English message for a status ("table truncated", ...). Never NULL;

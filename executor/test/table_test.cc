@@ -104,7 +104,8 @@ TEST_P(RoundTrip, C1AcrossTheWrapAndExactAtKnots)
 
 TEST_P(RoundTrip, SegmentLookupMatchesLinearScanAndIsBounded)
 {
-    std::vector<uint8_t> t = build_table(GetParam(), 1e-6);
+    std::vector<uint8_t> t = build_table(GetParam(), 1e-7);  // ~150-250 knots: several per index cell
+    ASSERT_FALSE(t.empty());
     vsa_table tab;
     ASSERT_EQ(vsa_table_open(&tab, t.data(), t.size(), nullptr), VSA_TABLE_OK);
     std::mt19937_64 rng(42);

@@ -1,0 +1,53 @@
+# executor/fuzz: libFuzzer target for the table reader, built with Debian's clang
+# and ASan/UBSan. `make fuzz-smoke` (part of `make test`) runs it for
+# FUZZ_SMOKE_SECONDS (60); `make fuzz` runs fuzz-table for FUZZ_SECONDS (600).
+# Both print libFuzzer's execution count. Seeds: tables of the two synthetic
+# reference paths, written by vsatable into build/fuzz/table/seeds.
+
+FUZZ_CC            ?= clang
+FUZZ_SMOKE_SECONDS ?= 60
+FUZZ_SECONDS       ?= 600
+TABLE_FUZZ         := $(BUILD)/fuzz/table/table_fuzz
+TABLE_FUZZ_SEEDS   := $(BUILD)/fuzz/table/seeds
+TABLE_FUZZ_CORPUS  := $(BUILD)/fuzz/table/corpus
+TABLE_FUZZ_FLAGS   := -std=c11 -g -O1 -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined \
+                      -fno-sanitize-recover=all -fno-omit-frame-pointer
+
+# This fragment is read before executor/core and executor/tools: name their
+# files directly (their variables are not set yet at this point).
+TABLE_FUZZ_CORE := $(sort $(wildcard executor/core/*.c))
+
+$(TABLE_FUZZ): executor/fuzz/table_fuzz.c $(TABLE_FUZZ_CORE) $(wildcard executor/core/*.h)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(TABLE_FUZZ_FLAGS) -Iexecutor/core -o $@ executor/fuzz/table_fuzz.c $(TABLE_FUZZ_CORE)
+
+$(TABLE_FUZZ_SEEDS)/.stamp: $(BIN)/vsatable executor/tools/synth_path.py
+	@mkdir -p $(dir $@)
+	for w in A B; do \
+	  python3 executor/tools/synth_path.py $$w $(TABLE_FUZZ_SEEDS)/path$$w.csv 401 && \
+	  $(BIN)/vsatable build --csv $(TABLE_FUZZ_SEEDS)/path$$w.csv --out $(TABLE_FUZZ_SEEDS)/table$$w.bin >/dev/null && \
+	  rm $(TABLE_FUZZ_SEEDS)/path$$w.csv || exit 1; \
+	done
+	touch $@
+
+# run-fuzz SECONDS: run the target, print the execution count, fail on a finding.
+define run-table-fuzz
+	@mkdir -p $(TABLE_FUZZ_CORPUS) $(BUILD)/fuzz/table/artifacts
+	@echo "fuzz: table reader for $(1) s (libFuzzer, ASan+UBSan)"
+	@ASAN_OPTIONS=detect_leaks=1 $(TABLE_FUZZ) -max_total_time=$(1) -max_len=8192 -print_final_stats=1 \
+	  -artifact_prefix=$(BUILD)/fuzz/table/artifacts/ $(TABLE_FUZZ_CORPUS) $(TABLE_FUZZ_SEEDS) \
+	  > $(BUILD)/fuzz/table/last.log 2>&1; rc=$$?; \
+	  runs=$$(sed -n 's/^stat::number_of_executed_units: *//p' $(BUILD)/fuzz/table/last.log); \
+	  grep -E '^Done' $(BUILD)/fuzz/table/last.log || true; \
+	  echo "fuzz: table reader: $${runs:-?} executions, exit $$rc (log $(BUILD)/fuzz/table/last.log)"; \
+	  if [ $$rc -ne 0 ]; then grep -E 'ERROR|SUMMARY|artifact' $(BUILD)/fuzz/table/last.log | head -20; fi; exit $$rc
+endef
+
+.PHONY: fuzz-smoke fuzz-table
+fuzz-smoke: $(TABLE_FUZZ) $(TABLE_FUZZ_SEEDS)/.stamp
+	$(call run-table-fuzz,$(FUZZ_SMOKE_SECONDS))
+fuzz-table: $(TABLE_FUZZ) $(TABLE_FUZZ_SEEDS)/.stamp
+	$(call run-table-fuzz,$(FUZZ_SECONDS))
+
+TEST_TARGETS += fuzz-smoke
+FUZZ_TARGETS += fuzz-table

@@ -1,0 +1,88 @@
+/*
+ * table_fuzz.c -- libFuzzer target for the table reader (and what runs on a
+ * table it accepts: evaluation and the executor step).
+ *
+ * Spec: issue 5 "Tests and robustness" (a libFuzzer target for the reader, run
+ * with ASan/UBSan). Each input is tried twice: as given (almost always refused
+ * by the CRC) and with the CRC fixed, so the fuzzer reaches every field check.
+ * Properties checked beyond "no crash, no UB": a refused table leaves the view
+ * zeroed; an accepted one evaluates to finite values within its limits' reach,
+ * and the executor runs a start-up on it without faults from the core itself.
+ */
+#include <stddef.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "vsa_crc32.h"
+#include "vsa_exec.h"
+#include "vsa_interp.h"
+#include "vsa_table.h"
+
+static int finite(double d) { return d == d && d < 1e300 && d > -1e300; }
+
+static void exercise(const uint8_t *buf, size_t len)
+{
+    vsa_table t;
+    vsa_table_diag d;
+    vsa_table_status s = vsa_table_open(&t, buf, len, &d);
+    if (d.status != s) abort();
+    if (s != VSA_TABLE_OK) {
+        if (t.knots != NULL || t.knot_count != 0) abort();
+        if (vsa_table_strerror(s) == NULL) abort();
+        return;
+    }
+    double p[VSA_NUM_CHANNELS], dp[VSA_NUM_CHANNELS];
+    static const uint64_t probes[] = {0u, 1u, UINT64_C(0x8000000000000000), UINT64_MAX, UINT64_C(0x123456789abcdef)};
+    for (size_t i = 0; i < sizeof probes / sizeof probes[0]; i++) {
+        vsa_table_eval_q64(&t, probes[i], p, dp);
+        for (int c = 0; c < VSA_NUM_CHANNELS; c++)
+            if (!finite(p[c]) || !finite(dp[c])) abort();
+    }
+    for (uint32_t i = 0; i < t.knot_count && i < 64u; i++) {
+        uint64_t q = (uint64_t)vsa_table_knot_phase(&t, i) << 32;
+        vsa_table_eval_q64(&t, q, p, dp);
+        for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
+            double kp;
+            vsa_table_knot(&t, i, (uint32_t)c, &kp, NULL);
+            if (p[c] != kp) abort(); /* exact at knots */
+        }
+    }
+    /* a short run of the state machine on the accepted table */
+    vsa_exec_config cfg;
+    vsa_exec_config_default(&cfg);
+    for (int c = 0; c < VSA_NUM_CHANNELS; c++) cfg.vmax[c] = 1e6;
+    cfg.slew_ticks = 20;
+    cfg.ramp_min_ticks = 5;
+    vsa_exec ex;
+    if (vsa_exec_init(&ex, &cfg, &t) != VSA_EXEC_OK) abort();
+    vsa_exec_input in;
+    memset(&in, 0, sizeof in);
+    vsa_table_eval_q64(&t, 0, in.meas, NULL);
+    vsa_exec_output out;
+    for (int k = 0; k < 200; k++) {
+        in.fresh_mask = 7;
+        in.requests = (k == 0) ? VSA_REQ_START : (k == 150 ? VSA_REQ_STOP_NOW : 0u);
+        in.period_ns = 100000000u;
+        vsa_exec_step(&ex, &in, &out);
+        for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
+            if (!finite(out.pos[c]) || !finite(out.vel[c])) abort();
+            in.meas[c] = out.pos[c];
+        }
+    }
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    /* exact-size copies so ASan sees any read past the end */
+    uint8_t *a = malloc(size ? size : 1);
+    if (!a) return 0;
+    memcpy(a, data, size);
+    exercise(a, size);
+    if (size >= 8u) {
+        vsa_put_le32(a + size - 4, vsa_crc32(a, size - 4));
+        exercise(a, size);
+    }
+    free(a);
+    return 0;
+}
