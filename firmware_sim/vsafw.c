@@ -59,6 +59,7 @@ static struct {
     joint j[NJ];
     double tau, follow_limit, cmd_timeout, hb_period, boot_time;
     double duration;
+    double faults_after;    /* --drop and --delay act from this time on */
     unsigned long long rng;
     delayed dq[DQ];
     size_t dq_head, dq_len;
@@ -100,6 +101,7 @@ static int emit(unsigned jj, const vsa_proto_frame *p, double t)
 {
     joint *J = &S.j[jj];
     if (J->silence_after >= 0 && t >= J->silence_after) return 0;
+    if (t < S.faults_after) { struct can_frame f0; vsa_to_can(p, &f0); send_now(&f0); return 1; }
     if (J->drop > 0 && urand() < J->drop) { S.fb_dropped++; return 0; }
     struct can_frame f;
     vsa_to_can(p, &f);
@@ -183,9 +185,19 @@ static void integrate(double t0, double t1)
                 double e = A->target - A->x;
                 if (e > S.follow_limit || e < -S.follow_limit) raise_fault(jj, VSA_PROTO_FAULT_FOLLOWING);
             }
-            if (J->seen_sync && t1 - J->last_sync > S.cmd_timeout) raise_fault(jj, VSA_PROTO_FAULT_CMD_TIMEOUT);
         }
         if (J->state == VSA_PROTO_JS_BOOT && t1 >= S.boot_time) set_state(jj, VSA_PROTO_JS_DISABLED);
+    }
+}
+
+/* SYNC watchdog: called after the receive queue is drained, so a simulator that
+ * was itself descheduled does not blame the executor for frames it has not read. */
+static void check_sync_timeout(double t)
+{
+    for (unsigned jj = 0; jj < NJ; ++jj) {
+        joint *J = &S.j[jj];
+        if (J->state == VSA_PROTO_JS_ENABLED && J->seen_sync && t - J->last_sync > S.cmd_timeout)
+            raise_fault(jj, VSA_PROTO_FAULT_CMD_TIMEOUT);
     }
 }
 
@@ -293,6 +305,7 @@ static void usage(FILE *o)
 "fault injection (J = joint 1..3; without @J: all joints):\n"
 "  --drop P[@J]          drop each feedback/heartbeat frame with probability P\n"
 "  --delay MS[@J]        delay feedback/heartbeat frames by MS milliseconds\n"
+"  --faults-after T      --drop and --delay start T seconds after start (default 0)\n"
 "  --silence-after S[@J] the controller goes silent (sends nothing, ignores the bus) after S s\n"
 "  --stuck CH[:T]        actuator channel CH (1..6) stops moving at T s (default 0)\n"
 "  --fault-flag J[:T]    joint J raises its fault flag at T s (default 0), for good\n"
@@ -334,7 +347,7 @@ int main(int argc, char **argv)
     for (unsigned c = 0; c < NCH; ++c) { S.a[c].pmin = -1e6; S.a[c].pmax = 1e6; S.a[c].stuck_at = -1; }
     for (unsigned jj = 0; jj < NJ; ++jj) { S.j[jj].silence_after = -1; S.j[jj].fault_at = -1; }
     enum { O_CAN = 1, O_DUR, O_INIT, O_SPEED, O_PLIM, O_LAG, O_FOLLOW, O_CMDRATE, O_HBRATE, O_SEED,
-           O_DROP, O_DELAY, O_SILENCE, O_STUCK, O_FAULT, O_HELP };
+           O_DROP, O_DELAY, O_SILENCE, O_STUCK, O_FAULT, O_FAFTER, O_HELP };
     static const struct option opts[] = {
         {"can", required_argument, 0, O_CAN}, {"duration", required_argument, 0, O_DUR},
         {"init", required_argument, 0, O_INIT}, {"speed-limit", required_argument, 0, O_SPEED},
@@ -343,7 +356,7 @@ int main(int argc, char **argv)
         {"hb-rate", required_argument, 0, O_HBRATE}, {"seed", required_argument, 0, O_SEED},
         {"drop", required_argument, 0, O_DROP}, {"delay", required_argument, 0, O_DELAY},
         {"silence-after", required_argument, 0, O_SILENCE}, {"stuck", required_argument, 0, O_STUCK},
-        {"fault-flag", required_argument, 0, O_FAULT}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
+        {"fault-flag", required_argument, 0, O_FAULT}, {"faults-after", required_argument, 0, O_FAFTER}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
     int o;
     double init[NCH] = {0};
     while ((o = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
@@ -370,6 +383,7 @@ int main(int argc, char **argv)
             S.a[ch - 1].pmin = lo; S.a[ch - 1].pmax = hi;
             break;
         }
+        case O_FAFTER: if (parse_double(optarg, &S.faults_after) || S.faults_after < 0) goto bad; break;
         case O_LAG: if (parse_double(optarg, &S.tau) || !(S.tau > 0)) goto bad; break;
         case O_FOLLOW: if (parse_double(optarg, &S.follow_limit) || !(S.follow_limit > 0)) goto bad; break;
         case O_CMDRATE: if (parse_double(optarg, &cmd_rate) || !(cmd_rate > 0)) goto bad; break;
@@ -446,6 +460,7 @@ int main(int argc, char **argv)
             on_frame(&f, tr);
         }
         if (rc < 0) { fprintf(stderr, "vsafw: recv: %s\n", strerror(-rc)); return 1; }
+        check_sync_timeout(now_s() - t0);
     }
     double t = now_s() - t0;
     printf("vsafw: summary duration_s=%.3f syncs=%llu cmds=%llu fb_sent=%llu fb_dropped=%llu fb_delayed=%llu "

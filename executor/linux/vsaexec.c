@@ -356,11 +356,13 @@ static void send_commands(void)
 {
     const vsa_exec_output *o = &G.out;
     uint8_t bits = 0;
+    /* No CMD frames before every joint has reported: there is nothing sensible to command yet. */
+    int have_all = G.have_fb[0] && G.have_fb[1] && G.have_fb[2];
     for (unsigned j = 0; j < 3; ++j) {
         vsa_proto_cmd c = {{o->pos[j], o->pos[j + 3]}, {o->vel[j], o->vel[j + 3]}};
         vsa_proto_frame p;
         vsa_proto_encode_cmd(j, &c, &p);
-        can_send(&p);
+        if (have_all) can_send(&p);
         uint8_t r;
         if (G.resume_pending && G.joint_state[j] == VSA_PROTO_JS_FAULT) r = VSA_PROTO_REQ_RESET;
         else r = o->enable ? VSA_PROTO_REQ_ENABLE : VSA_PROTO_REQ_DISABLE;
@@ -756,7 +758,8 @@ int main(int argc, char **argv)
     int64_t t0 = ts_ns(&now_ts), deadline = t0 + tick_ns, prev_wake = 0;
     int64_t end_ns = o->duration_s >= 0 ? t0 + (int64_t)(o->duration_s * 1e9) : INT64_MAX;
     int started = 0, stop_requested = 0, signal_seen = 0, exit_code = EXIT_OK, stopping_for_exit = 0;
-    int64_t signal_deadline = 0;
+    int64_t signal_deadline = 0, hold_since = 0, wait_since = 0;
+    int reached_run = 0, wait_reported = 0;
     const char *end_reason = "running";
     G.run_started = 1;
     for (;;) {
@@ -791,10 +794,18 @@ int main(int argc, char **argv)
             stopping_for_exit = 1;
             if (G.out.faults) exit_code = EXIT_FAULT;
         }
-        if (o->cycles > 0 && !stop_requested && G.out.mode == VSA_MODE_RUN &&
-            (long)G.out.cycles >= o->cycles - 1) {
-            extra |= VSA_REQ_STOP;
-            stop_requested = 1;
+        if (o->cycles > 0 && !stop_requested && G.out.mode == VSA_MODE_RUN) {
+            /* The core's STOP lands on the next cycle boundary, or the one after when
+             * the stopping distance exceeds what remains of this cycle
+             * (vsa_exec.h): ask when the landing boundary is the N-th. */
+            uint64_t remaining = (uint64_t)0u - G.ex.phase.q;
+            uint64_t d = vsa_phase_stop_distance(&G.ex.phase, G.cfg.slew_ticks);
+            long k = (long)G.out.cycles;
+            long land = (remaining < d) ? k + 2 : k + 1;
+            if (land >= o->cycles) {
+                extra |= VSA_REQ_STOP;
+                stop_requested = 1;
+            }
         }
         tick(1, extra, 0);
 
@@ -811,10 +822,33 @@ int main(int argc, char **argv)
         if (stopping_for_exit && (G.out.mode == VSA_MODE_IDLE || G.out.mode == VSA_MODE_STOPPED)) break;
         if (signal_seen && (g_signals > 1 || now > signal_deadline)) break;
         if (stop_requested && G.out.mode == VSA_MODE_STOPPED) { end_reason = "cycles_done"; break; }
+        if (G.out.mode == VSA_MODE_RUN) reached_run = 1;
+        if (o->cycles > 0 && G.out.mode == VSA_MODE_HOLD && !hold_since) hold_since = now;
+        if (o->cycles > 0 && hold_since && now - hold_since > 500000000LL) {
+            end_reason = "hold"; exit_code = EXIT_FAULT; break;  /* a bounded run that cannot complete */
+        }
+        if (G.out.mode == VSA_MODE_WAIT_FEEDBACK) {
+            if (!wait_since) wait_since = now;
+            if (now - wait_since > 1000000000LL && !wait_reported) {
+                char who[16] = "";
+                for (unsigned j = 0; j < 3; ++j)
+                    if (G.ex.fb_age[j] > G.cfg.watchdog_ticks || !(G.ex.fb_seen & (1u << j)))
+                        snprintf(who + strlen(who), sizeof who - strlen(who), "%s%u", who[0] ? "," : "", j + 1);
+                event("still waiting for fresh feedback from joint(s) %s after 1 s (stale frames so far: %llu)",
+                      who[0] ? who : "?", (unsigned long long)G.can_rx_stale);
+                wait_reported = 1;
+            }
+        } else {
+            wait_since = 0;
+        }
         if (now >= end_ns) { end_reason = "duration"; if (G.out.faults) exit_code = EXIT_FAULT; break; }
         deadline += tick_ns;
     }
     if (!strcmp(end_reason, "cycles_done") && G.out.faults) exit_code = EXIT_FAULT;
+    if ((o->cycles > 0 || o->duration_s >= 0) && !reached_run && exit_code == EXIT_OK && !signal_seen) {
+        exit_code = EXIT_FAULT;  /* a bounded run that never reached RUN */
+        if (!strcmp(end_reason, "duration")) end_reason = "duration_not_run";
+    }
     if (G.out.mode == VSA_MODE_HOLD && exit_code == EXIT_OK) exit_code = EXIT_FAULT;
     send_disable();
     snapshot();
@@ -828,7 +862,7 @@ int main(int argc, char **argv)
     printf("vsaexec: summary exit=%d end=%s mode=%s ticks=%llu cycles=%llu phase=%.6f overruns=%llu rebases=%llu "
            "late_p50_us=%.0f late_p99_us=%.0f late_max_us=%.0f period_err_p50_us=%.0f period_err_p99_us=%.0f "
            "period_err_max_us=%.0f cycles_equiv=%.4f max_track_err=%.6g faults=0x%x core_faults=%s can_tx=%llu can_tx_fail=%llu "
-           "can_rx=%llu rx_stale=%llu rx_bad=%llu rx_foreign=%llu err_frames=%llu ctrl_accepted=%llu "
+           "can_rx=%llu rx_stale=%llu rx_bad=%llu rx_foreign=%llu rx_filtered=%llu err_frames=%llu ctrl_accepted=%llu "
            "ctrl_rejected=%llu swaps=%llu swaps_refused=%llu bus_load=%.4f run_id=%lld\n",
            exit_code, end_reason, vsa_mode_name(G.out.mode), (unsigned long long)G.tick,
            (unsigned long long)G.out.cycles, G.out.phase, (unsigned long long)G.overruns,
@@ -837,8 +871,8 @@ int main(int argc, char **argv)
            (double)G.perr_max_ns / 1000, (double)G.out.cycles + G.out.phase, G.max_abs_track_err, (unsigned)pf, G.out.faults ? fnames : "none",
            (unsigned long long)G.can_tx, (unsigned long long)G.can_tx_fail, (unsigned long long)G.can_rx,
            (unsigned long long)G.can_rx_stale, (unsigned long long)(G.can_rx_bad + G.can.rx_bad),
-           (unsigned long long)G.can_rx_foreign, (unsigned long long)G.can_err_frames,
-           (unsigned long long)G.ctrl_accepted,
+           (unsigned long long)G.can_rx_foreign, (unsigned long long)G.can.rx_filtered,
+           (unsigned long long)G.can_err_frames, (unsigned long long)G.ctrl_accepted,
            (unsigned long long)(G.ctrl_rejected + (use_lcm ? atomic_load(&br.rejected) : 0)),
            (unsigned long long)G.ex.diag.table_swaps,
            (unsigned long long)(G.swaps_refused + (use_lcm ? atomic_load(&br.swaps_refused) : 0)), load,

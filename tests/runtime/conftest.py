@@ -80,10 +80,16 @@ class LoopNode:
         for s in range(self.SLOTS):
             if s == self.slot:
                 continue
-            try:
-                self.sock.sendto(pkt, self._addr(s))
-            except (ConnectionRefusedError, FileNotFoundError, BlockingIOError):
-                pass
+            for _attempt in range(200):
+                try:
+                    self.sock.sendto(pkt, self._addr(s))
+                    break
+                except (ConnectionRefusedError, FileNotFoundError):
+                    break
+                except BlockingIOError:
+                    # the receiver's queue is full (net.unix.max_dgram_qlen frames, 10 by
+                    # default): like a bus, wait for it to be read rather than lose the frame
+                    time.sleep(0.0005)
 
     def recv(self, timeout=0.5):
         """One frame (can_id, data) or None after timeout seconds."""
