@@ -52,6 +52,11 @@ m4: $(VSACORE_MLIB)
 	@echo "m4: $(VSACORE_MLIB) (arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -Os -ffreestanding)"
 	@$(M4_SIZE) -t $(VSACORE_MLIB)
 	@$(M4_SIZE) -t $(VSACORE_MLIB) | awk '/TOTALS/ {printf "m4: core flash (text+data) %d bytes, static RAM (data+bss) %d bytes\n", $$1+$$2, $$2+$$3}'
+	@printf '#include "vsa_exec.h"\nchar vsa_sizeof_exec[sizeof(vsa_exec)];\nchar vsa_sizeof_table[sizeof(vsa_table)];\n' > $(BUILD)/m4/sizes.c
+	@$(M4_CC) $(M4_CFLAGS) -fno-common $(VSACORE_INC) -c $(BUILD)/m4/sizes.c -o $(BUILD)/m4/sizes.o
+	@e=$$($(M4_NM) -S $(BUILD)/m4/sizes.o | awk '/vsa_sizeof_exec/ {print $$2}'); \
+	  t=$$($(M4_NM) -S $(BUILD)/m4/sizes.o | awk '/vsa_sizeof_table/ {print $$2}'); \
+	  echo "m4: caller-owned RAM: vsa_exec $$((16#$$e)) bytes, vsa_table $$((16#$$t)) bytes (the table itself is read in place, e.g. from flash)"
 	@$(M4_NM) --defined-only $(VSACORE_MLIB) | awk 'NF==3 {print $$3}' | sort -u > $(BUILD)/m4/defined.txt; \
 	  $(M4_NM) -u $(VSACORE_MLIB) | awk 'NF==2 {print $$2}' | sort -u | comm -23 - $(BUILD)/m4/defined.txt > $(BUILD)/m4/undefined.txt; \
 	  bad=$$(grep -Ev '$(M4_ALLOWED_UNDEF)' $(BUILD)/m4/undefined.txt || true); \
