@@ -59,51 +59,90 @@ std::vector<FeasiblePath> feasible_paths(const Robot& r, const Vec5& x, const Ma
                                          const FeasibilityOptions& opt) {
   // Keep clear of the alignment roots themselves, where A is singular.
   const double eps = 1e-9, a = arc.psi_lo + eps, b = arc.psi_hi - eps;
-  std::vector<Sample> s{sample(r, x, arc.elbow, a)};
+  auto feas = [](const Sample& q) { return q.reach && q.margin > 0; };
+  std::vector<Sample> coarse{sample(r, x, arc.elbow, a)};
   for (int k = 1; k <= opt.initial; ++k) {
     const Sample nb = sample(r, x, arc.elbow, a + (b - a) * k / opt.initial);
-    refine(r, x, arc.elbow, s.back(), nb, 0, opt, s);
+    refine(r, x, arc.elbow, coarse.back(), nb, 0, opt, coarse);
+  }
+  // Resolve every feasibility change into its boundary sample, and refine between
+  // the boundary and its feasible neighbour too: near an alignment the last stretch
+  // before a limit can hold most of the actuator motion (the compliance-only line).
+  struct Tagged {
+    Sample s;
+    bool boundary;
+  };
+  std::vector<Tagged> s{{coarse[0], false}};
+  for (size_t k = 1; k < coarse.size(); ++k) {
+    const Sample &p = coarse[k - 1], &q = coarse[k];
+    if (feas(p) != feas(q)) {
+      const Sample bnd = boundary(r, x, arc.elbow, feas(p) ? p : q, feas(p) ? q : p);
+      std::vector<Sample> mid;
+      if (feas(p)) {
+        refine(r, x, arc.elbow, p, bnd, 0, opt, mid);
+        mid.pop_back();
+        for (const auto& m : mid) s.push_back({m, false});
+        s.push_back({bnd, true});
+        s.push_back({q, false});
+      } else {
+        s.push_back({bnd, true});
+        refine(r, x, arc.elbow, bnd, q, 0, opt, mid);
+        for (const auto& m : mid) s.push_back({m, false});
+      }
+    } else {
+      s.push_back({q, false});
+    }
   }
   const bool closed = arc.case_lo < 0;  // a whole circle: wraps onto itself
   std::vector<FeasiblePath> paths;
-  auto feas = [](const Sample& q) { return q.reach && q.margin > 0; };
-  FeasiblePath cur;
-  bool open = false;
-  auto start = [&](const Sample& in, const Sample* out) {
-    cur = FeasiblePath();
-    cur.elbow = arc.elbow;
-    cur.manifold = arc.id;
-    const Sample e = out ? boundary(r, x, arc.elbow, in, *out) : in;
-    cur.psi_lo = e.psi;
-    cur.q_lo = e.q;
-    if (out) cur.sat_lo = {e.var, e.upper};
-    open = true;
-  };
-  auto finish = [&](const Sample& in, const Sample* out) {
-    const Sample e = out ? boundary(r, x, arc.elbow, in, *out) : in;
-    cur.psi_hi = e.psi;
-    cur.q_hi = e.q;
-    if (out) cur.sat_hi = {e.var, e.upper};
-    paths.push_back(cur);
-    open = false;
-  };
-  if (feas(s[0])) start(s[0], nullptr);
-  for (size_t k = 1; k < s.size(); ++k) {
-    const bool f0 = feas(s[k - 1]), f1 = feas(s[k]);
-    if (!f0 && f1) start(s[k], &s[k - 1]);
-    if (f0 && !f1) finish(s[k - 1], &s[k]);
+  std::vector<std::vector<const Sample*>> members;
+  for (size_t k = 0; k < s.size(); ++k) {
+    if (!feas(s[k].s)) continue;
+    if (k == 0 || !feas(s[k - 1].s)) {
+      FeasiblePath p;
+      p.elbow = arc.elbow;
+      p.manifold = arc.id;
+      p.psi_lo = s[k].s.psi;
+      p.q_lo = s[k].s.q;
+      if (s[k].boundary) p.sat_lo = {s[k].s.var, s[k].s.upper};
+      paths.push_back(p);
+      members.emplace_back();
+    }
+    FeasiblePath& p = paths.back();
+    p.psi_hi = s[k].s.psi;
+    p.q_hi = s[k].s.q;
+    p.sat_hi = s[k].boundary ? Saturation{s[k].s.var, s[k].s.upper} : Saturation{};
+    if (!s[k].boundary) members.back().push_back(&s[k].s);
   }
-  if (open) finish(s.back(), nullptr);
   if (closed && paths.size() >= 2 && paths.front().sat_lo.var < 0 && paths.back().sat_hi.var < 0) {
     // Join the piece through psi = -pi/pi to the first one.
     paths.front().psi_lo = paths.back().psi_lo - 2 * M_PI;
     paths.front().q_lo = paths.back().q_lo;
     paths.front().sat_lo = paths.back().sat_lo;
+    members.front().insert(members.front().begin(), members.back().begin(), members.back().end());
     paths.pop_back();
+    members.pop_back();
   }
-  for (auto& p : paths) {
+  for (size_t i = 0; i < paths.size(); ++i) {
+    FeasiblePath& p = paths[i];
     const double pm = 0.5 * (p.psi_lo + p.psi_hi);
     p.q_mid = self_motion_config(r, x, pm, arc.elbow).value_or(p.q_lo);
+    if (opt.keep_samples <= 0) continue;
+    // Hand each path its interior samples, thinned evenly by actuator arc length.
+    const auto& in = members[i];
+    if (in.empty()) {
+      p.samples.push_back(p.q_mid);
+      continue;
+    }
+    std::vector<double> arcl(in.size(), 0.0);
+    for (size_t k = 1; k < in.size(); ++k) arcl[k] = arcl[k - 1] + actuator_distance(r, in[k]->q, in[k - 1]->q);
+    const int n = std::min<int>(opt.keep_samples, static_cast<int>(in.size()));
+    size_t j = 0;
+    for (int k = 0; k < n; ++k) {
+      const double target = n == 1 ? 0.5 * arcl.back() : arcl.back() * k / (n - 1);
+      while (j + 1 < in.size() && arcl[j] < target) ++j;
+      if (p.samples.empty() || actuator_distance(r, p.samples.back(), in[j]->q) > 0) p.samples.push_back(in[j]->q);
+    }
   }
   return paths;
 }

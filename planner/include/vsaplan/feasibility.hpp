@@ -25,12 +25,14 @@ struct FeasiblePath {
   double psi_lo = 0, psi_hi = 0;  ///< psi_hi > psi_lo (may exceed pi)
   Vec6 q_lo = Vec6::Zero(), q_hi = Vec6::Zero(), q_mid = Vec6::Zero();  ///< boundary and middle configurations
   Saturation sat_lo, sat_hi;
+  std::vector<Vec6> samples;      ///< interior samples, evenly spread in actuator space
 };
 
 struct FeasibilityOptions {
   double max_step = 0.02;  ///< rad in actuator space between neighbouring samples
   int initial = 64;        ///< initial intervals per manifold
   int max_depth = 14;      ///< subdivision depth limit
+  int keep_samples = 0;    ///< keep up to this many interior samples per path (0: none)
 };
 
 /// Feasible self-motion paths of one manifold arc at task value x.

@@ -1,0 +1,87 @@
+// The bifurcation-branch roadmap (PLANNER.md section 4, item 6).
+//
+// The feasible solution set is swept in time. At each time slice the feasible
+// self-motion paths are computed (feasibility.hpp); consecutive slices are joined
+// by *actually moving* interior samples of each path with the instantaneous
+// min-norm flow (instantaneous.hpp) forwards and backwards and seeing which path
+// of the other slice they land in. A pair of slices whose joining is not one-to-one
+// within the same manifold is bisected in time until the event it holds is
+// isolated to `min_gap`. Every feasible self-motion path thus carries a fresh
+// identification number between events, and its manifold number changes only
+// where it crosses a feasible compliance-only coregular path (checked against the
+// coregular values of the analysis).
+//
+// Nodes: start (t=0) and terminal (t=1) feasible self-motion paths; at an event,
+// one branch node per (incoming path, outgoing path) pair it joins: four at a
+// feasible singularity (2 in, 2 out), two at a joint-limit bifurcation (a split
+// 1 -> 2 or a merge 2 -> 1), and a premature-termination node where a path ends
+// (1 -> 0) or, seen backwards, begins (0 -> 1). Edges join a node to the next
+// nodes its path meets; a route start -> terminal is a homotopy class, cyclic when
+// it ends in the self-motion path it started from (t=0 and t=1 are one instant).
+#pragma once
+#include <string>
+#include <vector>
+
+#include "vsaplan/analysis.hpp"
+
+namespace vsaplan {
+
+struct RoadmapNode {
+  int id = -1;
+  double t = 0;
+  std::string kind;  ///< start | terminal | singularity | joint_limit | premature | complex
+  int elbow = 0;
+  int event = -1;                     ///< branch nodes of one event share this number
+  int back_manifold = -1, fwd_manifold = -1;  ///< manifolds of the incoming / outgoing path
+  int back_strip = -1, fwd_strip = -1;        ///< identification numbers of those paths
+  double psi = 0;  ///< psi of q_mid
+  Vec6 q_mid = Vec6::Zero();  ///< a configuration in the middle of the branch
+};
+
+struct RoadmapEdge {
+  int from = -1, to = -1;
+  int strip = -1;               ///< identification number of the path it follows
+  std::vector<int> manifolds;   ///< manifold numbers along it (changes at coregular lines)
+  std::vector<double> t;        ///< trace: time slices ...
+  std::vector<Vec6> q;          ///< ... and the middle configuration of the path there
+};
+
+struct Route {
+  int elbow = 0;
+  std::vector<int> nodes, edges;
+  bool cyclic = false;
+};
+
+struct RoadmapOptions {
+  int slices = 400;         ///< uniform slices before refinement
+  double min_gap = 1e-6;    ///< events are isolated to this time width
+  int link_samples = 24;    ///< samples per feasible path moved between slices
+  long max_routes = 200000; ///< enumeration cap (reported when hit)
+};
+
+struct IdChange {
+  double t = 0;
+  int elbow = 0, from = -1, to = -1;
+  bool at_coregular = false;  ///< a feasible compliance-only line of the analysis lies there
+};
+
+struct Roadmap {
+  std::vector<RoadmapNode> nodes;  ///< sorted by time
+  std::vector<RoadmapEdge> edges;
+  std::vector<Route> routes;
+  std::vector<IdChange> id_changes;
+  long route_count[2] = {0, 0}, cyclic_count[2] = {0, 0};
+  bool truncated = false;
+  int slices_used = 0;
+  double time_s = 0;
+};
+
+/// Builds the roadmap of a task whose analysis is given.
+Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& a, const RoadmapOptions& opt = {},
+                      const Progress& progress = {});
+
+/// True when two feasible self-motion paths at the same task instant are the same
+/// (same elbow and manifold, overlapping psi intervals modulo 2 pi).
+bool same_self_motion_path(const FeasiblePath& a, const FeasiblePath& b);
+
+}  // namespace vsaplan

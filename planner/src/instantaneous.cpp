@@ -1,0 +1,73 @@
+// Implements instantaneous.hpp (PLANNER.md 4.5).
+#include "vsaplan/instantaneous.hpp"
+
+#include <cmath>
+
+namespace vsaplan {
+
+Eigen::Matrix<double, 6, 5> sns_pinv(const Robot& r, const Vec6& q, const LockMask& lock, double* sigma_min) {
+  Vec6 wih = actuator_gain(r, q).cwiseInverse();  // W^-1/2
+  for (int i = 0; i < 6; ++i)
+    if (lock[i]) wih[i] = 0;  // S
+  const Mat56 Jw = jacobian(r, q) * wih.asDiagonal();
+  if (sigma_min) {
+    // sigma_5(Jw)^2 is the smallest eigenvalue of the 5x5 Jw Jw^T.
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> es(Jw * Jw.transpose(), Eigen::EigenvaluesOnly);
+    *sigma_min = std::sqrt(std::max(0.0, es.eigenvalues()[0]));
+  }
+  return wih.asDiagonal() * Jw.completeOrthogonalDecomposition().pseudoInverse();
+}
+
+Vec6 sns_velocity(const Robot& r, const Task& task, double t, const Vec6& q, const LockMask& lock,
+                  double* sigma_min) {
+  return sns_pinv(r, q, lock, sigma_min) * task.xdot(t);
+}
+
+double project_onto_task(const Robot& r, const Task& task, double t, Vec6& q, const LockMask& lock,
+                         int iterations) {
+  const Vec5 x = task.x(t);
+  double res = (forward(r, q) - x).norm();
+  for (int it = 0; it < iterations && res > 1e-14; ++it) {
+    const Vec6 dq = sns_pinv(r, q, lock) * (x - forward(r, q));
+    Vec6 qn = q + dq;
+    if (!(qn.tail<3>().minCoeff() > 0) || !qn.allFinite()) return INFINITY;
+    q = qn;
+    res = (forward(r, q) - x).norm();
+  }
+  return res;
+}
+
+double flow_step(const Robot& r, const Task& task, double t, double dt, Vec6& q, const LockMask& lock,
+                 double* sigma_min) {
+  auto ok = [](const Vec6& v) { return v.allFinite() && v.tail<3>().minCoeff() > 0; };
+  const Vec6 k1 = sns_velocity(r, task, t, q, lock, sigma_min);
+  const Vec6 q2 = q + 0.5 * dt * k1;
+  if (!ok(q2)) return INFINITY;
+  const Vec6 k2 = sns_velocity(r, task, t + 0.5 * dt, q2, lock);
+  const Vec6 q3 = q + 0.5 * dt * k2;
+  if (!ok(q3)) return INFINITY;
+  const Vec6 k3 = sns_velocity(r, task, t + 0.5 * dt, q3, lock);
+  const Vec6 q4 = q + dt * k3;
+  if (!ok(q4)) return INFINITY;
+  const Vec6 k4 = sns_velocity(r, task, t + dt, q4, lock);
+  Vec6 qn = q + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+  if (!ok(qn)) return INFINITY;
+  const double res = project_onto_task(r, task, t + dt, qn, lock, 3);
+  if (!std::isfinite(res)) return INFINITY;
+  q = qn;
+  return res;
+}
+
+double flow(const Robot& r, const Task& task, double t0, double t1, Vec6& q, const LockMask& lock, double max_dt) {
+  const int n = std::max(1, static_cast<int>(std::ceil(std::abs(t1 - t0) / max_dt)));
+  const double dt = (t1 - t0) / n;
+  double worst = 0;
+  for (int k = 0; k < n; ++k) {
+    const double res = flow_step(r, task, t0 + k * dt, dt, q, lock);
+    if (!std::isfinite(res)) return INFINITY;
+    worst = std::max(worst, res);
+  }
+  return worst;
+}
+
+}  // namespace vsaplan

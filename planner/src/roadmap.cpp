@@ -1,0 +1,298 @@
+// Implements roadmap.hpp (PLANNER.md 4.6).
+#include "vsaplan/roadmap.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <map>
+#include <set>
+
+#include "vsaplan/instantaneous.hpp"
+
+namespace vsaplan {
+
+namespace {
+
+struct Slice {
+  double t = 0;
+  std::vector<FeasiblePath> paths;
+};
+
+using Links = std::set<std::pair<int, int>>;
+
+Slice make_slice(const Robot& r, const Task& task, ManifoldRegistry& reg, double t, int samples) {
+  Slice s;
+  s.t = t;
+  FeasibilityOptions fo;
+  fo.keep_samples = samples;
+  s.paths = feasible_paths(r, task.x(t), reg, fo);
+  return s;
+}
+
+// psi distance from p to the interval [lo, hi] modulo 2 pi (0 inside).
+double psi_gap(double p, double lo, double hi) {
+  const double mid = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
+  return std::max(0.0, std::abs(wrap_pi(p - mid)) - half);
+}
+
+int locate(const Robot& r, const Slice& s, const Vec6& q) {
+  if (!(limit_margin(r, q) > -1e-7)) return -1;
+  const int e = elbow_of(q);
+  const double p = psi_of(q);
+  int best = -1;
+  double bg = 1e-7;
+  for (size_t k = 0; k < s.paths.size(); ++k) {
+    if (s.paths[k].elbow != e) continue;
+    const double g = psi_gap(p, s.paths[k].psi_lo, s.paths[k].psi_hi);
+    if (g <= bg) {
+      bg = g;
+      best = static_cast<int>(k);
+    }
+  }
+  return best;
+}
+
+Links link(const Robot& r, const Task& task, const Slice& a, const Slice& b) {
+  Links L;
+  auto move = [&](const Slice& from, const Slice& to, bool fwd) {
+    for (size_t i = 0; i < from.paths.size(); ++i)
+      for (const Vec6& q0 : from.paths[i].samples) {
+        Vec6 q = q0;
+        if (!std::isfinite(flow(r, task, from.t, to.t, q, no_locks(), std::abs(to.t - from.t) + 1)))
+          continue;
+        const int j = locate(r, to, q);
+        if (j < 0) continue;
+        if (fwd) L.insert({static_cast<int>(i), j});
+        else L.insert({j, static_cast<int>(i)});
+      }
+  };
+  move(a, b, true);
+  move(b, a, false);
+  return L;
+}
+
+bool trivial(const Slice& a, const Slice& b, const Links& L) {
+  std::vector<int> na(a.paths.size(), 0), nb(b.paths.size(), 0);
+  for (const auto& [i, j] : L) {
+    na[i]++;
+    nb[j]++;
+    if (a.paths[i].manifold != b.paths[j].manifold) return false;
+  }
+  for (int v : na) if (v != 1) return false;
+  for (int v : nb) if (v != 1) return false;
+  return true;
+}
+
+struct Pair {
+  Slice a, b;
+  Links links;
+};
+
+}  // namespace
+
+bool same_self_motion_path(const FeasiblePath& a, const FeasiblePath& b) {
+  if (a.elbow != b.elbow || a.manifold != b.manifold) return false;
+  const double ma = 0.5 * (a.psi_lo + a.psi_hi), mb = 0.5 * (b.psi_lo + b.psi_hi);
+  return std::abs(wrap_pi(ma - mb)) < 0.5 * ((a.psi_hi - a.psi_lo) + (b.psi_hi - b.psi_lo));
+}
+
+Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, const RoadmapOptions& opt,
+                      const Progress& progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  ManifoldRegistry reg = an.registry;
+  Roadmap rm;
+  // --- Sweep: slice pairs, bisected until every non-trivial one is isolated.
+  std::vector<Pair> pairs;
+  std::function<void(const Slice&, const Slice&, int)> refine = [&](const Slice& a, const Slice& b, int depth) {
+    Links L = link(r, task, a, b);
+    // A path may change manifold only at a coregular instant, through its
+    // compliance-only line: such an instant is always bisected down to min_gap, so
+    // that samples on the line are moved across it in a step short enough to be exact.
+    bool coregular_inside = false;
+    for (const auto& cv : an.coregular)
+      coregular_inside |= cv.line_feasible && cv.t > a.t && cv.t < b.t;
+    if ((trivial(a, b, L) && !coregular_inside) || b.t - a.t <= opt.min_gap || depth > 40) {
+      pairs.push_back({a, b, std::move(L)});
+      return;
+    }
+    const Slice m = make_slice(r, task, reg, 0.5 * (a.t + b.t), opt.link_samples);
+    refine(a, m, depth + 1);
+    refine(m, b, depth + 1);
+  };
+  Slice prev = make_slice(r, task, reg, 0.0, opt.link_samples);
+  const Slice first = prev;
+  for (int k = 1; k <= opt.slices; ++k) {
+    const Slice next = make_slice(r, task, reg, static_cast<double>(k) / opt.slices, opt.link_samples);
+    refine(prev, next, 0);
+    prev = next;
+    if (progress && k % 50 == 0) progress("roadmap sweep t=" + std::to_string(next.t).substr(0, 4));
+  }
+  rm.slices_used = static_cast<int>(pairs.size()) + 1;
+
+  // --- Graph: each path carries its open edges (one per node it can be reached from).
+  struct Open {
+    int from;
+    std::vector<int> manifolds;
+    std::vector<double> t;
+    std::vector<Vec6> q;
+  };
+  int next_strip = 0, next_event = 0;
+  auto add_node = [&](double t, const std::string& kind, int elbow, int event, const FeasiblePath* back,
+                      const FeasiblePath* fwd, int bs, int fs) {
+    RoadmapNode n;
+    n.id = static_cast<int>(rm.nodes.size());
+    n.t = t;
+    n.kind = kind;
+    n.elbow = elbow;
+    n.event = event;
+    n.back_manifold = back ? back->manifold : -1;
+    n.fwd_manifold = fwd ? fwd->manifold : -1;
+    n.back_strip = bs;
+    n.fwd_strip = fs;
+    n.q_mid = fwd ? fwd->q_mid : back->q_mid;
+    n.psi = psi_of(n.q_mid);
+    rm.nodes.push_back(n);
+    return n.id;
+  };
+  auto close = [&](const Open& o, int to, int strip) {
+    RoadmapEdge e;
+    e.from = o.from;
+    e.to = to;
+    e.strip = strip;
+    e.manifolds = o.manifolds;
+    e.t = o.t;
+    e.q = o.q;
+    rm.edges.push_back(std::move(e));
+  };
+  std::vector<std::vector<Open>> open(first.paths.size());
+  std::vector<int> strip_id(first.paths.size());
+  std::vector<int> start_node(first.paths.size());
+  for (size_t i = 0; i < first.paths.size(); ++i) {
+    strip_id[i] = next_strip++;
+    start_node[i] = add_node(0.0, "start", first.paths[i].elbow, -1, nullptr, &first.paths[i], -1, strip_id[i]);
+    open[i].push_back({start_node[i], {first.paths[i].manifold}, {0.0}, {first.paths[i].q_mid}});
+  }
+  for (const Pair& p : pairs) {
+    const size_t na = p.a.paths.size(), nb = p.b.paths.size();
+    std::vector<std::vector<int>> outs(na), ins(nb);
+    for (const auto& [i, j] : p.links) {
+      outs[i].push_back(j);
+      ins[j].push_back(i);
+    }
+    std::vector<std::vector<Open>> nopen(nb);
+    std::vector<int> nstrip(nb, -1);
+    std::vector<bool> done_a(na, false);
+    // Components of the bipartite link graph between the two slices.
+    for (size_t i0 = 0; i0 < na + nb; ++i0) {
+      std::set<int> A, B;
+      if (i0 < na) {
+        if (done_a[i0]) continue;
+        A.insert(static_cast<int>(i0));
+      } else {
+        const int j = static_cast<int>(i0 - na);
+        if (!ins[j].empty() || nstrip[j] >= 0) continue;
+        B.insert(j);  // a path born here
+      }
+      for (bool grew = true; grew;) {
+        grew = false;
+        for (int i : A) for (int j : outs[i]) grew |= B.insert(j).second;
+        for (int j : B) for (int i : ins[j]) grew |= A.insert(i).second;
+      }
+      for (int i : A) done_a[i] = true;
+      const double tm = 0.5 * (p.a.t + p.b.t);
+      if (A.size() == 1 && B.size() == 1) {
+        const int i = *A.begin(), j = *B.begin();
+        nstrip[j] = strip_id[i];
+        nopen[j] = std::move(open[i]);
+        const int mi = p.a.paths[i].manifold, mj = p.b.paths[j].manifold;
+        for (auto& o : nopen[j]) {
+          if (mi != mj) o.manifolds.push_back(mj);
+          o.t.push_back(p.b.t);
+          o.q.push_back(p.b.paths[j].q_mid);
+        }
+        if (mi != mj) {
+          IdChange c;
+          c.t = tm;
+          c.elbow = p.a.paths[i].elbow;
+          c.from = mi;
+          c.to = mj;
+          for (const auto& cv : an.coregular)
+            c.at_coregular |= cv.elbow == c.elbow && cv.line_feasible && cv.t >= p.a.t - 1e-12 &&
+                              cv.t <= p.b.t + 1e-12;
+          rm.id_changes.push_back(c);
+        }
+        continue;
+      }
+      const int ev = next_event++;
+      const int elbow = A.empty() ? p.b.paths[*B.begin()].elbow : p.a.paths[*A.begin()].elbow;
+      std::string kind = "complex";
+      bool at_sing = false;
+      for (const auto& cv : an.coregular)
+        at_sing |= cv.elbow == elbow && cv.singularity_feasible && cv.t >= p.a.t - 1e-12 && cv.t <= p.b.t + 1e-12;
+      if (A.size() + B.size() == 1) kind = "premature";
+      else if ((A.size() == 1 && B.size() == 2) || (A.size() == 2 && B.size() == 1)) kind = "joint_limit";
+      else if (A.size() == 2 && B.size() == 2 && at_sing) kind = "singularity";
+      for (int j : B) nstrip[j] = next_strip++;
+      if (B.empty()) {
+        const int i = *A.begin();
+        const int n = add_node(tm, kind, elbow, ev, &p.a.paths[i], nullptr, strip_id[i], -1);
+        for (const auto& o : open[i]) close(o, n, strip_id[i]);
+      } else if (A.empty()) {
+        const int j = *B.begin();
+        const int n = add_node(tm, kind, elbow, ev, nullptr, &p.b.paths[j], -1, nstrip[j]);
+        nopen[j].push_back({n, {p.b.paths[j].manifold}, {p.b.t}, {p.b.paths[j].q_mid}});
+      } else {
+        for (int i : A)
+          for (int j : outs[i]) {
+            const int n = add_node(tm, kind, elbow, ev, &p.a.paths[i], &p.b.paths[j], strip_id[i], nstrip[j]);
+            for (const auto& o : open[i]) close(o, n, strip_id[i]);
+            nopen[j].push_back({n, {p.b.paths[j].manifold}, {p.b.t}, {p.b.paths[j].q_mid}});
+          }
+      }
+    }
+    open = std::move(nopen);
+    strip_id = std::move(nstrip);
+  }
+  // Terminal nodes at t=1.
+  std::vector<int> terminal_node(open.size());
+  for (size_t j = 0; j < open.size(); ++j) {
+    terminal_node[j] = add_node(1.0, "terminal", prev.paths[j].elbow, -1, &prev.paths[j], nullptr, strip_id[j], -1);
+    for (const auto& o : open[j]) close(o, terminal_node[j], strip_id[j]);
+  }
+  // Routes: depth-first over the DAG from every start node.
+  std::vector<std::vector<int>> out_edges(rm.nodes.size());
+  for (size_t e = 0; e < rm.edges.size(); ++e) out_edges[rm.edges[e].from].push_back(static_cast<int>(e));
+  std::map<int, int> terminal_path;  // node -> index into prev.paths
+  for (size_t j = 0; j < terminal_node.size(); ++j) terminal_path[terminal_node[j]] = static_cast<int>(j);
+  for (size_t s = 0; s < start_node.size(); ++s) {
+    Route cur;
+    cur.elbow = first.paths[s].elbow;
+    cur.nodes.push_back(start_node[s]);
+    std::function<void(int)> dfs = [&](int n) {
+      if (rm.truncated) return;
+      auto it = terminal_path.find(n);
+      if (it != terminal_path.end()) {
+        Route done = cur;
+        done.cyclic = same_self_motion_path(first.paths[s], prev.paths[it->second]);
+        rm.route_count[done.elbow]++;
+        if (done.cyclic) rm.cyclic_count[done.elbow]++;
+        if (static_cast<long>(rm.routes.size()) < opt.max_routes) rm.routes.push_back(std::move(done));
+        else rm.truncated = true;
+        return;
+      }
+      for (int e : out_edges[n]) {
+        cur.edges.push_back(e);
+        cur.nodes.push_back(rm.edges[e].to);
+        dfs(rm.edges[e].to);
+        cur.edges.pop_back();
+        cur.nodes.pop_back();
+      }
+    };
+    dfs(start_node[s]);
+  }
+  rm.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rm;
+}
+
+}  // namespace vsaplan
