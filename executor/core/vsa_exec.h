@@ -23,7 +23,17 @@
  * Commanded speed stays continuous in every transition except into HOLD (an
  * emergency stop of the set-point). In RUN the phase rate is 1/period, and a
  * PERIOD request slews it over cfg.slew_ticks (see vsa_phase.h), so position
- * and speed do not jump.
+ * and speed do not jump; in IDLE, WAIT_FEEDBACK, RAMP, STOPPED and HOLD it sets
+ * the period the next run uses; in STOPPING it is refused. START, PERIOD and
+ * SWAP_TABLE are refused (VSA_EXEC_ERR_PERIOD_TOO_SHORT) when the period is
+ * shorter than max|dphi/du| / vmax on any channel.
+ *
+ * Hot swap: SWAP_TABLE in IDLE switches at once; otherwise the new table must
+ * have the same windings and match the running one at u = 0 within
+ * cfg.swap_pos_tol / cfg.swap_slope_tol (else VSA_EXEC_ERR_TABLE_INCOMPATIBLE),
+ * and is switched in on the tick the phase wraps (out->table_swapped). The
+ * caller keeps both tables alive until then (ex->pending_table is the one
+ * waiting).
  *
  * Winding channels (k != 0): the command is phi(u) + 2*pi*k*cycles + 2*pi*m,
  * continuous across cycles; m (a whole number of turns) is chosen when the ramp

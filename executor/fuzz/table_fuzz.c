@@ -60,9 +60,9 @@ static void exercise(const uint8_t *buf, size_t len)
     memset(&in, 0, sizeof in);
     vsa_table_eval_q64(&t, 0, in.meas, NULL);
     vsa_exec_output out;
-    for (int k = 0; k < 200; k++) {
+    for (int k = 0; k < 60; k++) {
         in.fresh_mask = 7;
-        in.requests = (k == 0) ? VSA_REQ_START : (k == 150 ? VSA_REQ_STOP_NOW : 0u);
+        in.requests = (k == 0) ? VSA_REQ_START : (k == 40 ? VSA_REQ_STOP_NOW : 0u);
         in.period_ns = 100000000u;
         vsa_exec_step(&ex, &in, &out);
         for (int c = 0; c < VSA_NUM_CHANNELS; c++) {

@@ -419,3 +419,29 @@ TEST(Exec, CountersOnlyGoUpAndConfigIsChecked)
     EXPECT_STREQ(vsa_mode_name(VSA_MODE_RUN), "RUN");
     EXPECT_STREQ(vsa_mode_name(99), "?");
 }
+
+TEST(Exec, RunsAtTheShortestAllowedPeriodWithoutSpeedFaults)
+{
+    // max|dphi/du| in the table is exact, so running at exactly the shortest
+    // period the speed limits allow never trips the speed check, and a period
+    // 0.5 % shorter is refused.
+    for (char which : {'A', 'B'}) {
+        Rig r(which, 0.0);
+        for (double &v : r.cfg.vmax) v = 6.0;
+        r.init();
+        uint64_t pmin = vsa_exec_min_period_ns(&r.table, r.cfg.vmax, r.cfg.tick_ns);
+        r.step(VSA_REQ_START, pmin * 995 / 1000);
+        EXPECT_EQ(r.out.reject_reason, VSA_EXEC_ERR_PERIOD_TOO_SHORT);
+        r.step(VSA_REQ_START, pmin);
+        EXPECT_EQ(r.out.accepted, VSA_REQ_START);
+        r.run_until(VSA_MODE_RUN, 100000);
+        double peak = 0;
+        for (int i = 0; i < 3 * int(pmin / 1000000) + 2000; i++) {
+            r.step();
+            ASSERT_EQ(r.out.faults, 0u) << "tick " << i;
+            for (int c = 0; c < 6; c++) peak = std::max(peak, std::fabs(r.out.vel[c]) / r.cfg.vmax[c]);
+        }
+        EXPECT_GT(peak, 0.99) << "some channel reaches its speed limit";
+        EXPECT_LE(peak, 1.0);
+    }
+}

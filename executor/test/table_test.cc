@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <random>
+#include <string>
 
 #include "test_paths.h"
 #include "vsa_crc32.h"
@@ -192,4 +194,75 @@ TEST(Hash, Fnv1a64KnownValues)
     EXPECT_EQ(vsa_fnv1a64("", 0), 0xcbf29ce484222325ull);
     EXPECT_EQ(vsa_fnv1a64("a", 1), 0xaf63dc4c8601ec8cull);
     EXPECT_EQ(vsa_fnv1a64("foobar", 6), 0x85944171f73967e8ull);
+}
+
+TEST(Writer, NonUniformRowsAndFileOutput)
+{
+    // rows need not be uniform: jittered phases, same error bound
+    std::mt19937_64 rng(3);
+    const size_t n = 1500;
+    std::vector<double> u(n), phi(n * 6);
+    for (size_t r = 0; r < n; r++) {
+        u[r] = (r == 0) ? 0.0 : (r + 1 == n ? 1.0 : (r + 0.4 * (double(rng() % 1000) / 1000.0 - 0.5)) / (n - 1));
+        double p[6], d[6];
+        path_eval('B', u[r], p, d);
+        for (int c = 0; c < 6; c++) phi[r * 6 + c] = p[c];
+    }
+    vsa_writer_params par;
+    vsa_writer_params_default(&par);
+    vsa_writer_report rep;
+    std::string path = ::testing::TempDir() + "vsa_writer_test.bin";
+    ASSERT_EQ(vsa_table_build_file(u.data(), phi.data(), n, &par, path.c_str(), &rep), VSA_WRITER_OK) << rep.message;
+    FILE *f = std::fopen(path.c_str(), "rb");
+    ASSERT_NE(f, nullptr);
+    std::vector<uint8_t> buf(rep.size_bytes + 1);
+    size_t got = std::fread(buf.data(), 1, buf.size(), f);
+    std::fclose(f);
+    std::remove(path.c_str());
+    ASSERT_EQ(got, rep.size_bytes);
+    vsa_table t;
+    ASSERT_EQ(vsa_table_open(&t, buf.data(), got, nullptr), VSA_TABLE_OK);
+    double worst = 0;
+    for (int i = 0; i < 50000; i++) {
+        double uu = (i + 0.77) / 50000, p[6], d[6], q[6];
+        path_eval('B', uu, p, d);
+        vsa_table_eval(&t, uu, q, nullptr);
+        for (int c = 0; c < 6; c++) worst = std::max(worst, std::fabs(q[c] - p[c]));
+    }
+    EXPECT_LE(worst, 1.001e-4);
+    // the unwritable path: an I/O error with the reason
+    EXPECT_EQ(vsa_table_build_file(u.data(), phi.data(), n, &par, "/nonexistent/dir/t.bin", &rep), VSA_WRITER_ERR_IO);
+    EXPECT_NE(std::strstr(rep.message, "/nonexistent/dir/t.bin"), nullptr);
+}
+
+TEST(PathCsv, ReadsThePlannersFormatAndRefusesOthers)
+{
+    std::string path = ::testing::TempDir() + "vsa_path_test.csv";
+    auto write = [&](const std::string &text) {
+        FILE *f = std::fopen(path.c_str(), "w");
+        std::fputs(text.c_str(), f);
+        std::fclose(f);
+    };
+    vsa_path p;
+    char err[256];
+    write(std::string(VSA_PATH_CSV_HEADER) + "\r\n0,1,2,3,4,5,6,7,8,9,10,11,12\n1,1,2,3,4,5,6,7,8,9,10,11,12.5\n");
+    ASSERT_EQ(vsa_path_csv_read(path.c_str(), &p, err, sizeof err), VSA_WRITER_OK) << err;
+    EXPECT_EQ(p.n, 2u);
+    EXPECT_EQ(p.t[1], 1.0);
+    EXPECT_EQ(p.q[5], 6.0);
+    EXPECT_EQ(p.phi[6 + 5], 12.5);
+    vsa_path_free(&p);
+    write("t,phi1\n0,1\n");
+    EXPECT_EQ(vsa_path_csv_read(path.c_str(), &p, err, sizeof err), VSA_WRITER_ERR_FORMAT);
+    write(std::string(VSA_PATH_CSV_HEADER) + "\n0,1,2,3,4,5,6,7,8,9,10,11\n");
+    EXPECT_EQ(vsa_path_csv_read(path.c_str(), &p, err, sizeof err), VSA_WRITER_ERR_FORMAT);
+    EXPECT_NE(std::strstr(err, ":2:"), nullptr) << err;
+    write(std::string(VSA_PATH_CSV_HEADER) + "\n0,1,2,3,4,5,6,7,8,9,10,11,nan\n");
+    EXPECT_EQ(vsa_path_csv_read(path.c_str(), &p, err, sizeof err), VSA_WRITER_ERR_NONFINITE);
+    write(std::string(VSA_PATH_CSV_HEADER) + "\n0,1,2,3,4,5,6,7,8,9,10,11,12,13\n");
+    EXPECT_EQ(vsa_path_csv_read(path.c_str(), &p, err, sizeof err), VSA_WRITER_ERR_FORMAT);
+    std::remove(path.c_str());
+    EXPECT_EQ(vsa_path_csv_read(path.c_str(), &p, err, sizeof err), VSA_WRITER_ERR_IO);
+    uint64_t h;
+    EXPECT_EQ(vsa_hash_file(path.c_str(), &h), -1);
 }
