@@ -1,0 +1,163 @@
+// The independent dynamic-programming certificate of PLANNER.md section 5
+// (issue 4, "Independent certificate").
+//
+// A dense DP over the whole feasible solution space, sharing no code with the
+// roadmap or the optimiser: it uses only the robot model (model.hpp), the task
+// (task.hpp) and the self-motion parameterisation (self_motion.hpp). It finds its
+// own twist alignments (roots of t_i x t_j along psi), its own coregular instants
+// (sign changes of r_i^T C_x r_k on the alignment, refined to ~1e-13 in t) and its
+// own feasible intervals (scan of limit_margin).
+//
+// Discretisation (per elbow branch, the branches are independent problems):
+//  - Time slices: t = 0, every coregular instant of the branch, and a uniform fill
+//    of every gap between them with steps <= 1/nt. t = 1 is slice 0 again.
+//  - States: at each slice, every feasible self-motion interval ("strip") is a
+//    polyline in actuator space phi = actuator(q) through samples spaced evenly in
+//    actuator arclength (spacing <= dphi, Euclidean norm, joint angles modulo
+//    2 pi). psi is only the parameter: near a twist alignment the strip is scanned
+//    in u = logit((psi - psi_a) / (psi_b - psi_a)), so slivers of width 1e-10 next
+//    to an alignment are found. At a coregular instant the feasible part of the
+//    compliance-only line (qc_i = s qc_c, qc_j = (1-s) qc_c / alpha^2, qc_k and qp
+//    fixed) is added as extra strips (split at its singular point).
+//  - Value: semi-Lagrangian DP. A state at slice k may move to ANY point of a
+//    connected strip polyline at slice k+1 (not only to samples), with the value
+//    linearly interpolated between samples and the step cost 0.5 |dphi|^2 / dt
+//    minimised in closed form on each polyline segment. This removes the sample
+//    quantisation that makes a sample-to-sample DP grow as dt shrinks (the jitter
+//    trap); with dphi = c dt the interpolation error is O(c^2 dt) and vanishes.
+//  - Edge rule (no spurious shortcuts): a state may move from strip S at slice k to
+//    strip S' at slice k+1 only if the two strips are connected, meaning
+//      (a) both are self-motion strips of the SAME open manifold (same elbow, same
+//          bounding pair of alignment cases) and their u-intervals overlap: the
+//          feasible region of the (t, u) plane is continuous in t, so overlapping
+//          intervals at consecutive slices belong to the same feasible component;
+//          two strips separated by an infeasible gap at both slices are never
+//          joined, however close they are in actuator space; or
+//      (b) one of them is a half of a compliance-only line at a coregular slice and
+//          the other a strip of one of the two manifolds that meet at that
+//          alignment, which passes within the edge bound of the line half's middle
+//          sample (so it really carries that half-line at the neighbouring time;
+//          the strip across the infeasible corner does not).
+//    Changing manifold is therefore possible only at coregular slices through the
+//    line, as the spec requires. Within connected strips, a state's reachable
+//    segments are the contiguous sample window around its nearest sample where
+//    |dphi|_inf <= B = max(vmax * dt, 3 dphi) (plus the bordering segments); B only
+//    bounds the speed, it never creates a connection.
+//  - Cyclic optimum: the shortest path from each start sample at t = 0 back to the
+//    same sample at t = 1, over all starts. Starts are tried in order of a lower
+//    bound (max of the free-end backward value and the free-start forward value),
+//    with a tube prune (forward + backward value above the best cyclic cost found);
+//    the search stops when the bound of the next start exceeds the best cost.
+//    `exhaustive` turns the pruning off (every start, full DP) for testing.
+//
+// The returned path visits the slice times; its configurations are exact
+// solutions of f(q) = x(t) (the polyline point's strip parameter is mapped back
+// onto the self-motion), strictly inside the limits. `cost` is recomputed from
+// those configurations as sum 0.5 |dphi|^2 / dt; `value` is the DP value (the two
+// differ by the polyline chord error, O(dphi^2)). Both are time-discretised costs:
+// for a fixed continuous path the discrete sum is below its integral (Jensen), so
+// the value approaches the continuous optimum from below as dt -> 0.
+//
+// Thread safety: certify() is reentrant; it runs the two elbow branches on up to
+// `threads` std::threads. No global state.
+#pragma once
+#include <array>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "vsaplan/model.hpp"
+#include "vsaplan/task.hpp"
+
+namespace vsaplan {
+
+/// Resolution and search settings of one certificate run.
+struct CertificateOptions {
+  int nt = 200;                        ///< uniform time steps: every step <= 1/nt
+  double dphi = 0.01;                  ///< actuator-space sample spacing (rad)
+  double vmax = 40.0;                  ///< speed bound of a step: |dphi|_inf <= max(vmax dt, 3 dphi)
+  std::string boundary = "periodic";   ///< periodic | free | fixed
+  Vec6 q_start = Vec6::Zero();         ///< fixed: start configuration (nearest t=0 sample is used)
+  Vec6 q_end = Vec6::Zero();           ///< fixed: end configuration (nearest t=1 sample is used)
+  int elbow = -1;                      ///< -1 both branches, else kElbowUp / kElbowDown only
+  int threads = 2;                     ///< worker threads (one per elbow branch at most)
+  bool exhaustive = false;             ///< periodic: try every start without pruning (slow; tests)
+};
+
+/// A coregular instant found by the certificate's own root finding.
+struct CertificateCoregular {
+  int elbow = 0;
+  int i = 0, j = 0, k = 0;  ///< aligned twists t_j = alpha t_i (0-based), third joint k
+  double alpha = 0;
+  double t = 0;             ///< instant, |r_i^T C_x r_k| ~ 0 there
+  double psi = 0;           ///< alignment orientation at t
+  bool line_feasible = false;
+  double s_lo = 0, s_hi = 0, s_sing = 0;  ///< feasible line range and singular point
+};
+
+/// Best path of one elbow branch.
+struct CertificatePath {
+  int elbow = 0;
+  bool found = false;               ///< false: no feasible path for the boundary condition
+  double cost = 0;                  ///< recomputed from q: sum 0.5 |dphi|^2 / dt
+  double value = 0;                 ///< DP value
+  std::vector<double> t;            ///< slice times, t.front() = 0, t.back() = 1
+  std::vector<Vec6> q;              ///< configuration at each t (periodic: back() == front())
+  std::array<int, 3> winding{{0, 0, 0}};  ///< whole turns of qp1..3 over the path
+  int starts_tried = 0;             ///< periodic: start samples whose cyclic DP was run
+  long nodes = 0, edges = 0;        ///< samples; segment evaluations per DP pass
+  int slices = 0;
+  double time_s = 0;
+};
+
+/// Result of one certificate run: the best over the branches searched, and each branch.
+struct CertificateResult {
+  bool found = false;
+  double cost = 0;                  ///< best branch's cost (= per_elbow[elbow].cost)
+  double value = 0;                 ///< best branch's DP value
+  int elbow = -1;                   ///< best branch (kElbowUp / kElbowDown), -1 if none
+  std::vector<double> t;            ///< best branch's path
+  std::vector<Vec6> q;
+  std::array<int, 3> winding{{0, 0, 0}};
+  double time_s = 0;                ///< wall time of this run
+  long nodes = 0, edges = 0;        ///< totals over branches
+  int nt = 0;
+  double dphi = 0;
+  std::vector<CertificatePath> per_elbow;          ///< indexed by elbow; found=false if not searched
+  std::vector<CertificateCoregular> coregular;     ///< both branches, sorted by elbow then t
+};
+
+using CertificateProgress = std::function<void(const std::string&)>;
+
+/// Coregular instants of one elbow branch by the certificate's own search: a scan
+/// of t on `nt_scan` points of r_i^T C_x r_k on each tracked alignment (t_j =
+/// alpha t_i, third k), refined by bisection to ~1e-13 in t; with their
+/// compliance-only line. Linear in nt_scan; a pair of sign changes closer than
+/// 1/nt_scan on the same alignment curve is missed.
+std::vector<CertificateCoregular> certificate_coregular(const Robot& r, const Task& task, int elbow,
+                                                        int nt_scan = 2000);
+
+/// Runs the certificate at one resolution. Requires nt >= 4, dphi > 0, vmax > 0,
+/// boundary one of periodic | free | fixed (else throws std::invalid_argument).
+/// Never throws for a task without a solution: found = false then. Time and memory
+/// grow like nt * (strip length / dphi) * (B / dphi). `progress` (may be empty) gets
+/// one line per phase.
+CertificateResult certify(const Robot& r, const Task& task, const CertificateOptions& opt,
+                          const CertificateProgress& progress = {});
+
+/// The three standard resolutions, coarse to fine: nt = base_nt * {1, 2, 4} with
+/// dphi = c / nt (dphi proportional to dt; default c = 2 rad, i.e. dphi = 0.01 at
+/// nt = 200). Other fields of `base` (boundary, vmax, elbow, threads) are kept.
+std::vector<CertificateOptions> certificate_resolutions(const CertificateOptions& base = {},
+                                                        int base_nt = 100, double c = 2.0);
+
+/// Runs certify() at each of `resolutions` (see certificate_resolutions()).
+std::vector<CertificateResult> certify_resolutions(const Robot& r, const Task& task,
+                                                   const std::vector<CertificateOptions>& resolutions,
+                                                   const CertificateProgress& progress = {});
+
+/// Cost sum 0.5 |dphi|^2 / dt of a path given at times t (joint angles modulo 2 pi),
+/// the quantity CertificatePath::cost reports. Requires t.size() == q.size().
+double certificate_path_cost(const Robot& r, const std::vector<double>& t, const std::vector<Vec6>& q);
+
+}  // namespace vsaplan
