@@ -33,8 +33,10 @@ extern "C" {
 #define VSA_TWO_PI 6.28318530717958647692
 
 /* Index i of the segment holding phase32 (Q0.32): the largest i with
- * u_i <= phase32. Binary search: at most ceil(log2(VSA_MAX_KNOTS)) + 1
- * iterations, independent of the phase. Requires a validated table. */
+ * u_i <= phase32. The reader's uniform-cell index (VSA_INDEX_BITS) gives the
+ * knots of phase32's cell; a binary search among them follows: at most
+ * ceil(log2(VSA_MAX_KNOTS)) + 1 iterations, in practice one or two (a few knots
+ * per cell). Never a linear scan. Requires a validated table. */
 uint32_t vsa_table_segment(const vsa_table *table, uint32_t phase32);
 
 /* Evaluate all channels at phase q (Q0.64: u = q / 2^64, so every phase in
