@@ -50,30 +50,28 @@ struct Linear {
     size_t bytes() const { return a.size() * sizeof(double); }
 };
 
-double max_error_linear(const Linear &L, char which)
+// Max |approximation - analytic path| over all channels on a dense grid.
+template <class Eval> double max_error(char which, Eval &&eval)
 {
     double worst = 0;
     const int M = 200003;
     for (int i = 0; i < M; i++) {
         double u = (i + 0.5) / M, p[6], d[6], q[6], dq[6];
         path_eval(which, u, p, d);
-        L.eval(u, q, dq);
+        eval(u, q, dq);
         for (int c = 0; c < 6; c++) worst = std::max(worst, std::fabs(q[c] - p[c]));
     }
     return worst;
 }
 
+double max_error_linear(const Linear &L, char which)
+{
+    return max_error(which, [&L](double u, double *q, double *dq) { L.eval(u, q, dq); });
+}
+
 double max_error_table(const vsa_table &t, char which)
 {
-    double worst = 0;
-    const int M = 200003;
-    for (int i = 0; i < M; i++) {
-        double u = (i + 0.5) / M, p[6], d[6], q[6], dq[6];
-        path_eval(which, u, p, d);
-        vsa_table_eval(&t, u, q, dq);
-        for (int c = 0; c < 6; c++) worst = std::max(worst, std::fabs(q[c] - p[c]));
-    }
-    return worst;
+    return max_error(which, [&t](double u, double *q, double *dq) { vsa_table_eval(&t, u, q, dq); });
 }
 
 volatile double g_sink;

@@ -220,8 +220,8 @@ static double segment_error(const spline *s, const grid *gr, uint64_t a, uint64_
  * limit. Returns the count or 0 when more than max_knots would be needed. */
 static uint32_t select_knots(const spline *s, const grid *gr, double limit, uint32_t max_knots, uint64_t **out)
 {
-    size_t cap = 64, n = 8;
-    uint64_t *k = malloc((cap + 1) * sizeof *k);
+    size_t n = 8;
+    uint64_t *k = malloc((n + 1) * sizeof *k);
     if (!k) return 0;
     for (size_t i = 0; i <= n; i++) k[i] = (uint64_t)i << 29; /* k[n] = 2^32 sentinel */
     for (;;) {
@@ -243,7 +243,6 @@ static uint32_t select_knots(const spline *s, const grid *gr, double limit, uint
         free(k);
         k = nk;
         n = m;
-        cap = 2 * n + 1;
         if (splits == 0) break;
         if (n > max_knots * 2u) {
             free(k);
@@ -259,7 +258,6 @@ static uint32_t select_knots(const spline *s, const grid *gr, double limit, uint
     }
     k[w] = (uint64_t)1 << 32;
     n = w;
-    (void)cap;
     while (n < VSA_MIN_KNOTS) { /* keep the minimum count: halve the longest segment */
         size_t best = 0;
         for (size_t i = 1; i < n; i++)

@@ -373,8 +373,8 @@ static int cmd_plot(int argc, char **argv)
         for (int c = 0; c < 6; c++) fprintf(f, ",%.10g", d[c]);
         fprintf(f, "\n");
     }
-    /* knot phases as a comment-free second file would be overkill: pass them inline */
     fclose(f);
+    /* the knots, for the dots on the plot */
     char knots[] = "/tmp/vsatable-knots-XXXXXX";
     int kfd = mkstemp(knots);
     if (kfd >= 0) {
