@@ -5,10 +5,10 @@ VSAFW := $(BIN)/vsafw
 
 $(OBJ)/fw/vsafw.o: firmware_sim/vsafw.c $(RT_CAN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -c $< -o $@
+	$(CC) $(CFLAGS) -pthread -c $< -o $@
 
 $(VSAFW): $(OBJ)/fw/vsafw.o $(RT_CAN_LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -o $@ $^
+	$(CC) $(CFLAGS) -pthread -o $@ $^
 
 ALL_TARGETS += $(VSAFW)

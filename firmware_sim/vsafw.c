@@ -17,10 +17,13 @@
 #include <errno.h>
 #include <getopt.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <time.h>
 
 #define NJ 3
@@ -46,6 +49,7 @@ typedef struct {
     /* fault injection */
     double silence_after;   /* <0 never */
     double fault_at;        /* <0 never */
+    double fault_until;     /* the flag clears at this time (<0: never) */
     double drop;            /* probability of dropping each FB/HB */
     double delay_s;
 } joint;
@@ -177,7 +181,8 @@ static void integrate(double t0, double t1)
     }
     for (unsigned jj = 0; jj < NJ; ++jj) {
         joint *J = &S.j[jj];
-        if (J->fault_at >= 0 && t1 >= J->fault_at && !(J->latched & VSA_PROTO_FAULT_FLAG))
+        if (J->fault_at >= 0 && t1 >= J->fault_at && (J->fault_until < 0 || t1 < J->fault_until) &&
+            !(J->latched & VSA_PROTO_FAULT_FLAG))
             raise_fault(jj, VSA_PROTO_FAULT_FLAG);
         if (J->state == VSA_PROTO_JS_ENABLED) {
             for (int k = 0; k < 2; ++k) {
@@ -225,7 +230,8 @@ static void on_sync(const vsa_proto_sync *y, double t)
             if (req == VSA_PROTO_REQ_DISABLE) { set_state(jj, VSA_PROTO_JS_DISABLED); hold_still(jj); }
             break;
         case VSA_PROTO_JS_FAULT:
-            if (req == VSA_PROTO_REQ_RESET && !(J->fault_at >= 0 && t >= J->fault_at)) {
+            if (req == VSA_PROTO_REQ_RESET &&
+                !(J->fault_at >= 0 && t >= J->fault_at && (J->fault_until < 0 || t < J->fault_until))) {
                 J->latched = 0;
                 set_state(jj, VSA_PROTO_JS_DISABLED);
                 hold_still(jj);
@@ -302,13 +308,16 @@ static void usage(FILE *o)
 "  --cmd-rate HZ         expected SYNC rate, sets the 10-period SYNC timeout (default 500)\n"
 "  --hb-rate HZ          heartbeat rate (default 10)\n"
 "  --seed N              random seed for --drop (default 1)\n"
+"  --no-rt               do not ask for SCHED_FIFO (priority 70) and mlockall; without\n"
+"                        them a loaded host can delay feedback beyond the executor's watchdog\n"
 "fault injection (J = joint 1..3; without @J: all joints):\n"
 "  --drop P[@J]          drop each feedback/heartbeat frame with probability P\n"
 "  --delay MS[@J]        delay feedback/heartbeat frames by MS milliseconds\n"
 "  --faults-after T      --drop and --delay start T seconds after start (default 0)\n"
 "  --silence-after S[@J] the controller goes silent (sends nothing, ignores the bus) after S s\n"
 "  --stuck CH[:T]        actuator channel CH (1..6) stops moving at T s (default 0)\n"
-"  --fault-flag J[:T]    joint J raises its fault flag at T s (default 0), for good\n"
+"  --fault-flag J[:T[:D]] joint J raises its fault flag at T s (default 0) for D s (default: for good);\n"
+"                        the latched FAULT then needs a RESET (the executor's resume)\n"
 "examples:\n"
 "  vsafw --can vcan0\n"
 "  vsafw --can loop:bus0 --duration 10 --init 0.1,0.2,0.3,0,0,0\n"
@@ -343,11 +352,12 @@ int main(int argc, char **argv)
 {
     const char *spec = NULL;
     double speed = 10.0, cmd_rate = 500, hb_rate = 10;
+    int rt = 1;
     S.tau = 0.005; S.follow_limit = 0.3; S.duration = -1; S.rng = 1; S.boot_time = 0.05;
     for (unsigned c = 0; c < NCH; ++c) { S.a[c].pmin = -1e6; S.a[c].pmax = 1e6; S.a[c].stuck_at = -1; }
-    for (unsigned jj = 0; jj < NJ; ++jj) { S.j[jj].silence_after = -1; S.j[jj].fault_at = -1; }
+    for (unsigned jj = 0; jj < NJ; ++jj) { S.j[jj].silence_after = -1; S.j[jj].fault_at = -1; S.j[jj].fault_until = -1; }
     enum { O_CAN = 1, O_DUR, O_INIT, O_SPEED, O_PLIM, O_LAG, O_FOLLOW, O_CMDRATE, O_HBRATE, O_SEED,
-           O_DROP, O_DELAY, O_SILENCE, O_STUCK, O_FAULT, O_FAFTER, O_HELP };
+           O_DROP, O_DELAY, O_SILENCE, O_STUCK, O_FAULT, O_FAFTER, O_NORT, O_HELP };
     static const struct option opts[] = {
         {"can", required_argument, 0, O_CAN}, {"duration", required_argument, 0, O_DUR},
         {"init", required_argument, 0, O_INIT}, {"speed-limit", required_argument, 0, O_SPEED},
@@ -356,7 +366,8 @@ int main(int argc, char **argv)
         {"hb-rate", required_argument, 0, O_HBRATE}, {"seed", required_argument, 0, O_SEED},
         {"drop", required_argument, 0, O_DROP}, {"delay", required_argument, 0, O_DELAY},
         {"silence-after", required_argument, 0, O_SILENCE}, {"stuck", required_argument, 0, O_STUCK},
-        {"fault-flag", required_argument, 0, O_FAULT}, {"faults-after", required_argument, 0, O_FAFTER}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
+        {"fault-flag", required_argument, 0, O_FAULT}, {"faults-after", required_argument, 0, O_FAFTER},
+        {"no-rt", no_argument, 0, O_NORT}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
     int o;
     double init[NCH] = {0};
     while ((o = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
@@ -383,6 +394,7 @@ int main(int argc, char **argv)
             S.a[ch - 1].pmin = lo; S.a[ch - 1].pmax = hi;
             break;
         }
+        case O_NORT: rt = 0; break;
         case O_FAFTER: if (parse_double(optarg, &S.faults_after) || S.faults_after < 0) goto bad; break;
         case O_LAG: if (parse_double(optarg, &S.tau) || !(S.tau > 0)) goto bad; break;
         case O_FOLLOW: if (parse_double(optarg, &S.follow_limit) || !(S.follow_limit > 0)) goto bad; break;
@@ -402,10 +414,12 @@ int main(int argc, char **argv)
             break;
         case O_STUCK: case O_FAULT: {
             int n; t = 0;
-            int k = sscanf(optarg, "%d:%lf", &n, &t);
-            if (k < 1 || t < 0) goto bad;
-            if (o == O_STUCK) { if (n < 1 || n > 6) goto bad; S.a[n - 1].stuck_at = t; }
-            else { if (n < 1 || n > 3) goto bad; S.j[n - 1].fault_at = t; }
+            double dur = -1;
+            char tail;
+            int k = sscanf(optarg, "%d:%lf:%lf%c", &n, &t, &dur, &tail);
+            if (k < 1 || k > 3 || t < 0 || (k == 3 && !(dur > 0))) goto bad;
+            if (o == O_STUCK) { if (n < 1 || n > 6 || k == 3) goto bad; S.a[n - 1].stuck_at = t; }
+            else { if (n < 1 || n > 3) goto bad; S.j[n - 1].fault_at = t; S.j[n - 1].fault_until = k == 3 ? t + dur : -1; }
             break;
         }
         case O_HELP: case 'h': usage(stdout); return 0;
@@ -432,6 +446,12 @@ int main(int argc, char **argv)
     if (rc < 0) { fprintf(stderr, "vsafw: %s\n", err); return 1; }
     signal(SIGINT, on_sig);
     signal(SIGTERM, on_sig);
+    if (rt) {
+        struct sched_param sp = {.sched_priority = 70};
+        int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+        if (e) fprintf(stderr, "vsafw: note: SCHED_FIFO not permitted (%s): normal scheduling (--no-rt to silence)\n", strerror(e));
+        else if (mlockall(MCL_CURRENT | MCL_FUTURE)) fprintf(stderr, "vsafw: note: mlockall: %s\n", strerror(errno));
+    }
 
     double t0 = now_s(), last = 0, next_hb = 0;
     while (!stop_flag) {

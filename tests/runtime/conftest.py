@@ -104,12 +104,12 @@ class LoopNode:
         """All frames received within duration seconds, as (t_monotonic, id, data)."""
         out, end = [], time.monotonic() + duration
         while True:
-            left = end - time.monotonic()
-            if left <= 0:
-                return out
+            left = max(0.0, end - time.monotonic())
             f = self.recv(left)
             if f:
                 out.append((time.monotonic(), f[0], f[1]))
+            elif left <= 0:
+                return out
 
     def close(self):
         self.sock.close()

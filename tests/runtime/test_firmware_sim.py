@@ -77,7 +77,11 @@ def fw(dbc):
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         procs.append(p)
         execs.append(e)
-        time.sleep(0.2)   # BOOT -> DISABLED (50 ms) and socket bound
+        # BOOT -> DISABLED (50 ms), socket bound; read what came meanwhile (heartbeats):
+        # a loop-bus node's queue holds only 10 frames (net.unix.max_dgram_qlen)
+        for _ in range(4):
+            time.sleep(0.05)
+            e.collect(0.0)
         return e, p
 
     yield start

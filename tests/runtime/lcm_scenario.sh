@@ -1,0 +1,68 @@
+#!/bin/sh
+# LCM scenarios for test_runtime_lcm.py, run inside a private network namespace
+# (ENVIRONMENT.md) with only loopback: vsaexec and vsafw on the user-space
+# loopback bus, lcm-logger recording, rtctl sending control messages.
+# usage: lcm_scenario.sh OUTDIR BIN RTCTL NOMINAL BUMP OFFSET CORRUPT
+set -u
+OUT=$1 BIN=$2 RTCTL=$3 NOMINAL=$4 BUMP=$5 OFFSET=$6 CORRUPT=$7
+LCM='udpm://239.255.76.67:7667?ttl=0'
+mkdir -p "$OUT"
+: > "$OUT/steps.env"
+step() {  # step NAME CMD...
+    n=$1; shift
+    "$@" > "$OUT/$n.txt" 2>&1
+    echo "${n}_rc=$?" >> "$OUT/steps.env"
+}
+C="$RTCTL --lcm $LCM --name rt1 --timeout 15"
+lcm-logger -q -f --lcm-url="$LCM" "$OUT/lcm.log" > "$OUT/logger.txt" 2>&1 &
+LOGGER=$!
+sleep 0.3
+
+# A: control messages, accepted and rejected; hot swap; hold and resume
+"$BIN/vsafw" --can loop:lcmA --duration 60 > "$OUT/fwA.txt" 2>&1 &
+FW=$!
+sleep 0.2
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmA --lcm "$LCM" --name rt1 --period 0.5 > "$OUT/execA.txt" 2> "$OUT/execA.err" &
+EX=$!
+step run $C wait --mode RUN --cycle-ge 1
+step before $C state
+step period_ok $C send period 0.7
+step period_short $C send period 0.01
+step stale_id $C send hold --run-id 5
+step wrong_target $C send hold --target other
+step unknown $C send 42
+step garbage $C garbage
+step swap_ok $C send swap 0 "$BUMP"
+step swapped $C wait --swaps-ge 1
+step swap_offset $C send swap 0 "$OFFSET"
+step swap_corrupt $C send swap 0 "$CORRUPT"
+step hold $C send hold
+step held $C wait --mode HOLD
+step resume $C send resume
+step rerun $C wait --mode RUN
+step stop $C send stop
+step stopped $C wait --mode STOPPED
+step final $C state
+kill -TERM $EX; wait $EX; echo "execA_exit=$?" >> "$OUT/steps.env"
+kill -TERM $FW; wait $FW
+
+# B: a joint fault (flag for 1 s) -> HOLD; resume resets the controller and runs again
+"$BIN/vsafw" --can loop:lcmB --duration 60 --fault-flag 2:2.5:1 > "$OUT/fwB.txt" 2>&1 &
+FW=$!
+sleep 0.2
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmB --lcm "$LCM" --name rt1 --period 0.5 > "$OUT/execB.txt" 2> "$OUT/execB.err" &
+EX=$!
+step b_hold $C wait --mode HOLD
+step b_resume_early $C send resume
+sleep 1.5
+step b_resume $C send resume
+step b_rerun $C wait --mode RUN
+kill -TERM $EX; wait $EX; echo "execB_exit=$?" >> "$OUT/steps.env"
+kill -TERM $FW; wait $FW
+
+# C: a URL that raises the TTL is warned about
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmC --lcm 'udpm://239.255.76.67:7667?ttl=1' --name rtc \
+    --duration 0.3 > "$OUT/execC.txt" 2>&1
+sleep 0.5
+kill -INT $LOGGER; wait $LOGGER
+echo done >> "$OUT/steps.env"

@@ -1,0 +1,130 @@
+"""vsaexec over LCM, in a private network namespace with only loopback
+(ENVIRONMENT.md): state publishing, control messages accepted and rejected
+(malformed, unknown, out of range, wrong target, stale run id), hot swap, hold
+and resume (also after a joint fault), recorded with lcm-logger and the log
+decoded with the project's types. Spec: SYSTEM.md "LCM"; issue 6; issue 7
+(run id, --name, TTL 0)."""
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+import lcmlog
+from conftest import BIN, BUILD, RTCTL
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, str(BUILD / "lcmgen" / "python"))
+MODE = {n: i for i, n in enumerate(["INIT", "WAIT_FEEDBACK", "READY", "RAMP_IN", "RUN", "STOPPING", "STOPPED",
+                                    "HOLD", "FAULT"])}
+NETNS = "ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo; "
+
+
+@pytest.fixture(scope="module")
+def out(tables, tmp_path_factory):
+    if shutil.which("unshare") is None or shutil.which("lcm-logger") is None:
+        pytest.skip("needs unshare and lcm-logger")
+    if subprocess.run(["unshare", "-n", "true"], capture_output=True).returncode != 0:
+        pytest.skip("cannot create a network namespace here (needs root or user namespaces)")
+    d = tmp_path_factory.mktemp("lcm")
+    args = [str(d), str(BIN), str(RTCTL), str(tables["nominal"]), str(tables["bump"]), str(tables["offset"]),
+            str(tables["corrupt"])]
+    cmd = NETNS + "sh " + os.path.join(HERE, "lcm_scenario.sh") + " " + " ".join(args)
+    r = subprocess.run(["unshare", "-n", "sh", "-c", cmd], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return d
+
+
+def steps(d):
+    res = {}
+    for line in (d / "steps.env").read_text().splitlines():
+        if "=" in line:
+            k, v = line.split("=", 1)
+            res[k] = int(v)
+    return res
+
+
+def text(d, n):
+    return (d / (n + ".txt")).read_text()
+
+
+def decoded(d):
+    from vsa import can_command_t, can_feedback_t, control_reply_t, control_t, exec_state_t
+    types = {"state": exec_state_t, "cmd": can_command_t, "fb": can_feedback_t,
+             "control": control_t, "control_reply": control_reply_t}
+    msgs, undecodable = {}, []
+    for ts, ch, data in lcmlog.events(str(d / "lcm.log")):
+        name, _, kind = ch.partition(".")
+        if ch == "LCM_SELF_TEST":   # liblcm's own udpm self test
+            continue
+        try:
+            m = types[kind].decode(data)
+        except Exception:
+            undecodable.append(ch)
+            continue
+        msgs.setdefault(ch, []).append((ts, m))
+    return msgs, undecodable
+
+
+def test_control_messages_accepted_and_rejected(out):
+    st = steps(out)
+    expect = {"run": 0, "period_ok": 0, "period_short": 1, "stale_id": 1, "wrong_target": 1, "unknown": 1,
+              "garbage": 1, "swap_ok": 0, "swapped": 0, "swap_offset": 1, "swap_corrupt": 1, "hold": 0,
+              "held": 0, "resume": 0, "rerun": 0, "stop": 0, "stopped": 0}
+    got = {k: st.get(k + "_rc") for k in expect}
+    assert got == expect, {k: text(out, k) for k in expect if got[k] != expect[k]}
+    assert "stale or wrong run_id" in text(out, "stale_id")
+    assert "wrong target" in text(out, "wrong_target")
+    assert "unknown command" in text(out, "unknown")
+    assert "malformed" in text(out, "garbage") and "command=-1" in text(out, "garbage")
+    assert "too short" in text(out, "period_short")
+    assert "not continuous" in text(out, "swap_offset")
+    assert "refused" in text(out, "swap_corrupt")
+    final = dict(kv.split("=", 1) for kv in text(out, "final").split()[1:] if "=" in kv)
+    assert int(final["ctrl_rejected"]) == 7 and int(final["ctrl_accepted"]) == 5, final
+    assert int(final["table_swaps"]) == 1 and int(final["table_swaps_refused"]) == 2, final
+    before = dict(kv.split("=", 1) for kv in text(out, "before").split()[1:] if "=" in kv)
+    assert before["table_crc"] != final["table_crc"], "the swapped-in table runs"
+    assert st["execA_exit"] == 0, (out / "execA.err").read_text()
+
+
+def test_log_decodes_and_shows_the_run(out):
+    msgs, undecodable = decoded(out)
+    assert undecodable == ["rt1.control"], "only the deliberately malformed control message: %r" % undecodable
+    for ch in ("rt1.state", "rt1.cmd", "rt1.fb", "rt1.control", "rt1.control_reply"):
+        assert ch in msgs, sorted(msgs)
+    states = [m for _t, m in msgs["rt1.state"]]
+    run_ids = {m.run_id for m in states}
+    assert len(run_ids) >= 2   # two executor processes (scenarios A and B), one run id each
+    a = [m for m in states if m.run_id == states[0].run_id]
+    modes = [m.mode for m in a]
+    seq = [x for i, x in enumerate(modes) if i == 0 or modes[i - 1] != x]
+    want = [MODE[n] for n in ("WAIT_FEEDBACK", "RAMP_IN", "RUN", "HOLD", "RAMP_IN", "RUN", "STOPPING", "STOPPED")]
+    it = iter(seq)
+    assert all(w in it for w in want), seq   # in this order
+    assert {round(m.period_target_s, 6) for m in a} >= {0.5, 0.7}
+    held = [m for m in a if m.mode == MODE["HOLD"]]
+    assert held and all(m.fault_bits & 512 for m in held), "an operator hold is reported as HOLD_REQUEST"
+    run = [m for m in a if m.mode == MODE["RUN"] and m.cycle >= 1]
+    assert max(max(abs(e) for e in m.track_err) for m in run) < 0.05
+    assert all(m.name == "rt1" for m in a)
+    replies = [m for _t, m in msgs["rt1.control_reply"] if m.run_id == states[0].run_id]
+    assert sum(1 for r in replies if not r.accepted) == 7
+    # the command messages carry what went on the bus
+    cmds = [m for _t, m in msgs["rt1.cmd"]]
+    assert any(m.enable == 0b010101 for m in cmds), "ENABLE requested for all joints"
+
+
+def test_resume_after_a_joint_fault_resets_the_controller(out):
+    st = steps(out)
+    assert st["b_hold_rc"] == 0, text(out, "b_hold")
+    assert "fault_bits=0x2" in text(out, "b_hold")
+    assert st["b_resume_early_rc"] == 1, "resume refused while the joint's fault persists: " + text(out, "b_resume_early")
+    assert st["b_resume_rc"] == 0, text(out, "b_resume")
+    assert st["b_rerun_rc"] == 0 and "fault_bits=0x0" in text(out, "b_rerun")
+
+
+def test_ttl_above_zero_is_warned_about(out):
+    t = text(out, "execC")
+    assert "WARNING" in t and "ttl=1" in t
