@@ -207,8 +207,9 @@ static inline uint64_t vsa_le64(const uint8_t *p)
 /* Two's-complement reinterpretation, defined for every bit pattern. */
 static inline int32_t vsa_le32s(const uint8_t *p)
 {
-    uint32_t u = vsa_le32(p);
-    return (u & 0x80000000u) ? (int32_t)(u - 0x80000000u) - (int32_t)0x7FFFFFFF - 1 : (int32_t)u;
+    /* u - 2^32 * sign bit is within int32 range, so the conversion is defined */
+    const uint32_t u = vsa_le32(p);
+    return (int32_t)((int64_t)u - (int64_t)((uint64_t)(u >> 31) << 32));
 }
 double vsa_le_f64(const uint8_t *p); /* IEEE-754 binary64, little-endian */
 void vsa_put_le16(uint8_t *p, uint16_t v);
