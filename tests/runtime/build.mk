@@ -25,3 +25,9 @@ test-runtime: $(RT_TEST_OBJ)/proto_tool $(RT_TEST_DEPS)
 	$(PY) -m pytest -q tests/runtime
 
 TEST_TARGETS += test-runtime
+
+# Loop timing against cyclictest, side by side (BENCH_S seconds, default 30).
+.PHONY: bench-runtime
+bench-runtime: $(RT_TEST_DEPS)
+	$(PY) tests/runtime/bench_loop.py
+BENCH_TARGETS += bench-runtime

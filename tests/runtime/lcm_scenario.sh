@@ -19,6 +19,8 @@ LOGGER=$!
 sleep 0.3
 
 # A: control messages, accepted and rejected; hot swap; hold and resume
+"$BIN/vsacan" dump loop:lcmA > "$OUT/busA.log" &
+DUMP=$!
 "$BIN/vsafw" --can loop:lcmA --duration 60 > "$OUT/fwA.txt" 2>&1 &
 FW=$!
 sleep 0.2
@@ -45,6 +47,7 @@ step stopped $C wait --mode STOPPED
 step final $C state
 kill -TERM $EX; wait $EX; echo "execA_exit=$?" >> "$OUT/steps.env"
 kill -TERM $FW; wait $FW
+kill -TERM $DUMP; wait $DUMP
 
 # B: a joint fault (flag for 1 s) -> HOLD; resume resets the controller and runs again
 "$BIN/vsafw" --can loop:lcmB --duration 60 --fault-flag 2:2.5:1 > "$OUT/fwB.txt" 2>&1 &

@@ -128,3 +128,42 @@ def test_resume_after_a_joint_fault_resets_the_controller(out):
 def test_ttl_above_zero_is_warned_about(out):
     t = text(out, "execC")
     assert "WARNING" in t and "ttl=1" in t
+
+
+def test_period_change_and_swap_without_a_jump_on_the_bus(out, dbc):
+    """The bus of scenario A (period 0.5 -> 0.7 s, hot swap, hold, resume, stop),
+    decoded with cantools: consecutive command periods never move a channel by more
+    than vmax * 2 ms, and the commanded speed changes by a bounded step, except into
+    HOLD (speed set to 0 at once, by design) and where the loop caught up overruns."""
+    import re
+    import numpy as np
+    log = re.compile(r"^\((\d+\.\d+)\) \S+ ([0-9A-F]{3,8})#([0-9A-F]*)$")
+    per, cur = [], {}
+    for line in (out / "busA.log").read_text().splitlines():
+        m = log.match(line)
+        assert m, line
+        fid, data = int(m.group(2), 16), bytes.fromhex(m.group(3))
+        if 0x101 <= fid <= 0x103:
+            cur[fid - 0x101] = dbc.decode_message(fid, data, decode_choices=False)
+        elif fid == 0x080:
+            s = dbc.decode_message(fid, data, decode_choices=False)
+            if len(cur) == 3:
+                pos = [cur[j]["pos_primary"] for j in range(3)] + [cur[j]["pos_vsa"] for j in range(3)]
+                vel = [cur[j]["vel_primary"] for j in range(3)] + [cur[j]["vel_vsa"] for j in range(3)]
+                per.append((s["seq"], np.array(pos), np.array(vel)))
+            cur = {}
+    assert len(per) > 1000
+    dpos, dvel = [], []
+    for (s0, p0, v0), (s1, p1, v1) in zip(per, per[1:]):
+        if (s1 - s0) % 256 != 1:
+            continue
+        dpos.append(np.abs((p1 - p0 + np.pi) % (2 * np.pi) - np.pi).max())
+        if np.any(v1 != 0) or np.all(v0 == 0):   # not the step into HOLD
+            dvel.append(np.abs(v1 - v0).max())
+    final = dict(kv.split("=", 1) for kv in text(out, "final").split()[1:] if "=" in kv)
+    over = int(final["overruns"])
+    big_pos = sum(1 for x in dpos if x > 10.0 * 0.002 * 1.001)
+    big_vel = sum(1 for x in dvel if x > 0.5)
+    print("scenario A bus: %d command periods, max position step %.4g rad, max speed step %.4g rad/s, "
+          "overruns %d" % (len(per), max(dpos), max(dvel), over))
+    assert big_pos <= over and big_vel <= over
