@@ -143,8 +143,10 @@ class PathSampler:
         """The phase whose wrapped path point is nearest pos (6 wrapped angles);
         returns (u, max abs channel difference)."""
         import numpy as np
-        ug = np.arange(grid) / grid
-        p = self(ug)
+        if getattr(self, "_grid", None) is None or len(self._grid[0]) != grid:
+            ug = np.arange(grid) / grid
+            self._grid = (ug, self(ug))
+        ug, p = self._grid
         d = np.abs((p - np.asarray(pos) + np.pi) % (2 * np.pi) - np.pi).max(axis=1)
         i = int(d.argmin())
         # refine around the best grid point

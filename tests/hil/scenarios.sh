@@ -11,9 +11,22 @@ IN=$HIL_IN
 OUT=$HIL_OUT
 LCM='udpm://239.255.76.67:7667?ttl=0'
 NAME=vsa
-# The executor's run options common to every scenario; --period 1 s cycles.
-EXEC_COMMON="--can $IF --lcm $LCM --name $NAME --rate 1000"
+# Rates: the emulated VM (TCG, on a shared 2-core host) cannot hold a 1 kHz loop
+# with commands at 500 Hz (measured: half the ticks overrun, 68 ms latencies, the
+# joints' 20 ms SYNC timeout trips). The scenarios run the same protocol at
+# 250 Hz / 125 Hz (2 loop ticks per command period, as by default); override with
+# HIL_RATE and HIL_CMD_RATE. The watchdog stays 50 ticks (200 ms at 250 Hz).
+RATE=${HIL_RATE:-250}
+CMD_RATE=${HIL_CMD_RATE:-125}
+WATCHDOG_MS=$((50 * 1000 / RATE))
+EXEC_COMMON="--can $IF --lcm $LCM --name $NAME --rate $RATE --cmd-rate $CMD_RATE --watchdog-ms $WATCHDOG_MS"
+# The joint controllers' SYNC timeout is 10 command periods of the rate vsafw is
+# told (--cmd-rate): stalls of the emulated VM of up to 150 ms were measured on a
+# loaded host, so the firmware is told 25 Hz (a 400 ms timeout) while it is sent
+# 125 Hz; the executor's own watchdog (50 ticks) is unchanged.
+FW_COMMON="--can $IF --cmd-rate ${HIL_FW_CMD_RATE:-25}"
 PERIOD=1.0
+echo "rates: loop $RATE Hz, commands $CMD_RATE Hz, watchdog $WATCHDOG_MS ms" > "$OUT/config.txt"
 W=60   # generous wall-clock limit for any one wait in the emulated VM, seconds
 
 D=
@@ -42,9 +55,13 @@ begin() {
     : > "$D/steps.env"
     PIDS=
     echo "== $1"
-    bg "$D/lcm-logger.txt" lcm-logger -q -f -l "$LCM" "$D/lcm.log"
-    LOGGER=$LAST
+    # logs go to RAM first (writes over 9p in the emulated VM are slow), copied at the end
+    T=/tmp/hil-$1
+    rm -rf "$T"
+    mkdir -p "$T"
+    bg "$D/lcm-logger.txt" lcm-logger -q -f "--lcm-url=$LCM" "$T/lcm.log"
 }
+dump() { bg "$T/candump.log" candump -d -L "$IF"; }
 finish() {  # stops the executor (SIGTERM), then everything else; records exit codes
     if [ -n "${EXEC:-}" ]; then
         kill -TERM "$EXEC" 2>/dev/null
@@ -54,9 +71,10 @@ finish() {  # stops the executor (SIGTERM), then everything else; records exit c
     sleep 0.5
     for p in $PIDS; do kill -INT "$p" 2>/dev/null; done
     for p in $PIDS; do wait "$p" 2>/dev/null; done
+    cp "$T"/* "$D"/
     EXEC=
 }
-fw() { bg "$D/fw.log" vsafw --can "$IF" "$@"; FW=$LAST; }
+fw() { bg "$D/fw.log" vsafw $FW_COMMON "$@"; FW=$LAST; }
 exec_bg() { bg "$D/exec.log" vsaexec $EXEC_COMMON "$@"; EXEC=$LAST; }
 
 # ---------------------------------------------------------------- scenarios
@@ -64,7 +82,7 @@ exec_bg() { bg "$D/exec.log" vsaexec $EXEC_COMMON "$@"; EXEC=$LAST; }
 # Nominal: several cycles, controlled stop at a cycle boundary; the bus recorded.
 sc_nominal() {
     begin nominal
-    bg "$D/candump.log" candump -d -L "$IF"
+    dump
     sleep 0.5
     fw
     exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
@@ -88,7 +106,7 @@ sc_arbitrary_start() {
 # Period change mid-run: 1.0 s -> 0.7 s, then back to 1.3 s.
 sc_period_change() {
     begin period_change
-    bg "$D/candump.log" candump -d -L "$IF"
+    dump
     sleep 0.5
     fw
     exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
@@ -103,31 +121,41 @@ sc_period_change() {
 }
 
 # Each injected fault ends in a safe hold, reported on LCM.
-fault() {  # fault NAME FW_OPTIONS...
+fault() {  # fault NAME run|norun FW_OPTIONS...: norun when the fault is there from the start
     begin "fault_$1"
-    shift
-    bg "$D/candump.log" candump -d -L "$IF"
+    want_run=$2
+    shift 2
+    dump
     sleep 0.5
     fw "$@"
     exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
-    step run ctl wait --mode RUN --cycle-ge 1
+    [ "$want_run" = run ] && step run ctl wait --mode RUN --cycle-ge 1
     step hold ctl wait --mode HOLD --fault
     sleep 1
     step state ctl state
     finish
 }
 sc_faults() {
-    # vsafw's clock starts with it; the executor is in RUN after about 1.5 s.
-    fault silent   --silence-after 3@2
-    fault stuck    --stuck 1:3
-    fault flag     --fault-flag 3:3
-    fault delayed  --delay 60@1
+    # vsafw's clock starts with it; the executor has finished its first cycle
+    # after about 3.5 s in the VM (start-up, ramp, one 1 s cycle): faults at 6 s.
+    fault silent  run   --silence-after 6@2
+    fault stuck   run   --stuck 1:6
+    fault flag    run   --fault-flag 3:6
+    # joint 1's feedback 60 ms late (7.5 command periods; fresh means <= 2) from the start
+    fault delayed norun --delay 60@1
+    # 20 % of joint 2's feedback lost: keeps running (watchdog 50 ticks), counted
+    begin fault_drop
+    fw --drop 0.2@2
+    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    step run ctl wait --mode RUN --cycle-ge 3
+    step state ctl state
+    finish
 }
 
 # A bad table is refused: nothing runs, nothing is sent.
 sc_bad_table() {
     begin bad_table
-    bg "$D/candump.log" candump -d -L "$IF"
+    dump
     sleep 0.5
     fw
     step corrupt vsaexec $EXEC_COMMON --table "$IN/corrupt.bin" --period "$PERIOD"
