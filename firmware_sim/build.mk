@@ -9,6 +9,6 @@ $(OBJ)/fw/vsafw.o: firmware_sim/vsafw.c $(RT_CAN_HDRS)
 
 $(VSAFW): $(OBJ)/fw/vsafw.o $(RT_CAN_LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -pthread -o $@ $^
+	$(CC) $(CFLAGS) -pthread -static -o $@ $^
 
 ALL_TARGETS += $(VSAFW)

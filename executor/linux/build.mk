@@ -24,7 +24,7 @@ $(RT_CAN_LIB): $(RT_CAN_OBJ)
 
 $(VSACAN): $(RT_OBJ)/vsacan.o $(RT_CAN_LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -o $@ $^
+	$(CC) $(CFLAGS) -static -o $@ $^
 
 ALL_TARGETS += $(VSACAN)
 
