@@ -222,13 +222,10 @@ static void handle_requests(vsa_exec *ex, const vsa_exec_input *in, req_result *
     }
     if (rq & VSA_REQ_STOP) {
         switch (ex->mode) {
-        case VSA_MODE_RUN: {
-            uint64_t remaining = (uint64_t)0u - ex->phase.q;
-            uint64_t d = vsa_phase_stop_distance(&ex->phase, ex->cfg.slew_ticks);
-            ex->stop_at_boundary = (remaining < d) ? 2u : 1u;
+        case VSA_MODE_RUN:
+            ex->stop_at_boundary = (vsa_exec_stop_boundary(ex) == ex->phase.cycles + 2u) ? 2u : 1u;
             ex->mode = VSA_MODE_STOPPING;
             break;
-        }
         case VSA_MODE_RAMP: ex->stop_after_ramp = 1u; break;
         case VSA_MODE_WAIT_FEEDBACK:
         case VSA_MODE_STOPPED:
@@ -322,21 +319,34 @@ static void handle_requests(vsa_exec *ex, const vsa_exec_input *in, req_result *
     }
 }
 
-/* Advance the phase one tick; handles the wrap (winding turns, table swap). */
+uint64_t vsa_exec_stop_boundary(const vsa_exec *ex)
+{
+    if (ex == NULL) return 0u;
+    if (ex->mode != VSA_MODE_RUN) return ex->phase.cycles;
+    uint64_t remaining = (uint64_t)0u - ex->phase.q;
+    uint64_t d = vsa_phase_stop_distance(&ex->phase, ex->cfg.slew_ticks);
+    return ex->phase.cycles + ((remaining < d) ? 2u : 1u);
+}
+
+/* Side effects of a completed cycle: winding turns, pending table swap. */
+static void on_wrap(vsa_exec *ex, vsa_exec_output *out)
+{
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->turn[c] += ex->table->ch[c].winding;
+    ex->diag.cycles++;
+    out->cycle_wrapped = 1u;
+    if (ex->pending_table != NULL) {
+        ex->table = ex->pending_table;
+        ex->pending_table = NULL;
+        ex->diag.table_swaps++;
+        out->table_swapped = 1u;
+    }
+    if (ex->stop_at_boundary == 2u) ex->stop_at_boundary = 1u;
+}
+
+/* Advance the phase one tick; handles the wrap. */
 static void advance_phase(vsa_exec *ex, vsa_exec_output *out)
 {
-    if (vsa_phase_tick(&ex->phase)) {
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->turn[c] += ex->table->ch[c].winding;
-        ex->diag.cycles++;
-        out->cycle_wrapped = 1u;
-        if (ex->pending_table != NULL) {
-            ex->table = ex->pending_table;
-            ex->pending_table = NULL;
-            ex->diag.table_swaps++;
-            out->table_swapped = 1u;
-        }
-        if (ex->stop_at_boundary == 2u) ex->stop_at_boundary = 1u;
-    }
+    if (vsa_phase_tick(&ex->phase)) on_wrap(ex, out);
 }
 
 void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
@@ -405,18 +415,29 @@ void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
             uint64_t remaining = (uint64_t)0u - ex->phase.q;
             uint64_t d = vsa_phase_stop_distance(&ex->phase, ex->cfg.slew_ticks);
             if (remaining <= d + ex->phase.f || d == UINT64_MAX) {
-                /* decelerate so that f0 * (S - 1) / 2 <= remaining: ends just short of u = 0 */
-                double s = 2.0 * (double)remaining / (double)ex->phase.f + 1.0;
-                uint32_t S = (s >= 4294967295.0) ? UINT32_MAX : (uint32_t)s;
-                if (S < 1u) S = 1u;
-                vsa_phase_stop(&ex->phase, S);
-                ex->stop_at_boundary = 0u;
+                /* decelerate onto u = 0 exactly (vsa_phase_stop_exact) */
+                (void)vsa_phase_stop_exact(&ex->phase, remaining);
+                ex->stop_at_boundary = 3u;
             }
         }
         advance_phase(ex, out);
+        if (ex->stop_at_boundary == 3u) {
+            /* Land on the boundary: clamp a rounding overshoot back to u = 0,
+             * or complete the last units of 2^-64 a cycle the integer steps
+             * left (< one unit per slew tick). */
+            if (out->cycle_wrapped) {
+                ex->phase.q = 0u;
+                vsa_phase_stop(&ex->phase, 0u);
+            } else if (vsa_phase_stopped(&ex->phase) && (uint64_t)0u - ex->phase.q <= (UINT64_C(1) << 40)) {
+                ex->phase.q = 0u;
+                ex->phase.cycles++;
+                on_wrap(ex, out);
+            }
+        }
         path_command(ex, pos, vel);
-        if (ex->stop_at_boundary == 0u && vsa_phase_stopped(&ex->phase)) {
+        if ((ex->stop_at_boundary == 0u || ex->stop_at_boundary == 3u) && vsa_phase_stopped(&ex->phase)) {
             ex->mode = VSA_MODE_STOPPED;
+            ex->stop_at_boundary = 0u;
             ex->diag.stops++;
         }
         break;

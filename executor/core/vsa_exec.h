@@ -13,7 +13,8 @@
  * Modes and transitions (requests are bits in vsa_exec_input.requests):
  *
  *   IDLE --START--> WAIT_FEEDBACK --all joints fresh--> RAMP --arrived--> RUN
- *   RUN --STOP--> STOPPING (runs to the cycle boundary, decelerates onto u = 0)
+ *   RUN --STOP--> STOPPING (runs on, decelerates to stand exactly at u = 0 of the
+ *                 boundary vsa_exec_stop_boundary() names)
  *   RUN --STOP_NOW--> STOPPING (decelerates along the path at once)
  *   STOPPING --standstill--> STOPPED --START--> RAMP (from measured) --> RUN
  *   any active mode --HOLD or fault--> HOLD (command frozen, speed 0)
@@ -175,7 +176,8 @@ typedef struct {
     const vsa_table *table;
     const vsa_table *pending_table;
     uint8_t mode;
-    uint8_t stop_at_boundary;    /* STOPPING: 2 = wait for a wrap, 1 = wait for the decel point, 0 = decelerating */
+    uint8_t stop_at_boundary;    /* STOPPING: 2 = wait for a wrap, 1 = wait for the decel point,
+                                    3 = decelerating onto the boundary, 0 = decelerating (STOP_NOW) */
     uint8_t stop_after_ramp;     /* RAMP ends in STOPPED instead of RUN */
     uint32_t faults;
     int32_t fault_channel;
@@ -215,6 +217,14 @@ vsa_exec_status vsa_exec_check_period(const vsa_table *table, const double vmax[
 
 /* Shortest period (ns, rounded up) that vsa_exec_check_period() accepts. */
 uint64_t vsa_exec_min_period_ns(const vsa_table *table, const double vmax[VSA_NUM_CHANNELS], uint32_t tick_ns);
+
+/* The cycle boundary a STOP requested on the next step would stop at: the
+ * stop ends standing at u = 0 with out->cycles equal to this number, which is
+ * the next boundary (completed cycles + 1) when the stopping distance
+ * f (slew_ticks - 1) / 2 fits in what remains of the current cycle, else the
+ * one after (+ 2). Outside RUN returns
+ * the completed cycles. Constant time, no side effects. */
+uint64_t vsa_exec_stop_boundary(const vsa_exec *ex);
 
 /* One loop tick: take the measurement and requests in *in, update the state,
  * write the command in *out. Always writes every field of *out, also on refused

@@ -40,6 +40,7 @@ vsa_phase_status vsa_phase_init(vsa_phase *ph, uint32_t tick_ns)
     ph->inc = ph->inc_rem = ph->acc_rem = 0u;
     ph->f = ph->f_from = ph->f_to = 0u;
     ph->slew_len = ph->slew_pos = 0u;
+    ph->bump = 0.0;
     return VSA_PHASE_OK;
 }
 
@@ -50,6 +51,7 @@ static void begin_slew(vsa_phase *ph, uint64_t f_to, uint32_t slew_ticks)
     ph->slew_len = slew_ticks;
     ph->slew_pos = 0u;
     ph->acc_rem = 0u;
+    ph->bump = 0.0;
     if (slew_ticks == 0u) ph->f = f_to;
 }
 
@@ -86,7 +88,8 @@ int vsa_phase_tick(vsa_phase *ph)
             step = ph->f_to;
         } else {
             double s = vsa_smoothstep((double)ph->slew_pos / (double)ph->slew_len);
-            double f = (double)ph->f_from + ((double)ph->f_to - (double)ph->f_from) * s;
+            double x = (double)ph->slew_pos / (double)ph->slew_len;
+            double f = (double)ph->f_from + ((double)ph->f_to - (double)ph->f_from) * s + ph->bump * 4.0 * x * (1.0 - x);
             if (f < 0.0) f = 0.0;
             if (f > 9.2e18) f = 9.2e18; /* < 2^63: stays representable */
             step = (uint64_t)f;
@@ -133,4 +136,19 @@ uint64_t vsa_phase_stop_distance(const vsa_phase *ph, uint32_t slew_ticks)
     double d = (double)ph->f * ((double)(slew_ticks - 1u) * 0.5);
     if (d >= 1.8e19) return UINT64_MAX;
     return (uint64_t)d;
+}
+
+uint32_t vsa_phase_stop_exact(vsa_phase *ph, uint64_t distance)
+{
+    if (ph == NULL || ph->f == 0u) return 0u;
+    const double f0 = (double)ph->f;
+    double sd = 2.0 * (double)distance / f0 + 1.0; /* f0 (S - 1) / 2 <= distance */
+    uint32_t S = (sd >= 4294967295.0) ? UINT32_MAX : (uint32_t)sd;
+    if (S < 1u) S = 1u;
+    vsa_phase_stop(ph, S);
+    /* the smoothstep part covers f0 (S - 1) / 2; spread the rest over a bump
+     * whose per-tick sum is 4 sum x(1-x) = 2 (S^2 - 1) / (3 S) */
+    double rest = (double)distance - f0 * (double)(S - 1u) * 0.5;
+    if (S >= 3u && rest > 0.0) ph->bump = rest / (2.0 * ((double)S * (double)S - 1.0) / (3.0 * (double)S));
+    return S;
 }

@@ -55,6 +55,7 @@ typedef struct {
     uint64_t f;          /* increment applied on the last tick (Q0.64 per tick) */
     uint64_t f_from, f_to;
     uint32_t slew_len, slew_pos; /* slewing while slew_pos < slew_len */
+    double bump;         /* amplitude of the 4x(1-x) term that makes a stop land exactly */
 } vsa_phase;
 
 /* Reset to phase 0, cycle 0, standing still (f = 0). Requires tick_ns > 0.
@@ -68,6 +69,15 @@ vsa_phase_status vsa_phase_set_period(vsa_phase *ph, uint64_t period_ns, uint32_
 
 /* Decelerate to standstill over slew_ticks ticks (0 = immediately). */
 void vsa_phase_stop(vsa_phase *ph, uint32_t slew_ticks);
+
+/* Decelerate to standstill so that the phase advances by `distance` (Q0.64
+ * units) in total, as closely as integer steps allow (short by less than one
+ * unit per slew tick, never over by more than rounding). The slew length is
+ * the S with f (S - 1) / 2 <= distance < f S / 2; the remainder is added as a
+ * smooth bump c * 4x(1-x) on the smoothstep profile, c <= ~f / S, so the rate
+ * stays continuous. Returns S, or 0 (and does nothing) when standing still.
+ * Constant time. */
+uint32_t vsa_phase_stop_exact(vsa_phase *ph, uint64_t distance);
 
 /* Advance one tick. Returns 1 when the phase wrapped (a cycle completed),
  * else 0. Constant time. */

@@ -215,15 +215,17 @@ TEST(Exec, ControlledStopAtTheCycleBoundary)
     r.run_until(VSA_MODE_RUN, 100000);
     for (int i = 0; i < 1700; i++) r.step();
     r.max_dvel = 0;
+    uint64_t landing = vsa_exec_stop_boundary(&r.ex);
+    EXPECT_EQ(landing, r.out.cycles + 1);
     r.step(VSA_REQ_STOP);
     EXPECT_EQ(r.out.mode, VSA_MODE_STOPPING);
     int n = r.run_until(VSA_MODE_STOPPED, 20000);
     ASSERT_GT(n, 0);
-    // stopped just short of u = 0 (within one tick of phase at full speed)
-    double gap = 1.0 - r.out.phase;
-    if (r.out.phase < 0.5) gap = -r.out.phase;
-    EXPECT_GE(gap, -1e-12);
-    EXPECT_LE(gap, 0.5e-3 + 1e-9);
+    EXPECT_EQ(r.out.cycles, landing) << "stops on the predicted boundary";
+    EXPECT_EQ(r.ex.phase.q, 0u) << "exactly at u = 0";
+    double p0[6];
+    vsa_table_eval(&r.table, 0.0, p0, nullptr);
+    for (int c = 0; c < 6; c++) EXPECT_NEAR(r.out.pos[c], p0[c], 1e-12);
     EXPECT_LT(r.max_dvel, 0.05);
     for (int c = 0; c < 6; c++) EXPECT_EQ(r.out.vel[c], 0.0);
     EXPECT_EQ(r.out.enable, 1);
@@ -231,6 +233,21 @@ TEST(Exec, ControlledStopAtTheCycleBoundary)
     r.step(VSA_REQ_START);
     EXPECT_EQ(r.out.accepted, VSA_REQ_START);
     EXPECT_GE(r.run_until(VSA_MODE_RUN, 1000), 0);
+}
+
+TEST(Exec, StopRequestedLateInTheCycleLandsOnTheFollowingBoundary)
+{
+    Rig r('A', 0.0);
+    r.step(VSA_REQ_START);
+    r.run_until(VSA_MODE_RUN, 100000);
+    // run to 0.9 of a cycle: 0.1 cycle left < stopping distance (slew 1 s at 0.5 cycle/s = 0.25 cycle)
+    while (!(r.out.cycles == 2 && r.out.phase > 0.9)) r.step();
+    uint64_t landing = vsa_exec_stop_boundary(&r.ex);
+    EXPECT_EQ(landing, 4u);
+    r.step(VSA_REQ_STOP);
+    ASSERT_GE(r.run_until(VSA_MODE_STOPPED, 20000), 0);
+    EXPECT_EQ(r.out.cycles, landing);
+    EXPECT_EQ(r.ex.phase.q, 0u);
 }
 
 TEST(Exec, ControlledStopNow)

@@ -127,6 +127,35 @@ TEST(Phase, StopAndRangeErrors)
     EXPECT_EQ(vsa_phase_rate(&ph), 0.0);
 }
 
+TEST(Phase, StopExactCoversTheDistance)
+{
+    std::mt19937_64 rng(11);
+    for (int trial = 0; trial < 200; trial++) {
+        vsa_phase ph;
+        vsa_phase_init(&ph, 1000000);
+        uint64_t period = 500000000ull + rng() % 3000000000ull;
+        vsa_phase_set_period(&ph, period, 0);
+        for (int i = 0; i < 17; i++) vsa_phase_tick(&ph);
+        uint64_t f0 = ph.f;
+        uint64_t dist = f0 * (50 + rng() % 1000) / 2 + rng() % f0;
+        uint64_t q0 = ph.q;
+        uint32_t S = vsa_phase_stop_exact(&ph, dist);
+        ASSERT_GT(S, 0u);
+        double prev = double(f0), maxjump = 0;
+        while (!vsa_phase_stopped(&ph)) {
+            vsa_phase_tick(&ph);
+            maxjump = std::max(maxjump, std::fabs(double(ph.f) - prev));
+            prev = double(ph.f);
+        }
+        uint64_t covered = ph.q - q0;
+        // exact to the double rounding of the per-tick rate (~1e-16 relative)
+        // plus less than one unit per tick lost to the integer steps
+        double slack = double(dist) * 1e-15 + S + 2;
+        ASSERT_NEAR(double(covered), double(dist), slack) << trial;
+        ASSERT_LE(maxjump, 2.5 * double(f0) / S + 2) << trial;  // smooth deceleration
+    }
+}
+
 TEST(Profile, RampRespectsSpeedAndEndsAtRest)
 {
     double from[6] = {0, 1, -2, 0.5, 0.2, 1.5}, to[6] = {1.5, 1, 0.3, 0.1, 1.2, 0.0};
