@@ -238,4 +238,10 @@ TEST(Corrupt, AbsurdFieldValuesGiveTheSpecificCode)
         }
         EXPECT_GT(checked, 150);
     }
+    // a winding joint must move at least 2 pi |k| per unit phase somewhere
+    std::vector<uint8_t> t = valid('B');
+    ASSERT_EQ(vsa_le32s(t.data() + ch(0, VSA_COFF_WINDING)), 1);
+    f64(t, ch(0, VSA_COFF_MAX_SLOPE), 6.0);
+    fix_crc(t);
+    EXPECT_EQ(open_(t), VSA_TABLE_ERR_SPEED);
 }
