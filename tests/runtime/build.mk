@@ -20,6 +20,41 @@ $(RT_TEST_OBJ)/rtctl: tests/runtime/rtctl.c $(BUILD)/lib/libvsalcm.a
 	$(CC) $(CFLAGS) $(LCM_CFLAGS) -I$(BUILD)/lcmgen/c -o $@ $< $(BUILD)/lib/libvsalcm.a $(LCM_LIBS)
 RT_TEST_DEPS += $(RT_TEST_OBJ)/rtctl $(BIN)/vsafw $(BIN)/vsacan $(VSAEXEC)
 
+# Sanitizer builds of the runtime for the tests: ASan+UBSan (build/asan/bin) and
+# ThreadSanitizer (build/tsan/bin), from the same sources (core included).
+RT_SAN_C     := $(RT_EXEC_SRC) executor/linux/can_transport.c executor/linux/can_socketcan.c \
+                executor/linux/can_loop.c $(sort $(wildcard executor/core/*.c))
+RT_SAN_FW    := firmware_sim/vsafw.c executor/linux/can_transport.c executor/linux/can_socketcan.c \
+                executor/linux/can_loop.c executor/core/protocol.c
+RT_TSANFLAGS := -fsanitize=thread -fno-omit-frame-pointer -O1 -g
+RT_LCMGEN_C  := $(patsubst lcmtypes/%.lcm,$(BUILD)/lcmgen/c/vsa_%.c,$(sort $(wildcard lcmtypes/*.lcm)))
+RT_SAN_HDRS  := $(RT_EXEC_HDRS) $(wildcard executor/core/*.h)
+
+# one compiler call per binary; generated LCM code is not -Wextra clean, so it is
+# compiled without -Werror in the same call via a separate object step
+$(BUILD)/%/obj/rt_lcmgen.o: $(RT_LCMGEN_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) -std=c11 -g -w $(if $(filter tsan,$*),$(RT_TSANFLAGS),$(SANFLAGS)) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) \
+	  -r -nostdlib -o $@ $(RT_LCMGEN_C)
+
+$(ASAN)/bin/vsaexec: $(RT_SAN_C) $(RT_SAN_HDRS) $(ASAN)/obj/rt_lcmgen.o
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
+	  $(ASAN)/obj/rt_lcmgen.o $(LCM_LIBS)
+$(BUILD)/tsan/bin/vsaexec: $(RT_SAN_C) $(RT_SAN_HDRS) $(BUILD)/tsan/obj/rt_lcmgen.o
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(RT_TSANFLAGS) -pthread $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
+	  $(BUILD)/tsan/obj/rt_lcmgen.o $(LCM_LIBS)
+$(ASAN)/bin/vsafw: $(RT_SAN_FW) $(RT_SAN_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(SANFLAGS) -pthread -o $@ $(RT_SAN_FW)
+$(ASAN)/bin/vsacan: executor/linux/vsacan.c $(RT_SAN_FW) $(RT_SAN_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(SANFLAGS) -o $@ executor/linux/vsacan.c $(filter-out firmware_sim/vsafw.c,$(RT_SAN_FW))
+ifneq ($(VSACORE_LIB),)
+RT_TEST_DEPS += $(ASAN)/bin/vsaexec $(ASAN)/bin/vsafw $(ASAN)/bin/vsacan $(BUILD)/tsan/bin/vsaexec
+endif
+
 .PHONY: test-runtime
 test-runtime: $(RT_TEST_OBJ)/proto_tool $(RT_TEST_DEPS)
 	$(PY) -m pytest -q tests/runtime
