@@ -19,7 +19,8 @@
  *   STOPPING --standstill--> STOPPED --START--> RAMP (from measured) --> RUN
  *   any active mode --HOLD or fault--> HOLD (command frozen, speed 0)
  *   HOLD --RESUME (no fault active)--> RAMP (back onto the path at the held phase) --> RUN
- *   WAIT_FEEDBACK/STOPPED --STOP/STOP_NOW--> IDLE
+ *   RAMP --STOP/STOP_NOW--> the ramp finishes, then STOPPED instead of RUN
+ *   WAIT_FEEDBACK/STOPPED/HOLD --STOP/STOP_NOW--> IDLE (actuators disabled)
  *
  * Commanded speed stays continuous in every transition except into HOLD (an
  * emergency stop of the set-point). In RUN the phase rate is 1/period, and a
@@ -43,7 +44,8 @@
  * by the same whole turns).
  *
  * Faults (latched in out->faults until a RESUME or START clears them): feedback
- * older than cfg.watchdog_ticks on any joint (checked in every mode but IDLE),
+ * older than cfg.watchdog_ticks on any joint (checked in RAMP, RUN, STOPPING,
+ * STOPPED and HOLD; WAIT_FEEDBACK waits until every joint is fresh),
  * a joint's fault flag, a non-finite measurement, a commanded position outside
  * the table limits + cfg.limit_margin, a commanded speed above cfg.vmax, a
  * tracking error above cfg.tracking_limit (when > 0). Each fault moves to HOLD
