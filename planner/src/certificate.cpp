@@ -30,6 +30,8 @@ constexpr int kPairJ[3] = {1, 2, 2};
 constexpr int kPsiScan = 256;    // psi grid of the alignment scan
 constexpr double kUMax = 25.0;   // logit range of an arc: reaches 1e-11 of its ends
 constexpr double kUStep = 0.1;   // logit grid of the feasibility scan
+constexpr double kLineReach = 0.03;  // actuator distance of a line half to its continuation at t* +- dt/1024
+constexpr int kChainDepth = 5;       // step halvings when following a feasible interval in time
 
 double now_s() {
   using namespace std::chrono;
@@ -183,6 +185,24 @@ void fill_line(const Robot& r, const Task& task, CertificateCoregular* c) {
     if (q2) qs += 0.5 * synthesize_compliance(r, *q2, x.tail<3>());
   }
   c->s_sing = qs[c->i] / qcc;
+  // Which half-line each side continues into just after / before t*: on the branch
+  // at psi*(t) - d (d -> 0), s = qc_i / qc_c runs off to +-infinity; its sign relative
+  // to s_sing says which half of the line that side's manifold carries.
+  for (int side = 0; side < 2; ++side) {
+    const double tt = c->t + (side == 0 ? 1e-7 : -1e-7);
+    Root rt;
+    int sign = 0;
+    const int pair = c->i == 0 ? (c->j == 1 ? 0 : 1) : 2;
+    if (track_root(r, task, tt, c->elbow, 2 * pair + (c->alpha > 0 ? 1 : 0), c->psi, &rt)) {
+      const Vec5 xt = task.x(tt);
+      const auto q2 = ik_psi(r, xt.head<2>(), rt.psi - 1e-10, c->elbow);
+      if (q2) {
+        const double sv = synthesize_compliance(r, *q2, xt.tail<3>())[c->i] / qcc;
+        if (std::isfinite(sv) && std::abs(sv - c->s_sing) > 1.0) sign = sv > c->s_sing ? 1 : -1;
+      }
+    }
+    (side == 0 ? c->below_after : c->below_before) = sign;
+  }
   Vec6 q;
   q.head<3>() = qp;
   q[i] = 0.5 * (c->s_lo + c->s_hi) * qcc;
@@ -280,6 +300,17 @@ struct Strip {
   int first = 0, n = 0;    // global node range
 };
 
+struct Arc {  // an open manifold's psi range at one instant: psi in (a, b)
+  double a = 0, b = 0;
+  int label = -1;
+};
+
+using Intervals = std::vector<std::pair<double, double>>;
+
+bool overlaps(const std::pair<double, double>& a, const std::pair<double, double>& b) {
+  return std::max(a.first, b.first) <= std::min(a.second, b.second) + 1e-9;
+}
+
 struct Slice {
   double t = 0;
   int cor = -1;  // coregular index when this is a coregular slice
@@ -321,6 +352,7 @@ class ElbowSolver {
   std::vector<std::vector<Pair>> pairs_;  // pairs_[k]: slice k -> slice k+1 (N -> slice 0)
   std::vector<double> dt_;
   long edges_ = 0;
+  long chained_ = 0;  // strip pairs connected or rejected by propagate()
 
   int N() const { return static_cast<int>(sl_.size()); }
   const Slice& slice(int k) const { return sl_[k % N()]; }
@@ -331,6 +363,11 @@ class ElbowSolver {
   }
 
   bool strip_config(const Slice& s, const Strip& st, double p, Vec6* q) const;
+  std::vector<Arc> arcs_at(double t, std::vector<Root>* roots) const;
+  Intervals feasible_intervals(double t, const Arc& arc) const;
+  Intervals intervals_of(double t, int label) const;
+  Intervals propagate(int label, const Intervals& from, double ta, double tb, int depth) const;
+  Intervals line_reach(int kline, const Strip& line, bool after) const;
   void build_time_grid();
   void build_slice(Slice* s);
   void add_polyline_strip(Slice* s, Strip st, const std::function<bool(double, Vec6*)>& cfg);
@@ -457,52 +494,95 @@ void ElbowSolver::add_polyline_strip(Slice* s, Strip st, const std::function<boo
   if (st.n > 0) s->strips.push_back(st);
 }
 
+std::vector<Arc> ElbowSolver::arcs_at(double t, std::vector<Root>* roots_out) const {
+  const auto roots = alignment_roots(r_, task_.x(t).head<2>(), e_);
+  const int nr = static_cast<int>(roots.size());
+  std::vector<Arc> arcs;
+  if (nr == 0) arcs.push_back({-M_PI, M_PI, e_ * 1000 + 999});
+  for (int m = 0; m < nr; ++m) {
+    const Root& ra = roots[m];
+    const Root& rb = roots[(m + 1) % nr];
+    arcs.push_back({ra.psi, rb.psi + (m + 1 == nr ? kTwoPi : 0.0), e_ * 1000 + ra.cas * 10 + rb.cas});
+  }
+  if (roots_out) *roots_out = roots;
+  return arcs;
+}
+
+// Feasible runs of the logit grid on an arc, ends bisected to the feasible side.
+Intervals ElbowSolver::feasible_intervals(double t, const Arc& arc) const {
+  Strip st;
+  st.label = arc.label;
+  st.psi_a = arc.a;
+  st.delta = arc.b - arc.a;
+  Slice sl;
+  sl.t = t;
+  auto cfg = [&](double u) {
+    Vec6 q;
+    return strip_config(sl, st, u, &q);
+  };
+  const int M = static_cast<int>(std::round(2 * kUMax / kUStep));
+  std::vector<char> f(M + 1);
+  for (int m = 0; m <= M; ++m) f[m] = cfg(-kUMax + kUStep * m);
+  auto edge = [&](double ufeas, double uinf) {
+    for (int it = 0; it < 60 && std::abs(ufeas - uinf) > 1e-13; ++it) {
+      const double c = 0.5 * (ufeas + uinf);
+      (cfg(c) ? ufeas : uinf) = c;
+    }
+    return ufeas;
+  };
+  Intervals out;
+  for (int m = 0; m <= M; ++m) {
+    if (!f[m] || (m > 0 && f[m - 1])) continue;
+    int m2 = m;
+    while (m2 < M && f[m2 + 1]) ++m2;
+    out.push_back({m == 0 ? -kUMax : edge(-kUMax + kUStep * m, -kUMax + kUStep * (m - 1)),
+                   m2 == M ? kUMax : edge(-kUMax + kUStep * m2, -kUMax + kUStep * (m2 + 1))});
+  }
+  return out;
+}
+
+Intervals ElbowSolver::intervals_of(double t, int label) const {
+  for (const auto& arc : arcs_at(t, nullptr))
+    if (arc.label == label) return feasible_intervals(t, arc);
+  return {};
+}
+
+// Intervals of manifold `label` at tb reachable from intervals `from` at ta through
+// the feasible region: overlap at consecutive instants, the step halved (up to
+// kChainDepth times) where an interval has no overlapping successor, so a narrow
+// band that moves by more than its width per slice step is still followed.
+Intervals ElbowSolver::propagate(int label, const Intervals& from, double ta, double tb, int depth) const {
+  const Intervals to = intervals_of(tb, label);
+  Intervals out;
+  for (const auto& A : from) {
+    Intervals succ;
+    for (const auto& B : to)
+      if (overlaps(A, B)) succ.push_back(B);
+    if (succ.empty() && depth < kChainDepth) {
+      const double tm = 0.5 * (ta + tb);
+      const Intervals mid = propagate(label, {A}, ta, tm, depth + 1);
+      if (!mid.empty()) succ = propagate(label, mid, tm, tb, depth + 1);
+    }
+    for (const auto& B : succ)
+      if (std::find(out.begin(), out.end(), B) == out.end()) out.push_back(B);
+  }
+  return out;
+}
+
 void ElbowSolver::build_slice(Slice* s) {
   s->node0 = static_cast<int>(phi_.size());
-  const Vec5 x = task_.x(s->t);
-  const auto roots = alignment_roots(r_, x.head<2>(), e_);
+  std::vector<Root> roots;
+  const auto arcs = arcs_at(s->t, &roots);
   const int nr = static_cast<int>(roots.size());
-  struct Arc {
-    double a, b;
-    int label;
-  };
-  std::vector<Arc> arcs;
-  if (nr == 0) {
-    arcs.push_back({-M_PI, M_PI, e_ * 1000 + 999});
-  } else {
-    for (int m = 0; m < nr; ++m) {
-      const Root& ra = roots[m];
-      const Root& rb = roots[(m + 1) % nr];
-      arcs.push_back({ra.psi, rb.psi + (m + 1 == nr ? kTwoPi : 0.0), e_ * 1000 + ra.cas * 10 + rb.cas});
-    }
-  }
   for (const auto& arc : arcs) {
     Strip st;
     st.label = arc.label;
     st.psi_a = arc.a;
     st.delta = arc.b - arc.a;
-    auto cfg = [&](double u, Vec6* q) { return strip_config(*s, st, u, q); };
-    const int M = static_cast<int>(std::round(2 * kUMax / kUStep));
-    std::vector<char> f(M + 1);
-    for (int m = 0; m <= M; ++m) {
-      Vec6 q;
-      f[m] = cfg(-kUMax + kUStep * m, &q);
-    }
-    auto edge = [&](double ufeas, double uinf) {  // bisect to the feasible side of the boundary
-      for (int it = 0; it < 60 && std::abs(ufeas - uinf) > 1e-13; ++it) {
-        const double c = 0.5 * (ufeas + uinf);
-        Vec6 q;
-        (cfg(c, &q) ? ufeas : uinf) = c;
-      }
-      return ufeas;
-    };
-    for (int m = 0; m <= M; ++m) {
-      if (!f[m] || (m > 0 && f[m - 1])) continue;
-      int m2 = m;
-      while (m2 < M && f[m2 + 1]) ++m2;
+    for (const auto& iv : feasible_intervals(s->t, arc)) {
       Strip sp = st;
-      sp.p_lo = m == 0 ? -kUMax : edge(-kUMax + kUStep * m, -kUMax + kUStep * (m - 1));
-      sp.p_hi = m2 == M ? kUMax : edge(-kUMax + kUStep * m2, -kUMax + kUStep * (m2 + 1));
+      sp.p_lo = iv.first;
+      sp.p_hi = iv.second;
       add_polyline_strip(s, sp, [&](double u, Vec6* q) { return strip_config(*s, sp, u, q); });
     }
   }
@@ -590,6 +670,58 @@ void ElbowSolver::make_windows(const Strip& A, const Strip& B, double Bd, std::v
   }
 }
 
+// Intervals at the neighbouring slice (after: k+1, else k-1) reached from line half
+// `line` of coregular slice kline. Just after (before) t* the half-line is carried
+// by one manifold's branch (CertificateCoregular::below_after / below_before): at
+// t* +- dt/1024 the intervals of that manifold passing within kLineReach of the
+// middle half of the line half are the start, then they are followed with
+// propagate() through t* +- dt 2^-m, m = 9 .. 1, to the neighbouring slice.
+Intervals ElbowSolver::line_reach(int kline, const Strip& line, bool after) const {
+  const auto& c = cor_[line.cor];
+  const int below = after ? c.below_after : c.below_before;
+  const int half = 0.5 * (line.p_lo + line.p_hi) > c.s_sing ? 1 : -1;
+  std::vector<int> labels;
+  if (below == 0) labels = {line.mA, line.mB};
+  else labels = {below == half ? line.mA : line.mB};
+  const int kn = after ? (kline + 1) % N() : (kline + N() - 1) % N();
+  const double dt = after ? dt_[kline] : dt_[kn];
+  const double sg = after ? 1.0 : -1.0, ts = slice(kline).t;
+  Intervals out;
+  for (int label : labels) {
+    double h = dt / 1024;
+    Intervals cur;
+    Strip st;
+    st.label = label;
+    Slice sl;
+    sl.t = ts + sg * h;
+    for (const auto& arc : arcs_at(sl.t, nullptr)) {
+      if (arc.label != label) continue;
+      st.psi_a = arc.a;
+      st.delta = arc.b - arc.a;
+      for (const auto& iv : feasible_intervals(sl.t, arc)) {
+        bool carries = false;
+        for (int m = 0; m <= 100 && !carries; ++m) {
+          Vec6 q;
+          if (!strip_config(sl, st, iv.first + (iv.second - iv.first) * m / 100, &q)) continue;
+          const Vec6 p = actuator(r_, q);
+          for (int a = line.n / 4; a <= (3 * line.n) / 4 && a < line.n && !carries; ++a)
+            carries = wrap_.diff(p, phi_[line.first + a]).cwiseAbs().maxCoeff() <= kLineReach;
+        }
+        if (carries) cur.push_back(iv);
+      }
+    }
+    double ta = sl.t;
+    while (!cur.empty() && h < dt) {
+      h *= 2;
+      const double tb = ts + sg * std::min(h, dt);  // the last step lands on the neighbouring slice
+      cur = propagate(label, cur, ta, tb, 0);
+      ta = tb;
+    }
+    out.insert(out.end(), cur.begin(), cur.end());
+  }
+  return out;
+}
+
 void ElbowSolver::build_pairs() {
   pairs_.assign(N(), {});
   edges_ = 0;
@@ -597,26 +729,44 @@ void ElbowSolver::build_pairs() {
     const Slice& s0 = slice(k);
     const Slice& s1 = slice(k + 1);
     const double Bd = bound(k);
-    auto carries = [&](const Strip& line, const Strip& S) {
-      // S belongs to a manifold meeting at the line's alignment and passes within the
-      // edge bound of the line half's middle sample.
-      if (S.label != line.mA && S.label != line.mB) return false;
-      const Vec6& m = phi_[line.first + line.n / 2];
-      for (int b = 0; b < S.n; ++b)
-        if (wrap_.diff(phi_[S.first + b], m).cwiseAbs().maxCoeff() <= Bd) return true;
+    // Line halves of slice k (continued forwards) and of slice k+1 (backwards):
+    // the intervals they reach at the other slice, computed once per half.
+    std::vector<Intervals> reach0(s0.strips.size()), reach1(s1.strips.size());
+    for (size_t a = 0; a < s0.strips.size(); ++a)
+      if (s0.strips[a].label < 0) reach0[a] = line_reach(k, s0.strips[a], true);
+    for (size_t b = 0; b < s1.strips.size(); ++b)
+      if (s1.strips[b].label < 0) reach1[b] = line_reach((k + 1) % N(), s1.strips[b], false);
+    auto reached = [](const Intervals& iv, const Strip& S) {
+      for (const auto& I : iv)
+        if (overlaps(I, {S.p_lo, S.p_hi})) return true;
       return false;
     };
+    // Coarse actuator proximity (every 4th sample): only such pairs can have edges.
+    auto near = [&](const Strip& A, const Strip& B) {
+      for (int i = 0; i < A.n; i += std::min(4, std::max(1, A.n - 1 - i)))
+        for (int j = 0; j < B.n; j += std::min(4, std::max(1, B.n - 1 - j)))
+          if (wrap_.diff(phi_[A.first + i], phi_[B.first + j]).cwiseAbs().maxCoeff() <= Bd + 8 * opt_.dphi)
+            return true;
+      return false;
+    };
+    const double tb = k + 1 < N() ? s1.t : 1.0;
     for (int a = 0; a < static_cast<int>(s0.strips.size()); ++a)
       for (int b = 0; b < static_cast<int>(s1.strips.size()); ++b) {
         const Strip& A = s0.strips[a];
         const Strip& B = s1.strips[b];
         bool conn = false;
-        if (A.label >= 0 && B.label >= 0)
-          conn = A.label == B.label && std::max(A.p_lo, B.p_lo) <= std::min(A.p_hi, B.p_hi) + 1e-9;
-        else if (A.label < 0 && B.label >= 0)
-          conn = carries(A, B);
-        else if (A.label >= 0 && B.label < 0)
-          conn = carries(B, A);
+        if (A.label >= 0 && B.label >= 0 && A.label == B.label) {
+          conn = overlaps({A.p_lo, A.p_hi}, {B.p_lo, B.p_hi});
+          if (!conn && near(A, B)) {
+            conn = reached(propagate(A.label, {{A.p_lo, A.p_hi}}, s0.t, tb, 0), B) ||
+                   reached(propagate(A.label, {{B.p_lo, B.p_hi}}, tb, s0.t, 0), A);
+            ++chained_;
+          }
+        } else if (A.label < 0 && B.label >= 0) {
+          conn = reached(reach0[a], B);
+        } else if (A.label >= 0 && B.label < 0) {
+          conn = reached(reach1[b], A);
+        }
         if (!conn) continue;
         Pair P;
         P.from = a;
@@ -835,7 +985,8 @@ CertificatePath ElbowSolver::run() {
   out.slices = N();
   {
     std::ostringstream os;
-    os << N() << " slices, " << out.nodes << " samples, " << out.edges << " segments per pass ("
+    os << N() << " slices, " << out.nodes << " samples, " << out.edges << " segments per pass, "
+       << chained_ << " strip pairs followed in time ("
        << now_s() - t0 << " s)";
     say(os.str());
   }

@@ -26,23 +26,36 @@
 //    quantisation that makes a sample-to-sample DP grow as dt shrinks (the jitter
 //    trap); with dphi = c dt the interpolation error is O(c^2 dt) and vanishes.
 //  - Edge rule (no spurious shortcuts): a state may move from strip S at slice k to
-//    strip S' at slice k+1 only if the two strips are connected, meaning
-//      (a) both are self-motion strips of the SAME open manifold (same elbow, same
-//          bounding pair of alignment cases) and their u-intervals overlap: the
-//          feasible region of the (t, u) plane is continuous in t, so overlapping
-//          intervals at consecutive slices belong to the same feasible component;
-//          two strips separated by an infeasible gap at both slices are never
-//          joined, however close they are in actuator space; or
-//      (b) one of them is a half of a compliance-only line at a coregular slice and
-//          the other a strip of one of the two manifolds that meet at that
-//          alignment, which passes within the edge bound of the line half's middle
-//          sample (so it really carries that half-line at the neighbouring time;
-//          the strip across the infeasible corner does not).
-//    Changing manifold is therefore possible only at coregular slices through the
-//    line, as the spec requires. Within connected strips, a state's reachable
-//    segments are the contiguous sample window around its nearest sample where
+//    strip S' at slice k+1 only if the two strips are CONNECTED in the feasible
+//    region of the (t, u) plane of their open manifold, decided on parameter
+//    intervals, never by actuator-space closeness:
+//      (a) S and S' are strips of the same open manifold (same elbow, same bounding
+//          pair of alignment cases; the alignment itself is infeasible off a
+//          coregular instant, so each strip lies inside one manifold) and
+//          (a1) their u-intervals overlap, or
+//          (a2) they come within reach in actuator space and a chain of overlapping
+//               feasible intervals joins them through intermediate instants (the
+//               step halved up to 5 times where an interval has no overlapping
+//               successor), so a narrow band moving faster than its width per step
+//               is still followed; or
+//      (b) one is a half of a compliance-only line (split at the singular point) at
+//          a coregular slice and the other a strip at the neighbouring slice that the
+//          half-line really continues into: on each side of t* exactly one of the
+//          two manifolds meeting at the alignment carries each half-line (found from
+//          the sign of s - s_sing next to psi* at t* +- 1e-7); its intervals at
+//          t* +- dt/1024 that pass within 0.03 rad of the middle half of the line
+//          half are followed as in (a2) through t* +- dt 2^-m to the neighbouring
+//          slice. The strip that merely ends near the line's end across an
+//          infeasible corner (singular point outside the limits) is therefore not
+//          joined, nor are the two sides of an alignment near (not at) t*.
+//    Changing manifold is thus possible only at coregular slices through the line,
+//    as the spec requires. Within connected strips, a state's reachable segments
+//    are the contiguous sample window around its nearest sample where
 //    |dphi|_inf <= B = max(vmax * dt, 3 dphi) (plus the bordering segments); B only
-//    bounds the speed, it never creates a connection.
+//    bounds the speed, it never creates a connection. Failure modes, both of
+//    resolution order and vanishing as dt -> 0: a band moving more than 32 times its
+//    width per step is cut; a gap closing within one step (a joint-limit
+//    bifurcation) is crossed up to one step early.
 //  - Cyclic optimum: the shortest path from each start sample at t = 0 back to the
 //    same sample at t = 1, over all starts. Starts are tried in order of a lower
 //    bound (max of the free-end backward value and the free-start forward value),
@@ -93,6 +106,10 @@ struct CertificateCoregular {
   double psi = 0;           ///< alignment orientation at t
   bool line_feasible = false;
   double s_lo = 0, s_hi = 0, s_sing = 0;  ///< feasible line range and singular point
+  /// Half-line (+1: s > s_sing, -1: s < s_sing, 0: undetermined) continued by the
+  /// manifold below psi* (the arc ending at the alignment) just after / before t*;
+  /// the manifold above psi* continues the other half.
+  int below_after = 0, below_before = 0;
 };
 
 /// Best path of one elbow branch.
