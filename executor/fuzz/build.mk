@@ -1,6 +1,7 @@
-# executor/fuzz: libFuzzer target for the table reader, built with Debian's clang
-# and ASan/UBSan. `make fuzz-smoke` (part of `make test`) runs it for
-# FUZZ_SMOKE_SECONDS (60); `make fuzz` runs fuzz-table for FUZZ_SECONDS (600).
+# executor/fuzz: libFuzzer targets for the table reader and the executor state
+# machine, built with Debian's clang and ASan/UBSan. `make test` runs the reader
+# for FUZZ_SMOKE_SECONDS (60, fuzz-smoke) and the state machine for
+# EXEC_FUZZ_SECONDS (15, fuzz-exec-smoke); `make fuzz` runs each for FUZZ_SECONDS (600).
 # Both print libFuzzer's execution count. Seeds: tables of the two synthetic
 # reference paths, written by vsatable into build/fuzz/table/seeds.
 
@@ -49,5 +50,32 @@ fuzz-smoke: $(TABLE_FUZZ) $(TABLE_FUZZ_SEEDS)/.stamp
 fuzz-table: $(TABLE_FUZZ) $(TABLE_FUZZ_SEEDS)/.stamp
 	$(call run-table-fuzz,$(FUZZ_SECONDS))
 
-TEST_TARGETS += fuzz-smoke
-FUZZ_TARGETS += fuzz-table
+# The state machine under arbitrary inputs (exec_fuzz.c); the writer (host
+# sources) builds its tables at start-up.
+EXEC_FUZZ        := $(BUILD)/fuzz/exec/exec_fuzz
+EXEC_FUZZ_SECONDS ?= 15
+TABLE_FUZZ_HOST  := $(sort $(wildcard executor/host/*.c))
+
+$(EXEC_FUZZ): executor/fuzz/exec_fuzz.c $(TABLE_FUZZ_CORE) $(TABLE_FUZZ_HOST) $(wildcard executor/core/*.h executor/host/*.h)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(TABLE_FUZZ_FLAGS) -D_DEFAULT_SOURCE -Iexecutor/core -Iexecutor/host -o $@ executor/fuzz/exec_fuzz.c \
+	  $(TABLE_FUZZ_CORE) $(TABLE_FUZZ_HOST) -lm
+
+define run-exec-fuzz
+	@mkdir -p $(BUILD)/fuzz/exec/corpus $(BUILD)/fuzz/exec/artifacts
+	@echo "fuzz: executor state machine for $(1) s (libFuzzer, ASan+UBSan)"
+	@ASAN_OPTIONS=detect_leaks=1 $(EXEC_FUZZ) -max_total_time=$(1) -max_len=256 -print_final_stats=1 \
+	  -artifact_prefix=$(BUILD)/fuzz/exec/artifacts/ $(BUILD)/fuzz/exec/corpus > $(BUILD)/fuzz/exec/last.log 2>&1; rc=$$?; \
+	  runs=$$(sed -n 's/^stat::number_of_executed_units: *//p' $(BUILD)/fuzz/exec/last.log); \
+	  echo "fuzz: executor state machine: $${runs:-?} executions, exit $$rc (log $(BUILD)/fuzz/exec/last.log)"; \
+	  if [ $$rc -ne 0 ]; then grep -E 'ERROR|SUMMARY|artifact|deadly' $(BUILD)/fuzz/exec/last.log | head -20; fi; exit $$rc
+endef
+
+.PHONY: fuzz-exec-smoke fuzz-exec
+fuzz-exec-smoke: $(EXEC_FUZZ)
+	$(call run-exec-fuzz,$(EXEC_FUZZ_SECONDS))
+fuzz-exec: $(EXEC_FUZZ)
+	$(call run-exec-fuzz,$(FUZZ_SECONDS))
+
+TEST_TARGETS += fuzz-smoke fuzz-exec-smoke
+FUZZ_TARGETS += fuzz-table fuzz-exec
