@@ -63,6 +63,22 @@ step b_rerun $C wait --mode RUN
 kill -TERM $EX; wait $EX; echo "execB_exit=$?" >> "$OUT/steps.env"
 kill -TERM $FW; wait $FW
 
+# D: --wait-start: READY until an LCM start arrives
+"$BIN/vsafw" --can loop:lcmD --duration 60 > "$OUT/fwD.txt" 2>&1 &
+FW=$!
+sleep 0.2
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmD --lcm "$LCM" --name rt1 --period 0.5 --wait-start \
+    > "$OUT/execD.txt" 2> "$OUT/execD.err" &
+EX=$!
+step d_ready $C wait --mode READY
+sleep 0.5
+step d_still_ready $C state
+step d_start $C send start
+step d_run $C wait --mode RUN
+step d_start_again $C send start
+kill -TERM $EX; wait $EX; echo "execD_exit=$?" >> "$OUT/steps.env"
+kill -TERM $FW; wait $FW
+
 # C: a URL that raises the TTL is warned about
 "$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmC --lcm 'udpm://239.255.76.67:7667?ttl=1' --name rtc \
     --duration 0.3 > "$OUT/execC.txt" 2>&1

@@ -167,3 +167,11 @@ def test_period_change_and_swap_without_a_jump_on_the_bus(out, dbc):
     print("scenario A bus: %d command periods, max position step %.4g rad, max speed step %.4g rad/s, "
           "overruns %d" % (len(per), max(dpos), max(dvel), over))
     assert big_pos <= over and big_vel <= over
+
+
+def test_wait_start_waits_for_an_lcm_start(out):
+    st = steps(out)
+    assert st["d_ready_rc"] == 0 and "mode=READY" in text(out, "d_still_ready")
+    assert st["d_start_rc"] == 0 and st["d_run_rc"] == 0
+    assert st["d_start_again_rc"] == 1 and "not allowed" in text(out, "d_start_again")
+    assert st["execD_exit"] == 0
