@@ -11,6 +11,8 @@
 #include <string>
 
 #include "vsaplan/analysis.hpp"
+#include "vsaplan/boundary_tracker.hpp"
+#include "vsaplan/roadmap.hpp"
 #include "vsaplan/report.hpp"
 #include "vsaplan/task_file.hpp"
 
@@ -28,6 +30,11 @@ const char* kUsage =
     "commands:\n"
     "  analyze   solution-space analysis: alignments, manifolds, coregular values,\n"
     "            feasible self-motion paths; writes DIR/analysis.json, DIR/surface.png\n"
+    "  roadmap   analyze, then track the boundary edges and build the bifurcation-branch\n"
+    "            roadmap with every route; adds it to DIR/analysis.json and draws\n"
+    "            DIR/roadmap.dot, DIR/roadmap.svg and the events on DIR/surface.png\n"
+    "  baseline  the classic instantaneous planner (min actuator-velocity norm, SNS for\n"
+    "            limits) from the best start of each feasible self-motion path at t=0\n"
     "\n"
     "options:\n"
     "  --task FILE   robot/task file (JSON, planner/TASK_FORMAT.md)\n"
@@ -37,11 +44,13 @@ const char* kUsage =
     "  -h, --help    this text\n"
     "\n"
     "examples:\n"
-    "  vsaplan analyze --task planner/tasks/crank_gamma2.json --out out/g2\n";
+    "  vsaplan analyze --task planner/tasks/crank_gamma2.json --out out/g2\n"
+    "  vsaplan roadmap --task planner/tasks/crank_gamma10.json --out out/g10\n"
+    "  vsaplan baseline --task planner/tasks/crank_gamma2.json\n";
 
 struct Args {
   std::string command, task, out = "out";
-  bool quiet = false, plot = true;
+  bool quiet = false, plot = true, out_given = false;
 };
 
 [[noreturn]] void usage_error(const std::string& msg) {
@@ -61,7 +70,10 @@ Args parse(int argc, char** argv) {
       std::fputs(kUsage, stdout);
       std::exit(0);
     } else if (s == "--task") a.task = value();
-    else if (s == "--out") a.out = value();
+    else if (s == "--out") {
+      a.out = value();
+      a.out_given = true;
+    }
     else if (s == "--quiet") a.quiet = true;
     else if (s == "--no-plot") a.plot = false;
     else if (!s.empty() && s[0] == '-') usage_error("unknown option " + s);
@@ -73,10 +85,20 @@ Args parse(int argc, char** argv) {
   return a;
 }
 
+Progress progress_of(const Args& args) {
+  if (args.quiet) return {};
+  return [](const std::string& s) { std::fprintf(stderr, "vsaplan: %s...\n", s.c_str()); };
+}
+
+void draw_surface(const Args& args) {
+  if (!args.plot) return;
+  const std::string err = run_plot("plot_surface.py", args.out);
+  if (err.empty()) std::cout << "wrote " << args.out << "/surface.png\n";
+  else std::fprintf(stderr, "vsaplan: warning: surface.png not written: %s\n", err.c_str());
+}
+
 int cmd_analyze(const Args& args, const TaskFile& tf) {
-  Progress progress;
-  if (!args.quiet) progress = [](const std::string& s) { std::fprintf(stderr, "vsaplan: %s...\n", s.c_str()); };
-  const Analysis a = analyze(tf.robot, tf.task, {}, progress);
+  const Analysis a = analyze(tf.robot, tf.task, {}, progress_of(args));
   fs::create_directories(args.out);
   nlohmann::json j;
   j["task"] = tf.planner.name;
@@ -85,11 +107,57 @@ int cmd_analyze(const Args& args, const TaskFile& tf) {
   write_surface_npy(args.out + "/surface_grid.npy", a.surface);
   std::cout << "task " << tf.planner.name << ": analysis in " << a.time_s << " s\n" << analysis_summary(a);
   std::cout << "wrote " << args.out << "/analysis.json\n";
+  draw_surface(args);
+  return 0;
+}
+
+int cmd_roadmap(const Args& args, const TaskFile& tf) {
+  const Progress progress = progress_of(args);
+  const Analysis a = analyze(tf.robot, tf.task, {}, progress);
+  if (progress) progress("boundary-edge tracker");
+  const auto tracks = track_all_boundaries(tf.robot, tf.task, a);
+  const auto terms = merge_terminations(tf.robot, tracks);
+  const Roadmap rm = build_roadmap(tf.robot, tf.task, a, {}, progress);
+  fs::create_directories(args.out);
+  nlohmann::json j;
+  j["task"] = tf.planner.name;
+  j["analysis"] = analysis_json(tf.robot, a);
+  j["roadmap"] = roadmap_json(tf.robot, rm, terms, tracks);
+  const auto unexplained = unexplained_terminations(rm, terms);
+  j["roadmap"]["tracker"]["unexplained_by_roadmap"] = unexplained;
+  write_file_atomic(args.out + "/analysis.json", j.dump(1));
+  write_surface_npy(args.out + "/surface_grid.npy", a.surface);
+  write_file_atomic(args.out + "/roadmap.dot", roadmap_dot(rm, a.registry, tf.planner.name));
+  std::cout << "task " << tf.planner.name << ": analysis " << a.time_s << " s, roadmap " << rm.time_s << " s\n"
+            << analysis_summary(a) << roadmap_summary(rm, terms);
+  if (!unexplained.empty())
+    std::cout << "WARNING: " << unexplained.size() << " tracker terminations not matched by a roadmap event\n";
+  std::cout << "wrote " << args.out << "/analysis.json, " << args.out << "/roadmap.dot\n";
   if (args.plot) {
-    const std::string err = run_plot("plot_surface.py", args.out);
-    if (err.empty()) std::cout << "wrote " << args.out << "/surface.png\n";
-    else std::fprintf(stderr, "vsaplan: warning: surface.png not written: %s\n", err.c_str());
+    const std::string err =
+        run_command("dot -Kneato -n2 -Tsvg '" + args.out + "/roadmap.dot' -o '" + args.out + "/roadmap.svg'");
+    if (err.empty()) std::cout << "wrote " << args.out << "/roadmap.svg\n";
+    else std::fprintf(stderr, "vsaplan: warning: roadmap.svg not written: %s\n", err.c_str());
   }
+  draw_surface(args);
+  return 0;
+}
+
+int cmd_baseline(const Args& args, const TaskFile& tf) {
+  const Analysis a = analyze(tf.robot, tf.task, {}, progress_of(args));
+  const auto runs = baseline(tf.robot, tf.task, a);
+  std::printf("instantaneous baseline (min actuator-velocity norm, SNS), task %s:\n", tf.planner.name.c_str());
+  std::printf("  %-5s %-40s %-9s %-6s %10s  %s\n", "elbow", "start manifold", "completed", "closed", "cost", "note");
+  for (const auto& b : runs)
+    std::printf("  %-5s %-40s %-9s %-6s %10.4f  %s\n", elbow_name(b.elbow), a.registry.name(b.manifold).c_str(),
+                b.completed ? "yes" : "no", b.closed ? "yes" : "no", b.cost, b.stopped_because.c_str());
+  if (!args.out_given) return 0;
+  fs::create_directories(args.out);
+  nlohmann::json j;
+  j["task"] = tf.planner.name;
+  j["baseline"] = baseline_json(runs);
+  write_file_atomic(args.out + "/baseline.json", j.dump(1));
+  std::cout << "wrote " << args.out << "/baseline.json\n";
   return 0;
 }
 
@@ -100,6 +168,8 @@ int main(int argc, char** argv) {
   try {
     const TaskFile tf = load_task_file(args.task);
     if (args.command == "analyze") return cmd_analyze(args, tf);
+    if (args.command == "roadmap") return cmd_roadmap(args, tf);
+    if (args.command == "baseline") return cmd_baseline(args, tf);
     usage_error("unknown command " + args.command);
   } catch (const InputError& e) {
     std::fprintf(stderr, "vsaplan: %s\n", e.what());

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 
 namespace vsaplan {
@@ -147,6 +148,138 @@ std::string run_plot(const std::string& script, const std::string& dir) {
   const int rc = ::pclose(f);
   if (rc != 0) return "plotting failed: " + out;
   return "";
+}
+
+json roadmap_json(const Robot& r, const Roadmap& rm, const std::vector<Termination>& terms,
+                  const std::vector<Track>& tracks) {
+  json j;
+  for (int e = 0; e < 2; ++e) {
+    json nodes = json::array(), edges = json::array(), routes = json::array(), cyclic = json::array();
+    for (const auto& n : rm.nodes) {
+      if (n.elbow != e) continue;
+      nodes.push_back({{"id", n.id}, {"t", n.t}, {"kind", n.kind}, {"event", n.event},
+                       {"backward", {{"manifold", n.back_manifold}, {"id_number", n.back_strip}}},
+                       {"forward", {{"manifold", n.fwd_manifold}, {"id_number", n.fwd_strip}}},
+                       {"psi", n.psi}, {"q_mid", config_json(r, n.q_mid)}});
+    }
+    for (const auto& ed : rm.edges) {
+      if (rm.nodes[ed.from].elbow != e) continue;
+      edges.push_back({{"from", ed.from}, {"to", ed.to}, {"id_number", ed.strip}, {"manifolds", ed.manifolds}});
+    }
+    for (const auto& ro : rm.routes) {
+      if (ro.elbow != e) continue;
+      routes.push_back(ro.nodes);
+      if (ro.cyclic) cyclic.push_back(ro.nodes);
+    }
+    j[elbow_name(e)] = {{"nodes", nodes},       {"edges", edges},
+                        {"routes", routes},     {"cyclic_routes", cyclic},
+                        {"route_count", rm.route_count[e]}, {"cyclic_route_count", rm.cyclic_count[e]}};
+  }
+  json ch = json::array();
+  for (const auto& c : rm.id_changes)
+    ch.push_back({{"t", c.t}, {"elbow", elbow_name(c.elbow)}, {"from", c.from}, {"to", c.to},
+                  {"at_feasible_coregular_line", c.at_coregular}});
+  j["id_changes"] = ch;
+  json tj = json::array();
+  static const char* names[6] = {"qp1", "qp2", "qp3", "qc1", "qc2", "qc3"};
+  for (const auto& m : terms) {
+    json sat = json::array();
+    for (int v : m.saturated) sat.push_back(names[v]);
+    tj.push_back({{"kind", m.kind}, {"t", m.t}, {"elbow", elbow_name(elbow_of(m.q))}, {"psi", psi_of(m.q)},
+                  {"saturated", sat}, {"tracks", m.tracks}, {"q", config_json(r, m.q)}});
+  }
+  double worst = 0;
+  for (const auto& tr : tracks) worst = std::max(worst, tr.max_residual);
+  j["tracker"] = {{"tracks", tracks.size()}, {"terminations", tj}, {"max_residual", worst}};
+  j["truncated"] = rm.truncated;
+  j["slices"] = rm.slices_used;
+  j["time_s"] = rm.time_s;
+  return j;
+}
+
+json baseline_json(const std::vector<BaselineResult>& bs) {
+  json runs = json::array();
+  bool any_completed = false, any_closed = false;
+  double best = INFINITY;
+  for (const auto& b : bs) {
+    runs.push_back({{"elbow", elbow_name(b.elbow)}, {"manifold", b.manifold}, {"completed", b.completed},
+                    {"closed", b.closed}, {"cost", b.cost}, {"t_end", b.t_end}, {"closure_error", b.closure_error},
+                    {"stopped_because", b.stopped_because}});
+    any_completed |= b.completed;
+    any_closed |= b.closed;
+    if (b.completed && b.closed) best = std::min(best, b.cost);
+  }
+  return {{"completed", any_completed}, {"closed", any_closed},
+          {"cost", std::isfinite(best) ? json(best) : json(nullptr)}, {"runs", runs}};
+}
+
+std::string roadmap_dot(const Roadmap& rm, const ManifoldRegistry& reg, const std::string& title) {
+  std::ostringstream d;
+  // Pinned positions (neato -n2): x = t, y = psi, one band per elbow.
+  const double W = 1400, H = 320;
+  d << "digraph roadmap {\n  graph [label=\"" << title
+    << ": bifurcation-branch roadmap (x: t from 0 to 1; y: psi; top band elbow up, bottom band elbow down)\", "
+       "labelloc=t, fontsize=16, splines=false, outputorder=edgesfirst];\n"
+       "  node [fontsize=8, width=0.22, height=0.22, fixedsize=true, style=filled, label=\"\"];\n"
+       "  edge [arrowsize=0.5, color=\"#555555\"];\n";
+  for (int e = 0; e < 2; ++e) {
+    const double y0 = e == 0 ? H + 60 : 0;
+    d << "  band" << e << " [shape=plaintext, style=\"\", fixedsize=false, label=\"elbow " << elbow_name(e)
+      << "\", pos=\"" << -60 << "," << y0 + H / 2 << "!\"];\n";
+  }
+  for (const auto& n : rm.nodes) {
+    const double x = n.t * W, y = (n.elbow == 0 ? H + 60 : 0) + (wrap_pi(n.psi) + M_PI) / (2 * M_PI) * H;
+    std::string attr;
+    if (n.kind == "start" || n.kind == "terminal") attr = "shape=circle, fillcolor=white";
+    else if (n.kind == "singularity") attr = "shape=circle, fillcolor=black";
+    else if (n.kind == "joint_limit") attr = "shape=circle, fillcolor=\"#999999\"";
+    else if (n.kind == "premature") attr = "shape=Mcircle, fillcolor=white";
+    else attr = "shape=diamond, fillcolor=orange";
+    const int m = n.fwd_manifold >= 0 ? n.fwd_manifold : n.back_manifold;
+    d << "  n" << n.id << " [" << attr << ", pos=\"" << x << "," << y << "!\", tooltip=\"" << n.kind << " t="
+      << n.t << " " << reg.name(m) << "\", xlabel=\"" << (n.kind == "start" || n.kind == "terminal" ? "M" + std::to_string(m) : "")
+      << "\"];\n";
+  }
+  for (const auto& ed : rm.edges) {
+    std::string lab;
+    for (size_t k = 0; k < ed.manifolds.size(); ++k) lab += (k ? "," : "") + std::string("M") + std::to_string(ed.manifolds[k]);
+    d << "  n" << ed.from << " -> n" << ed.to << " [tooltip=\"" << lab << "\"];\n";
+  }
+  d << "}\n";
+  return d.str();
+}
+
+std::string run_command(const std::string& cmd) {
+  FILE* f = ::popen((cmd + " 2>&1").c_str(), "r");
+  if (!f) return "cannot run: " + cmd;
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, f)) out += buf;
+  return ::pclose(f) == 0 ? "" : (out.empty() ? "failed: " + cmd : out);
+}
+
+std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& terms) {
+  std::ostringstream s;
+  for (int e = 0; e < 2; ++e) {
+    std::map<std::string, int> kinds;
+    std::set<int> events;
+    for (const auto& n : rm.nodes)
+      if (n.elbow == e) {
+        kinds[n.kind]++;
+        if (n.event >= 0) events.insert(n.event);
+      }
+    s << "elbow " << elbow_name(e) << ": " << rm.route_count[e] << " routes, " << rm.cyclic_count[e]
+      << " cyclic; nodes:";
+    for (const auto& [k, c] : kinds) s << " " << k << " " << c;
+    s << " (" << events.size() << " events)\n";
+  }
+  std::map<std::string, int> tk;
+  for (const auto& t : terms) tk[t.kind]++;
+  s << "boundary tracker terminations:";
+  for (const auto& [k, c] : tk) s << " " << k << " " << c;
+  s << "\nmanifold-number changes at feasible compliance-only lines: " << rm.id_changes.size() << "\n";
+  if (rm.truncated) s << "WARNING: route enumeration truncated\n";
+  return s.str();
 }
 
 std::string analysis_summary(const Analysis& a) {

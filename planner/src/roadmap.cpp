@@ -8,6 +8,7 @@
 #include <map>
 #include <set>
 
+#include "vsaplan/boundary_tracker.hpp"
 #include "vsaplan/instantaneous.hpp"
 
 namespace vsaplan {
@@ -17,6 +18,7 @@ namespace {
 struct Slice {
   double t = 0;
   std::vector<FeasiblePath> paths;
+  std::vector<ManifoldArc> arcs;  ///< both elbows
 };
 
 using Links = std::set<std::pair<int, int>>;
@@ -26,7 +28,12 @@ Slice make_slice(const Robot& r, const Task& task, ManifoldRegistry& reg, double
   s.t = t;
   FeasibilityOptions fo;
   fo.keep_samples = samples;
-  s.paths = feasible_paths(r, task.x(t), reg, fo);
+  for (int e = 0; e < 2; ++e)
+    for (const auto& arc : manifold_arcs(r, task.x(t), e, reg)) {
+      s.arcs.push_back(arc);
+      auto p = feasible_paths(r, task.x(t), arc, fo);
+      s.paths.insert(s.paths.end(), p.begin(), p.end());
+    }
   return s;
 }
 
@@ -36,16 +43,23 @@ double psi_gap(double p, double lo, double hi) {
   return std::max(0.0, std::abs(wrap_pi(p - mid)) - half);
 }
 
+// The feasible path of slice s that a feasible configuration q lies on: the one of
+// q's manifold (by psi between the alignment roots) nearest in psi. A feasible q
+// lies on some path of its manifold; the tolerance only absorbs the precision of
+// the computed path ends, which matters for paths a micro-radian wide.
 int locate(const Robot& r, const Slice& s, const Vec6& q) {
   if (!(limit_margin(r, q) > -1e-7)) return -1;
   const int e = elbow_of(q);
   const double p = psi_of(q);
+  int man = -1;
+  for (const auto& a : s.arcs)
+    if (a.elbow == e && psi_gap(p, a.psi_lo, a.psi_hi) == 0) man = a.id;
   int best = -1;
-  double bg = 1e-7;
+  double bg = 1e-4;
   for (size_t k = 0; k < s.paths.size(); ++k) {
-    if (s.paths[k].elbow != e) continue;
+    if (s.paths[k].elbow != e || s.paths[k].manifold != man) continue;
     const double g = psi_gap(p, s.paths[k].psi_lo, s.paths[k].psi_hi);
-    if (g <= bg) {
+    if (g < bg) {
       bg = g;
       best = static_cast<int>(k);
     }
@@ -91,6 +105,43 @@ struct Pair {
 
 }  // namespace
 
+std::vector<int> unexplained_terminations(const Roadmap& rm, const std::vector<Termination>& terms, double tol) {
+  std::vector<int> out;
+  for (size_t k = 0; k < terms.size(); ++k) {
+    bool found = false;
+    for (const auto& n : rm.nodes)
+      found |= n.event >= 0 && n.elbow == elbow_of(terms[k].q) && std::abs(n.t - terms[k].t) < tol;
+    if (!found) out.push_back(static_cast<int>(k));
+  }
+  return out;
+}
+
+bool nodes_joined_by_planning(const Robot& r, const Task& task, const Roadmap& rm, int from, int to) {
+  const RoadmapNode &A = rm.nodes[from], &B = rm.nodes[to];
+  if (A.elbow != B.elbow || !(B.t_back > A.t_fwd)) return false;
+  ManifoldRegistry reg;
+  // Meeting instants inside the span, and several starts on each path.
+  for (double frac : {0.5, 0.25, 0.75}) {
+    const double tm = A.t_fwd + frac * (B.t_back - A.t_fwd);
+    Slice s = make_slice(r, task, reg, tm, 0);
+    std::set<int> fwd, bwd;
+    const size_t na = A.fwd_samples.size(), nb = B.back_samples.size();
+    for (size_t k = 0; k < std::min<size_t>(na, 5); ++k) {
+      const Vec6& q0 = A.fwd_samples[(k * (na - 1)) / std::max<size_t>(1, std::min<size_t>(na, 5) - 1)];
+      const BaselineResult p = instantaneous_plan(r, task, q0, A.t_fwd, tm, 5e-4);
+      if (p.completed) fwd.insert(locate(r, s, p.q.back()));
+    }
+    for (size_t k = 0; k < std::min<size_t>(nb, 5); ++k) {
+      const Vec6& q0 = B.back_samples[(k * (nb - 1)) / std::max<size_t>(1, std::min<size_t>(nb, 5) - 1)];
+      const BaselineResult p = instantaneous_plan(r, task, q0, B.t_back, tm, 5e-4);
+      if (p.completed) bwd.insert(locate(r, s, p.q.back()));
+    }
+    for (int f : fwd)
+      if (f >= 0 && bwd.count(f)) return true;
+  }
+  return false;
+}
+
 bool same_self_motion_path(const FeasiblePath& a, const FeasiblePath& b) {
   if (a.elbow != b.elbow || a.manifold != b.manifold) return false;
   const double ma = 0.5 * (a.psi_lo + a.psi_hi), mb = 0.5 * (b.psi_lo + b.psi_hi);
@@ -109,11 +160,24 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
     // A path may change manifold only at a coregular instant, through its
     // compliance-only line: such an instant is always bisected down to min_gap, so
     // that samples on the line are moved across it in a step short enough to be exact.
-    bool coregular_inside = false;
+    double tc = -1;  // the coregular instant inside nearest the middle, if any
     for (const auto& cv : an.coregular)
-      coregular_inside |= cv.line_feasible && cv.t > a.t && cv.t < b.t;
-    if ((trivial(a, b, L) && !coregular_inside) || b.t - a.t <= opt.min_gap || depth > 40) {
+      if (cv.line_feasible && cv.t > a.t && cv.t < b.t &&
+          (tc < 0 || std::abs(cv.t - 0.5 * (a.t + b.t)) < std::abs(tc - 0.5 * (a.t + b.t))))
+        tc = cv.t;
+    if ((trivial(a, b, L) && tc < 0) || b.t - a.t <= opt.min_gap || depth > 60) {
       pairs.push_back({a, b, std::move(L)});
+      return;
+    }
+    if (tc >= 0) {
+      // Keep the coregular instant in the middle of a pair as it shrinks: a slice
+      // at t* itself would see the compliance-only part of a path as a single psi.
+      const double h = 0.5 * std::min(tc - a.t, b.t - tc);
+      const Slice m1 = make_slice(r, task, reg, tc - h, opt.link_samples);
+      const Slice m2 = make_slice(r, task, reg, tc + h, opt.link_samples);
+      refine(a, m1, depth + 1);
+      refine(m1, m2, depth + 1);
+      refine(m2, b, depth + 1);
       return;
     }
     const Slice m = make_slice(r, task, reg, 0.5 * (a.t + b.t), opt.link_samples);
@@ -138,6 +202,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
     std::vector<Vec6> q;
   };
   int next_strip = 0, next_event = 0;
+  double t_back_now = 0, t_fwd_now = 0;  // the slice pair being turned into nodes
   auto add_node = [&](double t, const std::string& kind, int elbow, int event, const FeasiblePath* back,
                       const FeasiblePath* fwd, int bs, int fs) {
     RoadmapNode n;
@@ -152,6 +217,10 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
     n.fwd_strip = fs;
     n.q_mid = fwd ? fwd->q_mid : back->q_mid;
     n.psi = psi_of(n.q_mid);
+    if (back) n.back_samples = back->samples;
+    if (fwd) n.fwd_samples = fwd->samples;
+    n.t_back = t_back_now;
+    n.t_fwd = t_fwd_now;
     rm.nodes.push_back(n);
     return n.id;
   };
@@ -174,6 +243,8 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
     open[i].push_back({start_node[i], {first.paths[i].manifold}, {0.0}, {first.paths[i].q_mid}});
   }
   for (const Pair& p : pairs) {
+    t_back_now = p.a.t;
+    t_fwd_now = p.b.t;
     const size_t na = p.a.paths.size(), nb = p.b.paths.size();
     std::vector<std::vector<int>> outs(na), ins(nb);
     for (const auto& [i, j] : p.links) {
@@ -255,6 +326,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
     strip_id = std::move(nstrip);
   }
   // Terminal nodes at t=1.
+  t_back_now = t_fwd_now = 1.0;
   std::vector<int> terminal_node(open.size());
   for (size_t j = 0; j < open.size(); ++j) {
     terminal_node[j] = add_node(1.0, "terminal", prev.paths[j].elbow, -1, &prev.paths[j], nullptr, strip_id[j], -1);

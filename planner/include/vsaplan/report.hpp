@@ -7,6 +7,8 @@
 #include <string>
 
 #include "vsaplan/analysis.hpp"
+#include "vsaplan/boundary_tracker.hpp"
+#include "vsaplan/roadmap.hpp"
 
 namespace vsaplan {
 
@@ -15,6 +17,26 @@ nlohmann::json config_json(const Robot& r, const Vec6& q);
 
 /// The analysis part of analysis.json (schema: REPORT_FORMAT.md, "analysis").
 nlohmann::json analysis_json(const Robot& r, const Analysis& a);
+
+/// The roadmap section of analysis.json: per elbow ("up", "down") nodes, edges,
+/// routes and counts, plus the identification-number changes and the tracker's
+/// terminations (schema: REPORT_FORMAT.md, "roadmap").
+nlohmann::json roadmap_json(const Robot& r, const Roadmap& rm, const std::vector<Termination>& terms,
+                            const std::vector<Track>& tracks);
+
+/// The baseline results as JSON (one entry per start path, plus the summary).
+nlohmann::json baseline_json(const std::vector<BaselineResult>& b);
+
+/// Graphviz source of the roadmap: time left to right, psi bottom to top; start and
+/// terminal nodes white, singularity branches black, joint-limit branches grey,
+/// premature terminations crossed.
+std::string roadmap_dot(const Roadmap& rm, const ManifoldRegistry& reg, const std::string& title);
+
+/// Runs a shell command; returns "" on success or its output on failure.
+std::string run_command(const std::string& cmd);
+
+/// Short human summary of a roadmap (counts per elbow, events by kind).
+std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& terms);
 
 /// Writes text to path atomically (temporary file + rename); throws on failure.
 void write_file_atomic(const std::string& path, const std::string& text);

@@ -36,6 +36,8 @@ struct RoadmapNode {
   int back_strip = -1, fwd_strip = -1;        ///< identification numbers of those paths
   double psi = 0;  ///< psi of q_mid
   Vec6 q_mid = Vec6::Zero();  ///< a configuration in the middle of the branch
+  double t_back = 0, t_fwd = 0;  ///< the slices just before and after the event
+  std::vector<Vec6> back_samples, fwd_samples;  ///< the incoming / outgoing paths there
 };
 
 struct RoadmapEdge {
@@ -79,6 +81,18 @@ struct Roadmap {
 /// Builds the roadmap of a task whose analysis is given.
 Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& a, const RoadmapOptions& opt = {},
                       const Progress& progress = {});
+
+/// Indices of tracker terminations (boundary_tracker.hpp) that no roadmap event of
+/// the same elbow explains within `tol` in t: the two methods must agree.
+struct Termination;
+std::vector<int> unexplained_terminations(const Roadmap& rm, const std::vector<Termination>& terms,
+                                          double tol = 1e-5);
+
+/// The brute-force check of an edge or a non-edge: plan instantaneously (SNS)
+/// forwards from the path leaving node `from` and backwards from the path entering
+/// node `to`, and see whether the two meet on one feasible self-motion path at some
+/// instant between them. Returns true when they do (a joint path joins the nodes).
+bool nodes_joined_by_planning(const Robot& r, const Task& task, const Roadmap& rm, int from, int to);
 
 /// True when two feasible self-motion paths at the same task instant are the same
 /// (same elbow and manifold, overlapping psi intervals modulo 2 pi).
