@@ -175,3 +175,40 @@ def test_bus_load_under_60_percent_and_matches_c(dbc):
     assert c_load == pytest.approx(load, rel=1e-12)
     # and commands at the full loop rate would not fit: the rate choice matters
     assert float(run_proto_tool(["busload 1000 10 1000000"])[0]) > 0.60
+
+
+def test_decoder_survives_random_frames(dbc):
+    """Random IDs, lengths and payloads through the decoder (built with ASan+UBSan):
+    never crashes, and whatever decodes as ours with the right DLC agrees with cantools."""
+    rng = random.Random(11)
+    ids = [0x080, 0x101, 0x102, 0x103, 0x181, 0x182, 0x183, 0x701, 0x702, 0x703, 0x100, 0x184, 0x7FF, 0x000]
+    frames = []
+    for _ in range(3000):
+        fid = rng.choice(ids)
+        dlc = rng.choice([0, 1, 2, 7, 8, 8, 8])
+        data = bytes(rng.randrange(256) for _ in range(dlc))
+        frames.append((fid, data))
+    out = run_proto_tool(["dec %x %d %s" % (f, len(d), d.hex() or "-") for f, d in frames])
+    checked = 0
+    for (fid, data), line in zip(frames, out):
+        parts = line.split()
+        if parts[0] == "unknown":
+            assert fid not in ids[:10]
+            continue
+        rc = int(parts[1])
+        try:
+            msg = dbc.get_message_by_frame_id(fid)
+        except KeyError:
+            pytest.fail("decoded an ID the DBC does not have: %x" % fid)
+        if len(data) != msg.length:
+            assert rc == -2
+            continue
+        d = msg.decode(data, decode_choices=False)
+        if parts[0] == "fb" and rc == 0:
+            assert angdiff(float(parts[3]), d["pos_primary"]) < 1e-12
+            assert (int(parts[5]), int(parts[6])) == (d["seq_echo"], d["state"])
+            checked += 1
+        elif parts[0] == "cmd":
+            assert rc == 0 and abs(float(parts[5]) - d["vel_primary"]) < 1e-12
+            checked += 1
+    assert checked > 300
