@@ -716,7 +716,12 @@ int main(int argc, char **argv)
     vsa_exec_status is = vsa_exec_init(&G.ex, &G.cfg, tab);
     if (is != VSA_EXEC_OK) { fprintf(stderr, "vsaexec: configuration refused: %s\n", vsa_exec_strerror(is)); return EXIT_USAGE; }
 
-    if (getrandom(&G.run_id, sizeof G.run_id, 0) != sizeof G.run_id) G.run_id = (int64_t)rt_now_ns() ^ getpid();
+    /* GRND_NONBLOCK: a freshly booted VM may not have its entropy pool yet */
+    if (getrandom(&G.run_id, sizeof G.run_id, GRND_NONBLOCK) != sizeof G.run_id) {
+        struct timespec rt;
+        clock_gettime(CLOCK_REALTIME, &rt);
+        G.run_id = (int64_t)((uint64_t)ts_ns(&rt) * 0x9E3779B97F4A7C15ULL) ^ ((int64_t)getpid() << 17) ^ rt_now_ns();
+    }
     G.run_id &= INT64_MAX;
     if (G.run_id == 0) G.run_id = 1;
 
