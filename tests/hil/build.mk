@@ -27,18 +27,9 @@ $(HIL_BUILD)/hilctl: $(HIL_SRC)/src/hilctl.c $(LCMTYPES_LIB)
 
 ALL_TARGETS  += $(HIL_BUILD)/hilctl
 
-# Table maker/sampler on the project's writer and evaluator (stand-in for vsatable's
-# build/validate/dump); only when those libraries' rules exist.
-ifneq ($(VSAHOST_LIB),)
-$(HIL_BUILD)/hiltable: $(HIL_SRC)/src/hiltable.c $(VSAHOST_LIB) $(VSACORE_LIB)
-	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -Iexecutor/host -Iexecutor/core -o $@ $< $(VSAHOST_LIB) $(VSACORE_LIB) -lm
-ALL_TARGETS += $(HIL_BUILD)/hiltable
-endif
-
 .PHONY: hil-scenarios
 ## hil-scenarios: issue 6's HIL scenarios: build/bin/vsaexec against build/bin/vsafw on vcan0
-hil-scenarios: $(BIN)/vsaexec $(BIN)/vsafw $(HIL_BUILD)/hilctl $(HIL_BUILD)/hiltable lcmtypes
+hil-scenarios: $(BIN)/vsaexec $(BIN)/vsafw $(BIN)/vsatable $(HIL_BUILD)/hilctl lcmtypes
 	@$(HIL_PYTEST) $(HIL_SRC)/test_scenarios.py; rc=$$?; \
 	  $(PY) $(HIL_SRC)/hil.py --summaries $(HIL_BUILD)/scenarios; exit $$rc
 

@@ -228,7 +228,8 @@ def run_vm(script, out, bins, inputs, timeout, cpus=2):
     cpio = build_initramfs(workdir, script, bins, inputs)
     build_s = time.monotonic() - t_build
     vmlinuz, _ = kernel_paths()
-    cmd = ["qemu-system-x86_64", "-accel", "tcg", "-m", "256", "-smp", str(cpus), "-nographic",
+    cmd = ["qemu-system-x86_64", "-accel", "tcg", "-m", "256", "-smp", str(cpus), "-nographic"] + \
+        os.environ.get("HIL_QEMU_EXTRA", "").split() + [
            "-no-reboot", "-nic", "none",
            "-kernel", vmlinuz, "-initrd", cpio,
            "-append", "console=ttyS0 quiet panic=-1",

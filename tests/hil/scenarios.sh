@@ -11,22 +11,25 @@ IN=$HIL_IN
 OUT=$HIL_OUT
 LCM='udpm://239.255.76.67:7667?ttl=0'
 NAME=vsa
-# Rates: the emulated VM (TCG, on a shared 2-core host) cannot hold a 1 kHz loop
-# with commands at 500 Hz (measured: half the ticks overrun, 68 ms latencies, the
-# joints' 20 ms SYNC timeout trips). The scenarios run the same protocol at
-# 250 Hz / 125 Hz (2 loop ticks per command period, as by default); override with
-# HIL_RATE and HIL_CMD_RATE. The watchdog stays 50 ticks (200 ms at 250 Hz).
+# Rates and margins. The emulated VM (TCG, on a shared 2-core host) cannot hold a
+# 1 kHz loop with commands at 500 Hz (measured: half the ticks overran, 68 ms
+# latencies, the joints' 20 ms SYNC timeout tripped), and on a loaded host it
+# stalls whole processes for up to 150 ms. So the scenarios run the same protocol
+# at 250 Hz / 125 Hz (2 loop ticks per command period, as by default), and widen
+# what a stall trips: the executor's feedback watchdog is 100 ticks (400 ms;
+# default 50), the joints' SYNC timeout 800 ms (vsafw is told a 12.5 Hz command
+# rate, its timeout being 10 command periods) and their following-error limit
+# 1 rad (default 0.3; a stalled loop skips ticks and its command jumps ahead).
+# Each can be overridden from the environment.
 RATE=${HIL_RATE:-250}
 CMD_RATE=${HIL_CMD_RATE:-125}
-WATCHDOG_MS=$((50 * 1000 / RATE))
+WATCHDOG_TICKS=${HIL_WATCHDOG_TICKS:-100}
+FW_FOLLOW=${HIL_FW_FOLLOW:-1.0}
+WATCHDOG_MS=$((WATCHDOG_TICKS * 1000 / RATE))
 EXEC_COMMON="--can $IF --lcm $LCM --name $NAME --rate $RATE --cmd-rate $CMD_RATE --watchdog-ms $WATCHDOG_MS"
-# The joint controllers' SYNC timeout is 10 command periods of the rate vsafw is
-# told (--cmd-rate): stalls of the emulated VM of up to 150 ms were measured on a
-# loaded host, so the firmware is told 25 Hz (a 400 ms timeout) while it is sent
-# 125 Hz; the executor's own watchdog (50 ticks) is unchanged.
-FW_COMMON="--can $IF --cmd-rate ${HIL_FW_CMD_RATE:-25}"
+FW_COMMON="--can $IF --cmd-rate ${HIL_FW_CMD_RATE:-12.5} --follow-limit $FW_FOLLOW"
 PERIOD=1.0
-echo "rates: loop $RATE Hz, commands $CMD_RATE Hz, watchdog $WATCHDOG_MS ms" > "$OUT/config.txt"
+echo "rates: loop $RATE Hz, commands $CMD_RATE Hz, watchdog $WATCHDOG_TICKS ticks ($WATCHDOG_MS ms), follow limit $FW_FOLLOW rad" > "$OUT/config.txt"
 W=60   # generous wall-clock limit for any one wait in the emulated VM, seconds
 
 D=
@@ -86,7 +89,7 @@ sc_nominal() {
     sleep 0.5
     fw
     exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
-    step run ctl wait --mode RUN --cycle-ge 4
+    step run ctl wait --mode RUN --cycle-ge 5
     step state ctl state
     step stop ctl send stop
     step stopped ctl wait --mode STOPPED

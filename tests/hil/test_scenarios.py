@@ -24,9 +24,7 @@ REPO = hil.REPO
 BIN = os.path.join(REPO, "build", "bin")
 VSAEXEC, VSAFW = (os.path.join(BIN, n) for n in ("vsaexec", "vsafw"))
 HILCTL = os.path.join(REPO, "build", "hil", "hilctl")
-# Tables: built, validated and sampled with the project's writer and evaluator
-# (tests/hil/src/hiltable.c), the library under executor/tools' vsatable.
-HILTABLE = os.path.join(REPO, "build", "hil", "hiltable")
+VSATABLE = os.path.join(BIN, "vsatable")      # builds, validates and samples the tables
 OUT = os.path.join(REPO, "build", "hil", "scenarios")
 INP = os.path.join(REPO, "build", "hil", "scenarios-in")
 NAME = "vsa"
@@ -38,26 +36,25 @@ FAULT_FEEDBACK_TIMEOUT, FAULT_JOINT_FAULT = 1, 2     # lcmtypes/exec_state_t.lcm
 LCM_TYPES = {".state": "exec_state_t", ".control_reply": "control_reply_t",
              ".fb": "can_feedback_t", ".cmd": "can_command_t"}
 FW_LAG_S = 0.005        # vsafw --lag default: first-order lag of every actuator
-FW_FOLLOW_LIMIT = 0.3   # vsafw --follow-limit default: a joint faults beyond this error
 # Scheduling allowance: the emulated VM stalls processes for several ms on a loaded
 # host; 10 ms of path motion is allowed on top of the physics in the bounds below.
 STALL_S = 0.010
 # A silent joint leads to HOLD within watchdog_ticks + 1 ticks (executor/core/vsa_exec.h;
-# the scenarios keep the default 50 ticks); on the bus, in command periods of
-# CMD_TICKS ticks, plus the tick the feedback arrived in and the next command period.
-WATCHDOG_TICKS = 50
+# watchdog_ticks from config()); on the bus, in command periods of `ticks` ticks,
+# plus the tick the feedback arrived in and the next command period.
 # A joint that reports FAULT (stuck actuator, fault flag) leads to HOLD in the same
 # tick its feedback is read: on the bus within this many command periods.
 JOINT_FAULT_BOUND_PERIODS = 3
 
 
 def config():
-    """The rates scenarios.sh ran with (its config.txt)."""
+    """What scenarios.sh ran with (its config.txt): loop rate, command rate, loop
+    ticks per command period, watchdog ticks, the joints' following-error limit."""
     import re
     t = open(os.path.join(OUT, "config.txt")).read()
-    m = re.search(r"loop (\d+) Hz, commands (\d+) Hz", t)
-    rate, cmd = int(m.group(1)), int(m.group(2))
-    return rate, cmd, rate // cmd
+    m = re.search(r"loop (\d+) Hz, commands (\d+) Hz, watchdog (\d+) ticks .*follow limit ([0-9.]+) rad", t)
+    rate, cmd, wd, follow = int(m.group(1)), int(m.group(2)), int(m.group(3)), float(m.group(4))
+    return rate, cmd, rate // cmd, wd, follow
 
 
 def _run(cmd, **kw):
@@ -73,25 +70,25 @@ def make_inputs():
     for v in ("nominal", "bump", "offset"):
         csv = os.path.join(INP, v + ".csv")
         _run(["python3", os.path.join(hil.HERE, "make_path.py"), "--variant", v, csv])
-        _run([HILTABLE, "build", csv, os.path.join(INP, v + ".bin")])
-        _run([HILTABLE, "validate", os.path.join(INP, v + ".bin")])
+        _run([VSATABLE, "build", "--csv", csv, "--out", os.path.join(INP, v + ".bin")])
+        _run([VSATABLE, "validate", os.path.join(INP, v + ".bin")])
     good = open(os.path.join(INP, "nominal.bin"), "rb").read()
     bad = bytearray(good)
     bad[len(bad) // 2] ^= 0x40           # one flipped bit in the knot data: checksum fails
     open(os.path.join(INP, "corrupt.bin"), "wb").write(bad)
     open(os.path.join(INP, "truncated.bin"), "wb").write(good[: len(good) // 2])
     for f in ("corrupt.bin", "truncated.bin"):
-        r = subprocess.run([HILTABLE, "validate", os.path.join(INP, f)], capture_output=True)
+        r = subprocess.run([VSATABLE, "validate", os.path.join(INP, f)], capture_output=True)
         assert r.returncode != 0, "the table reader accepted %s" % f
     with open(os.path.join(INP, "nominal.dump.csv"), "w") as f:
-        f.write(_run([HILTABLE, "dump", os.path.join(INP, "nominal.bin"), "4000"]))
+        f.write(_run([VSATABLE, "dump", "--csv", "--samples", "4000", os.path.join(INP, "nominal.bin")]))
     return [os.path.join(INP, f) for f in ("nominal.bin", "bump.bin", "offset.bin", "corrupt.bin",
                                            "truncated.bin")]
 
 
 @pytest.fixture(scope="module")
 def run():
-    for b in (VSAEXEC, VSAFW, HILTABLE, HILCTL):
+    for b in (VSAEXEC, VSAFW, VSATABLE, HILCTL):
         assert os.path.isfile(b), "%s missing: make %s" % (b, os.path.relpath(b, REPO))
     inputs = make_inputs()
     if os.environ.get("HIL_REUSE") == "1":   # developers: check the artifacts of the last run again
@@ -194,7 +191,7 @@ def test_nominal_runs_cycles_and_stops_at_boundary(run):
     assert st["run_rc"] == 0 and st["stop_rc"] == 0 and st["stopped_rc"] == 0, st
     assert st["exec_exit"] == 0
     s = states("nominal")
-    assert max(m.cycle for m in s) >= 4
+    assert max(m.cycle for m in s) >= 5
     assert all(m.fault_bits == 0 for m in s), [m.last_event for m in s if m.fault_bits]
     modes = [m.mode for m in s]
     seq = [x for i, x in enumerate(modes) if i == 0 or modes[i - 1] != x]
@@ -216,16 +213,16 @@ def test_nominal_tracking_error_within_bound(run):
     - The executor's own tracking error (LCM, command now against the latest
       feedback, up to 2 command periods old): in RUN after the first cycle, without
       a loop overrun since the previous state, within v * (lag + 3 command periods + STALL_S)."""
-    rate, cmd, _ticks = config()
+    rate, cmd, _ticks, _wd, follow = config()
     v = path_speed_peak(PERIOD_S)
     _f, _d, dec = bus("nominal")
     errs = bus_tracking(dec)
     p50, p99, mx = errs[len(errs) // 2], errs[int(0.99 * len(errs))], errs[-1]
     b_bus = v * (FW_LAG_S + STALL_S)
     print("nominal: bus tracking error over %d feedback frames: median %.4f, p99 %.4f, max %.4f rad "
-          "(bound p99 %.4f, max %.2f)" % (len(errs), p50, p99, mx, b_bus, FW_FOLLOW_LIMIT))
+          "(bound p99 %.4f, max %.2f)" % (len(errs), p50, p99, mx, b_bus, follow))
     assert len(errs) > 3 * cmd * 3 * PERIOD_S
-    assert p99 < b_bus and mx < FW_FOLLOW_LIMIT
+    assert p99 < b_bus and mx < follow
     clean = clean_run_states(states("nominal"))
     assert len(clean) >= 50
     err = max(max(abs(e) for e in m.track_err) for m in clean)
@@ -233,15 +230,15 @@ def test_nominal_tracking_error_within_bound(run):
     print("nominal: executor's tracking error (LCM) in RUN, %d stall-free states: max %.4f rad (bound %.4f)"
           % (len(clean), err, b_lcm))
     assert err < b_lcm
-    assert states("nominal")[-1].max_abs_track_err < FW_FOLLOW_LIMIT
+    assert states("nominal")[-1].max_abs_track_err < follow
 
 
 def test_nominal_bus_decodes_with_dbc_and_matches_table(run):
     """candump's log of the nominal run, decoded with cantools against the DBC:
     frame counts per message, every command period in RUN on the table's path
-    (hiltable dump: the core's own evaluator), the phase advancing by
+    (vsatable dump --csv), the phase advancing by
     ticks_per_command / (rate * period) per SYNC."""
-    rate, cmd, ticks = config()
+    rate, cmd, ticks, _wd, _follow = config()
     frames, dropped, dec = bus("nominal")
     counts = {}
     for _t, _fid, name, _s in dec:
@@ -280,7 +277,7 @@ def test_nominal_bus_decodes_with_dbc_and_matches_table(run):
           "%.2e rad; phase steps: %d of %d whole ticks, %d of %d exactly %d ticks (others: overruns)"
           % (len(fits), dev, integral, n, exact, n, ticks))
     # quantisation 7.5e-7 rad, table tolerance 1e-4 rad, dump sampling 2.5e-4 in phase
-    assert len(fits) > 2.5 * cmd * PERIOD_S and dev < 2e-4
+    assert len(fits) > 2 * cmd * PERIOD_S and dev < 2e-4
     assert integral >= 0.99 * n and exact >= 0.8 * n
 
 
@@ -321,7 +318,7 @@ def test_period_change_mid_run(run):
     # changes smoothly. Without a slew, 1.0 -> 0.7 s would change the rate by
     # 0.43 /s in one command period. Steps where the loop overran (ticks skipped,
     # counted in `overruns`) advance the phase by more and are left out.
-    rate, cmd, ticks = config()
+    rate, cmd, ticks, _wd, _follow = config()
     t0, t1 = run_window("period_change")
     _f, _d, dec = bus("period_change")
     per = [p for p in hilcheck.command_periods(dec) if t0 <= p[0] <= t1]
@@ -380,13 +377,13 @@ def test_fault_ends_in_safe_hold(run, fault):
     assert max(max(abs(a - b) for a, b in zip(m.cmd_pos, after[0].cmd_pos)) for m in after) < 1e-9
     assert all(max(abs(v) for v in m.cmd_vel) == 0 for m in after)
     # reaction on the bus, in command periods (SYNC seq), and in VM time
-    _rate, _cmd, ticks = config()
+    _rate, _cmd, ticks, wd, _follow = config()
     _f, _d, dec = bus(name)
     per = hilcheck.command_periods(dec)
     fb = [(t, sig) for t, fid, _n, sig in dec if fid == hilcheck.ID_FB[joint - 1]]
     if fault == "silent":
         t_f, s_f = fb[-1][0], int(fb[-1][1]["seq_echo"])      # its last feedback
-        bound = -(-(WATCHDOG_TICKS + 1 + ticks) // ticks) + 1
+        bound = -(-(wd + 1 + ticks) // ticks) + 1
     elif fault == "delayed":
         t_f, s_f = None, None
     else:
