@@ -154,6 +154,7 @@ static struct {
     uint64_t tick, overruns, can_tx, can_tx_fail, can_rx, can_rx_stale, can_rx_bad, can_rx_foreign,
         can_err_frames, ctrl_accepted, ctrl_rejected, swaps, swaps_refused, rebases;
     uint32_t rt_faults;
+    uint64_t last_stale_tick;
     double max_abs_track_err;
     int run_started;
     /* timing */
@@ -314,6 +315,7 @@ static void can_receive(vsa_exec_input *in, int *busoff)
             G.can_rx++;
             if (vsa_proto_seq_age(G.seq, fb.seq_echo) > FRESH_MAX_AGE || !G.cmd_tick) {
                 G.can_rx_stale++;
+                G.last_stale_tick = G.tick;
                 break;
             }
             for (int k = 0; k < 2; ++k) {
@@ -582,6 +584,12 @@ static void tick(int do_io, uint32_t extra_req, uint64_t extra_period_ns)
         if (!ok && rq.command != RT_CMD_SWAP_TABLE) event("control command %d refused: %s", rq.command, why);
         else if (ok && rq.command == RT_CMD_PERIOD) event("period -> %.6g s", rq.value);
         answer(&rq, ok, why);
+    }
+    /* A watchdog trip while feedback keeps arriving, only too old: say so (FAULT_STALE). */
+    if ((o->faults & VSA_FAULT_WATCHDOG) && !(G.rt_faults & RT_FAULT_STALE) && G.last_stale_tick &&
+        G.tick - G.last_stale_tick <= 2u * G.cfg.watchdog_ticks) {
+        G.rt_faults |= RT_FAULT_STALE;
+        event("feedback arrives but is stale (older than %u command periods): delayed frames", FRESH_MAX_AGE);
     }
     if (o->table_swapped) {
         reconcile_tables();

@@ -200,7 +200,7 @@ FAULTS = {  # name: (vsafw options, exec_state_t fault bit expected)
     "silent": (["--silence-after", "1.0@2"], 1),
     "stuck": (["--stuck", "1:1.0"], 2),
     "flag": (["--fault-flag", "3:1.0"], 2),
-    "delayed": (["--delay", "80@1", "--faults-after", "1.0"], 1),
+    "delayed": (["--delay", "80@1", "--faults-after", "1.0"], 1 | 32),   # FEEDBACK_TIMEOUT | STALE
 }
 
 
@@ -210,7 +210,7 @@ def test_injected_fault_ends_in_hold(tables, dbc, fault):
     r = Run(tables["nominal"], ["--period", "0.5", "--duration", "2.5"], fw_args)
     assert r.rc == 5, r.out + r.err
     s = r.summary
-    assert s["mode"] == "HOLD" and int(s["faults"], 16) & bit, s
+    assert s["mode"] == "HOLD" and int(s["faults"], 16) & bit == bit, s
     per = r.command_periods(dbc)
     # once held the command is frozen with zero speed until the end
     last = per[-1]
@@ -221,6 +221,19 @@ def test_injected_fault_ends_in_hold(tables, dbc, fault):
             break
         frozen += 1
     assert frozen >= 10
+    if fault in ("stuck", "flag"):
+        # bound: a joint reporting FAULT leads to HOLD on the next tick; counted on the
+        # bus from the first FB with state FAULT to the first frozen command period
+        cur_seq, fault_seq = None, None
+        for _t, fid, data in r.frames:
+            if fid == 0x080:
+                cur_seq = data[0]
+            elif 0x181 <= fid <= 0x183 and fault_seq is None and (data[6] >> 4) == 3:
+                fault_seq = cur_seq
+        hold_seq = per[len(per) - frozen][0]
+        periods = (hold_seq - fault_seq) % 256
+        print("%s: HOLD %d command periods after the first FAULT feedback (bound 2)" % (fault, periods))
+        assert periods <= 2
     if fault == "silent":
         # bound: a silent joint leads to HOLD within watchdog (50 ticks) + 1 tick,
         # i.e. 26 command periods; counted on the bus from joint 2's last feedback
