@@ -10,6 +10,8 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <set>
 #include <mutex>
 #include <numeric>
 #include <sstream>
@@ -298,6 +300,7 @@ struct Strip {
   double p_lo = 0, p_hi = 0;  // parameter interval (u for self-motion strips, s for lines)
   double psi_a = 0, delta = 0;  // arc: psi = psi_a + delta * sigmoid(u)
   int first = 0, n = 0;    // global node range
+  int iv = -1;             // self-motion strip: index in its slice's intervals of `label`
 };
 
 struct Arc {  // an open manifold's psi range at one instant: psi in (a, b)
@@ -316,7 +319,10 @@ struct Slice {
   int cor = -1;  // coregular index when this is a coregular slice
   int node0 = 0, nnodes = 0;
   std::vector<Strip> strips;
+  std::map<int, Intervals> ivs;  // feasible u-intervals of each open manifold
 };
+
+using Conn = std::vector<std::vector<char>>;  // connectivity of intervals at two instants
 
 struct Pair {
   int from = 0, to = 0;  // strip indices in slice k and k+1
@@ -336,6 +342,7 @@ class ElbowSolver {
       : r_(r), task_(task), opt_(opt), e_(elbow), cor_(cor), progress_(progress), wrap_(r) {}
 
   CertificatePath run();
+  void solve(CertificatePath* out, double t0);
 
  private:
   const Robot& r_;
@@ -352,11 +359,12 @@ class ElbowSolver {
   std::vector<std::vector<Pair>> pairs_;  // pairs_[k]: slice k -> slice k+1 (N -> slice 0)
   std::vector<double> dt_;
   long edges_ = 0;
-  long chained_ = 0;  // strip pairs connected or rejected by propagate()
+  mutable long refined_ = 0;  // extra instants scanned by connect()
 
   int N() const { return static_cast<int>(sl_.size()); }
   const Slice& slice(int k) const { return sl_[k % N()]; }
-  double bound(int k) const { return std::max(opt_.vmax * dt_[k], 3 * opt_.dphi); }
+  double vmax_ = 40;  // speed bound of the current attempt
+  double bound(int k) const { return std::max(vmax_ * dt_[k], 3 * opt_.dphi); }
 
   void say(const std::string& s) const {
     if (progress_) progress_(std::string("certificate ") + elbow_name(e_) + ": " + s);
@@ -366,8 +374,8 @@ class ElbowSolver {
   std::vector<Arc> arcs_at(double t, std::vector<Root>* roots) const;
   Intervals feasible_intervals(double t, const Arc& arc) const;
   Intervals intervals_of(double t, int label) const;
-  Intervals propagate(int label, const Intervals& from, double ta, double tb, int depth) const;
-  Intervals line_reach(int kline, const Strip& line, bool after) const;
+  Conn connect(int label, double ta, const Intervals& Ia, double tb, const Intervals& Ib, int depth) const;
+  std::set<std::pair<int, int>> line_reach(int kline, const Strip& line, bool after) const;
   void build_time_grid();
   void build_slice(Slice* s);
   void add_polyline_strip(Slice* s, Strip st, const std::function<bool(double, Vec6*)>& cfg);
@@ -547,26 +555,43 @@ Intervals ElbowSolver::intervals_of(double t, int label) const {
   return {};
 }
 
-// Intervals of manifold `label` at tb reachable from intervals `from` at ta through
-// the feasible region: overlap at consecutive instants, the step halved (up to
-// kChainDepth times) where an interval has no overlapping successor, so a narrow
-// band that moves by more than its width per slice step is still followed.
-Intervals ElbowSolver::propagate(int label, const Intervals& from, double ta, double tb, int depth) const {
-  const Intervals to = intervals_of(tb, label);
-  Intervals out;
-  for (const auto& A : from) {
-    Intervals succ;
-    for (const auto& B : to)
-      if (overlaps(A, B)) succ.push_back(B);
-    if (succ.empty() && depth < kChainDepth) {
-      const double tm = 0.5 * (ta + tb);
-      const Intervals mid = propagate(label, {A}, ta, tm, depth + 1);
-      if (!mid.empty()) succ = propagate(label, mid, tm, tb, depth + 1);
-    }
-    for (const auto& B : succ)
-      if (std::find(out.begin(), out.end(), B) == out.end()) out.push_back(B);
+// Connectivity of the feasible u-intervals Ia of manifold `label` at ta with Ib at
+// tb through the feasible region of the (t, u) plane. A single step is trusted when
+// both instants have the same number of intervals and every boundary moves by less
+// than half the narrowest interval or gap; then connected = overlapping. Otherwise
+// the step is halved (up to kChainDepth times) and the two halves composed, so a
+// narrow band or a narrow infeasible gap that moves faster than its width is
+// followed, and splits / merges are located to dt / 2^kChainDepth.
+Conn ElbowSolver::connect(int label, double ta, const Intervals& Ia, double tb, const Intervals& Ib,
+                          int depth) const {
+  bool trust = false;
+  if (Ia.size() == Ib.size()) {
+    double wmin = kInfD, motion = 0;
+    for (const Intervals* I : {&Ia, &Ib})
+      for (size_t i = 0; i < I->size(); ++i) {
+        wmin = std::min(wmin, (*I)[i].second - (*I)[i].first);
+        if (i + 1 < I->size()) wmin = std::min(wmin, (*I)[i + 1].first - (*I)[i].second);
+      }
+    for (size_t i = 0; i < Ia.size(); ++i)
+      motion = std::max({motion, std::abs(Ia[i].first - Ib[i].first), std::abs(Ia[i].second - Ib[i].second)});
+    trust = motion < 0.5 * wmin;
   }
-  return out;
+  Conn c(Ia.size(), std::vector<char>(Ib.size(), 0));
+  if (trust || depth >= kChainDepth) {
+    for (size_t i = 0; i < Ia.size(); ++i)
+      for (size_t j = 0; j < Ib.size(); ++j) c[i][j] = overlaps(Ia[i], Ib[j]);
+    return c;
+  }
+  const double tm = 0.5 * (ta + tb);
+  const Intervals Im = intervals_of(tm, label);
+  ++refined_;
+  const Conn c1 = connect(label, ta, Ia, tm, Im, depth + 1);
+  const Conn c2 = connect(label, tm, Im, tb, Ib, depth + 1);
+  for (size_t i = 0; i < Ia.size(); ++i)
+    for (size_t m = 0; m < Im.size(); ++m)
+      if (c1[i][m])
+        for (size_t j = 0; j < Ib.size(); ++j) c[i][j] |= c2[m][j];
+  return c;
 }
 
 void ElbowSolver::build_slice(Slice* s) {
@@ -579,8 +604,12 @@ void ElbowSolver::build_slice(Slice* s) {
     st.label = arc.label;
     st.psi_a = arc.a;
     st.delta = arc.b - arc.a;
-    for (const auto& iv : feasible_intervals(s->t, arc)) {
+    const Intervals ivs = feasible_intervals(s->t, arc);
+    s->ivs[arc.label] = ivs;
+    for (size_t m = 0; m < ivs.size(); ++m) {
+      const auto& iv = ivs[m];
       Strip sp = st;
+      sp.iv = static_cast<int>(m);
       sp.p_lo = iv.first;
       sp.p_hi = iv.second;
       add_polyline_strip(s, sp, [&](double u, Vec6* q) { return strip_config(*s, sp, u, q); });
@@ -676,7 +705,7 @@ void ElbowSolver::make_windows(const Strip& A, const Strip& B, double Bd, std::v
 // t* +- dt/1024 the intervals of that manifold passing within kLineReach of the
 // middle half of the line half are the start, then they are followed with
 // propagate() through t* +- dt 2^-m, m = 9 .. 1, to the neighbouring slice.
-Intervals ElbowSolver::line_reach(int kline, const Strip& line, bool after) const {
+std::set<std::pair<int, int>> ElbowSolver::line_reach(int kline, const Strip& line, bool after) const {
   const auto& c = cor_[line.cor];
   const int below = after ? c.below_after : c.below_before;
   const int half = 0.5 * (line.p_lo + line.p_hi) > c.s_sing ? 1 : -1;
@@ -686,19 +715,23 @@ Intervals ElbowSolver::line_reach(int kline, const Strip& line, bool after) cons
   const int kn = after ? (kline + 1) % N() : (kline + N() - 1) % N();
   const double dt = after ? dt_[kline] : dt_[kn];
   const double sg = after ? 1.0 : -1.0, ts = slice(kline).t;
-  Intervals out;
+  std::set<std::pair<int, int>> out;
   for (int label : labels) {
+    const auto nb = slice(kn).ivs.find(label);
+    if (nb == slice(kn).ivs.end()) continue;
     double h = dt / 1024;
-    Intervals cur;
     Strip st;
     st.label = label;
     Slice sl;
     sl.t = ts + sg * h;
+    Intervals Ia;
+    std::vector<char> mask;
     for (const auto& arc : arcs_at(sl.t, nullptr)) {
       if (arc.label != label) continue;
       st.psi_a = arc.a;
       st.delta = arc.b - arc.a;
-      for (const auto& iv : feasible_intervals(sl.t, arc)) {
+      Ia = feasible_intervals(sl.t, arc);
+      for (const auto& iv : Ia) {
         bool carries = false;
         for (int m = 0; m <= 100 && !carries; ++m) {
           Vec6 q;
@@ -707,17 +740,29 @@ Intervals ElbowSolver::line_reach(int kline, const Strip& line, bool after) cons
           for (int a = line.n / 4; a <= (3 * line.n) / 4 && a < line.n && !carries; ++a)
             carries = wrap_.diff(p, phi_[line.first + a]).cwiseAbs().maxCoeff() <= kLineReach;
         }
-        if (carries) cur.push_back(iv);
+        mask.push_back(carries);
       }
     }
     double ta = sl.t;
-    while (!cur.empty() && h < dt) {
+    bool any = std::find(mask.begin(), mask.end(), 1) != mask.end();
+    while (any && h < dt) {
       h *= 2;
-      const double tb = ts + sg * std::min(h, dt);  // the last step lands on the neighbouring slice
-      cur = propagate(label, cur, ta, tb, 0);
+      const bool last = h >= dt;  // the last step lands on the neighbouring slice's intervals
+      const double tb = ts + sg * std::min(h, dt);
+      const Intervals Ib = last ? nb->second : intervals_of(tb, label);
+      const Conn cn = connect(label, ta, Ia, tb, Ib, 0);
+      std::vector<char> mb(Ib.size(), 0);
+      for (size_t i = 0; i < Ia.size(); ++i)
+        if (mask[i])
+          for (size_t j = 0; j < Ib.size(); ++j) mb[j] |= cn[i][j];
+      Ia = Ib;
+      mask = mb;
       ta = tb;
+      any = std::find(mask.begin(), mask.end(), 1) != mask.end();
     }
-    out.insert(out.end(), cur.begin(), cur.end());
+    if (h >= dt)
+      for (size_t j = 0; j < mask.size(); ++j)
+        if (mask[j]) out.insert({label, static_cast<int>(j)});
   }
   return out;
 }
@@ -731,41 +776,30 @@ void ElbowSolver::build_pairs() {
     const double Bd = bound(k);
     // Line halves of slice k (continued forwards) and of slice k+1 (backwards):
     // the intervals they reach at the other slice, computed once per half.
-    std::vector<Intervals> reach0(s0.strips.size()), reach1(s1.strips.size());
+    std::vector<std::set<std::pair<int, int>>> reach0(s0.strips.size()), reach1(s1.strips.size());
     for (size_t a = 0; a < s0.strips.size(); ++a)
       if (s0.strips[a].label < 0) reach0[a] = line_reach(k, s0.strips[a], true);
     for (size_t b = 0; b < s1.strips.size(); ++b)
       if (s1.strips[b].label < 0) reach1[b] = line_reach((k + 1) % N(), s1.strips[b], false);
-    auto reached = [](const Intervals& iv, const Strip& S) {
-      for (const auto& I : iv)
-        if (overlaps(I, {S.p_lo, S.p_hi})) return true;
-      return false;
-    };
-    // Coarse actuator proximity (every 4th sample): only such pairs can have edges.
-    auto near = [&](const Strip& A, const Strip& B) {
-      for (int i = 0; i < A.n; i += std::min(4, std::max(1, A.n - 1 - i)))
-        for (int j = 0; j < B.n; j += std::min(4, std::max(1, B.n - 1 - j)))
-          if (wrap_.diff(phi_[A.first + i], phi_[B.first + j]).cwiseAbs().maxCoeff() <= Bd + 8 * opt_.dphi)
-            return true;
-      return false;
-    };
+    // Interval connectivity of each manifold over the step.
     const double tb = k + 1 < N() ? s1.t : 1.0;
+    std::map<int, Conn> conn_of;
+    for (const auto& [label, Ia] : s0.ivs) {
+      const auto it = s1.ivs.find(label);
+      if (it != s1.ivs.end()) conn_of[label] = connect(label, s0.t, Ia, tb, it->second, 0);
+    }
     for (int a = 0; a < static_cast<int>(s0.strips.size()); ++a)
       for (int b = 0; b < static_cast<int>(s1.strips.size()); ++b) {
         const Strip& A = s0.strips[a];
         const Strip& B = s1.strips[b];
         bool conn = false;
         if (A.label >= 0 && B.label >= 0 && A.label == B.label) {
-          conn = overlaps({A.p_lo, A.p_hi}, {B.p_lo, B.p_hi});
-          if (!conn && near(A, B)) {
-            conn = reached(propagate(A.label, {{A.p_lo, A.p_hi}}, s0.t, tb, 0), B) ||
-                   reached(propagate(A.label, {{B.p_lo, B.p_hi}}, tb, s0.t, 0), A);
-            ++chained_;
-          }
+          const auto it = conn_of.find(A.label);
+          conn = it != conn_of.end() && it->second[A.iv][B.iv];
         } else if (A.label < 0 && B.label >= 0) {
-          conn = reached(reach0[a], B);
+          conn = reach0[a].count({B.label, B.iv}) > 0;
         } else if (A.label >= 0 && B.label < 0) {
-          conn = reached(reach1[b], A);
+          conn = reach1[b].count({A.label, A.iv}) > 0;
         }
         if (!conn) continue;
         Pair P;
@@ -973,12 +1007,30 @@ int ElbowSolver::nearest_sample(int k, const Vec6& q) const {
   return best;
 }
 
+// Builds the slices once, then solves with the speed bound vmax; when no path
+// exists under it (a class may need a fast passage, e.g. with angle limits) it
+// retries with 4 vmax and 16 vmax before reporting found = false.
 CertificatePath ElbowSolver::run() {
   const double t0 = now_s();
   CertificatePath out;
   out.elbow = e_;
   build_time_grid();
   for (int k = 0; k < N(); ++k) build_slice(&sl_[k]);
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    vmax_ = opt_.vmax * std::pow(4.0, attempt);
+    out = CertificatePath();
+    out.elbow = e_;
+    out.vmax = vmax_;
+    solve(&out, t0);
+    if (out.found || slice(0).nnodes == 0) break;
+    say("no path within the speed bound; retrying with a larger one");
+  }
+  out.time_s = now_s() - t0;
+  return out;
+}
+
+void ElbowSolver::solve(CertificatePath* outp, double t0) {
+  CertificatePath& out = *outp;
   build_pairs();
   out.nodes = static_cast<long>(phi_.size());
   out.edges = edges_;
@@ -986,15 +1038,14 @@ CertificatePath ElbowSolver::run() {
   {
     std::ostringstream os;
     os << N() << " slices, " << out.nodes << " samples, " << out.edges << " segments per pass, "
-       << chained_ << " strip pairs followed in time ("
+       << refined_ << " instants refined for connectivity ("
        << now_s() - t0 << " s)";
     say(os.str());
   }
   const int n0 = slice(0).nnodes;
   Values V(N() + 1);
   if (n0 == 0) {
-    out.time_s = now_s() - t0;
-    return out;
+    return;
   }
   auto finish = [&](const Values& Vv, int start, double value) {
     const auto pts = extract(Vv, start);
@@ -1014,8 +1065,7 @@ CertificatePath ElbowSolver::run() {
     if (opt_.boundary == "free")
       start = static_cast<int>(std::min_element(V[0].begin(), V[0].end()) - V[0].begin());
     if (V[0][start] < kInfD) finish(V, start, V[0][start]);
-    out.time_s = now_s() - t0;
-    return out;
+    return;
   }
   // Periodic: lower bounds from a free-end backward and a free-start forward pass.
   Values F(N() + 1), Bk(N() + 1);
@@ -1056,7 +1106,6 @@ CertificatePath ElbowSolver::run() {
   os << "cost " << out.cost << " (value " << out.value << "), " << tried << " of " << n0 << " starts, "
      << out.time_s << " s";
   say(os.str());
-  return out;
 }
 
 }  // namespace
@@ -1073,13 +1122,18 @@ double certificate_path_cost(const Robot& r, const std::vector<double>& t, const
 }
 
 namespace {
+void validate(const CertificateOptions& opt) {
+  if (opt.nt < 4) throw std::invalid_argument("certify: nt must be >= 4");
+  if (!(opt.dphi > 0) || !std::isfinite(opt.dphi)) throw std::invalid_argument("certify: dphi must be > 0");
+  if (!(opt.vmax > 0) || !std::isfinite(opt.vmax)) throw std::invalid_argument("certify: vmax must be > 0");
+  if (opt.boundary != "periodic" && opt.boundary != "free" && opt.boundary != "fixed")
+    throw std::invalid_argument("certify: boundary must be periodic, free or fixed, not '" + opt.boundary + "'");
+}
+
 CertificateResult certify_with(const Robot& r, const Task& task, const CertificateOptions& opt,
                                const CertificateProgress& progress,
                                const std::vector<CertificateCoregular>& cor) {
-  if (opt.nt < 4 || !(opt.dphi > 0) || !(opt.vmax > 0))
-    throw std::invalid_argument("certify: need nt >= 4, dphi > 0, vmax > 0");
-  if (opt.boundary != "periodic" && opt.boundary != "free" && opt.boundary != "fixed")
-    throw std::invalid_argument("certify: boundary must be periodic, free or fixed, not '" + opt.boundary + "'");
+  validate(opt);
   const double t0 = now_s();
   CertificateResult res;
   res.nt = opt.nt;
@@ -1133,6 +1187,7 @@ std::vector<CertificateCoregular> all_coregular(const Robot& r, const Task& task
 
 CertificateResult certify(const Robot& r, const Task& task, const CertificateOptions& opt,
                           const CertificateProgress& progress) {
+  validate(opt);
   const double t0 = now_s();
   if (progress) progress("certificate: coregular instants...");
   auto res = certify_with(r, task, opt, progress, all_coregular(r, task));
@@ -1154,6 +1209,7 @@ std::vector<CertificateOptions> certificate_resolutions(const CertificateOptions
 std::vector<CertificateResult> certify_resolutions(const Robot& r, const Task& task,
                                                    const std::vector<CertificateOptions>& resolutions,
                                                    const CertificateProgress& progress) {
+  for (const auto& o : resolutions) validate(o);
   const double t0 = now_s();
   if (progress) progress("certificate: coregular instants...");
   const auto cor = all_coregular(r, task);

@@ -88,7 +88,8 @@ namespace vsaplan {
 struct CertificateOptions {
   int nt = 200;                        ///< uniform time steps: every step <= 1/nt
   double dphi = 0.01;                  ///< actuator-space sample spacing (rad)
-  double vmax = 40.0;                  ///< speed bound of a step: |dphi|_inf <= max(vmax dt, 3 dphi)
+  double vmax = 40.0;                  ///< speed bound of a step: |dphi|_inf <= max(vmax dt, 3 dphi);
+                                       ///< raised 4x, then 16x, for a branch without a path under it
   std::string boundary = "periodic";   ///< periodic | free | fixed
   Vec6 q_start = Vec6::Zero();         ///< fixed: start configuration (nearest t=0 sample is used)
   Vec6 q_end = Vec6::Zero();           ///< fixed: end configuration (nearest t=1 sample is used)
@@ -124,6 +125,7 @@ struct CertificatePath {
   int starts_tried = 0;             ///< periodic: start samples whose cyclic DP was run
   long nodes = 0, edges = 0;        ///< samples; segment evaluations per DP pass
   int slices = 0;
+  double vmax = 0;                  ///< speed bound used (opt.vmax, or 4x / 16x after a failed attempt)
   double time_s = 0;
 };
 
