@@ -807,18 +807,11 @@ int main(int argc, char **argv)
             stopping_for_exit = 1;
             if (G.out.faults) exit_code = EXIT_FAULT;
         }
-        if (o->cycles > 0 && !stop_requested && G.out.mode == VSA_MODE_RUN) {
-            /* The core's STOP lands on the next cycle boundary, or the one after when
-             * the stopping distance exceeds what remains of this cycle
-             * (vsa_exec.h): ask when the landing boundary is the N-th. */
-            uint64_t remaining = (uint64_t)0u - G.ex.phase.q;
-            uint64_t d = vsa_phase_stop_distance(&G.ex.phase, G.cfg.slew_ticks);
-            long k = (long)G.out.cycles;
-            long land = (remaining < d) ? k + 2 : k + 1;
-            if (land >= o->cycles) {
-                extra |= VSA_REQ_STOP;
-                stop_requested = 1;
-            }
+        if (o->cycles > 0 && !stop_requested && G.out.mode == VSA_MODE_RUN &&
+            vsa_exec_stop_boundary(&G.ex) >= (uint64_t)o->cycles) {
+            /* the core's STOP stands exactly at u = 0 of that boundary (vsa_exec.h) */
+            extra |= VSA_REQ_STOP;
+            stop_requested = 1;
         }
         tick(1, extra, 0);
 
