@@ -99,6 +99,8 @@ sc_nominal() {
 # Start from an arbitrary position: the joints power up far from the path's start.
 sc_arbitrary_start() {
     begin arbitrary_start
+    dump
+    sleep 0.5
     fw --init "-1.2,1.3,-0.9,0.1,1.4,0.2"
     exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
     step ramp ctl wait --mode RAMP_IN
@@ -142,7 +144,9 @@ sc_faults() {
     # vsafw's clock starts with it; the executor has finished its first cycle
     # after about 3.5 s in the VM (start-up, ramp, one 1 s cycle): faults at 6 s.
     fault silent  run   --silence-after 6@2
-    fault stuck   run   --stuck 1:6
+    # stuck: channel 1 swings 1.2 rad per cycle, so it leaves a 0.5 rad
+    # following-error limit within a cycle wherever it sticks
+    fault stuck   run   --stuck 1:6 --follow-limit 0.5
     fault flag    run   --fault-flag 3:6
     # joint 1's feedback 60 ms late (7.5 command periods; fresh means <= 2) from the start
     fault delayed norun --delay 60@1
