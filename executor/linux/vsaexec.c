@@ -152,7 +152,7 @@ static struct {
     uint32_t tx_fail_run;
     /* counters */
     uint64_t tick, overruns, can_tx, can_tx_fail, can_rx, can_rx_stale, can_rx_bad, can_rx_foreign,
-        can_err_frames, ctrl_accepted, ctrl_rejected, swaps, swaps_refused, rebases;
+        can_err_frames, can_rx_duplicate, ctrl_accepted, ctrl_rejected, swaps, swaps_refused, rebases;
     uint32_t rt_faults;
     uint64_t last_stale_tick;
     double max_abs_track_err;
@@ -313,6 +313,12 @@ static void can_receive(vsa_exec_input *in, int *busoff)
             vsa_proto_fb fb;
             if (vsa_proto_decode_fb(&p, &j, &fb) != VSA_PROTO_OK) { G.can_rx_bad++; break; }
             G.can_rx++;
+            if (G.have_fb[j] && fb.seq_echo == G.fb_seq[j] && G.fb_tick[j] + 2u * (G.o.rate_hz / G.o.cmd_hz) > G.tick) {
+                /* a second answer to the same SYNC: two controllers use joint j's ID */
+                if (G.can_rx_duplicate++ == 0)
+                    event("joint %u: two feedback frames for SYNC %u (a duplicated node on the bus?)", j + 1, fb.seq_echo);
+                break;
+            }
             if (vsa_proto_seq_age(G.seq, fb.seq_echo) > FRESH_MAX_AGE || !G.cmd_tick) {
                 G.can_rx_stale++;
                 G.last_stale_tick = G.tick;
@@ -868,7 +874,7 @@ int main(int argc, char **argv)
     printf("vsaexec: summary exit=%d end=%s mode=%s ticks=%llu cycles=%llu phase=%.6f overruns=%llu rebases=%llu "
            "late_p50_us=%.0f late_p99_us=%.0f late_max_us=%.0f period_err_p50_us=%.0f period_err_p99_us=%.0f "
            "period_err_max_us=%.0f cycles_equiv=%.4f max_track_err=%.6g faults=0x%x core_faults=%s can_tx=%llu can_tx_fail=%llu "
-           "can_rx=%llu rx_stale=%llu rx_bad=%llu rx_foreign=%llu rx_filtered=%llu err_frames=%llu ctrl_accepted=%llu "
+           "can_rx=%llu rx_stale=%llu rx_bad=%llu rx_foreign=%llu rx_filtered=%llu rx_duplicate=%llu err_frames=%llu ctrl_accepted=%llu "
            "ctrl_rejected=%llu swaps=%llu swaps_refused=%llu bus_load=%.4f run_id=%lld\n",
            exit_code, end_reason, vsa_mode_name(G.out.mode), (unsigned long long)G.tick,
            (unsigned long long)G.out.cycles, G.out.phase, (unsigned long long)G.overruns,
@@ -878,6 +884,7 @@ int main(int argc, char **argv)
            (unsigned long long)G.can_tx, (unsigned long long)G.can_tx_fail, (unsigned long long)G.can_rx,
            (unsigned long long)G.can_rx_stale, (unsigned long long)(G.can_rx_bad + G.can.rx_bad),
            (unsigned long long)G.can_rx_foreign, (unsigned long long)G.can.rx_filtered,
+           (unsigned long long)G.can_rx_duplicate,
            (unsigned long long)G.can_err_frames, (unsigned long long)G.ctrl_accepted,
            (unsigned long long)(G.ctrl_rejected + (use_lcm ? atomic_load(&br.rejected) : 0)),
            (unsigned long long)G.ex.diag.table_swaps,

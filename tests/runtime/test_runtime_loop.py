@@ -24,8 +24,8 @@ def wrap(x):
 
 
 class Run:
-    def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60):
-        bus = new_bus()
+    def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60, bus=None):
+        bus = bus or new_bus()
         self.dump_p = None
         procs = []
         try:
@@ -307,3 +307,17 @@ def test_socketcan_failure_is_reported(tables):
                         "--lcm", "none", "--duration", "1"], capture_output=True, text=True, timeout=10)
     assert r.returncode == 1
     assert "socket(PF_CAN" in r.stderr or "SIOCGIFINDEX" in r.stderr, r.stderr
+
+
+def test_a_duplicated_joint_controller_is_detected(tables):
+    """Two simulators answer every SYNC with the same IDs: counted and reported."""
+    bus = new_bus()
+    extra = subprocess.Popen([str(VSAFW), "--can", "loop:" + bus, "--duration", "30"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        r = Run(tables["nominal"], ["--period", "0.5", "--duration", "1.5"], dump=False, bus=bus)
+    finally:
+        extra.kill()
+        extra.wait()
+    assert int(r.summary["rx_duplicate"]) > 10, r.summary
+    assert "duplicated node" in r.err
