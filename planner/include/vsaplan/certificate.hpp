@@ -31,20 +31,21 @@
 //    intervals, never by actuator-space closeness:
 //      (a) S and S' are strips of the same open manifold (same elbow, same bounding
 //          pair of alignment cases; the alignment itself is infeasible off a
-//          coregular instant, so each strip lies inside one manifold) and
-//          (a1) their u-intervals overlap, or
-//          (a2) they come within reach in actuator space and a chain of overlapping
-//               feasible intervals joins them through intermediate instants (the
-//               step halved up to 5 times where an interval has no overlapping
-//               successor), so a narrow band moving faster than its width per step
-//               is still followed; or
+//          coregular instant, so each strip lies inside one manifold) and their
+//          feasible u-intervals are connected over the step: a step is trusted when
+//          both instants have the same number of intervals and no boundary moves by
+//          more than half the narrowest interval or gap, and then connected means
+//          overlapping; otherwise the step is halved (up to 5 times, intervals only,
+//          no samples) and the halves composed. So a narrow band moving faster than
+//          its width is followed, a narrow infeasible gap moving faster than its
+//          width is not jumped, and splits / merges are placed to dt / 32; or
 //      (b) one is a half of a compliance-only line (split at the singular point) at
 //          a coregular slice and the other a strip at the neighbouring slice that the
 //          half-line really continues into: on each side of t* exactly one of the
 //          two manifolds meeting at the alignment carries each half-line (found from
 //          the sign of s - s_sing next to psi* at t* +- 1e-7); its intervals at
 //          t* +- dt/1024 that pass within 0.03 rad of the middle half of the line
-//          half are followed as in (a2) through t* +- dt 2^-m to the neighbouring
+//          half are followed as in (a) through t* +- dt 2^-m to the neighbouring
 //          slice. The strip that merely ends near the line's end across an
 //          infeasible corner (singular point outside the limits) is therefore not
 //          joined, nor are the two sides of an alignment near (not at) t*.
@@ -53,15 +54,27 @@
 //    are the contiguous sample window around its nearest sample where
 //    |dphi|_inf <= B = max(vmax * dt, 3 dphi) (plus the bordering segments); B only
 //    bounds the speed, it never creates a connection. Failure modes, both of
-//    resolution order and vanishing as dt -> 0: a band moving more than 32 times its
-//    width per step is cut; a gap closing within one step (a joint-limit
-//    bifurcation) is crossed up to one step early.
+//    resolution order and vanishing as dt -> 0: features narrower than 1/32 of
+//    their motion per step, and a split / merge (joint-limit bifurcation) placed
+//    up to dt/32 early or late.
 //  - Cyclic optimum: the shortest path from each start sample at t = 0 back to the
 //    same sample at t = 1, over all starts. Starts are tried in order of a lower
 //    bound (max of the free-end backward value and the free-start forward value),
 //    with a tube prune (forward + backward value above the best cyclic cost found);
-//    the search stops when the bound of the next start exceeds the best cost.
-//    `exhaustive` turns the pruning off (every start, full DP) for testing.
+//    the search stops when the bound of the next start exceeds the best cost. The
+//    forward value comes from the forward form of the interpolating scheme, so the
+//    prune is exact only up to interpolation error; `exhaustive` turns it off (every
+//    start, full DP) and the tests check that both agree.
+//  - Free joint angles may wind: a cyclic path may return with qp_j + 2 pi w_j (the
+//    same configuration); w is reported. A joint with an angle limit never wraps.
+//  - A manifold is identified by (elbow, case below, case above) of its bounding
+//    alignments (case = twist pair and sign of alpha); an arm with two arcs of the
+//    same label at one instant, or with no alignment at all (a closed circle, not
+//    joined across psi = +-pi), is outside what this labelling distinguishes.
+//
+// Resolution: certificate_resolutions() uses dphi = c dt with c = 2 rad (dphi = 2/nt)
+// at nt = 100, 200, 400. Measured on the reference cranks (both elbows agree to
+// 0.02 %): gamma 2: 7.9042, 7.9076, 7.9079; gamma 10: 32.228, 32.232, 32.234.
 //
 // The returned path visits the slice times; its configurations are exact
 // solutions of f(q) = x(t) (the polyline point's strip parameter is mapped back
@@ -156,11 +169,16 @@ using CertificateProgress = std::function<void(const std::string&)>;
 std::vector<CertificateCoregular> certificate_coregular(const Robot& r, const Task& task, int elbow,
                                                         int nt_scan = 2000);
 
-/// Runs the certificate at one resolution. Requires nt >= 4, dphi > 0, vmax > 0,
-/// boundary one of periodic | free | fixed (else throws std::invalid_argument).
-/// Never throws for a task without a solution: found = false then. Time and memory
-/// grow like nt * (strip length / dphi) * (B / dphi). `progress` (may be empty) gets
-/// one line per phase.
+/// Runs the certificate at one resolution (its own coregular search included).
+/// Requires nt >= 4, finite dphi > 0 and vmax > 0, boundary one of periodic | free |
+/// fixed (else throws std::invalid_argument before any work). Never throws for a
+/// task without a solution: found = false then (per branch in per_elbow). Memory
+/// ~100 bytes per sample; time grows like nt * (strip length / dphi) * (B / dphi)
+/// per DP pass (about 4 s per branch at nt = 400, dphi = 0.005 on the crank).
+/// Periodic search: a few DP passes (bounded starts). Free: the best path over all
+/// starts and ends. Fixed: from the t=0 sample nearest q_start to the t=1 sample
+/// nearest q_end. `progress` (may be empty) gets one line per phase; it is called
+/// from worker threads, serialised by a mutex.
 CertificateResult certify(const Robot& r, const Task& task, const CertificateOptions& opt,
                           const CertificateProgress& progress = {});
 
