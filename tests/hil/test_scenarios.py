@@ -193,11 +193,13 @@ def test_nominal_runs_cycles_and_stops_at_boundary(run):
     s = states("nominal")
     assert max(m.cycle for m in s) >= 5
     assert all(m.fault_bits == 0 for m in s), [m.last_event for m in s if m.fault_bits]
+    # start-up in order, each once (the executor's event log names every transition;
+    # the 50 Hz state may miss a short mode): wait for feedback, ramp, run, stop, stopped
+    import re
+    seq = re.findall(r"^vsaexec: mode \w+ -> (\w+)", text("nominal", "exec.log"), re.M)
+    assert seq[:5] == ["WAIT_FEEDBACK", "RAMP", "RUN", "STOPPING", "STOPPED"], seq
     modes = [m.mode for m in s]
-    seq = [x for i, x in enumerate(modes) if i == 0 or modes[i - 1] != x]
-    # start-up in order, each once: wait for feedback, ramp, run, stop, stopped
-    want = [MODE[m] for m in ("WAIT_FEEDBACK", "RAMP_IN", "RUN", "STOPPING", "STOPPED")]
-    assert [x for x in seq if x in want] == want, seq
+    assert modes.index(MODE["RAMP_IN"]) < modes.index(MODE["RUN"]) < modes.index(MODE["STOPPED"])
     # controlled stop at a cycle boundary: stopped at phase 0
     stopped = [m for m in s if m.mode == MODE["STOPPED"]]
     assert all(min(m.phase, 1 - m.phase) < 1e-6 for m in stopped), stopped[0].phase
@@ -255,7 +257,7 @@ def test_nominal_bus_decodes_with_dbc_and_matches_table(run):
     n_sync = counts["SYNC"]
     assert n_sync > 4 * cmd * PERIOD_S
     for j in (1, 2, 3):
-        assert abs(counts["CMD_J%d" % j] - n_sync) <= 2          # 3 CMD per SYNC
+        assert abs(counts["CMD_J%d" % j] - n_sync) <= 5          # 3 CMD per SYNC (the first SYNCs disable, no CMD)
         assert abs(counts["FB_J%d" % j] - n_sync) <= 0.02 * n_sync  # one FB per SYNC per joint
     span = frames[-1][0] - frames[0][0]
     for j in (1, 2, 3):
