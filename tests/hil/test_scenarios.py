@@ -269,9 +269,10 @@ def test_nominal_bus_decodes_with_dbc_and_matches_table(run):
     fits = [(t, seq, path.nearest_phase(pos)) for t, seq, pos, _v, _r in periods]
     dev = max(d for _t, _s, (_u, d) in fits)
     # phase from an integer tick count: every step between consecutive SYNCs is a
-    # whole number of ticks, `ticks` of them unless the loop overran (skipped ticks)
+    # whole number of ticks, never fewer than `ticks`; more only when the loop
+    # overran (skipped ticks), and every skipped tick is counted in `overruns`
     tick_du = 1.0 / (rate * PERIOD_S)
-    n = exact = integral = 0
+    n = exact = integral = short = skipped = 0
     for (_t0, s0, (u0, _)), (_t1, s1, (u1, _)) in zip(fits, fits[1:]):
         if (s1 - s0) % 256 != 1:
             continue
@@ -279,12 +280,17 @@ def test_nominal_bus_decodes_with_dbc_and_matches_table(run):
         k = ((u1 - u0) % 1.0) / tick_du
         integral += abs(k - round(k)) < 0.02
         exact += round(k) == ticks and abs(k - ticks) < 0.02
+        short += round(k) < ticks
+        skipped += max(0, round(k) - ticks)
+    run_states = [m for m in states("nominal") if t0 - 0.05 <= m.utime / 1e6 <= t1 + 0.05]
+    overran = run_states[-1].overruns - run_states[0].overruns
     print("nominal: %d command periods in RUN at the set period, max distance from the table's path "
-          "%.2e rad; phase steps: %d of %d whole ticks, %d of %d exactly %d ticks (others: overruns)"
-          % (len(fits), dev, integral, n, exact, n, ticks))
+          "%.2e rad; phase steps: %d of %d whole ticks, %d exactly %d ticks; %d ticks skipped, "
+          "%d overruns counted meanwhile" % (len(fits), dev, integral, n, exact, ticks, skipped, overran))
     # quantisation 7.5e-7 rad, table tolerance 1e-4 rad, dump sampling 2.5e-4 in phase
     assert len(fits) > 2 * cmd * PERIOD_S and dev < 2e-4
-    assert integral >= 0.99 * n and exact >= 0.6 * n
+    assert integral >= 0.99 * n and short == 0
+    assert skipped <= overran + 2
 
 
 # ---------------------------------------------------------------- start, period
