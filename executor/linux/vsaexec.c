@@ -121,6 +121,9 @@ static int parse_u(const char *s, unsigned *v)
 
 /* ---------------------------------------------------------------- state */
 static volatile sig_atomic_t g_signals;
+/* Set while the loop runs; exported (-rdynamic) so the test's LD_PRELOAD
+ * allocation counter (tests/runtime/alloc_count.c) can tell loop from setup. */
+volatile int vsa_rt_in_loop;
 static void on_signal(int s) { (void)s; g_signals++; }
 
 typedef struct {
@@ -781,6 +784,7 @@ int main(int argc, char **argv)
     int reached_run = 0, wait_reported = 0;
     const char *end_reason = "running";
     G.run_started = 1;
+    vsa_rt_in_loop = 1;
     for (;;) {
         struct timespec d = ns_ts(deadline);
         while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &d, NULL) == EINTR && !g_signals) {}
@@ -856,6 +860,7 @@ int main(int argc, char **argv)
         if (now >= end_ns) { end_reason = "duration"; if (G.out.faults) exit_code = EXIT_FAULT; break; }
         deadline += tick_ns;
     }
+    vsa_rt_in_loop = 0;
     if (!strcmp(end_reason, "cycles_done") && G.out.faults) exit_code = EXIT_FAULT;
     if ((o->cycles > 0 || o->duration_s >= 0) && !reached_run && exit_code == EXIT_OK && !signal_seen) {
         exit_code = EXIT_FAULT;  /* a bounded run that never reached RUN */

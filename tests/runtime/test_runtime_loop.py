@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import paths
-from conftest import CAN_ERR_FLAG, VSACAN, VSAEXEC, VSAFW, LoopNode, new_bus, parse_summary
+from conftest import BUILD, CAN_ERR_FLAG, VSACAN, VSAEXEC, VSAFW, LoopNode, new_bus, parse_summary
 
 LOG = re.compile(r"^\((\d+\.\d+)\) \S+ ([0-9A-F]{3,8})#([0-9A-F]*)$")
 TRACK_BOUND = 0.05   # rad: 5 ms lag at <= 7.5 rad/s plus one feedback period of age
@@ -24,7 +24,7 @@ def wrap(x):
 
 
 class Run:
-    def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60, bus=None):
+    def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60, bus=None, env=None):
         bus = bus or new_bus()
         self.dump_p = None
         procs = []
@@ -38,7 +38,7 @@ class Run:
             procs.append(fw)
             time.sleep(0.3)
             ex = subprocess.Popen([str(VSAEXEC), "--table", str(table), "--can", "loop:" + bus, "--lcm", "none",
-                                   *exec_args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                   *exec_args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
             procs.append(ex)
             if inject:
                 node = LoopNode(bus)
@@ -321,3 +321,27 @@ def test_a_duplicated_joint_controller_is_detected(tables):
         extra.wait()
     assert int(r.summary["rx_duplicate"]) > 10, r.summary
     assert "duplicated node" in r.err
+
+
+def test_no_allocation_in_the_loop(tables):
+    """An LD_PRELOAD counter of malloc/calloc/realloc on the loop thread while the
+    loop runs (tests/runtime/alloc_count.c) sees none during a run with start-up,
+    ramp, cycles, stop, foreign and error frames; the same counter sees the
+    start-up's allocations when told to count everything (so it does count)."""
+    so = str(BUILD / "obj" / "runtime_tests" / "alloc_count.so")
+
+    def inject(node):
+        time.sleep(1.0)
+        node.send(0x180, b"\x01")
+        node.send(CAN_ERR_FLAG | 0x04, bytes(8))
+    import os as _os
+    env = dict(_os.environ, LD_PRELOAD=so)
+    r = Run(tables["nominal"], ["--period", "0.5", "--cycles", "2"], dump=False, inject=inject, env=env)
+    assert r.rc == 0
+    m = re.search(r"alloc-check: flag found, (\d+) allocations in the loop", r.err)
+    assert m, r.err[-500:]
+    assert int(m.group(1)) == 0
+    env["ALLOC_COUNT_ALL"] = "1"
+    r2 = Run(tables["nominal"], ["--period", "0.5", "--cycles", "1"], dump=False, env=env)
+    m2 = re.search(r"alloc-check: flag found, (\d+) allocations", r2.err)
+    assert m2 and int(m2.group(1)) > 0
