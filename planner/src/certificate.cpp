@@ -314,6 +314,26 @@ bool overlaps(const std::pair<double, double>& a, const std::pair<double, double
   return std::max(a.first, b.first) <= std::min(a.second, b.second) + 1e-9;
 }
 
+std::string case_name(int cas) {
+  const int p = cas / 2;
+  std::ostringstream os;
+  os << "t" << kPairI[p] + 1 << "||t" << kPairJ[p] + 1 << (cas % 2 ? ",a>0" : ",a<0");
+  return os.str();
+}
+
+std::string manifold_name(int label) {
+  const int e = label / 1000, lo = (label / 10) % 10, hi = label % 10;
+  if (label % 1000 == 999) return std::string(elbow_name(e)) + ": closed";
+  return std::string(elbow_name(e)) + ": " + case_name(lo) + " .. " + case_name(hi);
+}
+
+std::string line_name(const CertificateCoregular& c) {
+  std::ostringstream os;
+  os << elbow_name(c.elbow) << ": line " << case_name(2 * (c.i == 0 ? (c.j == 1 ? 0 : 1) : 2) + (c.alpha > 0 ? 1 : 0))
+     << " at t " << c.t;
+  return os.str();
+}
+
 struct Slice {
   double t = 0;
   int cor = -1;  // coregular index when this is a coregular slice
@@ -967,6 +987,7 @@ std::vector<Point> ElbowSolver::extract(const Values& V, int start) const {
 void ElbowSolver::finish_path(const std::vector<Point>& pts, CertificatePath* out) const {
   out->t.clear();
   out->q.clear();
+  out->manifold.clear();
   for (int k = 0; k <= N(); ++k) {
     const Slice& s = slice(k);
     const Strip& st = s.strips[pts[k].strip];
@@ -979,6 +1000,7 @@ void ElbowSolver::finish_path(const std::vector<Point>& pts, CertificatePath* ou
     }
     out->t.push_back(k < N() ? s.t : 1.0);
     out->q.push_back(q);
+    out->manifold.push_back(st.label >= 0 ? manifold_name(st.label) : line_name(cor_[st.cor]));
   }
   if (opt_.boundary == "periodic") out->q.back() = out->q.front();
   out->cost = certificate_path_cost(r_, out->t, out->q);

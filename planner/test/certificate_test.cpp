@@ -5,6 +5,7 @@
 // symmetry of the per-elbow optimum, and a static task whose optimum is 0.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <map>
 
 #include "vsaplan/certificate.hpp"
@@ -110,6 +111,20 @@ TEST(Certificate, ElbowsHaveTheSameOptimumByMirrorSymmetry) {
     EXPECT_NEAR(res.per_elbow[0].cost, res.per_elbow[1].cost, 5e-3 * res.cost) << "gamma " << gamma;
     // Mirror: qp -> -qp with t -> 1 - t, so the windings agree (up to sign conventions).
     for (int j = 0; j < 3; ++j) EXPECT_EQ(std::abs(res.per_elbow[0].winding[j]), std::abs(res.per_elbow[1].winding[j]));
+    // ... and the instants where the optimum crosses a compliance-only line mirror.
+    std::vector<double> cross[2];
+    for (int e = 0; e < 2; ++e) {
+      const auto& p = res.per_elbow[e];
+      ASSERT_EQ(p.manifold.size(), p.t.size());
+      for (size_t m = 0; m < p.t.size(); ++m)
+        if (p.manifold[m].find("line") != std::string::npos) cross[e].push_back(e == 0 ? p.t[m] : 1 - p.t[m]);
+      std::sort(cross[e].begin(), cross[e].end());
+    }
+    ASSERT_EQ(cross[0].size(), cross[1].size()) << "gamma " << gamma;
+    for (size_t m = 0; m < cross[0].size(); ++m) EXPECT_NEAR(cross[0][m], cross[1][m], 1e-9);
+    // gamma 10: the hand turns with the crank through all four manifolds; gamma 2:
+    // the optimum stays on one manifold.
+    EXPECT_EQ(cross[0].size(), gamma == 10 ? 4u : 0u);
   }
 }
 

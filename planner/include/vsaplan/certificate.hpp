@@ -135,6 +135,10 @@ struct CertificatePath {
   std::vector<double> t;            ///< slice times, t.front() = 0, t.back() = 1
   std::vector<Vec6> q;              ///< configuration at each t (periodic: back() == front())
   std::array<int, 3> winding{{0, 0, 0}};  ///< whole turns of qp1..3 over the path
+  /// Per slice, where the path is: "up: t1||t3,a>0 .. t2||t3,a<0" (the open manifold
+  /// between those alignment cases, psi increasing) or "up: line t1||t3,a<0 at t 0.53"
+  /// (the compliance-only line of that coregular instant).
+  std::vector<std::string> manifold;
   int starts_tried = 0;             ///< periodic: start samples whose cyclic DP was run
   long nodes = 0, edges = 0;        ///< samples; segment evaluations per DP pass
   int slices = 0;
