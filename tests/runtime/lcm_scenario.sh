@@ -21,10 +21,12 @@ sleep 0.3
 # A: control messages, accepted and rejected; hot swap; hold and resume
 "$BIN/vsacan" dump loop:lcmA > "$OUT/busA.log" &
 DUMP=$!
-"$BIN/vsafw" --can loop:lcmA --duration 60 > "$OUT/fwA.txt" 2>&1 &
+# margins against this shared VM's stalls (see test_runtime_loop.py): SYNC timeout 400 ms,
+# executor watchdog 400 ms
+"$BIN/vsafw" --cmd-rate 25 --can loop:lcmA --duration 60 > "$OUT/fwA.txt" 2>&1 &
 FW=$!
 sleep 0.2
-"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmA --lcm "$LCM" --name rt1 --period 0.5 > "$OUT/execA.txt" 2> "$OUT/execA.err" &
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmA --lcm "$LCM" --name rt1 --watchdog-ms 400 --period 0.5 > "$OUT/execA.txt" 2> "$OUT/execA.err" &
 EX=$!
 step run $C wait --mode RUN --cycle-ge 1
 step before $C state
@@ -50,10 +52,10 @@ kill -TERM $FW; wait $FW
 kill -TERM $DUMP; wait $DUMP
 
 # B: a joint fault (flag for 1 s) -> HOLD; resume resets the controller and runs again
-"$BIN/vsafw" --can loop:lcmB --duration 60 --fault-flag 2:2.5:1 > "$OUT/fwB.txt" 2>&1 &
+"$BIN/vsafw" --cmd-rate 25 --can loop:lcmB --duration 60 --fault-flag 2:2.5:1 > "$OUT/fwB.txt" 2>&1 &
 FW=$!
 sleep 0.2
-"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmB --lcm "$LCM" --name rt1 --period 0.5 > "$OUT/execB.txt" 2> "$OUT/execB.err" &
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmB --lcm "$LCM" --name rt1 --watchdog-ms 400 --period 0.5 > "$OUT/execB.txt" 2> "$OUT/execB.err" &
 EX=$!
 step b_hold $C wait --mode HOLD
 step b_resume_early $C send resume
@@ -64,10 +66,10 @@ kill -TERM $EX; wait $EX; echo "execB_exit=$?" >> "$OUT/steps.env"
 kill -TERM $FW; wait $FW
 
 # D: --wait-start: READY until an LCM start arrives
-"$BIN/vsafw" --can loop:lcmD --duration 60 > "$OUT/fwD.txt" 2>&1 &
+"$BIN/vsafw" --cmd-rate 25 --can loop:lcmD --duration 60 > "$OUT/fwD.txt" 2>&1 &
 FW=$!
 sleep 0.2
-"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmD --lcm "$LCM" --name rt1 --period 0.5 --wait-start \
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmD --lcm "$LCM" --name rt1 --watchdog-ms 400 --period 0.5 --wait-start \
     > "$OUT/execD.txt" 2> "$OUT/execD.err" &
 EX=$!
 step d_ready $C wait --mode READY

@@ -24,8 +24,16 @@ def wrap(x):
 
 
 class Run:
-    def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60, bus=None, env=None):
+    # This machine is a shared VM whose processes stall now and then for tens of ms
+    # even under SCHED_FIFO (steal time, measured up to 120 ms in the bench). Runs
+    # that test something else than the watchdogs widen them (margins=True): the
+    # executor's feedback watchdog to 400 ms, the simulator's SYNC timeout to 400 ms.
+    def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60, bus=None, env=None,
+                 margins=True):
         bus = bus or new_bus()
+        if margins:
+            exec_args = ["--watchdog-ms", "400", *exec_args]
+            fw_args = ["--cmd-rate", "25", *fw_args]
         self.dump_p = None
         procs = []
         try:
@@ -207,7 +215,9 @@ FAULTS = {  # name: (vsafw options, exec_state_t fault bit expected)
 @pytest.mark.parametrize("fault", sorted(FAULTS))
 def test_injected_fault_ends_in_hold(tables, dbc, fault):
     fw_args, bit = FAULTS[fault]
-    r = Run(tables["nominal"], ["--period", "0.5", "--duration", "2.5"], fw_args)
+    # the watchdog cases run with the default 50 ms watchdog (their bound is about it)
+    r = Run(tables["nominal"], ["--period", "0.5", "--duration", "2.5"], fw_args,
+            margins=fault in ("stuck", "flag"))
     assert r.rc == 5, r.out + r.err
     s = r.summary
     assert s["mode"] == "HOLD" and int(s["faults"], 16) & bit == bit, s
