@@ -187,7 +187,24 @@ sc_hot_swap() {
     finish
 }
 
-ALL="nominal arbitrary_start period_change faults bad_table hot_swap"
+# Operator control over LCM: hold and resume; messages with a stale run id or
+# another executor's name are rejected and counted.
+sc_control() {
+    begin control
+    fw
+    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    step run ctl wait --mode RUN --cycle-ge 1
+    step stale_run_id ctl send hold --run-id 1
+    step wrong_target ctl send hold --target vsa-other
+    step hold ctl send hold
+    step held ctl wait --mode HOLD
+    sleep 0.5
+    step resume ctl send resume
+    step resumed ctl wait --mode RUN --cycle-ge 3
+    finish
+}
+
+ALL="nominal arbitrary_start period_change faults bad_table hot_swap control"
 for s in ${*:-$ALL}; do
     "sc_$s"
 done

@@ -282,7 +282,9 @@ def test_nominal_bus_decodes_with_dbc_and_matches_table(run):
         exact += round(k) == ticks and abs(k - ticks) < 0.02
         short += round(k) < ticks
         skipped += max(0, round(k) - ticks)
-    run_states = [m for m in states("nominal") if t0 - 0.05 <= m.utime / 1e6 <= t1 + 0.05]
+    # (states come every 20 ms: the window is widened by 100 ms each side, and the
+    # comparison allows 10 ticks for its edges)
+    run_states = [m for m in states("nominal") if t0 - 0.1 <= m.utime / 1e6 <= t1 + 0.1]
     overran = run_states[-1].overruns - run_states[0].overruns
     print("nominal: %d command periods in RUN at the set period, max distance from the table's path "
           "%.2e rad; phase steps: %d of %d whole ticks, %d exactly %d ticks; %d ticks skipped, "
@@ -290,7 +292,7 @@ def test_nominal_bus_decodes_with_dbc_and_matches_table(run):
     # quantisation 7.5e-7 rad, table tolerance 1e-4 rad, dump sampling 2.5e-4 in phase
     assert len(fits) > 2 * cmd * PERIOD_S and dev < 2e-4
     assert integral >= 0.99 * n and short == 0
-    assert skipped <= overran + 2
+    assert skipped <= overran + 10
 
 
 # ---------------------------------------------------------------- start, period
@@ -492,3 +494,28 @@ def test_hot_swap_accepted_then_refused(run):
     print("hot swap: accepted at the boundary (CRC 0x%08x -> 0x%08x); refused: %r"
           % (before["table_crc"], after_ok["table_crc"], [r.reason for r in swaps[1:]]))
     assert "continuous" in swaps[1].reason and "crc" in swaps[2].reason.lower()
+
+
+# ---------------------------------------------------------------- control
+
+def test_lcm_hold_resume_and_rejections(run):
+    """HOLD over LCM freezes the set-point (HOLD_REQUEST reported); RESUME ramps back
+    onto the path and runs on; a stale run id and another executor's name are
+    rejected with the reason and counted."""
+    st = steps("control")
+    assert st["run_rc"] == 0 and st["hold_rc"] == 0 and st["held_rc"] == 0, st
+    assert st["resume_rc"] == 0 and st["resumed_rc"] == 0, st
+    assert st["stale_run_id_rc"] == 1, text("control", "stale_run_id.txt")
+    assert st["wrong_target_rc"] == 1, text("control", "wrong_target.txt")
+    s = states("control")
+    held = [m for m in s if m.mode == MODE["HOLD"]]
+    assert held and all(m.fault_bits & 512 for m in held)       # FAULT_HOLD_REQUEST
+    assert all(max(abs(v) for v in m.cmd_vel) == 0 for m in held)
+    after = s[s.index(held[-1]) + 1:]
+    assert any(m.mode == MODE["RAMP_IN"] for m in after)
+    last_run = [m for m in after if m.mode == MODE["RUN"]][-1]      # (then SIGTERM: a controlled stop)
+    assert last_run.fault_bits == 0 and last_run.cycle >= 3
+    assert last_run.ctrl_rejected >= 2 and last_run.ctrl_accepted >= 2
+    print("control: hold/resume accepted, %d rejected: %s; %s"
+          % (last_run.ctrl_rejected, text("control", "stale_run_id.txt").strip(),
+             text("control", "wrong_target.txt").strip()))
