@@ -2,8 +2,8 @@
 PLANNER_SRC  := $(wildcard planner/src/*.cpp)
 PLANNER_OBJ  := $(patsubst planner/src/%.cpp,$(OBJ)/planner/%.o,$(PLANNER_SRC))
 PLANNER_LIB  := $(BUILD)/lib/libvsaplan.a
-PLANNER_INC  := -Iplanner/include $(EIGEN_CFLAGS)
-PLANNER_LIBS := -lnlopt -lm
+PLANNER_INC  := -Iplanner/include -Iexecutor/host -Iexecutor/core $(EIGEN_CFLAGS)
+PLANNER_LIBS := $(VSA_HOST_LIBS) -lnlopt -lm
 PLANNER_TEST_SRC := $(wildcard planner/test/*_test.cpp)
 PLANNER_TEST_BIN := $(BUILD)/test/planner_tests
 
@@ -18,11 +18,11 @@ $(PLANNER_LIB): $(PLANNER_OBJ)
 	@mkdir -p $(@D)
 	ar rcs $@ $^
 
-$(BIN)/vsaplan: planner/cli/vsaplan.cpp $(PLANNER_LIB)
+$(BIN)/vsaplan: planner/cli/vsaplan.cpp $(PLANNER_LIB) $(VSAHOST_LIB) $(VSACORE_LIB)
 	@mkdir -p $(@D)
 	$(CXX) $(CXXFLAGS) $(PLANNER_INC) $< $(PLANNER_LIB) $(PLANNER_LIBS) -o $@
 
-$(PLANNER_TEST_BIN): $(PLANNER_TEST_SRC) $(PLANNER_LIB)
+$(PLANNER_TEST_BIN): $(PLANNER_TEST_SRC) $(PLANNER_LIB) $(VSAHOST_LIB) $(VSACORE_LIB)
 	@mkdir -p $(@D)
 	$(CXX) $(CXXFLAGS) $(PLANNER_INC) $(PLANNER_TEST_SRC) $(PLANNER_LIB) $(PLANNER_LIBS) $(GTEST_LIBS) -o $@
 

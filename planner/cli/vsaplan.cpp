@@ -11,6 +11,7 @@
 #include <string>
 
 #include "vsaplan/analysis.hpp"
+#include "vsaplan/plan.hpp"
 #include "vsaplan/boundary_tracker.hpp"
 #include "vsaplan/roadmap.hpp"
 #include "vsaplan/report.hpp"
@@ -33,6 +34,9 @@ const char* kUsage =
     "  roadmap   analyze, then track the boundary edges and build the bifurcation-branch\n"
     "            roadmap with every route; adds it to DIR/analysis.json and draws\n"
     "            DIR/roadmap.dot, DIR/roadmap.svg and the events on DIR/surface.png\n"
+    "  plan      everything: analysis, roadmap, optimisation of every homotopy class,\n"
+    "            the dynamic-programming certificate and the baseline; writes\n"
+    "            DIR/report.json, DIR/path.csv, DIR/table.bin and the pictures\n"
     "  baseline  the classic instantaneous planner (min actuator-velocity norm, SNS for\n"
     "            limits) from the best start of each feasible self-motion path at t=0\n"
     "\n"
@@ -41,16 +45,25 @@ const char* kUsage =
     "  --out DIR     output directory (created; default: out)\n"
     "  --quiet       no progress lines on stderr\n"
     "  --no-plot     do not draw pictures\n"
+    "  --boundary B  periodic (default, or the task file's), free or fixed\n"
+    "  --tolerance T table error tolerance in rad (default 1e-4)\n"
+    "  --no-certificate  skip the DP certificate (plan)\n"
     "  -h, --help    this text\n"
     "\n"
     "examples:\n"
     "  vsaplan analyze --task planner/tasks/crank_gamma2.json --out out/g2\n"
     "  vsaplan roadmap --task planner/tasks/crank_gamma10.json --out out/g10\n"
-    "  vsaplan baseline --task planner/tasks/crank_gamma2.json\n";
+    "  vsaplan baseline --task planner/tasks/crank_gamma2.json\n"
+    "  vsaplan plan --task planner/tasks/crank_gamma2.json --out out/g2\n"
+    "\n"
+    "exit status: 0 success, 2 bad input (arguments, task file, or a task with no\n"
+    "feasible cyclic path: the message says what stops it), 1 internal error\n";
 
 struct Args {
   std::string command, task, out = "out";
-  bool quiet = false, plot = true, out_given = false;
+  bool quiet = false, plot = true, out_given = false, certificate = true;
+  std::string boundary;
+  double tolerance = 1e-4;
 };
 
 [[noreturn]] void usage_error(const std::string& msg) {
@@ -75,6 +88,16 @@ Args parse(int argc, char** argv) {
       a.out_given = true;
     }
     else if (s == "--quiet") a.quiet = true;
+    else if (s == "--boundary") {
+      a.boundary = value();
+      if (a.boundary != "periodic" && a.boundary != "free" && a.boundary != "fixed")
+        usage_error("--boundary must be periodic, free or fixed");
+    } else if (s == "--tolerance") {
+      const std::string v = value();
+      char* end = nullptr;
+      a.tolerance = std::strtod(v.c_str(), &end);
+      if (!end || *end || !(a.tolerance > 0) || !(a.tolerance < 1)) usage_error("--tolerance must be a number in (0, 1) rad");
+    } else if (s == "--no-certificate") a.certificate = false;
     else if (s == "--no-plot") a.plot = false;
     else if (!s.empty() && s[0] == '-') usage_error("unknown option " + s);
     else if (a.command.empty()) a.command = s;
@@ -143,6 +166,46 @@ int cmd_roadmap(const Args& args, const TaskFile& tf) {
   return 0;
 }
 
+int cmd_plan(const Args& args, const TaskFile& tf) {
+  PlanOptions po;
+  po.certificate = args.certificate;
+  po.table_tolerance = args.tolerance;
+  const Plan p = run_plan(tf, po, progress_of(args));
+  // Outputs go to a fresh temporary directory renamed into place at the end, so a
+  // failed run never leaves files that look like a valid plan.
+  const std::string tmp = args.out + ".partial";
+  fs::remove_all(tmp);
+  fs::create_directories(tmp);
+  nlohmann::json rep = plan_json(tf, p);
+  nlohmann::json an;
+  an["task"] = tf.planner.name;
+  an["analysis"] = analysis_json(tf.robot, p.analysis);
+  an["roadmap"] = roadmap_json(tf.robot, p.roadmap, p.terminations, p.tracks);
+  write_file_atomic(tmp + "/analysis.json", an.dump(1));
+  write_surface_npy(tmp + "/surface_grid.npy", p.analysis.surface);
+  write_file_atomic(tmp + "/roadmap.dot", roadmap_dot(p.roadmap, p.analysis.registry, tf.planner.name));
+  write_path_csv(tf.robot, p.dense, tmp + "/path.csv");
+  nlohmann::json tj;
+  const std::string table_line = write_table(tf, p, args.tolerance, tmp + "/table.bin", &tj);
+  rep["table"] = tj;
+  write_file_atomic(tmp + "/report.json", rep.dump(1));
+  if (args.plot) {
+    std::string err = run_command("dot -Kneato -n2 -Tsvg '" + tmp + "/roadmap.dot' -o '" + tmp + "/roadmap.svg'");
+    if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: roadmap.svg not written: %s\n", err.c_str());
+    err = run_plot("plot_surface.py", tmp);
+    if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: surface.png not written: %s\n", err.c_str());
+  }
+  fs::remove_all(args.out);
+  fs::rename(tmp, args.out);
+  std::cout << plan_summary(tf, p) << table_line << "\n";
+  std::cout << "wrote " << args.out << "/{report.json, path.csv, table.bin, analysis.json, roadmap.svg, surface.png}\n";
+  if (!p.certificate.empty() && !p.certificate_confirms) {
+    std::fprintf(stderr, "vsaplan: the certificate does not confirm the optimum: %s\n", p.certificate_verdict.c_str());
+    return 1;
+  }
+  return 0;
+}
+
 int cmd_baseline(const Args& args, const TaskFile& tf) {
   const Analysis a = analyze(tf.robot, tf.task, {}, progress_of(args));
   const auto runs = baseline(tf.robot, tf.task, a);
@@ -166,10 +229,12 @@ int cmd_baseline(const Args& args, const TaskFile& tf) {
 int main(int argc, char** argv) {
   const Args args = parse(argc, argv);
   try {
-    const TaskFile tf = load_task_file(args.task);
+    TaskFile tf = load_task_file(args.task);
+    if (!args.boundary.empty()) tf.planner.boundary = args.boundary;
     if (args.command == "analyze") return cmd_analyze(args, tf);
     if (args.command == "roadmap") return cmd_roadmap(args, tf);
     if (args.command == "baseline") return cmd_baseline(args, tf);
+    if (args.command == "plan") return cmd_plan(args, tf);
     usage_error("unknown command " + args.command);
   } catch (const InputError& e) {
     std::fprintf(stderr, "vsaplan: %s\n", e.what());

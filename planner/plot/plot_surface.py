@@ -72,13 +72,21 @@ def main(d):
                 continue
             feasible = cv["singularity"]["feasible"]
             ax.plot(cv["t"], wrap(cv["psi"]), "o", ms=7, mec="red", mfc="red" if feasible else "none", mew=1.5)
-        rm = doc.get("roadmap", {}).get(name)
-        if rm:
-            for n in rm["nodes"]:
-                if n["kind"] == "joint_limit":
-                    ax.plot(n["t"], wrap(n["psi"]), "D", ms=6, mec="k", mfc="0.6")
-                elif n["kind"] == "premature":
-                    ax.plot(n["t"], wrap(n["psi"]), "X", ms=8, mec="k", mfc="orange")
+        rm = doc.get("roadmap", {})
+        if rm.get(name):
+            # Bifurcation points where the boundary tracker located them, marked by
+            # the kind the roadmap gave the event there.
+            events = [n for n in rm[name]["nodes"] if n["kind"] in ("joint_limit", "premature")]
+            for term in rm.get("tracker", {}).get("terminations", []):
+                if term["elbow"] != name:
+                    continue
+                near = [n for n in events if abs(n["t"] - term["t"]) < 1e-5]
+                if not near:
+                    continue
+                if near[0]["kind"] == "joint_limit":
+                    ax.plot(term["t"], wrap(term["psi"]), "D", ms=6, mec="k", mfc="0.6")
+                else:
+                    ax.plot(term["t"], wrap(term["psi"]), "X", ms=8, mec="k", mfc="orange")
         if path is not None and opt_elbow == name:
             psi = wrap(path["qp1"] + path["qp2"] + path["qp3"])
             plot_curve(ax, path["t"], psi, color="magenta", lw=2.5, label="optimal path")
@@ -88,8 +96,9 @@ def main(d):
         ax.set_ylim(-np.pi, np.pi)
         ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
     axes[0].set_ylabel("psi = qp1+qp2+qp3 [rad]")
-    fig.suptitle(f"{doc.get('task', '')}: dashed a>0 / dotted a<0 alignments; "
-                 "red dots coregular (filled = feasible singularity)", fontsize=10)
+    fig.suptitle(f"{doc.get('task', '')}: dashed a>0 / dotted a<0 alignments; red dots coregular "
+                 "(filled = feasible singularity); grey diamonds joint-limit bifurcations; "
+                 "orange crosses premature terminations", fontsize=9)
     fig.tight_layout()
     tmp = os.path.join(d, ".surface.png.tmp")
     fig.savefig(tmp, dpi=110, format="png")

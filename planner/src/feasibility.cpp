@@ -158,4 +158,30 @@ std::vector<FeasiblePath> feasible_paths(const Robot& r, const Vec5& x, Manifold
   return all;
 }
 
+double psi_gap(double p, double lo, double hi) {
+  const double mid = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
+  return std::max(0.0, std::abs(wrap_pi(p - mid)) - half);
+}
+
+int locate_on_paths(const Robot& r, const std::vector<ManifoldArc>& arcs, const std::vector<FeasiblePath>& paths,
+                    const Vec6& q) {
+  if (!(limit_margin(r, q) > -1e-7)) return -1;
+  const int e = elbow_of(q);
+  const double p = psi_of(q);
+  int man = -1;
+  for (const auto& a : arcs)
+    if (a.elbow == e && psi_gap(p, a.psi_lo, a.psi_hi) == 0) man = a.id;
+  int best = -1;
+  double bg = 1e-4;
+  for (size_t k = 0; k < paths.size(); ++k) {
+    if (paths[k].elbow != e || paths[k].manifold != man) continue;
+    const double g = psi_gap(p, paths[k].psi_lo, paths[k].psi_hi);
+    if (g < bg) {
+      bg = g;
+      best = static_cast<int>(k);
+    }
+  }
+  return best;
+}
+
 }  // namespace vsaplan

@@ -37,35 +37,7 @@ Slice make_slice(const Robot& r, const Task& task, ManifoldRegistry& reg, double
   return s;
 }
 
-// psi distance from p to the interval [lo, hi] modulo 2 pi (0 inside).
-double psi_gap(double p, double lo, double hi) {
-  const double mid = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
-  return std::max(0.0, std::abs(wrap_pi(p - mid)) - half);
-}
-
-// The feasible path of slice s that a feasible configuration q lies on: the one of
-// q's manifold (by psi between the alignment roots) nearest in psi. A feasible q
-// lies on some path of its manifold; the tolerance only absorbs the precision of
-// the computed path ends, which matters for paths a micro-radian wide.
-int locate(const Robot& r, const Slice& s, const Vec6& q) {
-  if (!(limit_margin(r, q) > -1e-7)) return -1;
-  const int e = elbow_of(q);
-  const double p = psi_of(q);
-  int man = -1;
-  for (const auto& a : s.arcs)
-    if (a.elbow == e && psi_gap(p, a.psi_lo, a.psi_hi) == 0) man = a.id;
-  int best = -1;
-  double bg = 1e-4;
-  for (size_t k = 0; k < s.paths.size(); ++k) {
-    if (s.paths[k].elbow != e || s.paths[k].manifold != man) continue;
-    const double g = psi_gap(p, s.paths[k].psi_lo, s.paths[k].psi_hi);
-    if (g < bg) {
-      bg = g;
-      best = static_cast<int>(k);
-    }
-  }
-  return best;
-}
+int locate(const Robot& r, const Slice& s, const Vec6& q) { return locate_on_paths(r, s.arcs, s.paths, q); }
 
 Links link(const Robot& r, const Task& task, const Slice& a, const Slice& b) {
   Links L;
@@ -198,6 +170,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
   struct Open {
     int from;
     std::vector<int> manifolds;
+    std::vector<double> change_t;
     std::vector<double> t;
     std::vector<Vec6> q;
   };
@@ -230,6 +203,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
     e.to = to;
     e.strip = strip;
     e.manifolds = o.manifolds;
+    e.change_t = o.change_t;
     e.t = o.t;
     e.q = o.q;
     rm.edges.push_back(std::move(e));
@@ -240,7 +214,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
   for (size_t i = 0; i < first.paths.size(); ++i) {
     strip_id[i] = next_strip++;
     start_node[i] = add_node(0.0, "start", first.paths[i].elbow, -1, nullptr, &first.paths[i], -1, strip_id[i]);
-    open[i].push_back({start_node[i], {first.paths[i].manifold}, {0.0}, {first.paths[i].q_mid}});
+    open[i].push_back({start_node[i], {first.paths[i].manifold}, {}, {0.0}, {first.paths[i].q_mid}});
   }
   for (const Pair& p : pairs) {
     t_back_now = p.a.t;
@@ -278,7 +252,10 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
         nopen[j] = std::move(open[i]);
         const int mi = p.a.paths[i].manifold, mj = p.b.paths[j].manifold;
         for (auto& o : nopen[j]) {
-          if (mi != mj) o.manifolds.push_back(mj);
+          if (mi != mj) {
+            o.manifolds.push_back(mj);
+            o.change_t.push_back(tm);
+          }
           o.t.push_back(p.b.t);
           o.q.push_back(p.b.paths[j].q_mid);
         }
@@ -312,13 +289,13 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
       } else if (A.empty()) {
         const int j = *B.begin();
         const int n = add_node(tm, kind, elbow, ev, nullptr, &p.b.paths[j], -1, nstrip[j]);
-        nopen[j].push_back({n, {p.b.paths[j].manifold}, {p.b.t}, {p.b.paths[j].q_mid}});
+        nopen[j].push_back({n, {p.b.paths[j].manifold}, {}, {p.b.t}, {p.b.paths[j].q_mid}});
       } else {
         for (int i : A)
           for (int j : outs[i]) {
             const int n = add_node(tm, kind, elbow, ev, &p.a.paths[i], &p.b.paths[j], strip_id[i], nstrip[j]);
             for (const auto& o : open[i]) close(o, n, strip_id[i]);
-            nopen[j].push_back({n, {p.b.paths[j].manifold}, {p.b.t}, {p.b.paths[j].q_mid}});
+            nopen[j].push_back({n, {p.b.paths[j].manifold}, {}, {p.b.t}, {p.b.paths[j].q_mid}});
           }
       }
     }

@@ -43,4 +43,14 @@ std::vector<FeasiblePath> feasible_paths(const Robot& r, const Vec5& x, const Ma
 std::vector<FeasiblePath> feasible_paths(const Robot& r, const Vec5& x, ManifoldRegistry& reg,
                                          const FeasibilityOptions& opt = {});
 
+/// The feasible path (index into `paths`) that a feasible configuration q lies
+/// on: the nearest in psi among the paths of q's manifold (found from `arcs`), or
+/// -1 when q is infeasible. The psi tolerance (1e-4) only absorbs the precision of
+/// computed path ends, which matters for paths a micro-radian wide.
+int locate_on_paths(const Robot& r, const std::vector<ManifoldArc>& arcs, const std::vector<FeasiblePath>& paths,
+                    const Vec6& q);
+
+/// psi distance from p to the interval [lo, hi] modulo 2 pi (0 inside).
+double psi_gap(double p, double lo, double hi);
+
 }  // namespace vsaplan

@@ -44,6 +44,7 @@ struct RoadmapEdge {
   int from = -1, to = -1;
   int strip = -1;               ///< identification number of the path it follows
   std::vector<int> manifolds;   ///< manifold numbers along it (changes at coregular lines)
+  std::vector<double> change_t; ///< when each change after the first happens
   std::vector<double> t;        ///< trace: time slices ...
   std::vector<Vec6> q;          ///< ... and the middle configuration of the path there
 };

@@ -1,0 +1,251 @@
+// Implements plan.hpp.
+#include "vsaplan/plan.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "table_writer.h"
+#include "vsaplan/report.hpp"
+
+namespace vsaplan {
+
+using nlohmann::json;
+
+namespace {
+double since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+std::string route_name(const Roadmap& rm, const ClassResult& c) {
+  std::string s;
+  for (size_t k = 0; k < c.nodes.size(); ++k) {
+    const auto& n = rm.nodes[c.nodes[k]];
+    if (k) s += " > ";
+    if (n.kind == "start" || n.kind == "terminal") s += "M" + std::to_string(n.kind == "start" ? n.fwd_manifold : n.back_manifold);
+    else s += std::string(n.kind == "singularity" ? "S" : n.kind == "joint_limit" ? "JL" : "PT") + "@" +
+              std::to_string(n.t).substr(0, 5);
+  }
+  return s;
+}
+}  // namespace
+
+Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progress) {
+  const auto t_all = std::chrono::steady_clock::now();
+  const Robot& r = tf.robot;
+  const Task& task = tf.task;
+  Plan p;
+  auto phase = [&](const std::string& name, auto&& fn) {
+    if (progress) progress(name);
+    const auto t0 = std::chrono::steady_clock::now();
+    fn();
+    p.timings[name] = since(t0);
+  };
+  phase("analysis", [&] { p.analysis = analyze(r, task); });
+  if (p.analysis.feasible_t0.empty())
+    throw InputError("task: no feasible configuration at t=0: every self-motion violates a joint limit");
+  phase("tracker", [&] {
+    p.tracks = track_all_boundaries(r, task, p.analysis);
+    p.terminations = merge_terminations(r, p.tracks);
+  });
+  phase("roadmap", [&] { p.roadmap = build_roadmap(r, task, p.analysis, {}, progress); });
+  phase("baseline", [&] { p.baseline = baseline(r, task, p.analysis); });
+  OptimizerOptions oo = opt.optimizer;
+  oo.boundary = tf.planner.boundary;
+  if (oo.boundary == "periodic" && p.roadmap.cyclic_count[0] + p.roadmap.cyclic_count[1] == 0) {
+    std::ostringstream why;
+    why << "task: no feasible cyclic path: " << p.roadmap.route_count[0] + p.roadmap.route_count[1]
+        << " routes from t=0 to t=1 but none returns to its start path";
+    int pre = 0;
+    for (const auto& n : p.roadmap.nodes)
+      if (n.kind == "premature") {
+        if (pre++ < 8) why << (pre == 1 ? "; premature terminations at" : ",") << " t=" << n.t << " (" << elbow_name(n.elbow) << ")";
+      }
+    if (p.roadmap.route_count[0] + p.roadmap.route_count[1] == 0) why << "; no route reaches t=1";
+    throw InputError(why.str());
+  }
+  phase("optimisation", [&] { p.classes = optimize_classes(r, task, p.analysis, p.roadmap, oo, progress); });
+  for (size_t i = 0; i < p.classes.size(); ++i)
+    if (p.classes[i].ok && (p.best < 0 || p.classes[i].cost < p.classes[p.best].cost)) p.best = static_cast<int>(i);
+  if (p.best < 0) throw InputError("task: no class could be optimised (see the roadmap)");
+  p.dense = resample(r, task, p.classes[p.best].path, opt.path_rows, oo.boundary);
+  if (opt.certificate) {
+    phase("certificate", [&] {
+      CertificateOptions base;
+      base.boundary = oo.boundary;
+      p.certificate = certify_resolutions(r, task, certificate_resolutions(base, opt.certificate_base_nt), progress);
+    });
+    const double best = p.classes[p.best].cost;
+    const auto& fin = p.certificate.back();
+    // The DP is a search over a discretisation of the same set: it may come out a
+    // little above the optimum, never clearly below it.
+    const double slack = std::max(0.005 * best, p.certificate.size() > 1
+                                                    ? std::abs(fin.cost - p.certificate[p.certificate.size() - 2].cost)
+                                                    : 0.0);
+    std::ostringstream v;
+    if (!fin.found) {
+      v << "certificate found no cyclic path";
+    } else if (fin.cost < best - slack) {
+      v << "DISAGREES: the DP found a cyclic path of cost " << fin.cost << " below the optimum " << best
+        << " by more than its resolution error " << slack << " (a class was missed: a bug)";
+    } else {
+      p.certificate_confirms = true;
+      v << "confirms: finest DP cost " << fin.cost << " vs optimum " << best << " ("
+        << 100 * (fin.cost - best) / best << " %, resolution error " << slack << ")";
+    }
+    p.certificate_verdict = v.str();
+  }
+  p.timings["total"] = since(t_all);
+  return p;
+}
+
+json plan_json(const TaskFile& tf, const Plan& p) {
+  const Robot& r = tf.robot;
+  json j;
+  j["task"] = tf.planner.name;
+  j["boundary"] = tf.planner.boundary;
+  const ClassResult& b = p.classes[p.best];
+  j["optimum"] = {{"cost", b.cost}, {"elbow", elbow_name(b.elbow)}, {"route", b.nodes},
+                  {"route_index", b.route}, {"winding", b.path.winding}, {"nodes", b.path.t.size()}};
+  for (int e = 0; e < 2; ++e) {
+    double be = INFINITY;
+    for (const auto& c : p.classes)
+      if (c.ok && c.elbow == e) be = std::min(be, c.cost);
+    j["optimum_per_elbow"][elbow_name(e)] = std::isfinite(be) ? json(be) : json(nullptr);
+  }
+  json cls = json::array();
+  for (const auto& c : p.classes) {
+    json conv = json::array();
+    for (const auto& [n, g] : c.convergence) conv.push_back({{"nodes", n}, {"cost", g}});
+    cls.push_back({{"route", c.nodes},        {"route_index", c.route}, {"elbow", elbow_name(c.elbow)},
+                   {"lower_bound", c.lower_bound}, {"cost", c.ok ? json(c.cost) : json(nullptr)},
+                   {"culled", c.culled},     {"local_optima", c.local_optima}, {"time_s", c.time_s},
+                   {"convergence", conv},    {"winding", c.path.winding}, {"note", c.note}});
+  }
+  j["classes"] = cls;
+  json cert;
+  for (const auto& c : p.certificate) {
+    cert["resolutions"].push_back({{"nt", c.nt}, {"dphi", c.dphi}});
+    cert["costs"].push_back(c.found ? json(c.cost) : json(nullptr));
+    cert["times_s"].push_back(c.time_s);
+    json pe;
+    for (const auto& e : c.per_elbow) pe[elbow_name(e.elbow)] = e.found ? json(e.cost) : json(nullptr);
+    cert["per_elbow"].push_back(pe);
+  }
+  cert["confirms"] = p.certificate_confirms;
+  cert["verdict"] = p.certificate_verdict;
+  j["certificate"] = cert;
+  j["baseline"] = baseline_json(p.baseline);
+  for (int e = 0; e < 2; ++e)
+    j["roadmap"][elbow_name(e)] = {{"routes", p.roadmap.route_count[e]}, {"cyclic_routes", p.roadmap.cyclic_count[e]}};
+  j["timings_s"] = p.timings;
+  (void)r;
+  return j;
+}
+
+void write_path_csv(const Robot& r, const ClassPath& d, const std::string& path) {
+  std::ostringstream o;
+  o << "t,qp1,qp2,qp3,qc1,qc2,qc3,phi1,phi2,phi3,phi4,phi5,phi6\n";
+  char buf[64];
+  for (size_t k = 0; k < d.q.size(); ++k) {
+    const Vec6 phi = actuator(r, d.q[k]);
+    std::snprintf(buf, sizeof buf, "%.9f", d.t[k]);
+    o << buf;
+    for (int i = 0; i < 6; ++i) {
+      std::snprintf(buf, sizeof buf, ",%.12g", d.q[k][i]);
+      o << buf;
+    }
+    for (int i = 0; i < 6; ++i) {
+      std::snprintf(buf, sizeof buf, ",%.12g", phi[i]);
+      o << buf;
+    }
+    o << "\n";
+  }
+  write_file_atomic(path, o.str());
+}
+
+std::string write_table(const TaskFile& tf, const Plan& p, double tolerance, const std::string& path, json* rj) {
+  const Robot& r = tf.robot;
+  std::vector<double> u, phi;
+  for (size_t k = 0; k < p.dense.q.size(); ++k) {
+    u.push_back(p.dense.t[k]);
+    const Vec6 ph = actuator(r, p.dense.q[k]);
+    for (int i = 0; i < 6; ++i) phi.push_back(ph[i]);
+  }
+  vsa_writer_params wp;
+  vsa_writer_params_default(&wp);
+  wp.tolerance = tolerance;
+  wp.cost = p.classes[p.best].cost;
+  wp.task_hash = vsa_fnv1a64(tf.source.data(), tf.source.size());
+  for (int i = 0; i < 6; ++i) {
+    const Vec6 lo = r.q_lo, hi = r.q_hi;
+    if (i < 3) {
+      wp.pos_min[i] = lo[i];
+      wp.pos_max[i] = hi[i];
+    } else {
+      wp.pos_min[i] = std::log(lo[i] / r.vsa.c0) / r.vsa.xi;
+      wp.pos_max[i] = std::log(hi[i] / r.vsa.c0) / r.vsa.xi;
+    }
+  }
+  vsa_writer_report rep;
+  const vsa_writer_status st = vsa_table_build_file(u.data(), phi.data(), u.size(), &wp, path.c_str(), &rep);
+  if (st != VSA_WRITER_OK)
+    throw std::runtime_error(std::string("table writer: ") + vsa_writer_strerror(st) + ": " + rep.message);
+  std::ostringstream s;
+  s << "table.bin: " << rep.size_bytes << " bytes, " << rep.knot_count << " knots; max error per channel (rad):";
+  for (int i = 0; i < 6; ++i) s << " " << rep.max_error[i];
+  if (rj) {
+    (*rj)["size_bytes"] = rep.size_bytes;
+    (*rj)["knots"] = rep.knot_count;
+    (*rj)["tolerance"] = tolerance;
+    (*rj)["max_error"] = std::vector<double>(rep.max_error, rep.max_error + 6);
+    (*rj)["max_abs_slope"] = std::vector<double>(rep.max_abs_slope, rep.max_abs_slope + 6);
+    (*rj)["winding"] = std::vector<int>(rep.winding, rep.winding + 6);
+  }
+  return s.str();
+}
+
+std::string plan_summary(const TaskFile& tf, const Plan& p) {
+  std::ostringstream s;
+  char buf[512];
+  s << "task " << tf.planner.name << " (" << tf.planner.boundary << "): " << p.classes.size() << " classes\n";
+  std::snprintf(buf, sizeof buf, "  %-5s %-5s %-52s %10s %12s %7s %8s\n", "class", "elbow", "route", "bound", "cost",
+                "optima", "time s");
+  s << buf;
+  for (size_t i = 0; i < p.classes.size(); ++i) {
+    const auto& c = p.classes[i];
+    std::string cost = c.culled ? "culled" : c.ok ? std::to_string(c.cost) : "failed";
+    if (static_cast<int>(i) == p.best) cost += " *";
+    std::snprintf(buf, sizeof buf, "  %-5zu %-5s %-52s %10.4f %12s %7d %8.2f\n", i, elbow_name(c.elbow),
+                  route_name(p.roadmap, c).substr(0, 52).c_str(), c.lower_bound, cost.c_str(), c.local_optima,
+                  c.time_s);
+    s << buf;
+  }
+  const auto& b = p.classes[p.best];
+  s << "optimum: cost " << b.cost << ", elbow " << elbow_name(b.elbow) << ", class " << p.best << ", winding ("
+    << b.path.winding[0] << ", " << b.path.winding[1] << ", " << b.path.winding[2] << ")\n";
+  s << "convergence of the optimum:";
+  for (const auto& [n, g] : b.convergence) s << " N=" << n << ": " << g;
+  s << "\n";
+  if (!p.certificate.empty()) {
+    s << "certificate (DP):";
+    for (const auto& c : p.certificate) s << " nt=" << c.nt << ": " << (c.found ? std::to_string(c.cost) : "none") << " (" << c.time_s << " s)";
+    s << "\n  " << p.certificate_verdict << "\n";
+  }
+  double bl = INFINITY;
+  int completed = 0, closed = 0;
+  for (const auto& x : p.baseline) {
+    completed += x.completed;
+    closed += x.closed;
+    if (x.completed && x.closed) bl = std::min(bl, x.cost);
+  }
+  s << "baseline (instantaneous): " << completed << "/" << p.baseline.size() << " runs complete the cycle, " << closed
+    << " close; " << (std::isfinite(bl) ? "best closed cost " + std::to_string(bl) : std::string("no closed cyclic path")) << "\n";
+  s << "timings (s):";
+  for (const auto& [k, v] : p.timings) s << " " << k << " " << v;
+  s << "\n";
+  return s.str();
+}
+
+}  // namespace vsaplan
