@@ -61,7 +61,7 @@ static struct {
     vsa_can can;
     actuator a[NCH];
     joint j[NJ];
-    double tau, follow_limit, cmd_timeout, hb_period, boot_time;
+    double tau, follow_limit, cmd_timeout, cmd_period, hb_period, boot_time;
     double duration;
     double faults_after;    /* --drop and --delay act from this time on */
     unsigned long long rng;
@@ -165,7 +165,8 @@ static void integrate(double t0, double t1)
             double goal = A->target, ff = 0;
             if (J->state == VSA_PROTO_JS_ENABLED) {
                 double since = tm - J->last_sync;
-                if (since > 0.5 * S.cmd_timeout) since = 0.5 * S.cmd_timeout;  /* no runaway extrapolation */
+                /* extrapolate at most 1.5 command periods: no runaway when SYNCs are late */
+                if (since > 1.5 * S.cmd_period) since = 1.5 * S.cmd_period;
                 goal = A->target + A->ff * since;
                 ff = A->ff;
             }
@@ -433,6 +434,7 @@ int main(int argc, char **argv)
     }
     if (!spec || optind != argc) { usage(stderr); return 2; }
     S.cmd_timeout = VSA_PROTO_CMD_TIMEOUT_PERIODS / cmd_rate;
+    S.cmd_period = 1.0 / cmd_rate;
     S.hb_period = 1.0 / hb_rate;
     for (unsigned c = 0; c < NCH; ++c) {
         S.a[c].vmax = speed;
