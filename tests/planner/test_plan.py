@@ -1,0 +1,174 @@
+"""End-to-end tests of `vsaplan plan` on both reference tasks, and of its bad-input handling.
+
+The plan of each task is computed once (module fixture) into build/test-plan/<task>;
+the tests then check what a user relies on: the optimum is confirmed by the
+independent DP certificate, both elbows give the same cost (the crank's mirror
+symmetry), every class is accounted for and culled only on its proven bound, the
+path is periodic and on the task, and the table validates and meets its tolerance.
+"""
+import csv
+import json
+import math
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+BIN = os.path.join(ROOT, "build", "bin")
+OUT = os.path.join(ROOT, "build", "test-plan")
+TASKS = {"gamma2": "planner/tasks/crank_gamma2.json", "gamma10": "planner/tasks/crank_gamma10.json"}
+
+
+def vsaplan(*args, **kw):
+    return subprocess.run([os.path.join(BIN, "vsaplan"), *args], cwd=ROOT, capture_output=True, text=True, **kw)
+
+
+@pytest.fixture(scope="module", params=sorted(TASKS))
+def plan(request):
+    out = os.path.join(OUT, request.param)
+    r = vsaplan("plan", "--task", TASKS[request.param], "--out", out, "--quiet")
+    assert r.returncode == 0, r.stdout + r.stderr
+    with open(os.path.join(out, "report.json")) as f:
+        rep = json.load(f)
+    return request.param, out, rep, r.stdout
+
+
+def test_certificate_confirms_the_optimum(plan):
+    name, out, rep, stdout = plan
+    cert = rep["certificate"]
+    assert cert["confirms"], cert["verdict"]
+    assert len(cert["costs"]) == 3
+    best = rep["optimum"]["cost"]
+    # The DP, a search over a discretisation of the whole feasible set, finds nothing
+    # cheaper than the roadmap's optimum beyond its resolution; and it converges to it.
+    assert cert["costs"][-1] > best * (1 - 0.005)
+    assert abs(cert["costs"][-1] - best) < 0.005 * best
+    assert abs(cert["costs"][-1] - cert["costs"][-2]) < abs(cert["costs"][1] - cert["costs"][0]) + 1e-3 * best
+
+
+def test_mirror_symmetry_gives_both_elbows_the_same_cost(plan):
+    _, _, rep, _ = plan
+    up, down = rep["optimum_per_elbow"]["up"], rep["optimum_per_elbow"]["down"]
+    assert up is not None and down is not None
+    assert abs(up - down) < 1e-6 * up
+    assert rep["roadmap"]["up"] == rep["roadmap"]["down"]
+
+
+def test_every_class_is_accounted_for_and_culled_only_on_its_bound(plan):
+    _, _, rep, _ = plan
+    best = rep["optimum"]["cost"]
+    cyclic = rep["roadmap"]["up"]["cyclic_routes"] + rep["roadmap"]["down"]["cyclic_routes"]
+    assert len(rep["classes"]) == cyclic
+    for c in rep["classes"]:
+        if c["culled"]:
+            assert c["lower_bound"] > best
+        else:
+            assert c["cost"] is not None, c
+            assert c["lower_bound"] <= c["cost"] * (1 + 1e-9), c
+            assert c["cost"] >= best * (1 - 1e-12)
+    conv = [x["cost"] for x in min((c for c in rep["classes"] if c["cost"]), key=lambda c: c["cost"])["convergence"]]
+    assert len(conv) >= 3
+    # Second-order convergence of the discretised cost: successive changes shrink.
+    d = np.abs(np.diff(conv))
+    assert all(d[k + 1] < d[k] for k in range(len(d) - 1)), conv
+
+
+def test_path_is_periodic_on_the_task_and_within_limits(plan):
+    name, out, rep, _ = plan
+    rows = list(csv.DictReader(open(os.path.join(out, "path.csv"))))
+    assert len(rows) > 1000
+    t = np.array([float(r["t"]) for r in rows])
+    q = np.array([[float(r[k]) for k in ("qp1", "qp2", "qp3", "qc1", "qc2", "qc3")] for r in rows])
+    phi = np.array([[float(r["phi%d" % k]) for k in range(1, 7)] for r in rows])
+    assert t[0] == 0 and abs(t[-1] - 1) < 1e-12
+    w = rep["optimum"]["winding"]
+    for j in range(3):
+        assert abs(q[-1, j] - q[0, j] - 2 * math.pi * w[j]) < 1e-6
+    assert np.abs(q[-1, 3:] - q[0, 3:]).max() < 1e-6
+    assert q[:, 3:].min() >= 0.001 - 1e-9 and q[:, 3:].max() <= 10 + 1e-9
+    # Forward map, written out independently here: hand on the crank, compliance C_x(t).
+    gamma = 2.0 if name == "gamma2" else 10.0
+    l = np.array([0.46, 0.43, 0.11])
+    th = np.cumsum(q[:, :3], axis=1)
+    p = np.zeros((len(t), 4, 2))
+    for i in range(3):
+        p[:, i + 1] = p[:, i] + l[i] * np.stack([np.cos(th[:, i]), np.sin(th[:, i])], axis=1)
+    xp = p[:, 3]
+    w2 = 2 * math.pi * t
+    assert np.abs(xp - np.stack([0.5 + 0.2 * np.cos(w2), 0.2 * np.sin(w2)], axis=1)).max() < 1e-8
+    C = np.zeros((len(t), 2, 2))
+    for i in range(3):
+        r_ = xp - p[:, i]
+        tw = np.stack([-r_[:, 1], r_[:, 0]], axis=1)
+        C += q[:, 3 + i, None, None] * tw[:, :, None] * tw[:, None, :]
+    s, c = np.sin(w2), np.cos(w2)
+    a, b = 0.1 / gamma, 0.1
+    Cx = np.stack([np.stack([a * s * s + b * c * c, (b - a) * s * c], 1), np.stack([(b - a) * s * c, a * c * c + b * s * s], 1)], 1)
+    assert np.abs(C - Cx).max() < 1e-8
+    assert np.abs(phi[:, 3:] - np.log(q[:, 3:] / 0.001) / 5.86).max() < 1e-9
+    # Its cost (piecewise-linear actuator path) is the optimum's, to resampling accuracy.
+    dphi = np.diff(phi, axis=0)
+    G = 0.5 * (dphi ** 2).sum() / np.diff(t).mean()
+    assert abs(G - rep["optimum"]["cost"]) < 0.01 * rep["optimum"]["cost"]
+
+
+def test_table_validates_and_meets_its_tolerance(plan):
+    _, out, rep, stdout = plan
+    tab = os.path.join(out, "table.bin")
+    r = subprocess.run([os.path.join(BIN, "vsatable"), "validate", tab], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert max(rep["table"]["max_error"]) <= rep["table"]["tolerance"]
+    assert rep["table"]["size_bytes"] == os.path.getsize(tab)
+    for pic in ("surface.png", "roadmap.svg"):
+        assert os.path.getsize(os.path.join(out, pic)) > 1000
+    assert "table.bin:" in stdout and "optimum: cost" in stdout
+
+
+def test_free_boundary_is_a_relaxation_of_periodic():
+    # Free endpoints can only lower the optimum of the periodic problem.
+    per = os.path.join(OUT, "gamma2", "report.json")
+    if not os.path.exists(per):
+        pytest.fail("periodic plan of gamma2 missing")
+    out = os.path.join(OUT, "gamma2-free")
+    r = vsaplan("plan", "--task", TASKS["gamma2"], "--out", out, "--boundary", "free", "--quiet", "--no-plot")
+    assert r.returncode == 0, r.stderr
+    free = json.load(open(os.path.join(out, "report.json")))
+    periodic = json.load(open(per))
+    assert free["boundary"] == "free"
+    assert free["optimum"]["cost"] <= periodic["optimum"]["cost"] * (1 + 1e-6)
+    assert free["certificate"]["confirms"], free["certificate"]["verdict"]
+
+
+BAD = [
+    ('{"robot": {"links": [0.46, -0.43, 0.11]}}', "robot.links[1]"),
+    ('{"robot": {"qc_limits": [10, 0.001]}}', "robot.qc_limits"),
+    ('{"task": {"gamma": "two"}}', "task.gamma"),
+    ('{"task": {"gamma": NaN}}', "not valid JSON"),
+    ('{"task": {"radius": 0}}', "task.radius"),
+    ('{"robot": {"linx": [1, 1, 1]}}', "robot.linx: unknown field"),
+    ('{"task": {"center": [3.0, 0.0]}}', "no feasible configuration"),
+    ('{"robot": {"qc_limits": [0.001, 0.002]}}', "no feasible"),
+    ('{"robot": {"qp_limits": [[-0.1, 0.1], null, null]}}', "no feasible"),
+]
+
+
+@pytest.mark.parametrize("text,needle", BAD)
+def test_bad_input_is_refused_with_exit_2_and_leaves_no_outputs(tmp_path, text, needle):
+    task = tmp_path / "task.json"
+    task.write_text(text)
+    out = tmp_path / "out"
+    r = vsaplan("plan", "--task", str(task), "--out", str(out), "--quiet", "--no-certificate", timeout=300)
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    assert needle in r.stderr, r.stderr
+    assert not out.exists() and not (tmp_path / "out.partial").exists()
+
+
+def test_usage_errors():
+    r = vsaplan("plan")
+    assert r.returncode == 2 and "--task" in r.stderr
+    r = vsaplan("--help")
+    assert r.returncode == 0 and "examples:" in r.stdout
+    r = vsaplan("plan", "--task", "planner/tasks/crank_gamma2.json", "--tolerance", "-1")
+    assert r.returncode == 2
