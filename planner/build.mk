@@ -36,3 +36,14 @@ ALL_TARGETS   += $(PLANNER_PLOTS)
 $(BUILD)/share/vsaplan/%.py: planner/plot/%.py
 	@mkdir -p $(@D)
 	cp $< $@
+
+# make bench: the planner's phases and the DP certificate as the competing approach.
+$(BUILD)/bench/plan_bench: planner/bench/plan_bench.cpp $(PLANNER_LIB) $(VSAHOST_LIB) $(VSACORE_LIB)
+	@mkdir -p $(@D)
+	$(CXX) $(CXXFLAGS) $(PLANNER_INC) $< $(PLANNER_LIB) $(PLANNER_LIBS) -o $@
+
+.PHONY: bench-planner
+bench-planner: $(BUILD)/bench/plan_bench
+	$(BUILD)/bench/plan_bench
+
+BENCH_TARGETS += bench-planner
