@@ -74,6 +74,13 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     phase("certificate", [&] {
       CertificateOptions base;
       base.boundary = oo.boundary;
+      if (oo.boundary == "fixed") {
+        // Fixed ends are the optimum class's own start configuration (TASK_FORMAT.md):
+        // the DP is run between the same two configurations.
+        base.q_start = p.classes[p.best].path.q.front();
+        base.q_end = base.q_start;
+        for (int j = 0; j < 3; ++j) base.q_end[j] += 2 * M_PI * p.classes[p.best].path.winding[j];
+      }
       p.certificate = certify_resolutions(r, task, certificate_resolutions(base, opt.certificate_base_nt), progress);
     });
     const double best = p.classes[p.best].cost;

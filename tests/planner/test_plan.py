@@ -141,6 +141,21 @@ def test_free_boundary_is_a_relaxation_of_periodic():
     assert free["certificate"]["confirms"], free["certificate"]["verdict"]
 
 
+def test_fixed_boundary_pins_both_ends():
+    out = os.path.join(OUT, "gamma2-fixed")
+    r = vsaplan("plan", "--task", TASKS["gamma2"], "--out", out, "--boundary", "fixed", "--quiet", "--no-plot")
+    assert r.returncode == 0, r.stderr
+    rep = json.load(open(os.path.join(out, "report.json")))
+    assert rep["boundary"] == "fixed"
+    rows = list(csv.DictReader(open(os.path.join(out, "path.csv"))))
+    first = np.array([float(rows[0][k]) for k in ("qp1", "qp2", "qp3", "qc1", "qc2", "qc3")])
+    last = np.array([float(rows[-1][k]) for k in ("qp1", "qp2", "qp3", "qc1", "qc2", "qc3")])
+    w = rep["optimum"]["winding"]
+    assert np.abs(last[:3] - first[:3] - 2 * math.pi * np.array(w)).max() < 1e-6
+    assert np.abs(last[3:] - first[3:]).max() < 1e-6
+    assert rep["certificate"]["confirms"], rep["certificate"]["verdict"]
+
+
 BAD = [
     ('{"robot": {"links": [0.46, -0.43, 0.11]}}', "robot.links[1]"),
     ('{"robot": {"qc_limits": [10, 0.001]}}', "robot.qc_limits"),
