@@ -43,6 +43,8 @@ import sys
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+# The one LCM log reader of the project lives with the HIL tests.
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent / "hil"))
 VSAEXEC = BIN / "vsaexec"
 VSAFW = BIN / "vsafw"
 VSACAN = BIN / "vsacan"

@@ -54,7 +54,7 @@ def decoded(d):
     types = {"state": exec_state_t, "cmd": can_command_t, "fb": can_feedback_t,
              "control": control_t, "control_reply": control_reply_t}
     msgs, undecodable = {}, []
-    for ts, ch, data in lcmlog.events(str(d / "lcm.log")):
+    for _num, ts, ch, data in lcmlog.events(str(d / "lcm.log")):
         name, _, kind = ch.partition(".")
         if ch == "LCM_SELF_TEST":   # liblcm's own udpm self test
             continue
