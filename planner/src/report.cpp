@@ -227,8 +227,12 @@ std::string roadmap_dot(const Roadmap& rm, const ManifoldRegistry& reg, const st
     d << "  band" << e << " [shape=plaintext, style=\"\", fixedsize=false, label=\"elbow " << elbow_name(e)
       << "\", pos=\"" << -60 << "," << y0 + H / 2 << "!\"];\n";
   }
+  std::map<std::pair<int, long>, int> placed;  // nodes already at a spot: spread them apart
   for (const auto& n : rm.nodes) {
-    const double x = n.t * W, y = (n.elbow == 0 ? H + 60 : 0) + (wrap_pi(n.psi) + M_PI) / (2 * M_PI) * H;
+    double y = (n.elbow == 0 ? H + 60 : 0) + (wrap_pi(n.psi) + M_PI) / (2 * M_PI) * H;
+    const int k = placed[{n.elbow, std::lround(n.t * W / 8) * 1000 + std::lround(y / 8)}]++;
+    const double x = n.t * W + 14.0 * k;
+    y += 10.0 * k;
     std::string attr;
     if (n.kind == "start" || n.kind == "terminal") attr = "shape=circle, fillcolor=white";
     else if (n.kind == "singularity") attr = "shape=circle, fillcolor=black";
