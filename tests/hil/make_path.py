@@ -16,23 +16,12 @@ Variants:
 usage: make_path.py [--variant V] [--rows N] OUT.csv
 """
 import argparse
-import math
+import os
+import sys
 
-
-def path(u, variant):
-    w = 2 * math.pi * u
-    phi = [0.3 + 0.6 * math.sin(w),
-           -0.4 + 0.5 * math.sin(w + 1.0),
-           0.2 + 0.4 * math.cos(w),
-           0.75 + 0.5 * math.sin(w + 0.5),
-           0.75 + 0.4 * math.cos(w - 0.3),
-           0.75 + 0.3 * math.sin(2 * w)]
-    if variant == "bump":
-        b = 0.15 * math.sin(math.pi * u) ** 4
-        phi = [p + b * s for p, s in zip(phi, (1, -1, 1, 0.5, -0.5, 0.5))]
-    elif variant == "offset":
-        phi[0] += 0.4
-    return phi
+# One generator of the project's synthetic paths: tests/runtime/paths.py.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "runtime"))
+import paths  # noqa: E402
 
 
 def main():
@@ -41,13 +30,7 @@ def main():
     ap.add_argument("--rows", type=int, default=201)
     ap.add_argument("out")
     a = ap.parse_args()
-    with open(a.out, "w") as f:
-        f.write("t,qp1,qp2,qp3,qc1,qc2,qc3,phi1,phi2,phi3,phi4,phi5,phi6\n")
-        for i in range(a.rows):
-            u = i / (a.rows - 1)
-            phi = path(u, a.variant)
-            qc = [0.5 + 0.4 * math.sin(2 * math.pi * u + k) for k in range(3)]
-            f.write(",".join("%.12g" % v for v in [u] + phi[:3] + qc + phi) + "\n")
+    paths.write_csv(a.out, a.variant, a.rows)
 
 
 if __name__ == "__main__":
