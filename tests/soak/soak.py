@@ -214,13 +214,16 @@ def inner(a):
 
     fw_out = open(out / "vsafw.out", "w")
     fw_err = open(out / "vsafw.err", "w")
-    fw = subprocess.Popen([str(BIN / "vsafw"), "--can", "loop:" + bus,
+    # vsafw's SYNC timeout is 10 periods of its --cmd-rate (20 ms at the default 500 Hz)
+    fw_cmd_rate = 10.0 / (a.fw_sync_ms / 1000.0)
+    fw = subprocess.Popen([str(BIN / "vsafw"), "--can", "loop:" + bus, "--cmd-rate", "%g" % fw_cmd_rate,
                            "--duration", str(int(n_cycles * period + 120))], stdout=fw_out, stderr=fw_err)
     time.sleep(0.3)
     if rx:
         rx.start()
     ex_cmd = [str(BIN / "vsaexec"), "--table", str(table), "--can", "loop:" + bus, "--rate", "%g" % rate,
-              "--period", "%g" % period, "--cycles", str(n_cycles), "--name", NAME]
+              "--period", "%g" % period, "--cycles", str(n_cycles), "--name", NAME,
+              "--watchdog-ms", "%g" % a.watchdog_ms]
     if not lcm_ok:
         ex_cmd += ["--lcm", "none"]
     ex_out = open(out / "vsaexec.out", "w")
@@ -291,10 +294,28 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
       period, rate))
     P("  transport  loop:%s, the user-space loopback bus: %s" % (bus, can_note))
     P("  table      %s" % table)
+    P("  timeouts   executor watchdog %g ms (default 50), firmware SYNC timeout %g ms (default 20)%s"
+      % (a.watchdog_ms, a.fw_sync_ms, "" if (a.watchdog_ms, a.fw_sync_ms) == (50, 20) else
+         ": widened so a host stall (tens of ms on this shared VM) does not end the soak in HOLD;"
+         " SOAK_WATCHDOG_MS=50 SOAK_FW_SYNC_MS=20 for the defaults"))
     P("  vsaexec    exit %s, end=%s, mode=%s, faults=%s (%s), scheduling %s"
       % (rc, g("end"), g("mode"), g("faults"), g("core_faults"), policy or "?"))
     ok = rc == 0 and g("end") == "cycles_done" and g("mode") == "STOPPED" and g("faults") == "0x0"
     checks.append(("exit", ok, "vsaexec exit %s end=%s mode=%s faults=%s" % (rc, g("end"), g("mode"), g("faults"))))
+    if not ok:
+        try:
+            ev = [x for x in (out / "vsaexec.err").read_text().splitlines() if x.startswith("vsaexec: ")][-6:]
+        except OSError:
+            ev = []
+        for x in ev:
+            P("             | " + x)
+    if rows and len(rows) > 1:
+        jumps = [(rows[i][6] - rows[i - 1][6], rows[i][1], rows[i][0] - rows[0][0], rows[i][7])
+                 for i in range(1, len(rows))]
+        j = max(jumps)
+        if j[0] > 0:
+            P("  worst      %d ticks missed between two state messages, at tick %d (%.0f s after the first state),"
+              " max late then %d us" % j)
 
     # ---- cycle count exact to the tick
     P("")
@@ -363,8 +384,10 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
     else:
         P("  LCM        no state messages: drift from the process times only")
     P("  rebases    %d (schedule re-based after > 1000 missed ticks)" % rebases)
-    ok = ok_proc and ok_drift and rebases == 0 and ok_end
-    P("  => %s" % ("NO DRIFT (final phase 0 at the boundary)" if ok else "DRIFT"))
+    ok = ok_proc and ok_drift and rebases == 0
+    P("  final      phase %s at the end (%s)" % (g("phase"), "on the boundary" if ok_end else
+                                                  "not on the boundary: the run did not end with cycles_done"))
+    P("  => %s" % ("NO DRIFT" if ok else "DRIFT"))
     checks.append(("drift", ok, "lag %.3f s, drift %s ms, rebases %d, final phase %s"
                    % (lag, "%.3f" % drift_ms if drift_ms is not None else "n/a", rebases, g("phase"))))
 
@@ -510,6 +533,10 @@ def main():
     ap.add_argument("--sample-s", type=float, default=env_f("SOAK_SAMPLE_S", 2.0))
     ap.add_argument("--rss-kb", type=int, default=int(env_f("SOAK_RSS_KB", 1024)))
     ap.add_argument("--drift-ms", type=float, default=env_f("SOAK_DRIFT_MS", 5.0))
+    ap.add_argument("--watchdog-ms", type=float, default=env_f("SOAK_WATCHDOG_MS", 200.0),
+                    help="vsaexec --watchdog-ms (SOAK_WATCHDOG_MS, default 200; vsaexec's own default 50)")
+    ap.add_argument("--fw-sync-ms", type=float, default=env_f("SOAK_FW_SYNC_MS", 200.0),
+                    help="vsafw SYNC timeout via its --cmd-rate (SOAK_FW_SYNC_MS, default 200; vsafw's own 20)")
     ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--netns", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
