@@ -448,13 +448,13 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
                                                                          busy, load1, nrt, nvcs))
         if all(x[1] is not None for x in minutes):
             by = {"other real-time tasks on the host": 0, "hypervisor steal >= 1 %": 0,
-                  "host busy > 50 % (kernel, irq, vCPU scheduling)": 0, "unattributed (quiet host)": 0}
+                  "host busy > 50 % (kernel, irq, vCPU scheduling)": 0, "unattributed (host < 50 % busy, no steal)": 0}
             for m, ovm, steal, busy, load1, nvcs, nrt in minutes:
                 if not ovm:
                     continue
                 key = ("other real-time tasks on the host" if nrt else "hypervisor steal >= 1 %" if steal >= 1.0
                        else "host busy > 50 % (kernel, irq, vCPU scheduling)" if busy > 50
-                       else "unattributed (quiet host)")
+                       else "unattributed (host < 50 % busy, no steal)")
                 by[key] += ovm
             P("  likely causes (overruns by the minute's condition): " +
               ", ".join("%s %d" % (k, v) for k, v in by.items()))
@@ -477,9 +477,16 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
               % (win, max(f), pct(f, 0.99), pct(f, 0.5), len(f)))
             P("  last  %.0f s of RUN:                 max %.5f p99 %.5f p50 %.5f (%d states)"
               % (win, max(lw), pct(lw, 0.99), pct(lw, 0.5), len(lw)))
-            stable = max(lw) <= 1.5 * max(f) + 0.002
-            P("  => %s (last-minute max %s 1.5 x first + 2 mrad; a warning only)"
+            stable = pct(lw, 0.99) <= 1.5 * pct(f, 0.99) + 0.001
+            P("  => %s (last-minute p99 %s 1.5 x first + 1 mrad; a warning only)"
               % ("STABLE" if stable else "WARNING: GREW", "<=" if stable else ">"))
+            if max(lw) > 1.5 * max(f) + 0.002:
+                k = max(range(len(settled)), key=lambda i: settled[i][5] if settled[-1][0] - settled[i][0] <= win
+                        else -1)
+                near = [settled[i][6] - settled[i - 1][6] for i in range(max(1, k - 10), min(len(settled), k + 3))]
+                P("  note: the last minute's max %.5f rad (at tick %d) %s" % (
+                    max(lw), settled[k][1], "follows a stall of %d missed ticks just before it" % max(near)
+                    if near and max(near) > 5 else "is not next to a stall"))
     else:
         P("  no LCM state: first vs last minute not compared")
 
