@@ -148,8 +148,10 @@ sc_faults() {
     # following-error limit within a cycle wherever it sticks
     fault stuck   run   --stuck 1:6 --follow-limit 0.5
     fault flag    run   --fault-flag 3:6
-    # joint 1's feedback 60 ms late (7.5 command periods; fresh means <= 2) from the start
-    fault delayed norun --delay 60@1
+    # joint 1's feedback 60 ms late (7.5 command periods; fresh means <= 2) from 6 s on,
+    # once the executor runs: late from the very start it would never see fresh
+    # feedback and wait in WAIT_FEEDBACK (it never moves) instead of holding.
+    fault delayed run   --delay 60@1 --faults-after 6
     # 20 % of joint 2's feedback lost: keeps running (watchdog 50 ticks), counted
     begin fault_drop
     fw --drop 0.2@2

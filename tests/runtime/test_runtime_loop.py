@@ -27,13 +27,16 @@ class Run:
     # This machine is a shared VM whose processes stall now and then for tens of ms
     # even under SCHED_FIFO (steal time, measured up to 120 ms in the bench). Runs
     # that test something else than the watchdogs widen them (margins=True): the
-    # executor's feedback watchdog to 400 ms, the simulator's SYNC timeout to 400 ms.
+    # executor's feedback watchdog to 400 ms, the simulator's SYNC timeout to 400 ms,
+    # and its following-error limit to 1 rad (after a stall the loop catches up the
+    # missed ticks, and a fast channel such as the crank's jumps by speed x stall).
+    # Tests about the following error pass their own --follow-limit (the last wins).
     def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60, bus=None, env=None,
                  margins=True):
         bus = bus or new_bus()
         if margins:
             exec_args = ["--watchdog-ms", "400", *exec_args]
-            fw_args = ["--cmd-rate", "25", *fw_args]
+            fw_args = ["--cmd-rate", "25", "--follow-limit", "1.0", *fw_args]
         self.dump_p = None
         procs = []
         try:
@@ -206,7 +209,7 @@ def test_refused_tables_and_periods_send_nothing(tables, which):
 
 FAULTS = {  # name: (vsafw options, exec_state_t fault bit expected)
     "silent": (["--silence-after", "1.0@2"], 1),
-    "stuck": (["--stuck", "1:1.0"], 2),
+    "stuck": (["--stuck", "1:1.0", "--follow-limit", "0.3"], 2),
     "flag": (["--fault-flag", "3:1.0"], 2),
     "delayed": (["--delay", "80@1", "--faults-after", "1.0"], 1 | 32),   # FEEDBACK_TIMEOUT | STALE
 }
