@@ -29,6 +29,20 @@ LCM_CFLAGS   = $(shell pkg-config --cflags lcm 2>/dev/null)
 LCM_LIBS     = $(shell pkg-config --libs lcm 2>/dev/null)
 GTEST_LIBS  := -lgtest -lgtest_main -pthread
 
+# run-libfuzzer BINARY,DIR,LABEL,SECONDS,MAX_LEN[,SEED_DIRS]: runs a libFuzzer
+# target (ASan+UBSan) for SECONDS with its corpus and artifacts under DIR, prints
+# the execution count, and fails (showing the finding) when it finds anything.
+# One recipe for every fuzz target of the project.
+define run-libfuzzer
+	@mkdir -p $(2)/corpus $(2)/artifacts
+	@echo "fuzz: $(3) for $(4) s (libFuzzer, ASan+UBSan)"
+	@ASAN_OPTIONS=detect_leaks=1 $(1) -max_total_time=$(4) -max_len=$(5) -print_final_stats=1 \
+	  -artifact_prefix=$(2)/artifacts/ $(2)/corpus $(6) > $(2)/last.log 2>&1; rc=$$?; \
+	  runs=$$(sed -n 's/^stat::number_of_executed_units: *//p' $(2)/last.log); \
+	  echo "fuzz: $(3): $${runs:-?} executions in $(4) s, exit $$rc (log $(2)/last.log)"; \
+	  if [ $$rc -ne 0 ]; then grep -E 'ERROR|SUMMARY|artifact|deadly' $(2)/last.log | head -20; fi; exit $$rc
+endef
+
 # Aggregates filled in by the fragments.
 ALL_TARGETS   :=
 TEST_TARGETS  :=

@@ -31,24 +31,12 @@ $(TABLE_FUZZ_SEEDS)/.stamp: $(BIN)/vsatable executor/tools/synth_path.py
 	done
 	touch $@
 
-# run-fuzz SECONDS: run the target, print the execution count, fail on a finding.
-define run-table-fuzz
-	@mkdir -p $(TABLE_FUZZ_CORPUS) $(BUILD)/fuzz/table/artifacts
-	@echo "fuzz: table reader for $(1) s (libFuzzer, ASan+UBSan)"
-	@ASAN_OPTIONS=detect_leaks=1 $(TABLE_FUZZ) -max_total_time=$(1) -max_len=8192 -print_final_stats=1 \
-	  -artifact_prefix=$(BUILD)/fuzz/table/artifacts/ $(TABLE_FUZZ_CORPUS) $(TABLE_FUZZ_SEEDS) \
-	  > $(BUILD)/fuzz/table/last.log 2>&1; rc=$$?; \
-	  runs=$$(sed -n 's/^stat::number_of_executed_units: *//p' $(BUILD)/fuzz/table/last.log); \
-	  grep -E '^Done' $(BUILD)/fuzz/table/last.log || true; \
-	  echo "fuzz: table reader: $${runs:-?} executions, exit $$rc (log $(BUILD)/fuzz/table/last.log)"; \
-	  if [ $$rc -ne 0 ]; then grep -E 'ERROR|SUMMARY|artifact' $(BUILD)/fuzz/table/last.log | head -20; fi; exit $$rc
-endef
 
 .PHONY: fuzz-smoke fuzz-table
 fuzz-smoke: $(TABLE_FUZZ) $(TABLE_FUZZ_SEEDS)/.stamp
-	$(call run-table-fuzz,$(FUZZ_SMOKE_SECONDS))
+	$(call run-libfuzzer,$(TABLE_FUZZ),$(BUILD)/fuzz/table,table reader,$(FUZZ_SMOKE_SECONDS),8192,$(TABLE_FUZZ_SEEDS))
 fuzz-table: $(TABLE_FUZZ) $(TABLE_FUZZ_SEEDS)/.stamp
-	$(call run-table-fuzz,$(FUZZ_SECONDS))
+	$(call run-libfuzzer,$(TABLE_FUZZ),$(BUILD)/fuzz/table,table reader,$(FUZZ_SECONDS),8192,$(TABLE_FUZZ_SEEDS))
 
 # The state machine under arbitrary inputs (exec_fuzz.c); the writer (host
 # sources) builds its tables at start-up.
@@ -61,21 +49,12 @@ $(EXEC_FUZZ): executor/fuzz/exec_fuzz.c $(TABLE_FUZZ_CORE) $(TABLE_FUZZ_HOST) $(
 	$(FUZZ_CC) $(TABLE_FUZZ_FLAGS) -D_DEFAULT_SOURCE -Iexecutor/core -Iexecutor/host -o $@ executor/fuzz/exec_fuzz.c \
 	  $(TABLE_FUZZ_CORE) $(TABLE_FUZZ_HOST) -lm
 
-define run-exec-fuzz
-	@mkdir -p $(BUILD)/fuzz/exec/corpus $(BUILD)/fuzz/exec/artifacts
-	@echo "fuzz: executor state machine for $(1) s (libFuzzer, ASan+UBSan)"
-	@ASAN_OPTIONS=detect_leaks=1 $(EXEC_FUZZ) -max_total_time=$(1) -max_len=256 -print_final_stats=1 \
-	  -artifact_prefix=$(BUILD)/fuzz/exec/artifacts/ $(BUILD)/fuzz/exec/corpus > $(BUILD)/fuzz/exec/last.log 2>&1; rc=$$?; \
-	  runs=$$(sed -n 's/^stat::number_of_executed_units: *//p' $(BUILD)/fuzz/exec/last.log); \
-	  echo "fuzz: executor state machine: $${runs:-?} executions, exit $$rc (log $(BUILD)/fuzz/exec/last.log)"; \
-	  if [ $$rc -ne 0 ]; then grep -E 'ERROR|SUMMARY|artifact|deadly' $(BUILD)/fuzz/exec/last.log | head -20; fi; exit $$rc
-endef
 
 .PHONY: fuzz-exec-smoke fuzz-exec
 fuzz-exec-smoke: $(EXEC_FUZZ)
-	$(call run-exec-fuzz,$(EXEC_FUZZ_SECONDS))
+	$(call run-libfuzzer,$(EXEC_FUZZ),$(BUILD)/fuzz/exec,executor state machine,$(EXEC_FUZZ_SECONDS),256)
 fuzz-exec: $(EXEC_FUZZ)
-	$(call run-exec-fuzz,$(FUZZ_SECONDS))
+	$(call run-libfuzzer,$(EXEC_FUZZ),$(BUILD)/fuzz/exec,executor state machine,$(FUZZ_SECONDS),256)
 
 TEST_TARGETS += fuzz-smoke fuzz-exec-smoke
 FUZZ_TARGETS += fuzz-table fuzz-exec

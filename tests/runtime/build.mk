@@ -78,19 +78,10 @@ $(RT_FUZZ): tests/runtime/fuzz_protocol.c executor/core/protocol.c executor/core
 	@mkdir -p $(dir $@)
 	clang -std=c11 -g -O1 -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
 	  -o $@ tests/runtime/fuzz_protocol.c executor/core/protocol.c
-define run-rt-fuzz
-	@mkdir -p $(BUILD)/fuzz/protocol/corpus $(BUILD)/fuzz/protocol/artifacts
-	@$(RT_FUZZ) -max_total_time=$(1) -max_len=1024 -print_final_stats=1 \
-	  -artifact_prefix=$(BUILD)/fuzz/protocol/artifacts/ $(BUILD)/fuzz/protocol/corpus \
-	  > $(BUILD)/fuzz/protocol/last.log 2>&1; rc=$$?; \
-	  runs=$$(sed -n 's/^stat::number_of_executed_units: *//p' $(BUILD)/fuzz/protocol/last.log); \
-	  echo "fuzz: CAN decoders: $${runs:-?} executions in $(1) s, exit $$rc (log $(BUILD)/fuzz/protocol/last.log)"; \
-	  if [ $$rc -ne 0 ]; then grep -E 'ERROR|SUMMARY|artifact' $(BUILD)/fuzz/protocol/last.log | head -20; fi; exit $$rc
-endef
 .PHONY: fuzz-protocol-smoke fuzz-protocol
 fuzz-protocol-smoke: $(RT_FUZZ)
-	$(call run-rt-fuzz,$(RT_FUZZ_SMOKE_SECONDS))
+	$(call run-libfuzzer,$(RT_FUZZ),$(BUILD)/fuzz/protocol,CAN decoders,$(RT_FUZZ_SMOKE_SECONDS),1024)
 fuzz-protocol: $(RT_FUZZ)
-	$(call run-rt-fuzz,$(or $(FUZZ_SECONDS),600))
+	$(call run-libfuzzer,$(RT_FUZZ),$(BUILD)/fuzz/protocol,CAN decoders,$(or $(FUZZ_SECONDS),600),1024)
 TEST_TARGETS += fuzz-protocol-smoke
 FUZZ_TARGETS += fuzz-protocol
