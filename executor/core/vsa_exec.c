@@ -35,6 +35,7 @@ void vsa_exec_config_default(vsa_exec_config *cfg)
     cfg->watchdog_ticks = 50u;
     cfg->slew_ticks = 1000u;
     cfg->limit_margin = 1e-3;
+    cfg->meas_margin = 0.05;
     cfg->swap_pos_tol = 1e-4;
     cfg->swap_slope_tol = 1e-2;
 }
@@ -75,6 +76,7 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
     if (ex == NULL || cfg == NULL || table == NULL || table->knots == NULL) return VSA_EXEC_ERR_NULL;
     if (cfg->tick_ns == 0u || cfg->watchdog_ticks == 0u || !(cfg->ramp_speed_fraction > 0.0) ||
         !(cfg->ramp_speed_fraction <= 1.0) || !(cfg->limit_margin >= 0.0) || !finite_(cfg->limit_margin) ||
+        !(cfg->meas_margin >= 0.0) || !finite_(cfg->meas_margin) ||
         !(cfg->swap_pos_tol >= 0.0) || !(cfg->swap_slope_tol >= 0.0))
         return VSA_EXEC_ERR_CONFIG;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
@@ -168,6 +170,7 @@ static void latch(vsa_exec *ex, uint32_t bit, int32_t channel)
         case VSA_FAULT_POS_LIMIT: ex->diag.pos_limit_trips++; break;
         case VSA_FAULT_SPEED_LIMIT: ex->diag.speed_limit_trips++; break;
         case VSA_FAULT_TRACKING: ex->diag.tracking_trips++; break;
+        case VSA_FAULT_MEAS_RANGE: ex->diag.meas_range_trips++; break;
         default: break;
         }
     }
@@ -459,8 +462,16 @@ void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
         for (unsigned j = 0; j < VSA_NUM_JOINTS; j++)
             if (ex->fb_age[j] > ex->cfg.watchdog_ticks) f |= VSA_FAULT_WATCHDOG;
         if (in->fault_mask & ((1u << VSA_NUM_JOINTS) - 1u)) f |= VSA_FAULT_JOINT;
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-            if (!finite_(in->meas[c])) f |= VSA_FAULT_BAD_INPUT;
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+            const vsa_channel_info *ci = &ex->table->ch[c];
+            if (!finite_(in->meas[c])) {
+                f |= VSA_FAULT_BAD_INPUT;
+            } else if (ci->winding == 0 && !(in->meas[c] >= ci->pos_min - ex->cfg.meas_margin &&
+                                             in->meas[c] <= ci->pos_max + ex->cfg.meas_margin)) {
+                f |= VSA_FAULT_MEAS_RANGE;
+                if (fch < 0) fch = (int32_t)c;
+            }
+        }
         if (mode != VSA_MODE_HOLD) {
             for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
                 const vsa_channel_info *ci = &ex->table->ch[c];
@@ -481,7 +492,7 @@ void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
             }
         }
         if (f != 0u) {
-            for (uint32_t bit = 1u; bit <= VSA_FAULT_TRACKING; bit <<= 1)
+            for (uint32_t bit = 1u; bit <= VSA_FAULT_MEAS_RANGE; bit <<= 1)
                 if (f & bit) latch(ex, bit, fch);
             if (mode != VSA_MODE_HOLD) enter_hold(ex);
             /* hold the last command that passed the checks */
@@ -545,7 +556,7 @@ const char *vsa_exec_strerror(vsa_exec_status s)
 const char *vsa_fault_names(uint32_t faults, char *buf, unsigned n)
 {
     static const char *const names[] = {"WATCHDOG", "JOINT", "BAD_INPUT", "POS_LIMIT",
-                                        "SPEED_LIMIT", "TRACKING", "HOLD_REQUEST"};
+                                        "SPEED_LIMIT", "TRACKING", "HOLD_REQUEST", "MEAS_RANGE"};
     unsigned k = 0;
     if (buf == NULL || n == 0u) return "";
     for (unsigned b = 0; b < sizeof names / sizeof names[0]; b++) {

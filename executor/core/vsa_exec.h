@@ -46,7 +46,10 @@
  * Faults (latched in out->faults until a RESUME or START clears them): feedback
  * older than cfg.watchdog_ticks on any joint (checked in RAMP, RUN, STOPPING,
  * STOPPED and HOLD; WAIT_FEEDBACK waits until every joint is fresh),
- * a joint's fault flag, a non-finite measurement, a commanded position outside
+ * a joint's fault flag, a non-finite measurement, a measured position outside
+ * the table limits + cfg.meas_margin (channels with winding 0: a winding
+ * channel's limits bound its in-cycle value, not a physical angle; a sensor
+ * reporting the impossible), a commanded position outside
  * the table limits + cfg.limit_margin, a commanded speed above cfg.vmax, a
  * tracking error above cfg.tracking_limit (when > 0). Each fault moves to HOLD
  * within the same tick; the worst-case time from a silent joint to HOLD is
@@ -97,6 +100,7 @@ typedef enum {
 #define VSA_FAULT_SPEED_LIMIT 0x10u  /* commanded speed above vmax */
 #define VSA_FAULT_TRACKING 0x20u     /* |measured - commanded| above tracking_limit */
 #define VSA_FAULT_HOLD_REQUEST 0x40u /* an operator HOLD request */
+#define VSA_FAULT_MEAS_RANGE 0x80u   /* a measured position outside the table's limits + meas_margin */
 
 /* Why a request was refused (out->reject_reason; also counted in diag). */
 typedef enum {
@@ -123,6 +127,7 @@ typedef struct {
     uint32_t slew_ticks;                     /* start/stop/period-change slew; default 1000 */
     double tracking_limit[VSA_NUM_CHANNELS]; /* rad; 0 disables; default 0 */
     double limit_margin;                     /* rad tolerated beyond table limits; default 1e-3 */
+    double meas_margin;                      /* rad a measurement may lie beyond them; default 0.05 */
     double swap_pos_tol;                     /* hot swap: rad at u = 0; default 1e-4 */
     double swap_slope_tol;                   /* hot swap: rad per unit phase at u = 0; default 1e-2 */
 } vsa_exec_config;
@@ -167,6 +172,7 @@ typedef struct {
     uint32_t pos_limit_trips;
     uint32_t speed_limit_trips;
     uint32_t tracking_trips;
+    uint32_t meas_range_trips;
     uint32_t period_changes;
     uint32_t table_swaps;
     uint32_t starts;
@@ -206,7 +212,7 @@ void vsa_exec_config_default(vsa_exec_config *cfg);
  * vsa_table_open() (the table and its buffer must outlive *ex's use of it).
  * Returns VSA_EXEC_ERR_NULL, or VSA_EXEC_ERR_CONFIG when a config value is out
  * of range (tick_ns == 0, non-positive or non-finite vmax, ramp fraction outside
- * (0,1], watchdog_ticks == 0, negative tolerances, or a default period the phase
+ * (0,1], watchdog_ticks == 0, negative tolerances or margins, or a default period the phase
  * accumulator cannot represent). Constant time. */
 vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vsa_table *table);
 

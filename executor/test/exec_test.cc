@@ -318,6 +318,61 @@ TEST(Exec, JointFaultFlagAndBadInputHoldAtOnce)
     EXPECT_STREQ(vsa_fault_names(r.out.faults, names, sizeof names), "BAD_INPUT");
 }
 
+TEST(Exec, MeasurementOutsideTheLimitsHoldsAtOnce)
+{
+    // A sensor that reports the impossible (an encoder jump, a wrong zero): the
+    // command is fine, the measurement lies beyond the table's limits.
+    Rig r('A', 0.0);
+    r.step(VSA_REQ_START);
+    r.run_until(VSA_MODE_RUN, 100000);
+    for (int i = 0; i < 300; i++) r.step();
+    ASSERT_EQ(r.out.mode, VSA_MODE_RUN);
+    const vsa_channel_info &ci = r.table.ch[4];
+    r.plant[4] = ci.pos_max + r.cfg.meas_margin * 0.5;  // within the margin: tolerated
+    r.step();
+    r.plant[4] = ci.pos_max + r.cfg.meas_margin * 0.5;
+    r.step();
+    EXPECT_EQ(r.out.mode, VSA_MODE_RUN);
+    EXPECT_EQ(r.out.faults, 0u);
+    r.plant[4] = ci.pos_max + r.cfg.meas_margin * 1.5;
+    double held[6];
+    std::memcpy(held, r.out.pos, sizeof held);
+    r.step();
+    EXPECT_EQ(r.out.mode, VSA_MODE_HOLD);
+    EXPECT_EQ(r.out.faults, VSA_FAULT_MEAS_RANGE);
+    EXPECT_EQ(r.out.fault_channel, 4);
+    for (int c = 0; c < 6; c++) {
+        EXPECT_EQ(r.out.pos[c], held[c]);  // the last command that passed the checks
+        EXPECT_EQ(r.out.vel[c], 0.0);
+    }
+    EXPECT_EQ(r.ex.diag.meas_range_trips, 1u);
+    char names[64];
+    EXPECT_STREQ(vsa_fault_names(r.out.faults, names, sizeof names), "MEAS_RANGE");
+    // no resume while the measurement is still impossible
+    r.plant[4] = ci.pos_max + 1.0;
+    r.step(VSA_REQ_RESUME);
+    EXPECT_EQ(r.out.mode, VSA_MODE_HOLD);
+    EXPECT_EQ(r.out.rejected, VSA_REQ_RESUME);
+    EXPECT_EQ(r.out.reject_reason, VSA_EXEC_ERR_OUT_OF_LIMITS);
+}
+
+TEST(Exec, WindingChannelMeasurementIsNotRangeChecked)
+{
+    // A winding channel's limits bound phi(u) within a cycle, not the angle: a
+    // crank measured many turns on is not out of range.
+    Rig r('B', 0.0);
+    int wc = -1;
+    for (int c = 0; c < 6; c++)
+        if (r.table.ch[c].winding != 0) wc = c;
+    ASSERT_GE(wc, 0);
+    r.step(VSA_REQ_START);
+    r.run_until(VSA_MODE_RUN, 100000);
+    for (int i = 0; i < 4500; i++) r.step();  // two cycles and more: the crank turned twice
+    EXPECT_EQ(r.out.mode, VSA_MODE_RUN);
+    EXPECT_EQ(r.out.faults, 0u);
+    EXPECT_GT(std::fabs(r.plant[wc]), r.table.ch[wc].pos_max + 1.0);
+}
+
 TEST(Exec, TrackingErrorLeadsToHold)
 {
     Rig r('A', 0.0);
@@ -431,6 +486,11 @@ TEST(Exec, CountersOnlyGoUpAndConfigIsChecked)
     EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
     bad = r.cfg;
     bad.tick_ns = 0;
+    EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
+    bad = r.cfg;
+    bad.meas_margin = -0.01;
+    EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
+    bad.meas_margin = NAN;
     EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
     EXPECT_EQ(vsa_exec_init(&ex2, &r.cfg, nullptr), VSA_EXEC_ERR_NULL);
     EXPECT_STREQ(vsa_mode_name(VSA_MODE_RUN), "RUN");
