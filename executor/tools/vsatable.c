@@ -57,8 +57,10 @@ static void usage(FILE *f)
             "                               write a table from the planner's path.csv (adaptive knots, default\n"
             "                               tolerance 1e-4 rad); prints size and achieved error per channel\n"
             "  deploy TABLE DIR [--name NAME]\n"
-            "                               validate TABLE, then install it as DIR/NAME (default table.bin)\n"
-            "                               atomically: temporary file, fsync, rename, fsync of DIR\n"
+            "                               validate TABLE (an invalid one is refused), then install it as\n"
+            "                               DIR/NAME (default table.bin) atomically: temporary file, fsync,\n"
+            "                               rename, fsync of DIR; a crash at any point leaves DIR/NAME the old\n"
+            "                               table or the new one, complete\n"
             "\n"
             "examples:\n"
             "  vsatable build --csv out/path.csv --out out/table.bin --task-file tasks/crank.json\n"
@@ -495,6 +497,15 @@ static int cmd_build(int argc, char **argv)
 }
 
 /* ---- deploy ------------------------------------------------------------ */
+/* Installs a validated table under DIR/NAME with vsa_file_write_atomic()
+ * (file_util.h): a crash, a kill or a power loss at any point leaves DIR/NAME
+ * the old table or the new one, byte for byte. The executor's hot swap
+ * (executor/linux/table_store.c, SWAP_TABLE with a path) opens the file by name
+ * and reads it to the end through that descriptor; since the name only ever
+ * changes by rename(2) from one complete inode to another, the executor reads
+ * either the old complete file or the new complete one, never one being
+ * written (the temporary file has another name, which it is never given).
+ * executor/tools/test_deploy_kill.py kills deploys at every step and checks. */
 static int cmd_deploy(int argc, char **argv)
 {
     const char *src = NULL, *dir = NULL, *name = "table.bin";
@@ -507,26 +518,42 @@ static int cmd_deploy(int argc, char **argv)
             return EXIT_USAGE;
         }
     }
-    if (!src || !dir || !*name || strchr(name, '/')) {
-        fprintf(stderr, "%s deploy: give TABLE DIR [--name NAME] (NAME without '/')\n", prog);
+    if (!src || !dir || !*name || strchr(name, '/') || !strcmp(name, ".") || !strcmp(name, "..")) {
+        fprintf(stderr, "%s deploy: give TABLE DIR [--name NAME] (NAME a file name, without '/')\n", prog);
         return EXIT_USAGE;
     }
     struct stat st;
-    if (stat(dir, &st) != 0 || !S_ISDIR(st.st_mode)) {
-        fprintf(stderr, "%s deploy: %s: %s\n", prog, dir, errno ? strerror(errno) : "not a directory");
+    if (stat(dir, &st) != 0) {
+        fprintf(stderr, "%s deploy: directory %s: %s\n", prog, dir, strerror(errno));
         return EXIT_IO;
+    }
+    if (!S_ISDIR(st.st_mode)) {
+        fprintf(stderr, "%s deploy: %s: not a directory\n", prog, dir);
+        return EXIT_IO;
+    }
+    char dst[4096];
+    if ((size_t)snprintf(dst, sizeof dst, "%s/%s", dir, name) >= sizeof dst) {
+        fprintf(stderr, "%s deploy: %s/%s: %s\n", prog, dir, name, strerror(ENAMETOOLONG));
+        return EXIT_USAGE;
     }
     loaded L;
     int rc = load(src, &L, 0);
     if (rc) {
-        fprintf(stderr, "%s deploy: refusing to install %s\n", prog, src);
+        fprintf(stderr, "%s deploy: refusing to install %s; %s left as it was\n", prog, src, dst);
         return rc;
     }
-    char dst[4096];
-    snprintf(dst, sizeof dst, "%s/%s", dir, name);
     /* write the validated bytes (not a second read of src, which could have changed) */
-    if (vsa_file_write_atomic(dst, L.buf, L.len) != 0) {
-        fprintf(stderr, "%s deploy: %s: %s\n", prog, dst, strerror(errno));
+    int w = vsa_file_write_atomic(dst, L.buf, L.len);
+    if (w < 0) {
+        fprintf(stderr, "%s deploy: cannot install %s: %s; %s left as it was\n", prog, dst, strerror(errno), dst);
+        free(L.buf);
+        return EXIT_IO;
+    }
+    if (w > 0) {
+        fprintf(stderr,
+                "%s deploy: %s installed, but the fsync of directory %s failed: %s; a power loss now could bring "
+                "back the old table (never a partial one)\n",
+                prog, dst, dir, strerror(errno));
         free(L.buf);
         return EXIT_IO;
     }
