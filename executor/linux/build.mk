@@ -33,8 +33,10 @@ VSAEXEC      := $(BIN)/vsaexec
 RT_LCMGEN_DIR   := $(BUILD)/lcmgen/c
 RT_LCMGEN_STAMP := $(BUILD)/lcmgen/.c.stamp
 RT_LCMTYPES_LIB := $(BUILD)/lib/libvsalcm.a
-RT_EXEC_SRC  := executor/linux/vsaexec.c executor/linux/lcm_bridge.c executor/linux/table_store.c
+RT_EXEC_SRC  := executor/linux/vsaexec.c executor/linux/lcm_bridge.c executor/linux/control_msg.c \
+                executor/linux/table_store.c
 RT_EXEC_HDRS := $(RT_CAN_HDRS) executor/linux/runtime.h executor/linux/rt_mailbox.h executor/linux/lcm_bridge.h \
+                executor/linux/control_msg.h \
                 $(wildcard executor/core/vsa_*.h)
 RT_EXEC_OBJ  := $(patsubst executor/linux/%.c,$(RT_OBJ)/exec/%.o,$(RT_EXEC_SRC))
 

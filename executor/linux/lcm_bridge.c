@@ -9,10 +9,10 @@
 #include <string.h>
 #include <time.h>
 
+#include "control_msg.h"
 #include "vsa_can_command_t.h"
 #include "vsa_can_feedback_t.h"
 #include "vsa_control_reply_t.h"
-#include "vsa_control_t.h"
 #include "vsa_exec_state_t.h"
 
 int64_t rt_now_ns(void)
@@ -47,10 +47,11 @@ static void reply(lcm_bridge *b, int command, int accepted, const char *reason)
     vsa_control_reply_t_publish((lcm_t *)b->lcm, b->ch_reply, &r);
 }
 
-static void reject(lcm_bridge *b, int command, const char *fmt, const char *detail)
+/* Count a rejection, make it the last event and reply with the reason (cut to RT_EVENT_MAX). */
+static void reject(lcm_bridge *b, int command, const char *reason)
 {
     char why[RT_EVENT_MAX];
-    snprintf(why, sizeof why, fmt, detail ? detail : "");
+    snprintf(why, sizeof why, "%.*s", (int)sizeof why - 1, reason);
     atomic_fetch_add(&b->rejected, 1);
     char ev[RT_EVENT_MAX + 32];
     snprintf(ev, sizeof ev, "control rejected: %s", why);
@@ -58,71 +59,47 @@ static void reject(lcm_bridge *b, int command, const char *fmt, const char *deta
     reply(b, command, 0, why);
 }
 
-static int known_command(int c) { return c >= RT_CMD_START && c <= RT_CMD_SWAP_TABLE; }
-
+/* One NAME.control message: control_msg_check() decides whether it is acceptable;
+ * here a swap's table is loaded, the request goes to the loop and its verdict
+ * (or the rejection) is the reply. Counts every rejection. */
 static void on_control(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
     (void)channel;
     lcm_bridge *b = user;
-    vsa_control_t m;
-    memset(&m, 0, sizeof m);
-    if (rbuf->data_size > 65536 || vsa_control_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
-        reject(b, -1, "malformed control message (%s)", "does not decode as vsa.control_t");
+    control_msg msg;
+    if (!control_msg_check(rbuf->data, rbuf->data_size, b->name, b->run_id, &msg)) {
+        reject(b, msg.command, msg.reason);
         return;
     }
-    int cmd = m.command;
-    char tmp[RT_EVENT_MAX];
-    if (!m.target || strcmp(m.target, b->name)) {
-        snprintf(tmp, sizeof tmp, "%.40s", m.target ? m.target : "");
-        reject(b, cmd, "wrong target '%s'", tmp);
-    } else if (m.run_id != b->run_id) {
-        snprintf(tmp, sizeof tmp, "%lld", (long long)m.run_id);
-        reject(b, cmd, "stale or wrong run_id %s", tmp);
-    } else if (!known_command(cmd)) {
-        snprintf(tmp, sizeof tmp, "%d", cmd);
-        reject(b, cmd, "unknown command %s", tmp);
-    } else if (!(m.value == m.value) || m.value > 1e9 || m.value < -1e9) {
-        reject(b, cmd, "value not finite%s", "");
-    } else if (cmd == RT_CMD_PERIOD && !(m.value > 0 && m.value <= 86400.0)) {
-        snprintf(tmp, sizeof tmp, "%g", m.value);
-        reject(b, cmd, "period %s s out of range (0, 86400]", tmp);
-    } else {
-        rt_request rq = {++b->next_id, (int8_t)cmd, m.value, -1};
-        int ok = 1;
-        if (cmd == RT_CMD_SWAP_TABLE) {
-            char err[RT_EVENT_MAX * 2];
-            if (!m.arg || !*m.arg) {
-                reject(b, cmd, "swap without a table path%s", "");
-                ok = 0;
-            } else if ((rq.table_slot = ts_load(m.arg, err, sizeof err)) < 0) {
-                atomic_fetch_add(&b->swaps_refused, 1);
-                reject(b, cmd, "%s", err);
-                ok = 0;
-            }
-        }
-        if (ok) {
-            if (!rt_req_ring_push(b->req, &rq)) {
-                if (rq.table_slot >= 0) ts_release(rq.table_slot);
-                reject(b, cmd, "busy: too many requests in flight%s", "");
-            } else {
-                /* wait for the loop's verdict (the loop answers within a few ticks) */
-                int64_t deadline = rt_now_ns() + 3000000000LL;
-                rt_result res;
-                int got = 0;
-                while (!got && rt_now_ns() < deadline) {
-                    while (rt_res_ring_pop(b->res, &res))
-                        if (res.id == rq.id) { got = 1; break; }
-                    if (!got) {
-                        struct timespec ts = {0, 1000000};
-                        nanosleep(&ts, NULL);
-                    }
-                }
-                if (!got) reject(b, cmd, "no answer from the loop%s", "");
-                else reply(b, cmd, res.accepted, res.accepted ? "ok" : res.reason);
-            }
+    int cmd = msg.command;
+    rt_request rq = {++b->next_id, (int8_t)cmd, msg.value, -1};
+    if (cmd == RT_CMD_SWAP_TABLE) {
+        char err[RT_EVENT_MAX * 2];
+        if ((rq.table_slot = ts_load(msg.table_path, err, sizeof err)) < 0) {
+            atomic_fetch_add(&b->swaps_refused, 1);
+            reject(b, cmd, err);
+            return;
         }
     }
-    vsa_control_t_decode_cleanup(&m);
+    if (!rt_req_ring_push(b->req, &rq)) {
+        if (rq.table_slot >= 0) ts_release(rq.table_slot);
+        reject(b, cmd, "busy: too many requests in flight");
+        return;
+    }
+    /* wait for the loop's verdict (the loop answers within a few ticks) */
+    int64_t deadline = rt_now_ns() + 3000000000LL;
+    rt_result res;
+    int got = 0;
+    while (!got && rt_now_ns() < deadline) {
+        while (rt_res_ring_pop(b->res, &res))
+            if (res.id == rq.id) { got = 1; break; }
+        if (!got) {
+            struct timespec ts = {0, 1000000};
+            nanosleep(&ts, NULL);
+        }
+    }
+    if (!got) reject(b, cmd, "no answer from the loop");
+    else reply(b, cmd, res.accepted, res.accepted ? "ok" : res.reason);
 }
 
 static void publish(lcm_bridge *b)
