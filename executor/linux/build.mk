@@ -50,4 +50,35 @@ $(VSAEXEC): $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(VSACORE_LIB) $(RT_LCMTYPES_LIB)
 	$(CC) $(CFLAGS) -pthread -rdynamic -o $@ $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(VSACORE_LIB) $(RT_LCMTYPES_LIB) $(LCM_LIBS)
 
 ALL_TARGETS += $(VSAEXEC)
+
+# ---- control_msg: GoogleTest unit test of the control message checks
+# (executor/linux/test/control_msg_test.cc), plain and under ASan/UBSan with leak
+# checking: `make control-msg-test` (part of `make test`). The ASan build reuses
+# the sanitized LCM types object of tests/runtime/build.mk ($(ASAN)/obj/rt_lcmgen.o).
+CMSG_TEST      := $(BIN)/control_msg_tests
+CMSG_ATEST     := $(ASAN)/bin/control_msg_tests
+CMSG_TEST_SRC  := executor/linux/test/control_msg_test.cc
+CMSG_TEST_INC  := -Iexecutor/linux -isystem $(RT_LCMGEN_DIR)
+
+$(ASAN)/obj/rt/control_msg.o: executor/linux/control_msg.c $(RT_EXEC_HDRS) $(RT_LCMGEN_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(SANFLAGS) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -c $< -o $@
+
+$(CMSG_TEST): $(CMSG_TEST_SRC) $(RT_OBJ)/exec/control_msg.o $(RT_LCMTYPES_LIB)
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) $(LCM_CFLAGS) $(CMSG_TEST_INC) -o $@ $(CMSG_TEST_SRC) $(RT_OBJ)/exec/control_msg.o \
+	  $(RT_LCMTYPES_LIB) $(LCM_LIBS) $(GTEST_LIBS)
+
+$(CMSG_ATEST): $(CMSG_TEST_SRC) $(ASAN)/obj/rt/control_msg.o $(ASAN)/obj/rt_lcmgen.o
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) $(SANFLAGS) $(LCM_CFLAGS) $(CMSG_TEST_INC) -o $@ $(CMSG_TEST_SRC) $(ASAN)/obj/rt/control_msg.o \
+	  $(ASAN)/obj/rt_lcmgen.o $(LCM_LIBS) $(GTEST_LIBS)
+
+.PHONY: control-msg-test
+control-msg-test: $(CMSG_TEST) $(CMSG_ATEST)
+	$(CMSG_TEST)
+	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 $(CMSG_ATEST)
+
+ALL_TARGETS  += $(CMSG_TEST)
+TEST_TARGETS += control-msg-test
 endif
