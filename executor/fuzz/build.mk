@@ -1,9 +1,11 @@
-# executor/fuzz: libFuzzer targets for the table reader and the executor state
-# machine, built with Debian's clang and ASan/UBSan. `make test` runs the reader
-# for FUZZ_SMOKE_SECONDS (60, fuzz-smoke) and the state machine for
-# EXEC_FUZZ_SECONDS (15, fuzz-exec-smoke); `make fuzz` runs each for FUZZ_SECONDS (600).
-# Both print libFuzzer's execution count. Seeds: tables of the two synthetic
-# reference paths, written by vsatable into build/fuzz/table/seeds.
+# executor/fuzz: libFuzzer targets for the table reader, the executor state
+# machine and the LCM control message checks, built with Debian's clang and
+# ASan/UBSan. `make test` runs the reader for FUZZ_SMOKE_SECONDS (60, fuzz-smoke),
+# the state machine for EXEC_FUZZ_SECONDS (15, fuzz-exec-smoke) and the control
+# checks for CONTROL_FUZZ_SECONDS (15, fuzz-control-smoke); `make fuzz` runs each
+# for FUZZ_SECONDS (600). All print libFuzzer's execution count. Seeds: tables of
+# the two synthetic reference paths, written by vsatable into build/fuzz/table/seeds;
+# encoded control messages, written by control_seeds.c into build/fuzz/control/seeds.
 
 FUZZ_CC            ?= clang
 FUZZ_SMOKE_SECONDS ?= 60
@@ -56,5 +58,42 @@ fuzz-exec-smoke: $(EXEC_FUZZ)
 fuzz-exec: $(EXEC_FUZZ)
 	$(call run-libfuzzer,$(EXEC_FUZZ),$(BUILD)/fuzz/exec,executor state machine,$(FUZZ_SECONDS),256)
 
-TEST_TARGETS += fuzz-smoke fuzz-exec-smoke
-FUZZ_TARGETS += fuzz-table fuzz-exec
+# The control message checks (executor/linux/control_msg.c) under arbitrary bytes
+# (control_fuzz.c), with lcm-gen's vsa_control_t decoder instrumented too. Like
+# the core, the LCM types' rules (lcmtypes/build.mk) and executor/linux's are read
+# after this fragment: the generated files are named directly.
+CONTROL_FUZZ         := $(BUILD)/fuzz/control/control_fuzz
+CONTROL_FUZZ_SEEDER  := $(BUILD)/fuzz/control/control_seeds
+CONTROL_FUZZ_SEEDS   := $(BUILD)/fuzz/control/seeds
+CONTROL_FUZZ_SECONDS ?= 15
+CONTROL_FUZZ_GEN     := $(BUILD)/lcmgen/c
+CONTROL_FUZZ_TYPE    := $(BUILD)/fuzz/control/vsa_control_t.o
+# the executor the fuzzer plays, and the seeds address
+CONTROL_FUZZ_ID      := -DCTL_FUZZ_NAME='"vsa0"' -DCTL_FUZZ_RUN_ID=7318349394477056LL
+
+$(CONTROL_FUZZ_TYPE): $(BUILD)/lcmgen/.c.stamp
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) -std=c11 -g -O1 -w -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all \
+	  -fno-omit-frame-pointer $(LCM_CFLAGS) -I$(CONTROL_FUZZ_GEN) -c $(CONTROL_FUZZ_GEN)/vsa_control_t.c -o $@
+
+$(CONTROL_FUZZ): executor/fuzz/control_fuzz.c executor/linux/control_msg.c executor/linux/control_msg.h \
+                 executor/linux/runtime.h $(CONTROL_FUZZ_TYPE)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(TABLE_FUZZ_FLAGS) $(CONTROL_FUZZ_ID) $(LCM_CFLAGS) -Iexecutor/linux -isystem $(CONTROL_FUZZ_GEN) -o $@ \
+	  executor/fuzz/control_fuzz.c executor/linux/control_msg.c $(CONTROL_FUZZ_TYPE) $(LCM_LIBS)
+
+$(CONTROL_FUZZ_SEEDS)/.stamp: executor/fuzz/control_seeds.c $(BUILD)/lib/libvsalcm.a
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(CONTROL_FUZZ_ID) $(LCM_CFLAGS) -isystem $(CONTROL_FUZZ_GEN) -o $(CONTROL_FUZZ_SEEDER) $< \
+	  $(BUILD)/lib/libvsalcm.a $(LCM_LIBS)
+	$(CONTROL_FUZZ_SEEDER) $(CONTROL_FUZZ_SEEDS)
+	touch $@
+
+.PHONY: fuzz-control-smoke fuzz-control
+fuzz-control-smoke: $(CONTROL_FUZZ) $(CONTROL_FUZZ_SEEDS)/.stamp
+	$(call run-libfuzzer,$(CONTROL_FUZZ),$(BUILD)/fuzz/control,LCM control messages,$(CONTROL_FUZZ_SECONDS),1024,$(CONTROL_FUZZ_SEEDS))
+fuzz-control: $(CONTROL_FUZZ) $(CONTROL_FUZZ_SEEDS)/.stamp
+	$(call run-libfuzzer,$(CONTROL_FUZZ),$(BUILD)/fuzz/control,LCM control messages,$(FUZZ_SECONDS),1024,$(CONTROL_FUZZ_SEEDS))
+
+TEST_TARGETS += fuzz-smoke fuzz-exec-smoke fuzz-control-smoke
+FUZZ_TARGETS += fuzz-table fuzz-exec fuzz-control
