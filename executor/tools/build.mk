@@ -1,5 +1,6 @@
 # executor/tools: the table tool build/bin/vsatable (validate, info, dump, diff,
-# plot, build, deploy) and its tests (`make vsatable-test`, part of `make test`).
+# plot, build, deploy) and its tests (`make vsatable-test deploy-kill-test`, part
+# of `make test`).
 
 VSATABLE     := $(BIN)/vsatable
 VSATABLE_DEFS := -DVSATABLE_PLOT_SCRIPT='"$(abspath executor/tools/plot_table.py)"' \
@@ -13,5 +14,11 @@ $(VSATABLE): executor/tools/vsatable.c $(VSAHOST_HDR) $(VSAHOST_LIB) $(VSACORE_L
 vsatable-test: $(VSATABLE)
 	VSATABLE=$(abspath $(VSATABLE)) $(PY) -m pytest -q executor/tools/test_vsatable.py
 
+# deploy killed with SIGKILL at each of its system calls (strace) and at random
+# moments; prints how many kills landed in each phase of the install.
+.PHONY: deploy-kill-test
+deploy-kill-test: $(VSATABLE)
+	VSATABLE=$(abspath $(VSATABLE)) $(PY) -m pytest -q -s executor/tools/test_deploy_kill.py
+
 ALL_TARGETS  += $(VSATABLE)
-TEST_TARGETS += vsatable-test
+TEST_TARGETS += vsatable-test deploy-kill-test
