@@ -188,8 +188,8 @@ def kill_points(chk, tmp_path):
     return points
 
 
-@pytest.mark.skipif(not STRACE, reason="strace not installed (apt-get install strace)")
 def test_kill_at_every_system_call(tables, tmp_path):
+    assert STRACE, "strace not installed: make deps (tests/tools/deps.sh installs it)"
     chk = Checker(tmp_path, *tables)
     points = kill_points(chk, tmp_path)
     phases = []
@@ -244,9 +244,8 @@ def run_time(argv, reps=3):
 def test_kill_at_random_moments(tables, tmp_path):
     chk = Checker(tmp_path, *tables)
     rng = random.Random(int(os.environ.get("DEPLOY_KILL_SEED", time.time_ns() % 1000000)))
-    kinds = {"plain": (chk.deploy_argv(), False)}
-    if STRACE:
-        kinds["slowed"] = (strace_argv(*SLOWED) + chk.deploy_argv(), True)
+    assert STRACE, "strace not installed: make deps (tests/tools/deps.sh installs it)"
+    kinds = {"plain": (chk.deploy_argv(), False), "slowed": (strace_argv(*SLOWED) + chk.deploy_argv(), True)}
     span = {}
     for kind, (argv, _) in kinds.items():
         span[kind] = 1.1 * run_time(argv)
