@@ -35,6 +35,8 @@ typedef struct {
     double target, ff;      /* target at last SYNC, feed-forward speed */
     double vmax, pmin, pmax;
     double stuck_at;        /* time from which it does not move (<0: never) */
+    double fb_offset_at;    /* time from which its feedback is off by fb_offset (<0: never) */
+    double fb_offset;
 } actuator;
 
 typedef struct {
@@ -255,8 +257,10 @@ static void on_sync(const vsa_proto_sync *y, double t)
         }
         J->have_cmd = 0;
         vsa_proto_fb fb;
-        fb.pos[0] = S.a[jj].x;
-        fb.pos[1] = S.a[jj + 3].x;
+        for (int k = 0; k < 2; ++k) {
+            const actuator *A = &S.a[jj + 3u * (unsigned)k];
+            fb.pos[k] = A->x + (A->fb_offset_at >= 0 && t >= A->fb_offset_at ? A->fb_offset : 0.0);
+        }
         fb.seq_echo = y->seq;
         fb.state = (uint8_t)J->state;
         fb.faults = (uint8_t)(J->faults | J->latched);
@@ -319,6 +323,10 @@ static void usage(FILE *o)
 "  --stuck CH[:T]        actuator channel CH (1..6) stops moving at T s (default 0)\n"
 "  --fault-flag J[:T[:D]] joint J raises its fault flag at T s (default 0) for D s (default: for good);\n"
 "                        the latched FAULT then needs a RESET (the executor's resume)\n"
+"  --fb-offset CH:T:OFF  from T s on, channel CH (1..6) reports its position OFF rad off (a sensor\n"
+"                        fault: the actuator itself moves as commanded)\n"
+"  --joints LIST         simulate only these joints (e.g. 2 or 1,3); the others are absent. With\n"
+"                        a second vsafw on the bus: a duplicated node\n"
 "examples:\n"
 "  vsafw --can vcan0\n"
 "  vsafw --can loop:bus0 --duration 10 --init 0.1,0.2,0.3,0,0,0\n"
@@ -355,10 +363,11 @@ int main(int argc, char **argv)
     double speed = 10.0, cmd_rate = 500, hb_rate = 10;
     int rt = 1;
     S.tau = 0.005; S.follow_limit = 0.3; S.duration = -1; S.rng = 1; S.boot_time = 0.05;
-    for (unsigned c = 0; c < NCH; ++c) { S.a[c].pmin = -1e6; S.a[c].pmax = 1e6; S.a[c].stuck_at = -1; }
+    for (unsigned c = 0; c < NCH; ++c) { S.a[c].pmin = -1e6; S.a[c].pmax = 1e6; S.a[c].stuck_at = -1; S.a[c].fb_offset_at = -1; }
+    unsigned present = ALLJ;
     for (unsigned jj = 0; jj < NJ; ++jj) { S.j[jj].silence_after = -1; S.j[jj].fault_at = -1; S.j[jj].fault_until = -1; }
     enum { O_CAN = 1, O_DUR, O_INIT, O_SPEED, O_PLIM, O_LAG, O_FOLLOW, O_CMDRATE, O_HBRATE, O_SEED,
-           O_DROP, O_DELAY, O_SILENCE, O_STUCK, O_FAULT, O_FAFTER, O_NORT, O_HELP };
+           O_DROP, O_DELAY, O_SILENCE, O_STUCK, O_FAULT, O_FAFTER, O_NORT, O_FBOFF, O_JOINTS, O_HELP };
     static const struct option opts[] = {
         {"can", required_argument, 0, O_CAN}, {"duration", required_argument, 0, O_DUR},
         {"init", required_argument, 0, O_INIT}, {"speed-limit", required_argument, 0, O_SPEED},
@@ -368,7 +377,8 @@ int main(int argc, char **argv)
         {"drop", required_argument, 0, O_DROP}, {"delay", required_argument, 0, O_DELAY},
         {"silence-after", required_argument, 0, O_SILENCE}, {"stuck", required_argument, 0, O_STUCK},
         {"fault-flag", required_argument, 0, O_FAULT}, {"faults-after", required_argument, 0, O_FAFTER},
-        {"no-rt", no_argument, 0, O_NORT}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
+        {"no-rt", no_argument, 0, O_NORT}, {"fb-offset", required_argument, 0, O_FBOFF},
+        {"joints", required_argument, 0, O_JOINTS}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
     int o;
     double init[NCH] = {0};
     while ((o = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
@@ -423,6 +433,25 @@ int main(int argc, char **argv)
             else { if (n < 1 || n > 3) goto bad; S.j[n - 1].fault_at = t; S.j[n - 1].fault_until = k == 3 ? t + dur : -1; }
             break;
         }
+        case O_FBOFF: {
+            int ch; double off;
+            char tail;
+            if (sscanf(optarg, "%d:%lf:%lf%c", &ch, &t, &off, &tail) != 3 || ch < 1 || ch > 6 || t < 0 ||
+                !(off == off))
+                goto bad;
+            S.a[ch - 1].fb_offset_at = t;
+            S.a[ch - 1].fb_offset = off;
+            break;
+        }
+        case O_JOINTS: {
+            present = 0;
+            for (const char *q = optarg; *q; ++q) {
+                if (*q >= '1' && *q <= '3' && (q[1] == ',' || q[1] == 0)) present |= 1u << (*q - '1');
+                else if (*q != ',') goto bad;
+            }
+            if (!present) goto bad;
+            break;
+        }
         case O_HELP: case 'h': usage(stdout); return 0;
         default: goto bad;
         }
@@ -433,6 +462,8 @@ int main(int argc, char **argv)
         return 2;
     }
     if (!spec || optind != argc) { usage(stderr); return 2; }
+    for (unsigned jj = 0; jj < NJ; ++jj)
+        if (!(present & (1u << jj))) S.j[jj].silence_after = 0;  /* absent: silent from the start */
     S.cmd_timeout = VSA_PROTO_CMD_TIMEOUT_PERIODS / cmd_rate;
     S.cmd_period = 1.0 / cmd_rate;
     S.hb_period = 1.0 / hb_rate;

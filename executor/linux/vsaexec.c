@@ -55,13 +55,21 @@
 #define FRESH_MAX_AGE 2u          /* command periods */
 #define ENABLE_TIMEOUT_PERIODS 25u
 #define RESUME_TIMEOUT_PERIODS 100u
-#define TX_FAIL_HOLD_PERIODS 50u
+/* Sends failing this many command periods in a row (ENOBUFS: the TX queue is
+ * full because the bus does not take frames) hold the arm: well before the
+ * watchdog (50 ticks = 25 periods by default), so the cause is named. */
+#define TX_FAIL_HOLD_PERIODS 10u
+/* Feedback answered twice for one SYNC in this many of the last 16 command
+ * periods means two nodes use one joint's ID. One duplicate alone is not enough:
+ * CAN itself can deliver a frame twice (an error in the last EOF bit makes the
+ * sender retransmit a frame receivers already accepted). */
+#define DUP_HOLD_PERIODS 3u
 
 /* ---------------------------------------------------------------- options */
 typedef struct {
     const char *table, *can, *lcm_url, *name;
     unsigned rate_hz, cmd_hz;
-    double period_s, state_rate, vmax[6], watchdog_ms, tracking_limit, duration_s;
+    double period_s, state_rate, vmax[6], watchdog_ms, tracking_limit, meas_margin, duration_s;
     long cycles;
     int wait_start, rt, prio, bus_load_only, quiet;
 } options;
@@ -80,6 +88,8 @@ static void usage(FILE *o)
 "  --vmax V[,V..]      actuator speed limits, rad/s, one or six values (default 10)\n"
 "  --watchdog-ms MS    feedback age that leads to a hold (default 50)\n"
 "  --tracking-limit E  hold when |measured - commanded| > E rad (default 0 = off)\n"
+"  --meas-margin E     hold when a joint reports a position more than E rad beyond\n"
+"                      the table's limits (default 0.05; winding channels exempt)\n"
 "  --lcm URL           LCM URL (default udpm://239.255.76.67:7667?ttl=0; 'none': no LCM)\n"
 "  --name NAME         executor name and LCM channel prefix (default vsa0)\n"
 "  --state-rate HZ     LCM state publishing rate (default 50)\n"
@@ -153,10 +163,16 @@ static struct {
     uint8_t req_bits;
     double sent_pos[6], sent_vel[6];
     uint32_t tx_fail_run;
+    uint64_t tx_fail_since;     /* tick of the first failure of the current run */
+    int tx_last_err;
+    uint16_t dup_hist;          /* bit k: a duplicate feedback k command periods ago */
+    int dup_now;                /* a duplicate in the current command period */
+    uint32_t err_classes_seen;  /* CAN error classes already reported */
     /* counters */
     uint64_t tick, overruns, can_tx, can_tx_fail, can_rx, can_rx_stale, can_rx_bad, can_rx_foreign,
         can_err_frames, can_rx_duplicate, ctrl_accepted, ctrl_rejected, swaps, swaps_refused, rebases;
     uint32_t rt_faults;
+    int operator_hold;          /* the core's HOLD_REQUEST came from a control HOLD (not the runtime) */
     uint64_t last_stale_tick;
     double max_abs_track_err;
     int run_started;
@@ -228,7 +244,8 @@ static int32_t pub_faults(uint32_t core)
     if (core & VSA_FAULT_BAD_INPUT) f |= RT_FAULT_BAD_FEEDBACK;
     if (core & (VSA_FAULT_POS_LIMIT | VSA_FAULT_SPEED_LIMIT)) f |= RT_FAULT_LIMIT;
     if (core & VSA_FAULT_TRACKING) f |= RT_FAULT_TRACKING;
-    if (core & VSA_FAULT_HOLD_REQUEST) f |= RT_FAULT_HOLD_REQUEST;
+    if ((core & VSA_FAULT_HOLD_REQUEST) && G.operator_hold) f |= RT_FAULT_HOLD_REQUEST;
+    if (core & VSA_FAULT_MEAS_RANGE) f |= RT_FAULT_FEEDBACK_RANGE;
     return f;
 }
 
@@ -287,9 +304,24 @@ static void can_send(const vsa_proto_frame *p)
     if (rc == 0) G.can_tx++;
     else {
         G.can_tx_fail++;
-        G.tx_fail_run++;
+        if (G.tx_fail_run++ == 0) G.tx_fail_since = G.tick;
+        G.tx_last_err = -rc;
         if (rc != -ENOBUFS && rc != -EAGAIN && G.tx_fail_run == 1) event("CAN send failed: %s", strerror(-rc));
     }
+}
+
+/* Names the first error frame of each class (linux/can/error.h); all are counted. */
+static void report_error_frame(const struct can_frame *f)
+{
+    static const char *const cls[] = {"TX timeout", "lost arbitration", "controller problem", "protocol violation",
+                                      "transceiver status", "no ACK", "bus-off", "bus error", "controller restarted"};
+    uint32_t c = f->can_id & CAN_ERR_MASK, fresh = c & ~G.err_classes_seen;
+    G.err_classes_seen |= c;
+    for (unsigned b = 0; b < sizeof cls / sizeof cls[0]; ++b)
+        if (fresh & (1u << b))
+            event("CAN error frame: %s (class 0x%03x, data %02x %02x %02x %02x); error frames so far %llu%s", cls[b],
+                  1u << b, f->data[0], f->data[1], f->data[2], f->data[3], (unsigned long long)G.can_err_frames,
+                  (1u << b) == CAN_ERR_BUSOFF ? "" : ": counted, running on");
 }
 
 /* Drain received frames; fills fresh/fault masks of the core input. */
@@ -305,6 +337,7 @@ static void can_receive(vsa_exec_input *in, int *busoff)
         }
         if (f.can_id & CAN_ERR_FLAG) {
             G.can_err_frames++;
+            report_error_frame(&f);
             if (f.can_id & CAN_ERR_BUSOFF) *busoff = 1;
             continue;
         }
@@ -320,6 +353,7 @@ static void can_receive(vsa_exec_input *in, int *busoff)
                 /* a second answer to the same SYNC: two controllers use joint j's ID */
                 if (G.can_rx_duplicate++ == 0)
                     event("joint %u: two feedback frames for SYNC %u (a duplicated node on the bus?)", j + 1, fb.seq_echo);
+                G.dup_now = 1;
                 break;
             }
             if (vsa_proto_seq_age(G.seq, fb.seq_echo) > FRESH_MAX_AGE || !G.cmd_tick) {
@@ -333,7 +367,8 @@ static void can_receive(vsa_exec_input *in, int *busoff)
                 if (!G.meas_init[c]) { G.meas[c] = fb.pos[k]; G.meas_init[c] = 1; }
                 else G.meas[c] = vsa_proto_unwrap_near(fb.pos[k], G.meas[c]);
             }
-            if (fb.state != G.joint_state[j] && G.have_fb[j])
+            /* (with a duplicated node the two controllers' states alternate: not an event each time) */
+            if (fb.state != G.joint_state[j] && G.have_fb[j] && !G.dup_hist && !G.dup_now)
                 event("joint %u: %s -> %s (faults 0x%02x)", j + 1,
                       (const char *[]){"BOOT", "DISABLED", "ENABLED", "FAULT"}[G.joint_state[j] & 3],
                       (const char *[]){"BOOT", "DISABLED", "ENABLED", "FAULT"}[fb.state & 3], fb.faults);
@@ -386,6 +421,8 @@ static void send_commands(void)
     can_send(&p);
     G.seq = y.seq;
     if (G.can_tx_fail == fails && G.tx_fail_run) G.tx_fail_run = 0;
+    G.dup_hist = (uint16_t)((G.dup_hist << 1) | (G.dup_now ? 1u : 0u));
+    G.dup_now = 0;
     G.cmd_tick = G.tick;
     G.req_bits = bits;
     memcpy(G.sent_pos, o->pos, sizeof G.sent_pos);
@@ -521,12 +558,21 @@ static void tick(int do_io, uint32_t extra_req, uint64_t extra_period_ns)
     }
     if (busoff && !(G.rt_faults & RT_FAULT_CAN_BUS)) {
         G.rt_faults |= RT_FAULT_CAN_BUS;
-        event("CAN bus-off reported: hold");
+        event("CAN bus-off reported: hold at tick %llu", (unsigned long long)G.tick);
         in.requests |= VSA_REQ_HOLD;
     }
     if (G.tx_fail_run >= TX_FAIL_HOLD_PERIODS * 4 && !(G.rt_faults & RT_FAULT_CAN_BUS)) {
         G.rt_faults |= RT_FAULT_CAN_BUS;
-        event("CAN transmission failing (%u frames in a row): hold", G.tx_fail_run);
+        event("CAN transmission failing (%u frames in a row since tick %llu: %s): hold at tick %llu", G.tx_fail_run,
+              (unsigned long long)G.tx_fail_since, G.tx_last_err == ENOBUFS ? "ENOBUFS, TX queue full" : strerror(G.tx_last_err),
+              (unsigned long long)G.tick);
+        in.requests |= VSA_REQ_HOLD;
+    }
+    unsigned dups = (unsigned)__builtin_popcount(G.dup_hist) + (G.dup_now ? 1u : 0u);
+    if (dups >= DUP_HOLD_PERIODS && !(G.rt_faults & RT_FAULT_DUPLICATE_NODE)) {
+        G.rt_faults |= RT_FAULT_DUPLICATE_NODE;
+        event("duplicated node: feedback answered twice per SYNC in %u of the last 16 command periods: hold at tick %llu",
+              dups, (unsigned long long)G.tick);
         in.requests |= VSA_REQ_HOLD;
     }
     in.requests |= extra_req;
@@ -588,7 +634,10 @@ static void tick(int do_io, uint32_t extra_req, uint64_t extra_period_ns)
             reconcile_tables();
         } else if (ok && (rq.command == RT_CMD_RESUME || rq.command == RT_CMD_START)) {
             G.rt_faults = 0;
+            G.operator_hold = 0;
             G.max_abs_track_err = 0;
+        } else if (ok && rq.command == RT_CMD_HOLD) {
+            G.operator_hold = 1;
         }
         if (!ok && rq.command != RT_CMD_SWAP_TABLE) event("control command %d refused: %s", rq.command, why);
         else if (ok && rq.command == RT_CMD_PERIOD) event("period -> %.6g s", rq.value);
@@ -605,9 +654,16 @@ static void tick(int do_io, uint32_t extra_req, uint64_t extra_period_ns)
         event("table swapped at the cycle boundary (CRC 0x%08x)", G.ex.table->crc);
     }
     if (o->mode != core_mode) {
-        char fb[128];
-        event("mode %s -> %s%s%s", vsa_mode_name(core_mode), vsa_mode_name(o->mode), o->faults ? " faults " : "",
-              o->faults ? vsa_fault_names(o->faults, fb, sizeof fb) : "");
+        /* the runtime's own holds go through the core's HOLD request: name their cause instead */
+        char fb[160];
+        uint32_t core_f = G.operator_hold ? o->faults : (o->faults & ~VSA_FAULT_HOLD_REQUEST);
+        vsa_fault_names(core_f, fb, sizeof fb);
+        static const struct { uint32_t bit; const char *name; } rtn[] = {
+            {RT_FAULT_CAN_BUS, "CAN_BUS"}, {RT_FAULT_STALE, "STALE"}, {RT_FAULT_DUPLICATE_NODE, "DUPLICATE_NODE"}};
+        for (unsigned k = 0; k < sizeof rtn / sizeof rtn[0]; ++k)
+            if (G.rt_faults & rtn[k].bit)
+                snprintf(fb + strlen(fb), sizeof fb - strlen(fb), "%s%s", fb[0] ? "|" : "", rtn[k].name);
+        event("mode %s -> %s%s%s", vsa_mode_name(core_mode), vsa_mode_name(o->mode), fb[0] ? " faults " : "", fb);
     }
     if (o->mode == VSA_MODE_RUN && o->cycles >= 1) {
         for (int c = 0; c < 6; ++c) {
@@ -626,17 +682,17 @@ int main(int argc, char **argv)
     options *o = &G.o;
     o->rate_hz = 1000; o->cmd_hz = VSA_PROTO_DEFAULT_CMD_HZ; o->period_s = 2.0; o->state_rate = 50;
     o->lcm_url = "udpm://239.255.76.67:7667?ttl=0"; o->name = "vsa0"; o->watchdog_ms = 50;
-    o->duration_s = -1; o->cycles = -1; o->rt = 1; o->prio = 80;
+    o->duration_s = -1; o->cycles = -1; o->rt = 1; o->prio = 80; o->meas_margin = 0.05;
     for (int c = 0; c < 6; ++c) o->vmax[c] = 10.0;
     enum { O_TABLE = 1, O_CAN, O_RATE, O_CMDRATE, O_PERIOD, O_VMAX, O_WD, O_TRACK, O_LCM, O_NAME, O_SRATE,
-           O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_HELP };
+           O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_MARGIN, O_HELP };
     static const struct option lo[] = {
         {"table", 1, 0, O_TABLE}, {"can", 1, 0, O_CAN}, {"rate", 1, 0, O_RATE}, {"cmd-rate", 1, 0, O_CMDRATE},
         {"period", 1, 0, O_PERIOD}, {"vmax", 1, 0, O_VMAX}, {"watchdog-ms", 1, 0, O_WD},
         {"tracking-limit", 1, 0, O_TRACK}, {"lcm", 1, 0, O_LCM}, {"name", 1, 0, O_NAME},
         {"state-rate", 1, 0, O_SRATE}, {"wait-start", 0, 0, O_WAIT}, {"cycles", 1, 0, O_CYCLES},
         {"duration", 1, 0, O_DUR}, {"no-rt", 0, 0, O_NORT}, {"prio", 1, 0, O_PRIO}, {"bus-load", 0, 0, O_BUS},
-        {"quiet", 0, 0, O_QUIET}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
+        {"quiet", 0, 0, O_QUIET}, {"meas-margin", 1, 0, O_MARGIN}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
     int opt;
     while ((opt = getopt_long(argc, argv, "h", lo, NULL)) != -1) {
         unsigned u;
@@ -664,6 +720,7 @@ int main(int argc, char **argv)
         }
         case O_WD: if (parse_d(optarg, &o->watchdog_ms) || !(o->watchdog_ms > 0)) goto bad; break;
         case O_TRACK: if (parse_d(optarg, &o->tracking_limit) || o->tracking_limit < 0) goto bad; break;
+        case O_MARGIN: if (parse_d(optarg, &o->meas_margin) || o->meas_margin < 0) goto bad; break;
         case O_LCM: o->lcm_url = optarg; break;
         case O_NAME: o->name = optarg; break;
         case O_SRATE: if (parse_d(optarg, &o->state_rate) || !(o->state_rate > 0) || o->state_rate > 1000) goto bad; break;
@@ -717,6 +774,7 @@ int main(int argc, char **argv)
         G.cfg.vmax[c] = o->vmax[c];
         G.cfg.tracking_limit[c] = o->tracking_limit;
     }
+    G.cfg.meas_margin = o->meas_margin;
     G.cfg.watchdog_ticks = (uint32_t)(o->watchdog_ms * 1e-3 * o->rate_hz + 0.5);
     if (G.cfg.watchdog_ticks < 2 * o->rate_hz / o->cmd_hz) G.cfg.watchdog_ticks = 2 * o->rate_hz / o->cmd_hz;
     int ch = -1;

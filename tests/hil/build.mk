@@ -35,3 +35,9 @@ hil-scenarios: $(BIN)/vsaexec $(BIN)/vsafw $(BIN)/vsatable $(HIL_BUILD)/hilctl l
 
 HIL_TARGETS  += hil-scenarios
 TEST_TARGETS += hil-scenarios
+
+.PHONY: fault-matrix
+## fault-matrix: the fault matrix of the last `make hil-scenarios` into the docs (executor/FAULT_MATRIX.md)
+fault-matrix:
+	$(PY) $(HIL_SRC)/fault_matrix.py --results $(HIL_BUILD)/fault_matrix --out executor/FAULT_MATRIX.md \
+	  --source " of the run of $$(date -u +%Y-%m-%d)"

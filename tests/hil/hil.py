@@ -47,9 +47,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 KROOT = os.path.join(REPO, "build", "vm", "kernel", "root")
 
 # Loaded in this order; their dependencies (modinfo -F depends) are pulled in first.
-MODULES = ["can", "can-raw", "can-dev", "vcan", "virtio_pci", "9pnet_virtio", "9p"]
+# sch_plug: the TX-queue-full scenario's qdisc (tc, iproute2) holds frames back
+MODULES = ["can", "can-raw", "can-dev", "vcan", "virtio_pci", "9pnet_virtio", "9p", "sch_plug"]
 # can-utils tools always put in the VM, with whatever the caller adds.
 CAN_UTILS = ["candump", "cansend", "canbusload", "cangen"]
+NET_TOOLS = ["tc"]        # iproute2
 
 
 ANSI = re.compile(r"\x1b(\[[0-9;?]*[A-Za-z]|c)")
@@ -194,10 +196,10 @@ def build_initramfs(workdir, script, bins, inputs):
         f.write("\n".join(names) + "\n")
 
     exes = []
-    for tool in CAN_UTILS:
-        p = shutil.which(tool)
+    for tool in CAN_UTILS + NET_TOOLS:
+        p = shutil.which(tool) or shutil.which(tool, path="/usr/sbin:/sbin")
         if p is None:
-            raise HarnessError("%s not found: install can-utils" % tool)
+            raise HarnessError("%s not found: install %s" % (tool, "iproute2" if tool in NET_TOOLS else "can-utils"))
         exes.append(p)
     exes += [os.path.abspath(b) for b in bins]
     for e in exes:

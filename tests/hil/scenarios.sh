@@ -31,6 +31,11 @@ FW_COMMON="--can $IF --cmd-rate ${HIL_FW_CMD_RATE:-12.5} --follow-limit $FW_FOLL
 PERIOD=1.0
 echo "rates: loop $RATE Hz, commands $CMD_RATE Hz, watchdog $WATCHDOG_TICKS ticks ($WATCHDOG_MS ms), follow limit $FW_FOLLOW rad" > "$OUT/config.txt"
 W=60   # generous wall-clock limit for any one wait in the emulated VM, seconds
+# iproute2's tc by its path: busybox's ash prefers its own (smaller) tc applet
+TC=
+for d in $(echo "$PATH" | tr : ' '); do
+    if [ -x "$d/tc" ]; then TC=$d/tc; break; fi
+done
 
 D=
 step() {  # step NAME CMD...: runs CMD, output to $D/NAME.txt, rc to steps.env
@@ -65,6 +70,8 @@ begin() {
     bg "$D/lcm-logger.txt" lcm-logger -q -f "--lcm-url=$LCM" "$T/lcm.log"
 }
 dump() { bg "$T/candump.log" candump -d -L "$IF"; }
+# with error frames too (all data frames: 0:0; every error class: #FFFFFFFF)
+dump_err() { bg "$T/candump.log" candump -d -L "$IF,0:0,#FFFFFFFF"; }
 finish() {  # stops the executor (SIGTERM), then everything else; records exit codes
     if [ -n "${EXEC:-}" ]; then
         kill -TERM "$EXEC" 2>/dev/null
@@ -120,7 +127,7 @@ sc_period_change() {
     step cycles_fast ctl wait --mode RUN --cycle-ge 4
     step slower ctl send period 1.3
     step cycles_slow ctl wait --mode RUN --cycle-ge 6
-    step too_fast ctl send period 0.01
+    step too_fast ctl send period 0.2
     step state ctl state
     finish
 }
@@ -152,11 +159,85 @@ sc_faults() {
     # once the executor runs: late from the very start it would never see fresh
     # feedback and wait in WAIT_FEEDBACK (it never moves) instead of holding.
     fault delayed run   --delay 60@1 --faults-after 6
-    # 20 % of joint 2's feedback lost: keeps running (watchdog 50 ticks), counted
+    # 20 % of joint 2's feedback lost: keeps running (watchdog 100 ticks), counted
     begin fault_drop
+    dump
+    sleep 0.5
     fw --drop 0.2@2
     exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
     step run ctl wait --mode RUN --cycle-ge 3
+    step state ctl state
+    finish
+}
+
+# A second controller configured as joint 2 joins the running bus (it follows
+# the commands too: --follow-limit 100 keeps it from faulting on its own).
+sc_duplicate() {
+    begin fault_duplicate
+    dump
+    sleep 0.5
+    fw
+    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    step run ctl wait --mode RUN --cycle-ge 1
+    bg "$D/fw2.log" vsafw $FW_COMMON --joints 2 --follow-limit 100
+    step hold ctl wait --mode HOLD --fault
+    sleep 1
+    step state ctl state
+    finish
+}
+
+# Error frames (linux/can/error.h): a controller problem (RX error warning) and a
+# protocol violation are counted while the run goes on; bus-off holds.
+sc_bus_errors() {
+    begin fault_bus_errors
+    dump_err
+    sleep 0.5
+    fw
+    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    step run ctl wait --mode RUN --cycle-ge 1
+    step warning cansend "$IF" 20000004#0004000000000000
+    step protocol cansend "$IF" 20000088#0000020800000000
+    step protocol2 cansend "$IF" 20000088#0000020800000000
+    step running ctl wait --mode RUN --cycle-ge 3
+    step errors ctl state
+    step bus_off cansend "$IF" 20000040#0000000000000000
+    step hold ctl wait --mode HOLD --fault
+    sleep 1
+    step state ctl state
+    finish
+}
+
+# The bus takes no frames: a plug qdisc (sch_plug) queues 160 bytes (10 frames),
+# then the kernel refuses every send with ENOBUFS, as a full TX queue does on a
+# controller that cannot get frames out. Removed after 0.3 s (the queued frames
+# are dropped), well before the joints' SYNC timeout.
+sc_tx_full() {
+    begin fault_tx_full
+    dump
+    sleep 0.5
+    fw
+    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    step run ctl wait --mode RUN --cycle-ge 1
+    step plug "$TC" qdisc add dev "$IF" root plug limit 160
+    sleep 0.3
+    step unplug "$TC" qdisc del dev "$IF" root
+    step hold ctl wait --mode HOLD --fault
+    sleep 1
+    step state ctl state
+    finish
+}
+
+# VSA actuator 2 reports 1.5 rad off from 6 s on (its table limits: the path's
+# range +- 0.3 rad; limited.bin).
+sc_range() {
+    begin fault_range
+    dump
+    sleep 0.5
+    fw --init "$(cat "$IN/limited.init")" --fb-offset 5:6:1.5
+    exec_bg --table "$IN/limited.bin" --period "$PERIOD"
+    step run ctl wait --mode RUN --cycle-ge 1
+    step hold ctl wait --mode HOLD --fault
+    sleep 1
     step state ctl state
     finish
 }
@@ -169,7 +250,7 @@ sc_bad_table() {
     fw
     step corrupt vsaexec $EXEC_COMMON --table "$IN/corrupt.bin" --period "$PERIOD"
     step truncated vsaexec $EXEC_COMMON --table "$IN/truncated.bin" --period "$PERIOD"
-    step too_fast vsaexec $EXEC_COMMON --table "$IN/nominal.bin" --period 0.01
+    step too_fast vsaexec $EXEC_COMMON --table "$IN/nominal.bin" --period 0.2
     sleep 0.5
     finish
 }
@@ -177,6 +258,8 @@ sc_bad_table() {
 # Hot swap: a continuous table accepted at the cycle boundary, a discontinuous one refused.
 sc_hot_swap() {
     begin hot_swap
+    dump
+    sleep 0.5
     fw
     exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
     step run ctl wait --mode RUN --cycle-ge 1
@@ -193,6 +276,8 @@ sc_hot_swap() {
 # another executor's name are rejected and counted.
 sc_control() {
     begin control
+    dump
+    sleep 0.5
     fw
     exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
     step run ctl wait --mode RUN --cycle-ge 1
@@ -206,7 +291,7 @@ sc_control() {
     finish
 }
 
-ALL="nominal arbitrary_start period_change faults bad_table hot_swap control"
+ALL="nominal arbitrary_start period_change faults duplicate bus_errors tx_full range bad_table hot_swap control"
 for s in ${*:-$ALL}; do
     "sc_$s"
 done

@@ -16,6 +16,7 @@ import subprocess
 import numpy as np
 import pytest
 
+import fault_matrix
 import hil
 import hilcheck
 import lcmlog
@@ -30,10 +31,13 @@ INP = os.path.join(REPO, "build", "hil", "scenarios-in")
 NAME = "vsa"
 
 PERIOD_S = 1.0          # cycle period of the scenarios (--period)
+RANGE_MARGIN = 0.3      # limited.bin: phi5's limits around its path range, rad (scenarios.sh sc_range)
 MODE = {n: i for i, n in enumerate(["INIT", "WAIT_FEEDBACK", "READY", "RAMP_IN", "RUN",
                                     "STOPPING", "STOPPED", "HOLD", "FAULT"])}
-FAULT_FEEDBACK_TIMEOUT, FAULT_JOINT_FAULT = 1, 2     # lcmtypes/exec_state_t.lcm
-LCM_TYPES = {".state": "exec_state_t", ".control_reply": "control_reply_t",
+# lcmtypes/exec_state_t.lcm FAULT_*
+FAULT_FEEDBACK_TIMEOUT, FAULT_JOINT_FAULT, FAULT_CAN_BUS, FAULT_STALE = 1, 2, 16, 32
+FAULT_HOLD_REQUEST, FAULT_FEEDBACK_RANGE, FAULT_DUPLICATE_NODE = 512, 2048, 4096
+LCM_TYPES = {".state": "exec_state_t", ".control_reply": "control_reply_t", ".control": "control_t",
              ".fb": "can_feedback_t", ".cmd": "can_command_t"}
 FW_LAG_S = 0.005        # vsafw --lag default: first-order lag of every actuator
 # Scheduling allowance: the emulated VM stalls processes for tens of ms on a loaded
@@ -45,6 +49,19 @@ STALL_S = 0.020
 # A joint that reports FAULT (stuck actuator, fault flag) leads to HOLD in the same
 # tick its feedback is read: on the bus within this many command periods.
 JOINT_FAULT_BOUND_PERIODS = 3
+# Duplicated node: HOLD once 3 command periods had a duplicate (vsaexec.c
+# DUP_HOLD_PERIODS), read in the next tick: on the bus within one period more.
+DUPLICATE_BOUND_PERIODS = 4
+# Bus-off: the error frame is read in the next tick, HOLD at once; on the bus in
+# the next command period (or the one after, if that tick had already sent).
+BUS_OFF_BOUND_PERIODS = 2
+# TX queue full: HOLD after 10 command periods of failed sends (vsaexec.c
+# TX_FAIL_HOLD_PERIODS, 4 frames each), counted in loop ticks by the executor.
+TX_FAIL_HOLD_PERIODS = 10
+# Requests over LCM, in the VM: delivery (UDP multicast on loopback) and
+# scheduling of three processes; a reply, and a HOLD on the bus, within these.
+LCM_REPLY_BOUND_S = 0.5
+LCM_HOLD_BOUND_S = 0.25
 
 
 def config():
@@ -77,13 +94,25 @@ def make_inputs():
     bad[len(bad) // 2] ^= 0x40           # one flipped bit in the knot data: checksum fails
     open(os.path.join(INP, "corrupt.bin"), "wb").write(bad)
     open(os.path.join(INP, "truncated.bin"), "wb").write(good[: len(good) // 2])
+    # limited.bin: nominal with VSA actuator 2 (phi5) limited to its path range +- 0.3 rad
+    import csv
+    with open(os.path.join(INP, "nominal.csv")) as f:
+        phi5 = [float(r["phi5"]) for r in csv.DictReader(f)]
+    lim = "phi5=%.6f,%.6f" % (min(phi5) - RANGE_MARGIN, max(phi5) + RANGE_MARGIN)
+    # the joints power up at the path's start (0 would be outside phi5's limits: start refused)
+    with open(os.path.join(INP, "nominal.csv")) as f:
+        row0 = next(csv.DictReader(f))
+    with open(os.path.join(INP, "limited.init"), "w") as f:
+        f.write(",".join("%.6f" % float(row0["phi%d" % k]) for k in range(1, 7)))
+    _run([VSATABLE, "build", "--csv", os.path.join(INP, "nominal.csv"), "--out", os.path.join(INP, "limited.bin"),
+          "--limit", lim])
     for f in ("corrupt.bin", "truncated.bin"):
         r = subprocess.run([VSATABLE, "validate", os.path.join(INP, f)], capture_output=True)
         assert r.returncode != 0, "the table reader accepted %s" % f
     with open(os.path.join(INP, "nominal.dump.csv"), "w") as f:
         f.write(_run([VSATABLE, "dump", "--csv", "--samples", "4000", os.path.join(INP, "nominal.bin")]))
     return [os.path.join(INP, f) for f in ("nominal.bin", "bump.bin", "offset.bin", "corrupt.bin",
-                                           "truncated.bin")]
+                                           "truncated.bin", "limited.bin", "limited.init")]
 
 
 @pytest.fixture(scope="module")
@@ -91,10 +120,11 @@ def run():
     for b in (VSAEXEC, VSAFW, VSATABLE, HILCTL):
         assert os.path.isfile(b), "%s missing: make %s" % (b, os.path.relpath(b, REPO))
     inputs = make_inputs()
+    fault_matrix.clear()
     if os.environ.get("HIL_REUSE") == "1":   # developers: check the artifacts of the last run again
         return json.load(open(os.path.join(OUT, "hil-summary.json")))
     s = hil.run(os.path.join(hil.HERE, "scenarios.sh"), OUT,
-                bins=[VSAEXEC, VSAFW, HILCTL, shutil.which("lcm-logger")], inputs=inputs, timeout=600)
+                bins=[VSAEXEC, VSAFW, HILCTL, shutil.which("lcm-logger")], inputs=inputs, timeout=900)
     print("harness summary:", json.dumps(s))
     assert s["rc"] == 0, open(os.path.join(OUT, "console.log")).read()[-4000:]
     return s
@@ -387,66 +417,262 @@ def hold_onset(per, after_t):
     return next(p for p in per if p[0] > after_t and max(abs(v) for v in p[3]) == 0)
 
 
-@pytest.mark.parametrize("fault", sorted(FAULTS))
-def test_fault_ends_in_safe_hold(run, fault):
-    name = "fault_" + fault
-    bit, joint = FAULTS[fault]
+def first_run_time(name):
+    """VM time (s) of the first RUN state after the first cycle: the bus is in RUN from here."""
+    return next(m.utime for m in states(name) if m.mode == MODE["RUN"] and m.cycle >= 1) / 1e6
+
+
+def fresh_feedback(dec, joint):
+    """(t, seq_echo) of joint's FB frames that are fresh (PROTOCOL.md: seq - seq_echo <= 2,
+    seq the latest SYNC on the bus before the frame)."""
+    out, seq = [], None
+    for t, fid, _n, sig in dec:
+        if fid == hilcheck.ID_SYNC:
+            seq = int(sig["seq"])
+        elif fid == hilcheck.ID_FB[joint - 1] and seq is not None:
+            if (seq - int(sig["seq_echo"])) % 256 <= 2:
+                out.append((t, int(sig["seq_echo"])))
+    return out
+
+
+def check_hold(name, bit):
+    """The common part of every fault that ends in HOLD: reached, the fault bit on
+    every HOLD state, the set-point frozen with speed 0, exit status 5. Returns the
+    HOLD states."""
     st = steps(name)
-    if fault != "delayed":
-        assert st["run_rc"] == 0, "did not reach RUN before the fault: " + text(name, "run.txt")
     assert st["hold_rc"] == 0, "no HOLD with a fault reported on LCM: " + text(name, "hold.txt")
     assert st["exec_exit"] == 5, "vsaexec's exit status after a hold: 5"
     s = states(name)
     held = [m for m in s if m.mode == MODE["HOLD"]]
     assert held and all(m.fault_bits & bit for m in held), [hex(m.fault_bits) for m in held]
     i = s.index(held[0])
-    after = [m for m in s[i:] if m.mode == MODE["HOLD"]]
     assert all(m.mode in (MODE["HOLD"], MODE["READY"]) for m in s[i:])   # READY: after SIGTERM
-    # held: the set-point frozen, speed 0
-    assert max(max(abs(a - b) for a, b in zip(m.cmd_pos, after[0].cmd_pos)) for m in after) < 1e-9
-    assert all(max(abs(v) for v in m.cmd_vel) == 0 for m in after)
-    # reaction on the bus, in command periods (SYNC seq), and in VM time
+    assert max(max(abs(a - b) for a, b in zip(m.cmd_pos, held[0].cmd_pos)) for m in held) < 1e-9
+    assert all(max(abs(v) for v in m.cmd_vel) == 0 for m in held)
+    print("%s: fault_bits 0x%x, last_event %r" % (name, held[0].fault_bits, held[0].last_event))
+    return held
+
+
+def bus_reaction(name, t_f, s_f, bound, what):
+    """HOLD on the bus after a fault seen at VM time t_f in command period s_f
+    (SYNC seq): records and checks the number of command periods."""
+    _rate, cmd, ticks, _wd, _follow = config()
+    _f, _d, dec = bus(name)
+    h = hold_onset(hilcheck.command_periods(dec), t_f)
+    k = (h[1] - s_f) % 256
+    print("%s: HOLD on the bus %d command periods (%d ticks; %.1f ms VM time) after %s (bound %d periods)"
+          % (name, k, k * ticks, (h[0] - t_f) * 1e3, what, bound))
+    return k, "%d command periods (%.0f ms VM) after %s" % (k, (h[0] - t_f) * 1e3, what), 0 < k <= bound
+
+
+# scenario: (fault bit in exec_state_t.fault_bits, the joint that failed)
+FAULTS = {
+    "silent": (FAULT_FEEDBACK_TIMEOUT, 2),
+    "stuck": (FAULT_JOINT_FAULT, 1),
+    "flag": (FAULT_JOINT_FAULT, 3),
+    "delayed": (FAULT_FEEDBACK_TIMEOUT, 1),
+}
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_fault_ends_in_safe_hold(run, fault):
+    """Fault matrix rows silent, delayed, stuck, flag."""
+    name = "fault_" + fault
+    bit, joint = FAULTS[fault]
+    st = steps(name)
+    if fault != "delayed":
+        assert st["run_rc"] == 0, "did not reach RUN before the fault: " + text(name, "run.txt")
+    held = check_hold(name, bit)
     _rate, _cmd, ticks, wd, _follow = config()
     _f, _d, dec = bus(name)
-    per = hilcheck.command_periods(dec)
-    fb = [(t, sig) for t, fid, _n, sig in dec if fid == hilcheck.ID_FB[joint - 1]]
-    if fault == "silent":
-        t_f, s_f = fb[-1][0], int(fb[-1][1]["seq_echo"])      # its last feedback
+    t_run = first_run_time(name)
+    if fault in ("silent", "delayed"):
+        # from the joint's last fresh feedback before the HOLD
+        t_h = hold_onset(hilcheck.command_periods(dec), t_run)[0]
+        t_f, s_f = [f for f in fresh_feedback(dec, joint) if f[0] < t_h][-1]
         bound = -(-(wd + 1 + ticks) // ticks) + 1
-    elif fault == "delayed":
-        t_f, s_f = None, None
+        what = "joint %d's last fresh feedback" % joint
     else:
+        fb = [(t, sig) for t, fid, _n, sig in dec if fid == hilcheck.ID_FB[joint - 1]]
         t_f, s_f = next((t, int(sig["seq_echo"])) for t, sig in fb if sig["state"] == 3)   # FAULT reported
         bound = JOINT_FAULT_BOUND_PERIODS
-    print("%s: fault_bits 0x%x, last_event %r" % (fault, held[0].fault_bits, held[0].last_event))
-    if t_f is not None:
-        h = hold_onset(per, t_f)
-        k = (h[1] - s_f) % 256
-        print("%s: HOLD on the bus %d command periods (%d ticks; %.1f ms VM time) after %s (bound %d periods)"
-              % (fault, k, k * ticks, (h[0] - t_f) * 1e3,
-                 "the joint's last feedback" if fault == "silent" else "the joint reported FAULT", bound))
-        assert 0 < k <= bound
-    else:
+        what = "the FB reporting FAULT"
+    k, measured, ok = bus_reaction(name, t_f, s_f, bound, what)
+    extra = ""
+    if fault == "delayed":
         stale = held[-1].can_rx_stale
         print("%s: %d stale feedback frames counted" % (fault, stale))
-        assert stale > 100
+        extra = "; %d stale frames counted" % stale
+        ok = ok and stale > 100 and held[0].fault_bits & FAULT_STALE
+    fault_matrix.record(fault, measured + " (bound %d)" % bound + extra, ok, k)
+    assert 0 < k <= bound
+    if fault == "delayed":
+        assert held[-1].can_rx_stale > 100 and held[0].fault_bits & FAULT_STALE
 
 
 def test_dropped_feedback_keeps_running_and_is_counted(run):
-    """20 % of joint 2's feedback lost: never 50 ticks without one (watchdog), so the
+    """20 % of joint 2's feedback lost: never 100 ticks without one (watchdog), so the
     executor keeps running; vsafw counts what it dropped, the executor receives less."""
     import re
     st = steps("fault_drop")
     assert st["run_rc"] == 0, text("fault_drop", "run.txt")
     s = states("fault_drop")
-    assert all(m.fault_bits == 0 for m in s) and max(m.cycle for m in s) >= 3
     fw = text("fault_drop", "fw.log")
     m = re.search(r"fb_sent=(\d+) fb_dropped=(\d+)", fw)
     sent, dropped = int(m.group(1)), int(m.group(2))
     frac = dropped / (sent + dropped)
-    print("drop: vsafw dropped %d of %d feedback frames (%.1f %% of all joints' feedback)"
-          % (dropped, sent + dropped, 100 * frac))
+    # the longest gap between joint 2's fresh frames, in command periods, against the watchdog
+    _rate, _cmd, ticks, wd, _follow = config()
+    _f, _d, dec = bus("fault_drop")
+    t_run = first_run_time("fault_drop")
+    fr = [f for f in fresh_feedback(dec, 2) if f[0] >= t_run]
+    gap = max((b[1] - a[1]) % 256 for a, b in zip(fr, fr[1:]))
+    print("drop: vsafw dropped %d of %d feedback frames (%.1f %% of all joints' feedback); longest gap in "
+          "joint 2's fresh feedback %d command periods (watchdog %d)" % (dropped, sent + dropped, 100 * frac, gap, wd // ticks))
+    ok = all(m.fault_bits == 0 for m in s) and max(m.cycle for m in s) >= 3 and 0.2 / 3 * 0.6 < frac < 0.2 / 3 * 1.4
+    fault_matrix.record("drop", "%.1f %% of all feedback dropped; ran %d cycles without a fault; longest gap %d "
+                        "command periods (watchdog %d)" % (100 * frac, max(m.cycle for m in s), gap, wd // ticks), ok, gap)
+    assert all(m.fault_bits == 0 for m in s) and max(m.cycle for m in s) >= 3
     assert 0.2 / 3 * 0.6 < frac < 0.2 / 3 * 1.4
+    assert 1 < gap < wd // ticks
+
+
+def test_duplicated_node_holds(run):
+    """A second controller answering as joint 2: HOLD with DUPLICATE_NODE within
+    DUPLICATE_BOUND_PERIODS of the first duplicated feedback on the bus."""
+    name = "fault_duplicate"
+    assert steps(name)["run_rc"] == 0, text(name, "run.txt")
+    held = check_hold(name, FAULT_DUPLICATE_NODE)
+    assert "duplicated node" in text(name, "exec.log")
+    _f, _d, dec = bus(name)
+    seen, first = set(), None
+    for t, fid, _n, sig in dec:
+        if fid == hilcheck.ID_FB[1]:
+            k = int(sig["seq_echo"])
+            if k in seen and t > first_run_time(name):
+                first = (t, k)
+                break
+            seen.add(k)
+            if len(seen) > 128:          # the seq wraps: remember the recent ones only
+                seen = {x for x in seen if (k - x) % 256 < 64}
+    assert first, "no duplicated FB_J2 on the bus"
+    k, measured, ok = bus_reaction(name, first[0], first[1], DUPLICATE_BOUND_PERIODS, "the first duplicated FB_J2")
+    fault_matrix.record("duplicate", measured + " (bound %d)" % DUPLICATE_BOUND_PERIODS, ok, k)
+    assert 0 < k <= DUPLICATE_BOUND_PERIODS
+    assert held[-1].last_event
+
+
+def test_error_frames_counted_bus_off_holds(run):
+    """Error frames: an RX warning and two protocol violations are counted, the
+    run goes on; bus-off holds within BUS_OFF_BOUND_PERIODS."""
+    name = "fault_bus_errors"
+    st = steps(name)
+    assert st["run_rc"] == 0 and st["warning_rc"] == 0 and st["protocol_rc"] == 0 and st["bus_off_rc"] == 0, st
+    assert st["running_rc"] == 0, "the run must go on after error frames: " + text(name, "running.txt")
+    s = states(name)
+    frames, _d, dec = bus(name)
+    err = [(t, fid) for t, fid, _data in frames if fid & 0x20000000]
+    assert [fid for _t, fid in err] == [0x20000004, 0x20000088, 0x20000088, 0x20000040], [hex(f) for _t, f in err]
+    t_busoff = err[-1][0]
+    before = [m for m in s if m.utime / 1e6 < t_busoff]
+    n_before = before[-1].can_err_frames
+    running = all(m.fault_bits == 0 for m in before) and before[-1].mode == MODE["RUN"] and n_before == 3
+    log = text(name, "exec.log")
+    named = "controller problem" in log and "protocol violation" in log and "bus error" in log
+    fault_matrix.record("bus_errors", "3 error frames counted (`can_err_frames` %d), classes named in the log; "
+                        "RUN on to cycle %d without a fault" % (n_before, before[-1].cycle), running and named, n_before)
+    assert running and named, (n_before, before[-1].mode, [hex(m.fault_bits) for m in before][-3:])
+    held = check_hold(name, FAULT_CAN_BUS)
+    assert held[-1].can_err_frames == 4
+    assert "bus-off" in log
+    # the command period of the bus-off frame: the latest SYNC before it
+    s_f = [int(sig["seq"]) for t, fid, _n, sig in dec if fid == hilcheck.ID_SYNC and t <= t_busoff][-1]
+    k, measured, ok = bus_reaction(name, t_busoff, s_f, BUS_OFF_BOUND_PERIODS, "the bus-off error frame")
+    fault_matrix.record("bus_off", measured + " (bound %d)" % BUS_OFF_BOUND_PERIODS, ok, k)
+    assert 0 < k <= BUS_OFF_BOUND_PERIODS
+
+
+def test_tx_queue_full_holds(run):
+    """ENOBUFS from the kernel (plug qdisc full): HOLD with CAN_BUS after
+    TX_FAIL_HOLD_PERIODS command periods of failed sends, by the executor's ticks."""
+    import re
+    name = "fault_tx_full"
+    st = steps(name)
+    assert st["run_rc"] == 0 and st["plug_rc"] == 0 and st["unplug_rc"] == 0, st
+    held = check_hold(name, FAULT_CAN_BUS)
+    log = text(name, "exec.log")
+    m = re.search(r"CAN transmission failing \((\d+) frames in a row since tick (\d+): ([^)]*)\): hold at tick (\d+)", log)
+    assert m, log[-2000:]
+    n, t0, why, t1 = int(m.group(1)), int(m.group(2)), m.group(3), int(m.group(4))
+    _rate, cmd, ticks, _wd, _follow = config()
+    bound = TX_FAIL_HOLD_PERIODS * ticks + 1
+    print("tx full: %d sends failed (%s) from tick %d, HOLD at tick %d: %d ticks = %.1f command periods "
+          "(bound %d ticks); can_tx_fail %d" % (n, why, t0, t1, t1 - t0, (t1 - t0) / ticks, bound, held[-1].can_tx_fail))
+    ok = "ENOBUFS" in why and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
+    fault_matrix.record("tx_full", "%d ticks (%.1f command periods, %.0f ms at %d Hz) from the first failed send to "
+                        "HOLD (bound %d ticks); %s" % (t1 - t0, (t1 - t0) / ticks, (t1 - t0) * 1e3 / config()[0],
+                                                       config()[0], bound, why), ok, t1 - t0)
+    assert "ENOBUFS" in why
+    assert 0 < t1 - t0 <= bound
+    assert held[-1].can_tx_fail >= n
+
+
+def test_feedback_out_of_range_holds(run):
+    """VSA actuator 2 reports 1.5 rad off, beyond limited.bin's limits + 0.05: HOLD
+    with FEEDBACK_RANGE within JOINT_FAULT_BOUND_PERIODS of the first such FB."""
+    name = "fault_range"
+    assert steps(name)["run_rc"] == 0, text(name, "run.txt")
+    held = check_hold(name, FAULT_FEEDBACK_RANGE)
+    import csv
+    with open(os.path.join(INP, "nominal.csv")) as f:
+        phi5 = [float(r["phi5"]) for r in csv.DictReader(f)]
+    hi = max(phi5) + RANGE_MARGIN + 0.05
+    _f, _d, dec = bus(name)
+    t_f, s_f = next((t, int(sig["seq_echo"])) for t, fid, _n, sig in dec
+                    if fid == hilcheck.ID_FB[1] and sig["pos_vsa"] > hi)
+    k, measured, ok = bus_reaction(name, t_f, s_f, JOINT_FAULT_BOUND_PERIODS, "the first FB_J2 out of range")
+    fault_matrix.record("range", measured + " (bound %d)" % JOINT_FAULT_BOUND_PERIODS, ok, k)
+    assert 0 < k <= JOINT_FAULT_BOUND_PERIODS
+    assert "MEAS_RANGE" in held[0].last_event or "MEAS_RANGE" in text(name, "exec.log")
+
+
+def request_reply(name, command, pred=lambda m: True):
+    """[(control_t, control_reply_t)] for the control messages of `command` in the
+    scenario's LCM log that satisfy pred, each with the first reply to that command
+    after it. Times: control_t.utime is the sender's clock, the reply's the
+    executor's (the same machine)."""
+    d = lcm(name)
+    replies = [m for _t, m in d[".control_reply"] if m.command == command]
+    out = []
+    for _t, c in d[".control"]:
+        if c.command == command and pred(c):
+            r = next((r for r in replies if r.utime >= c.utime), None)
+            out.append((c, r))
+    return out
+
+
+def test_period_too_fast_refused(run):
+    """At start (exit status 4, nothing sent: test_bad_table_refused_and_nothing_sent)
+    and while running over LCM: refused with the reason, the period target kept."""
+    st = steps("period_change")
+    assert st["too_fast_rc"] == 1, text("period_change", "too_fast.txt")
+    # 0.2 s: representable, but the table's steepest channel (3.77 rad per unit phase)
+    # would need 18.8 rad/s against --vmax 10
+    (c, r), = request_reply("period_change", 5, lambda m: abs(m.value - 0.2) < 1e-12)
+    assert r is not None and not r.accepted and "too short for the actuator speed limits" in r.reason, r and r.reason
+    assert "too short for the actuator speed limits" in text("bad_table", "too_fast.txt")
+    latency = (r.utime - c.utime) / 1e6
+    after = [m for m in states("period_change") if m.utime > r.utime]
+    kept = after and all(abs(m.period_target_s - 1.3) < 1e-9 for m in after)
+    at_start = steps("bad_table")["too_fast_rc"] == 4
+    frames, _d, _dec = bus("bad_table")
+    nothing_sent = not [f for f in frames if f[1] in hilcheck.ID_CMD or f[1] == hilcheck.ID_SYNC]
+    print("period too fast: refused over LCM in %.1f ms (%r), target kept at 1.3 s: %s; at start exit 4: %s, "
+          "nothing sent: %s" % (latency * 1e3, r.reason, bool(kept), at_start, nothing_sent))
+    ok = latency <= LCM_REPLY_BOUND_S and kept and at_start and nothing_sent
+    fault_matrix.record("period_too_fast", "at start: exit status 4, no frame sent; running: refused in %.0f ms "
+                        "(\"%s\"), period target kept" % (latency * 1e3, r.reason), ok, latency)
+    assert latency <= LCM_REPLY_BOUND_S and kept and at_start and nothing_sent
 
 
 # ---------------------------------------------------------------- tables
@@ -494,6 +720,14 @@ def test_hot_swap_accepted_then_refused(run):
     print("hot swap: accepted at the boundary (CRC 0x%08x -> 0x%08x); refused: %r"
           % (before["table_crc"], after_ok["table_crc"], [r.reason for r in swaps[1:]]))
     assert "continuous" in swaps[1].reason and "crc" in swaps[2].reason.lower()
+    # fault matrix: the discontinuous table (offset.bin), refused, the running table kept
+    (c, r), = request_reply("hot_swap", 7, lambda m: m.arg.endswith("offset.bin"))
+    latency = (r.utime - c.utime) / 1e6
+    kept = all(m.table_crc == last.table_crc for m in s if m.utime > r.utime)
+    print("hot swap: the discontinuous table refused in %.1f ms, table kept: %s" % (latency * 1e3, kept))
+    fault_matrix.record("swap_discontinuous", "refused in %.0f ms (\"%s\"), `table_crc` unchanged, RUN on"
+                        % (latency * 1e3, r.reason), not r.accepted and kept and latency <= LCM_REPLY_BOUND_S, latency)
+    assert not r.accepted and kept and latency <= LCM_REPLY_BOUND_S
 
 
 # ---------------------------------------------------------------- control
@@ -519,3 +753,38 @@ def test_lcm_hold_resume_and_rejections(run):
     print("control: hold/resume accepted, %d rejected: %s; %s"
           % (last_run.ctrl_rejected, text("control", "stale_run_id.txt").strip(),
              text("control", "wrong_target.txt").strip()))
+    # fault matrix: from the accepted HOLD's utime (sender's clock) to HOLD on the bus
+    _rate, cmd, _ticks, _wd, _follow = config()
+    sent = [(c, r) for c, r in request_reply("control", 3) if r is not None and r.accepted]
+    assert len(sent) == 1, [(c.target, c.run_id) for c, _r in request_reply("control", 3)]
+    c, r = sent[0]
+    t_send = c.utime / 1e6
+    _f, _d, dec = bus("control")
+    h = hold_onset(hilcheck.command_periods(dec), t_send)
+    latency = h[0] - t_send
+    print("control: HOLD on the bus %.1f ms after the request (reply after %.1f ms; bound %.0f ms)"
+          % (latency * 1e3, (r.utime - c.utime) / 1e3, LCM_HOLD_BOUND_S * 1e3))
+    fault_matrix.record("lcm_hold", "HOLD on the bus %.0f ms (%.1f command periods) after the request; "
+                        "stale run id and wrong target rejected" % (latency * 1e3, latency * cmd),
+                        0 < latency <= LCM_HOLD_BOUND_S, latency)
+    assert 0 < latency <= LCM_HOLD_BOUND_S
+
+
+# ---------------------------------------------------------------- the matrix
+
+def test_fault_matrix_every_row_measured_and_docs_current(run):
+    """Every row of the fault matrix was measured by a test above and met its bound;
+    build/hil/FAULT_MATRIX.md is written from the results; the copy in the docs
+    (executor/FAULT_MATRIX.md, `make fault-matrix`) has the same rows, detection,
+    reactions, bounds and LCM reports as the definition."""
+    res = fault_matrix.load(fault_matrix.results_dir())
+    doc = fault_matrix.table(res, " of the run in build/hil/scenarios")
+    with open(os.path.join(REPO, "build", "hil", "FAULT_MATRIX.md"), "w") as f:
+        f.write(doc)
+    print(doc)
+    missing = [k for k in fault_matrix.KEYS if k not in res]
+    failed = [k for k in fault_matrix.KEYS if k in res and not res[k]["ok"]]
+    assert not missing and not failed, "fault matrix rows not measured: %s; failed: %s" % (missing, failed)
+    committed = open(os.path.join(REPO, "executor", "FAULT_MATRIX.md")).read()
+    assert fault_matrix.static_part(committed) == fault_matrix.static_part(doc), \
+        "executor/FAULT_MATRIX.md is out of date with tests/hil/fault_matrix.py: run make fault-matrix"
