@@ -591,7 +591,22 @@ vsa_writer_status vsa_table_build(const double *u, const double *phi, size_t n_r
             md.pos_scale[c] = pow2_scale(pmax, ldexp(1.0, -40));
             md.slope_scale[c] = pow2_scale(mmax, ldexp(1.0, -40));
             for (uint32_t i = 0; i < n; i++) {
-                qp[(size_t)i * NC + c] = quant(kv[i].p[c], md.pos_scale[c]);
+                /* A path resting on a limit: the reference spline can overshoot it by a
+                 * hair at a knot, and rounding by half a step; knots stay inside (the
+                 * reader refuses anything else). Winding channels: limits bound the
+                 * in-cycle value and are not touched here. */
+                double v = kv[i].p[c];
+                int32_t q;
+                if (md.winding[c] == 0) {
+                    if (v < md.pos_min[c]) v = md.pos_min[c];
+                    if (v > md.pos_max[c]) v = md.pos_max[c];
+                    q = quant(v, md.pos_scale[c]);
+                    if ((double)q * md.pos_scale[c] < md.pos_min[c]) q++;
+                    if ((double)q * md.pos_scale[c] > md.pos_max[c]) q--;
+                } else {
+                    q = quant(v, md.pos_scale[c]);
+                }
+                qp[(size_t)i * NC + c] = q;
                 qm[(size_t)i * NC + c] = quant(kv[i].m[c], md.slope_scale[c]);
             }
         }
@@ -616,12 +631,16 @@ vsa_writer_status vsa_table_build(const double *u, const double *phi, size_t n_r
         }
         double err[NC] = {0}, err_rows[NC] = {0}, p[NC];
         int outside = -1;
+        double beyond = 0.0; /* the farthest the interpolant leaves a limit, rad */
         for (size_t j = 0; j < meas.n; j++) {
             vsa_table_eval(&t, meas.u[j], p, NULL);
             for (int c = 0; c < NC; c++) {
                 double e = fabs(p[c] - meas.ref[j * NC + c]);
                 if (e > err[c]) err[c] = e;
-                if (p[c] < md.pos_min[c] || p[c] > md.pos_max[c]) outside = c;
+                /* between knots the interpolant may leave a limit the path rests on by
+                 * no more than it may differ from the path: the tolerance */
+                double b = p[c] < md.pos_min[c] ? md.pos_min[c] - p[c] : p[c] - md.pos_max[c];
+                if (b > tol && b > beyond) { outside = c; beyond = b; }
             }
         }
         for (size_t r = 0; r < n_rows; r++) {
@@ -634,8 +653,8 @@ vsa_writer_status vsa_table_build(const double *u, const double *phi, size_t n_r
             }
         }
         if (outside >= 0) {
-            REPORT("%s: the interpolated path leaves the limits [%g, %g]", ch_name[outside], md.pos_min[outside],
-                   md.pos_max[outside]);
+            REPORT("%s: the interpolated path leaves the limits [%g, %g] by %.3g rad, more than the tolerance %.3g rad",
+                   ch_name[outside], md.pos_min[outside], md.pos_max[outside], beyond, tol);
             st = VSA_WRITER_ERR_LIMITS;
             goto done;
         }

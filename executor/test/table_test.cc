@@ -179,6 +179,47 @@ TEST(Writer, RefusesBadInput)
     EXPECT_EQ(vsa_table_build(s.u.data(), s.phi.data(), 5, &p, &buf, &len, &rep), VSA_WRITER_ERR_ARG);
 }
 
+TEST(Writer, PathRestingOnALimitIsWrittenInsideIt)
+{
+    // An optimal path lies on a limit for a stretch (a VSA actuator at its minimum
+    // compliance): the reference spline and the interpolant overshoot where it
+    // leaves the limit (the planner's gamma = 2 path with qp1 in [0, 1.2] did). Knots stay inside the limit, the interpolant
+    // within the tolerance of it, and the reader accepts the table.
+    const size_t n = 401;
+    std::vector<double> u(n), phi(n * 6);
+    for (size_t r = 0; r < n; r++) {
+        u[r] = double(r) / (n - 1);
+        for (int c = 0; c < 6; c++) phi[r * 6 + c] = 0.5 + 0.3 * std::sin(2 * M_PI * (u[r] + 0.1 * c));
+        // on its lower limit 0 half the cycle, meeting it tangentially (C1), as an
+        // optimum does where a constraint becomes active
+        const double sn = std::max(0.0, std::sin(2 * M_PI * u[r]));
+        phi[r * 6 + 4] = sn * sn;
+    }
+    vsa_writer_params p;
+    vsa_writer_params_default(&p);
+    p.pos_min[4] = 0.0;
+    p.pos_max[4] = 1.0;
+    uint8_t *buf = nullptr;
+    size_t len = 0;
+    vsa_writer_report rep;
+    ASSERT_EQ(vsa_table_build(u.data(), phi.data(), n, &p, &buf, &len, &rep), VSA_WRITER_OK) << rep.message;
+    vsa_table t;
+    ASSERT_EQ(vsa_table_open(&t, buf, len, nullptr), VSA_TABLE_OK);
+    double lo = 1, hi = 0, pp[6];
+    for (int k = 0; k < 20000; k++) {
+        vsa_table_eval(&t, k / 20000.0, pp, nullptr);
+        lo = std::min(lo, pp[4]);
+        hi = std::max(hi, pp[4]);
+    }
+    EXPECT_GE(lo, -p.tolerance);
+    EXPECT_LE(hi, 1.0 + p.tolerance);
+    EXPECT_LE(rep.max_error[4], p.tolerance);
+    vsa_writer_free(buf);
+    // beyond the limit by more than the tolerance: refused
+    phi[100 * 6 + 4] = -3 * p.tolerance;
+    EXPECT_EQ(vsa_table_build(u.data(), phi.data(), n, &p, &buf, &len, &rep), VSA_WRITER_ERR_LIMITS);
+}
+
 TEST(Writer, FewerKnotsForLooserTolerance)
 {
     vsa_writer_report r3, r4, r5;

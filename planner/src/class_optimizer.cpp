@@ -590,6 +590,16 @@ ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, 
     const Vec6 phi = (1 - a) * actuator(r, qq[seg]) + a * actuator(r, qq[seg + 1]);
     Vec6 q = from_actuator(r, phi);
     project_onto_task(r, task, t, q, no_locks(), 8);
+    // The projection onto f(q) = x(t) can step a hair past a limit the optimum
+    // rests on (2.8e-7 rad on qc at its minimum, seen with qp1 in [0, 1.2]): back
+    // onto the limit, where the actuator stops anyway; the largest step is reported.
+    Vec6 ph = actuator(r, q), lo, hi;
+    actuator_limits(r, &lo, &hi);
+    const Vec6 in = ph.cwiseMax(lo).cwiseMin(hi);
+    if (in != ph) {
+      out.clamped = std::max(out.clamped, (in - ph).cwiseAbs().maxCoeff());
+      q = from_actuator(r, in);
+    }
     out.t.push_back(t);
     out.q.push_back(q);
   }

@@ -148,6 +148,13 @@ Eigen::Matrix<double, 6, 5> weighted_pinv(const Robot& r, const Vec6& q) {
   return wih.asDiagonal() * Jw.completeOrthogonalDecomposition().pseudoInverse();
 }
 
+void actuator_limits(const Robot& r, Vec6* lo, Vec6* hi) {
+  for (int i = 0; i < 6; ++i) {
+    (*lo)[i] = i < 3 ? r.q_lo[i] : std::log(r.q_lo[i] / r.vsa.c0) / r.vsa.xi;
+    (*hi)[i] = i < 3 ? r.q_hi[i] : std::log(r.q_hi[i] / r.vsa.c0) / r.vsa.xi;
+  }
+}
+
 double limit_margin(const Robot& r, const Vec6& q, int* which, bool* upper) {
   double best = std::numeric_limits<double>::infinity();
   int bi = -1;

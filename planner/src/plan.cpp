@@ -1,6 +1,7 @@
 // Implements plan.hpp.
 #include "vsaplan/plan.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -9,6 +10,7 @@
 
 #include "table_writer.h"
 #include "vsaplan/report.hpp"
+#include "vsaplan/self_motion.hpp"
 
 namespace vsaplan {
 
@@ -29,6 +31,65 @@ std::string route_name(const Roadmap& rm, const ClassResult& c) {
   }
   return s;
 }
+
+// Why no configuration is feasible at t = 0, for the user: out of reach on every
+// self-motion (outside the workspace), or which limits exclude every configuration:
+// a dense scan of psi on both elbows, repeated with one group of limits lifted at a
+// time (qp_j's pair, or all of qc: a task compliance the qc limits cannot realise).
+std::string explain_t0(const Robot& r, const Task& task) {
+  const Vec5 x = task.x(0.0);
+  const int n = 3600;
+  auto scan = [&](const Robot& rr, int* reached) {
+    int feasible = 0;
+    if (reached) *reached = 0;
+    for (int elbow = 0; elbow < 2; ++elbow)
+      for (int k = 0; k < n; ++k) {
+        const auto q = self_motion_config(rr, x, -M_PI + 2 * M_PI * (k + 0.5) / n, elbow);
+        if (!q) continue;
+        if (reached) ++*reached;
+        feasible += limit_margin(rr, *q) > 0;
+      }
+    return feasible;
+  };
+  int reached = 0;
+  scan(r, &reached);
+  std::ostringstream o;
+  o.precision(4);
+  if (reached == 0) {
+    o << "task: the hand position at t=0, (" << x[0] << ", " << x[1] << "), is outside the workspace: no arm "
+      << "configuration reaches it (distance " << x.head<2>().norm() << " from the base, links "
+      << r.l[0] << " + " << r.l[1] << " + " << r.l[2] << ")";
+    return o.str();
+  }
+  o << "task: no feasible configuration at t=0: every self-motion violates a joint limit";
+  std::vector<std::string> alone;
+  for (int g = 0; g < 4; ++g) {
+    Robot rr = r;
+    if (g < 3) {
+      rr.q_lo[g] = -Robot::kInf;
+      rr.q_hi[g] = Robot::kInf;
+    } else {
+      for (int i = 3; i < 6; ++i) {
+        rr.q_lo[i] = 1e-300;
+        rr.q_hi[i] = 1e300;
+      }
+    }
+    const int f = scan(rr, nullptr);
+    if (f > 0)
+      alone.push_back((g < 3 ? "robot.qp_limits[" + std::to_string(g) + "]" : std::string("robot.qc_limits")) +
+                      " (without it " + std::to_string(f) + " of " + std::to_string(reached) +
+                      " reachable samples of psi would be feasible)");
+  }
+  if (alone.empty()) {
+    o << "; no single one is to blame (lifting any one group alone leaves none feasible)";
+  } else {
+    o << "; excluded by ";
+    for (size_t i = 0; i < alone.size(); ++i) o << (i ? ", or by " : "") << alone[i];
+    if (alone.size() == 1 && alone[0].rfind("robot.qc_limits", 0) == 0)
+      o << ": the task compliance cannot be realised within the qc limits";
+  }
+  return o.str();
+}
 }  // namespace
 
 Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progress) {
@@ -43,8 +104,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     p.timings[name] = since(t0);
   };
   phase("analysis", [&] { p.analysis = analyze(r, task); });
-  if (p.analysis.feasible_t0.empty())
-    throw InputError("task: no feasible configuration at t=0: every self-motion violates a joint limit");
+  if (p.analysis.feasible_t0.empty()) throw InputError(explain_t0(r, task));
   phase("tracker", [&] {
     p.tracks = track_all_boundaries(r, task, p.analysis);
     p.terminations = merge_terminations(r, p.tracks);
@@ -55,14 +115,15 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
   oo.boundary = tf.planner.boundary;
   if (oo.boundary == "periodic" && p.roadmap.cyclic_count[0] + p.roadmap.cyclic_count[1] == 0) {
     std::ostringstream why;
-    why << "task: no feasible cyclic path: " << p.roadmap.route_count[0] + p.roadmap.route_count[1]
-        << " routes from t=0 to t=1 but none returns to its start path";
+    const int routes = p.roadmap.route_count[0] + p.roadmap.route_count[1];
+    why << "task: no feasible cyclic path: ";
+    if (routes) why << routes << " routes from t=0 to t=1 but none returns to its start path";
+    else why << "no route from t=0 reaches t=1, every feasible self-motion path ends early";
     int pre = 0;
     for (const auto& n : p.roadmap.nodes)
       if (n.kind == "premature") {
         if (pre++ < 8) why << (pre == 1 ? "; premature terminations at" : ",") << " t=" << n.t << " (" << elbow_name(n.elbow) << ")";
       }
-    if (p.roadmap.route_count[0] + p.roadmap.route_count[1] == 0) why << "; no route reaches t=1";
     throw InputError(why.str());
   }
   phase("optimisation", [&] { p.classes = optimize_classes(r, task, p.analysis, p.roadmap, oo, progress); });
@@ -185,15 +246,11 @@ std::string write_table(const TaskFile& tf, const Plan& p, double tolerance, con
   wp.tolerance = tolerance;
   wp.cost = p.classes[p.best].cost;
   wp.task_hash = vsa_fnv1a64(tf.source.data(), tf.source.size());
+  Vec6 lo, hi;
+  actuator_limits(r, &lo, &hi);
   for (int i = 0; i < 6; ++i) {
-    const Vec6 lo = r.q_lo, hi = r.q_hi;
-    if (i < 3) {
-      wp.pos_min[i] = lo[i];
-      wp.pos_max[i] = hi[i];
-    } else {
-      wp.pos_min[i] = std::log(lo[i] / r.vsa.c0) / r.vsa.xi;
-      wp.pos_max[i] = std::log(hi[i] / r.vsa.c0) / r.vsa.xi;
-    }
+    wp.pos_min[i] = lo[i];
+    wp.pos_max[i] = hi[i];
   }
   vsa_writer_report rep;
   const vsa_writer_status st = vsa_table_build_file(u.data(), phi.data(), u.size(), &wp, path.c_str(), &rep);
@@ -209,6 +266,7 @@ std::string write_table(const TaskFile& tf, const Plan& p, double tolerance, con
     (*rj)["max_error"] = std::vector<double>(rep.max_error, rep.max_error + 6);
     (*rj)["max_abs_slope"] = std::vector<double>(rep.max_abs_slope, rep.max_abs_slope + 6);
     (*rj)["winding"] = std::vector<int>(rep.winding, rep.winding + 6);
+    (*rj)["path_clamped_to_limits"] = p.dense.clamped;
   }
   return s.str();
 }

@@ -163,9 +163,17 @@ BAD = [
     ('{"task": {"gamma": NaN}}', "not valid JSON"),
     ('{"task": {"radius": 0}}', "task.radius"),
     ('{"robot": {"linx": [1, 1, 1]}}', "robot.linx: unknown field"),
-    ('{"task": {"center": [3.0, 0.0]}}', "no feasible configuration"),
-    ('{"robot": {"qc_limits": [0.001, 0.002]}}', "no feasible"),
-    ('{"robot": {"qp_limits": [[-0.1, 0.1], null, null]}}', "no feasible"),
+    ('{"task": {"kind": "samples"}}', "task.t: missing"),
+    ('{"task": {"radius": -0.1}}', "task.radius: must be > 0"),
+    # a task outside the workspace
+    ('{"task": {"center": [3.0, 0.0]}}', "outside the workspace"),
+    # a compliance no configuration can realise
+    ('{"robot": {"qc_limits": [0.001, 0.002]}}', "cannot be realised within the qc limits"),
+    ('{"robot": {"qp_limits": [[-0.1, 0.1], null, null]}}', "excluded by robot.qp_limits[0]"),
+    # feasible at t = 0 but no cyclic path: what stops it, and where
+    ('{"robot": {"qp_limits": [[-0.3, 0.6], null, null]}}',
+     "no feasible cyclic path: no route from t=0 reaches t=1, every feasible self-motion path ends early; "
+     "premature terminations at t=0.07"),
 ]
 
 
@@ -178,6 +186,28 @@ def test_bad_input_is_refused_with_exit_2_and_leaves_no_outputs(tmp_path, text, 
     assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
     assert needle in r.stderr, r.stderr
     assert not out.exists() and not (tmp_path / "out.partial").exists()
+
+
+def test_path_resting_on_a_limit_is_planned_into_a_valid_table(tmp_path):
+    """qp1 limited to [0, 1.2]: the optimum rests on the qc lower limit for a
+    stretch. The path stays within the limits (projection steps back onto them are
+    reported, tiny) and the table writer accepts the interpolant within its
+    tolerance of the limit (it once refused it: 'internal error: table writer')."""
+    task = tmp_path / "task.json"
+    task.write_text('{"robot": {"qp_limits": [[0.0, 1.2], null, null]}}')
+    out = tmp_path / "out"
+    r = vsaplan("plan", "--task", str(task), "--out", str(out), "--quiet", "--no-certificate", timeout=300)
+    assert r.returncode == 0, r.stderr
+    rep = json.load(open(out / "report.json"))
+    clamped = rep["table"]["path_clamped_to_limits"]
+    assert 0 <= clamped < 1e-5, clamped
+    v = subprocess.run([os.path.join(BIN, "vsatable"), "validate", str(out / "table.bin")],
+                       capture_output=True, text=True)
+    assert v.returncode == 0, v.stdout + v.stderr
+    q = np.loadtxt(out / "path.csv", delimiter=",", skiprows=1)
+    assert q[:, 1].min() >= -1e-12 and q[:, 1].max() <= 1.2 + 1e-12      # qp1 column
+    print("resting on a limit: cost %.6f, largest step back onto a limit %.2e rad"
+          % (rep["optimum"]["cost"], clamped))
 
 
 def test_usage_errors():

@@ -42,6 +42,7 @@ struct ClassPath {
   std::vector<Vec6> q;    ///< continuous joint angles (unwrapped)
   std::array<int, 3> winding{0, 0, 0};  ///< qp_j(1) = qp_j(0) + 2 pi winding_j
   double cost = 0;
+  double clamped = 0;  ///< resample(): largest step back into the limits after the projection (actuator rad)
 };
 
 struct ClassResult {

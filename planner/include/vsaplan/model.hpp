@@ -66,6 +66,10 @@ Mat56 jacobian_dot(const Robot& r, const Vec6& q, const Vec6& qdot);
 /// Actuator positions phi = [qp; ln(qc/c0)/xi] (eq. 2.5). qc must be > 0.
 Vec6 actuator(const Robot& r, const Vec6& q);
 
+/// The joint limits in actuator units: lo = phi(q_lo), hi = phi(q_hi) (infinite
+/// where a joint angle has no limit).
+void actuator_limits(const Robot& r, Vec6* lo, Vec6* hi);
+
 /// Inverse of actuator(): q from phi.
 Vec6 from_actuator(const Robot& r, const Vec6& phi);
 
