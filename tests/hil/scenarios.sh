@@ -87,15 +87,31 @@ finish() {  # stops the executor (SIGTERM), then everything else; records exit c
 fw() { bg "$D/fw.log" vsafw $FW_COMMON "$@"; FW=$LAST; }
 exec_bg() { bg "$D/exec.log" vsaexec $EXEC_COMMON "$@"; EXEC=$LAST; }
 
+# start_run NAME DUMP TABLE FW_OPTIONS...: a scenario directory, the bus recorded
+# by DUMP (dump, dump_err or none), the joints (vsafw FW_OPTIONS) and the executor
+# on $IN/TABLE at $PERIOD; the next steps talk to it over LCM.
+start_run() {
+    begin "$1"
+    [ "$2" = none ] || "$2"
+    table=$3
+    shift 3
+    sleep 0.5
+    fw "$@"
+    exec_bg --table "$IN/$table" --period "$PERIOD"
+}
+# held: wait for the HOLD a fault must lead to, record the state, end the scenario
+held() {
+    step hold ctl wait --mode HOLD --fault
+    sleep 1
+    step state ctl state
+    finish
+}
+
 # ---------------------------------------------------------------- scenarios
 
 # Nominal: several cycles, controlled stop at a cycle boundary; the bus recorded.
 sc_nominal() {
-    begin nominal
-    dump
-    sleep 0.5
-    fw
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    start_run nominal dump nominal.bin
     step run ctl wait --mode RUN --cycle-ge 5
     step state ctl state
     step stop ctl send stop
@@ -105,23 +121,15 @@ sc_nominal() {
 
 # Start from an arbitrary position: the joints power up far from the path's start.
 sc_arbitrary_start() {
-    begin arbitrary_start
-    dump
-    sleep 0.5
-    fw --init "-1.2,1.3,-0.9,0.1,1.4,0.2"
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    start_run arbitrary_start dump nominal.bin --init "-1.2,1.3,-0.9,0.1,1.4,0.2"
     step ramp ctl wait --mode RAMP_IN
     step run ctl wait --mode RUN --cycle-ge 2
     finish
 }
 
-# Period change mid-run: 1.0 s -> 0.7 s, then back to 1.3 s.
+# Period change mid-run: 1.0 s -> 0.7 s, then back to 1.3 s; then one too short.
 sc_period_change() {
-    begin period_change
-    dump
-    sleep 0.5
-    fw
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    start_run period_change dump nominal.bin
     step run ctl wait --mode RUN --cycle-ge 1
     step faster ctl send period 0.7
     step cycles_fast ctl wait --mode RUN --cycle-ge 4
@@ -133,38 +141,32 @@ sc_period_change() {
 }
 
 # Each injected fault ends in a safe hold, reported on LCM.
-fault() {  # fault NAME run|norun FW_OPTIONS...: norun when the fault is there from the start
-    begin "fault_$1"
-    want_run=$2
-    shift 2
-    dump
-    sleep 0.5
-    fw "$@"
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
-    [ "$want_run" = run ] && step run ctl wait --mode RUN --cycle-ge 1
-    step hold ctl wait --mode HOLD --fault
-    sleep 1
-    step state ctl state
-    finish
+fault() {  # fault NAME FW_OPTIONS...
+    name=$1
+    shift
+    start_run "fault_$name" dump nominal.bin "$@"
+    step run ctl wait --mode RUN --cycle-ge 1
+    held
 }
 sc_faults() {
     # vsafw's clock starts with it; the executor has finished its first cycle
     # after about 3.5 s in the VM (start-up, ramp, one 1 s cycle): faults at 6 s.
-    fault silent  run   --silence-after 6@2
+    fault silent  --silence-after 6@2
     # stuck: channel 1 swings 1.2 rad per cycle, so it leaves a 0.5 rad
     # following-error limit within a cycle wherever it sticks
-    fault stuck   run   --stuck 1:6 --follow-limit 0.5
-    fault flag    run   --fault-flag 3:6
+    fault stuck   --stuck 1:6 --follow-limit 0.5
+    fault flag    --fault-flag 3:6
     # joint 1's feedback 60 ms late (7.5 command periods; fresh means <= 2) from 6 s on,
     # once the executor runs: late from the very start it would never see fresh
     # feedback and wait in WAIT_FEEDBACK (it never moves) instead of holding.
-    fault delayed run   --delay 60@1 --faults-after 6
+    fault delayed --delay 60@1 --faults-after 6
+    # VSA actuator 2 reports 1.5 rad off from 6 s on (its table limits: the path's
+    # range +- 0.3 rad; limited.bin; the joints power up at the path's start)
+    start_run fault_range dump limited.bin --init "$(cat "$IN/limited.init")" --fb-offset 5:6:1.5
+    step run ctl wait --mode RUN --cycle-ge 1
+    held
     # 20 % of joint 2's feedback lost: keeps running (watchdog 100 ticks), counted
-    begin fault_drop
-    dump
-    sleep 0.5
-    fw --drop 0.2@2
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    start_run fault_drop dump nominal.bin --drop 0.2@2
     step run ctl wait --mode RUN --cycle-ge 3
     step state ctl state
     finish
@@ -173,27 +175,16 @@ sc_faults() {
 # A second controller configured as joint 2 joins the running bus (it follows
 # the commands too: --follow-limit 100 keeps it from faulting on its own).
 sc_duplicate() {
-    begin fault_duplicate
-    dump
-    sleep 0.5
-    fw
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    start_run fault_duplicate dump nominal.bin
     step run ctl wait --mode RUN --cycle-ge 1
     bg "$D/fw2.log" vsafw $FW_COMMON --joints 2 --follow-limit 100
-    step hold ctl wait --mode HOLD --fault
-    sleep 1
-    step state ctl state
-    finish
+    held
 }
 
 # Error frames (linux/can/error.h): a controller problem (RX error warning) and a
 # protocol violation are counted while the run goes on; bus-off holds.
 sc_bus_errors() {
-    begin fault_bus_errors
-    dump_err
-    sleep 0.5
-    fw
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    start_run fault_bus_errors dump_err nominal.bin
     step run ctl wait --mode RUN --cycle-ge 1
     step warning cansend "$IF" 20000004#0004000000000000
     step protocol cansend "$IF" 20000088#0000020800000000
@@ -201,10 +192,7 @@ sc_bus_errors() {
     step running ctl wait --mode RUN --cycle-ge 3
     step errors ctl state
     step bus_off cansend "$IF" 20000040#0000000000000000
-    step hold ctl wait --mode HOLD --fault
-    sleep 1
-    step state ctl state
-    finish
+    held
 }
 
 # The bus takes no frames: a plug qdisc (sch_plug) queues 160 bytes (10 frames),
@@ -212,34 +200,12 @@ sc_bus_errors() {
 # controller that cannot get frames out. Removed after 0.3 s (the queued frames
 # are dropped), well before the joints' SYNC timeout.
 sc_tx_full() {
-    begin fault_tx_full
-    dump
-    sleep 0.5
-    fw
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    start_run fault_tx_full dump nominal.bin
     step run ctl wait --mode RUN --cycle-ge 1
     step plug "$TC" qdisc add dev "$IF" root plug limit 160
     sleep 0.3
     step unplug "$TC" qdisc del dev "$IF" root
-    step hold ctl wait --mode HOLD --fault
-    sleep 1
-    step state ctl state
-    finish
-}
-
-# VSA actuator 2 reports 1.5 rad off from 6 s on (its table limits: the path's
-# range +- 0.3 rad; limited.bin).
-sc_range() {
-    begin fault_range
-    dump
-    sleep 0.5
-    fw --init "$(cat "$IN/limited.init")" --fb-offset 5:6:1.5
-    exec_bg --table "$IN/limited.bin" --period "$PERIOD"
-    step run ctl wait --mode RUN --cycle-ge 1
-    step hold ctl wait --mode HOLD --fault
-    sleep 1
-    step state ctl state
-    finish
+    held
 }
 
 # A bad table is refused: nothing runs, nothing is sent.
@@ -257,11 +223,7 @@ sc_bad_table() {
 
 # Hot swap: a continuous table accepted at the cycle boundary, a discontinuous one refused.
 sc_hot_swap() {
-    begin hot_swap
-    dump
-    sleep 0.5
-    fw
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    start_run hot_swap dump nominal.bin
     step run ctl wait --mode RUN --cycle-ge 1
     step before ctl state
     step swap_ok ctl send swap 0 "$IN/bump.bin"
@@ -275,11 +237,7 @@ sc_hot_swap() {
 # Operator control over LCM: hold and resume; messages with a stale run id or
 # another executor's name are rejected and counted.
 sc_control() {
-    begin control
-    dump
-    sleep 0.5
-    fw
-    exec_bg --table "$IN/nominal.bin" --period "$PERIOD"
+    start_run control dump nominal.bin
     step run ctl wait --mode RUN --cycle-ge 1
     step stale_run_id ctl send hold --run-id 1
     step wrong_target ctl send hold --target vsa-other
@@ -291,7 +249,7 @@ sc_control() {
     finish
 }
 
-ALL="nominal arbitrary_start period_change faults duplicate bus_errors tx_full range bad_table hot_swap control"
+ALL="nominal arbitrary_start period_change faults duplicate bus_errors tx_full bad_table hot_swap control"
 for s in ${*:-$ALL}; do
     "sc_$s"
 done
