@@ -59,10 +59,11 @@
  * full because the bus does not take frames) hold the arm: well before the
  * watchdog (50 ticks = 25 periods by default), so the cause is named. */
 #define TX_FAIL_HOLD_PERIODS 10u
-/* Feedback answered twice for one SYNC in this many of the last 16 command
- * periods means two nodes use one joint's ID. One duplicate alone is not enough:
- * CAN itself can deliver a frame twice (an error in the last EOF bit makes the
- * sender retransmit a frame receivers already accepted). */
+/* Feedback answered twice for one SYNC (two nodes use one joint's ID), or SYNC/CMD
+ * frames of another node (a second executor), in this many of the last 16 command
+ * periods means a duplicated node. One alone is not enough: CAN itself can
+ * deliver a frame twice (an error in the last EOF bit makes the sender retransmit
+ * a frame receivers already accepted). */
 #define DUP_HOLD_PERIODS 3u
 
 /* ---------------------------------------------------------------- options */
@@ -165,8 +166,9 @@ static struct {
     uint32_t tx_fail_run;
     uint64_t tx_fail_since;     /* tick of the first failure of the current run */
     int tx_last_err;
-    uint16_t dup_hist;          /* bit k: a duplicate feedback k command periods ago */
-    int dup_now;                /* a duplicate in the current command period */
+    uint16_t dup_hist;          /* bit k: a duplicated node seen k command periods ago */
+    int dup_now;                /* seen in the current command period: 1 a joint answered twice, 2 SYNC/CMD of another node */
+    int dup_kinds;              /* what the periods in dup_hist saw (the same bits) */
     uint32_t err_classes_seen;  /* CAN error classes already reported */
     /* counters */
     uint64_t tick, overruns, can_tx, can_tx_fail, can_rx, can_rx_stale, can_rx_bad, can_rx_foreign,
@@ -353,7 +355,7 @@ static void can_receive(vsa_exec_input *in, int *busoff)
                 /* a second answer to the same SYNC: two controllers use joint j's ID */
                 if (G.can_rx_duplicate++ == 0)
                     event("joint %u: two feedback frames for SYNC %u (a duplicated node on the bus?)", j + 1, fb.seq_echo);
-                G.dup_now = 1;
+                G.dup_now |= 1;
                 break;
             }
             if (vsa_proto_seq_age(G.seq, fb.seq_echo) > FRESH_MAX_AGE || !G.cmd_tick) {
@@ -390,6 +392,7 @@ static void can_receive(vsa_exec_input *in, int *busoff)
         case VSA_PROTO_KIND_CMD:
             /* another node commands this bus: a duplicated executor */
             if (G.can_rx_foreign++ == 0) event("another node sends SYNC/CMD frames (ID 0x%03x) on this bus", p.id);
+            G.dup_now |= 2;
             break;
         default:
             G.can_rx_foreign++;
@@ -422,6 +425,8 @@ static void send_commands(void)
     G.seq = y.seq;
     if (G.can_tx_fail == fails && G.tx_fail_run) G.tx_fail_run = 0;
     G.dup_hist = (uint16_t)((G.dup_hist << 1) | (G.dup_now ? 1u : 0u));
+    if (G.dup_now) G.dup_kinds |= G.dup_now;
+    else if (!G.dup_hist) G.dup_kinds = 0;
     G.dup_now = 0;
     G.cmd_tick = G.tick;
     G.req_bits = bits;
@@ -571,10 +576,18 @@ static void tick(int do_io, uint32_t extra_req, uint64_t extra_period_ns)
     unsigned dups = (unsigned)__builtin_popcount(G.dup_hist) + (G.dup_now ? 1u : 0u);
     if (dups >= DUP_HOLD_PERIODS && !(G.rt_faults & RT_FAULT_DUPLICATE_NODE)) {
         G.rt_faults |= RT_FAULT_DUPLICATE_NODE;
-        event("duplicated node: feedback answered twice per SYNC in %u of the last 16 command periods: hold at tick %llu",
+        int kinds = G.dup_kinds | G.dup_now;
+        event("duplicated node: %s in %u of the last 16 command periods: hold at tick %llu",
+              kinds == 1 ? "a joint answered twice per SYNC" : kinds == 2 ? "SYNC/CMD frames of another executor"
+                                                                   : "joints answered twice and another executor sent",
               dups, (unsigned long long)G.tick);
         in.requests |= VSA_REQ_HOLD;
     }
+    /* The runtime's own faults hold until a RESUME clears them: a HOLD refused
+     * where there is nothing to hold yet (WAIT_FEEDBACK) is asked again, so the
+     * core holds on its first active tick instead of running on. */
+    if ((G.rt_faults & (RT_FAULT_CAN_BUS | RT_FAULT_DUPLICATE_NODE)) && G.ex.mode != VSA_MODE_HOLD)
+        in.requests |= VSA_REQ_HOLD;
     in.requests |= extra_req;
     if (extra_period_ns) in.period_ns = extra_period_ns;
 

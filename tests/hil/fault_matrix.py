@@ -59,7 +59,8 @@ ROWS = [
         "mode HOLD, `fault_bits` JOINT_FAULT, `joint_faults`"),
     Row("duplicate", "Duplicated node",
         "a second `vsafw --joints 2` joins the running bus: two controllers answer as joint 2",
-        "two FB_J2 for one SYNC in 3 of the last 16 command periods (one alone is CAN's double reception)",
+        "two FB_J2 for one SYNC in 3 of the last 16 command periods (one alone is CAN's double reception); "
+        "SYNC/CMD of a second executor count the same way (tests/runtime)",
         "HOLD, exit status 5",
         "4 command periods after the first duplicated FB",
         "mode HOLD, `fault_bits` DUPLICATE_NODE, `last_event`"),

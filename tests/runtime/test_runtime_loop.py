@@ -291,13 +291,30 @@ def test_bus_off_error_frame_holds(tables):
 
 
 def test_a_second_executor_on_the_bus_is_detected(tables):
+    """One stray SYNC/CMD pair: counted and reported, the run completes (CAN can
+    deliver a frame twice)."""
     def inject(node):
         time.sleep(1.0)
         node.send(0x080, b"\x00\x00")
         node.send(0x101, bytes(8))
     r = Run(tables["nominal"], ["--period", "0.5", "--cycles", "1"], inject=inject)
+    assert r.rc == 0, r.err
     assert int(r.summary["rx_foreign"]) >= 2
     assert "another node sends SYNC/CMD" in r.err
+
+
+def test_a_second_executor_commanding_the_bus_holds(tables):
+    """Another executor's SYNC every 2 ms for 0.2 s (in 3 of 16 command periods at
+    least): HOLD with DUPLICATE_NODE (4096), exit status 5."""
+    def inject(node):
+        time.sleep(1.0)
+        for k in range(100):
+            node.send(0x080, bytes([k & 0xFF, 0x3F]))
+            time.sleep(0.002)
+    r = Run(tables["nominal"], ["--period", "0.5", "--duration", "2.5"], inject=inject)
+    assert r.rc == 5, r.err
+    assert int(r.summary["faults"], 16) & 4096, r.summary
+    assert "duplicated node: SYNC/CMD frames of another executor" in r.err
 
 
 def test_cli(tables):
@@ -333,7 +350,8 @@ def test_a_duplicated_joint_controller_is_detected(tables):
         extra.kill()
         extra.wait()
     assert int(r.summary["rx_duplicate"]) > 10, r.summary
-    assert "duplicated node" in r.err
+    assert "duplicated node: a joint answered twice per SYNC" in r.err
+    assert r.rc == 5 and int(r.summary["faults"], 16) & 4096, r.summary
 
 
 def test_no_allocation_in_the_loop(tables):
