@@ -81,7 +81,8 @@ ROWS = [
         "fails with ENOBUFS; removed after 0.3 s",
         "40 failed sends in a row (10 command periods of 4 frames), each counted in `can_tx_fail`",
         "HOLD, exit status 5",
-        "10 command periods + 1 tick after the first failed send (executor ticks)",
+        "10 command periods + 1 tick after the first failed send (executor ticks; plus the ticks a stall "
+        "skipped, counted as overruns)",
         "mode HOLD, `fault_bits` CAN_BUS, `can_tx_fail`, `last_event`"),
     Row("range", "Feedback out of range",
         "`vsafw --fb-offset 5:6:1.5`: VSA actuator 2 reports 1.5 rad off (the table limits it to its "

@@ -123,7 +123,7 @@ sc_nominal() {
 sc_arbitrary_start() {
     start_run arbitrary_start dump nominal.bin --init "-1.2,1.3,-0.9,0.1,1.4,0.2"
     step ramp ctl wait --mode RAMP_IN
-    step run ctl wait --mode RUN --cycle-ge 2
+    step run ctl wait --mode RUN --cycle-ge 3
     finish
 }
 

@@ -168,12 +168,19 @@ def path_speed_peak(period_s):
     return max(abs(float(r["dphi%d" % k])) for r in rows for k in range(1, 7)) / period_s
 
 
-def clean_run_states(s):
-    """RUN states after the first cycle whose overrun count did not change since
-    the previous state (no loop stall in between)."""
+def clean_run_states(s, settle_s=0.1):
+    """RUN states after the first cycle with no loop overrun in the settle_s before
+    them: a stall of the emulated VM stalls the simulated joints too, and they take
+    some command periods to catch up with the path (seen: 130 ms stall, errors of
+    0.45, 0.31, 0.22 rad in the next three states)."""
     out = []
-    for a, b in zip(s, s[1:]):
-        if b.mode == MODE["RUN"] and b.cycle >= 1 and b.overruns == a.overruns:
+    for i, b in enumerate(s):
+        if b.mode != MODE["RUN"] or b.cycle < 1 or i == 0:
+            continue
+        j = i - 1
+        while j > 0 and b.utime - s[j].utime < settle_s * 1e6:
+            j -= 1
+        if b.overruns == s[j].overruns:
             out.append(b)
     return out
 
@@ -462,7 +469,8 @@ def bus_reaction(name, t_f, s_f, bound, what):
     k = (h[1] - s_f) % 256
     print("%s: HOLD on the bus %d command periods (%d ticks; %.1f ms VM time) after %s (bound %d periods)"
           % (name, k, k * ticks, (h[0] - t_f) * 1e3, what, bound))
-    return k, "%d command periods (%.0f ms VM) after %s" % (k, (h[0] - t_f) * 1e3, what), 0 < k <= bound
+    return k, "%d command period%s (%.0f ms VM) after %s" % (k, "" if k == 1 else "s", (h[0] - t_f) * 1e3, what), \
+        0 < k <= bound
 
 
 # scenario: (fault bit in exec_state_t.fault_bits, the joint that failed)
@@ -605,14 +613,24 @@ def test_tx_queue_full_holds(run):
     assert m, log[-2000:]
     n, t0, why, t1 = int(m.group(1)), int(m.group(2)), m.group(3), int(m.group(4))
     _rate, cmd, ticks, _wd, _follow = config()
-    bound = TX_FAIL_HOLD_PERIODS * ticks + 1
+    # Ticks the loop caught up after a stall step the core without sending: they
+    # lengthen the tick count, not the count of failed sends. The overruns between
+    # the states around the two ticks are added to the bound.
+    s = states(name)
+    ov = next(m.overruns for m in s if m.tick >= t1) - [m.overruns for m in s if m.tick <= t0][-1]
+    bound = TX_FAIL_HOLD_PERIODS * ticks + 1 + ov
     print("tx full: %d sends failed (%s) from tick %d, HOLD at tick %d: %d ticks = %.1f command periods "
-          "(bound %d ticks); can_tx_fail %d" % (n, why, t0, t1, t1 - t0, (t1 - t0) / ticks, bound, held[-1].can_tx_fail))
-    ok = "ENOBUFS" in why and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
+          "(bound %d ticks, %d of them overruns); can_tx_fail %d"
+          % (n, why, t0, t1, t1 - t0, (t1 - t0) / ticks, bound, ov, held[-1].can_tx_fail))
+    # checked once per tick, sends 4 frames per command period: the tick after the 40th
+    at_count = TX_FAIL_HOLD_PERIODS * 4 <= n < TX_FAIL_HOLD_PERIODS * 4 + 4
+    ok = "ENOBUFS" in why and at_count and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
     fault_matrix.record("tx_full", "%d ticks (%.1f command periods, %.0f ms at %d Hz) from the first failed send to "
-                        "HOLD (bound %d ticks); %s" % (t1 - t0, (t1 - t0) / ticks, (t1 - t0) * 1e3 / config()[0],
-                                                       config()[0], bound, why), ok, t1 - t0)
+                        "HOLD, the tick after the 40th failure in a row (bound %d ticks); %s"
+                        % (t1 - t0, (t1 - t0) / ticks, (t1 - t0) * 1e3 / config()[0], config()[0], bound, why),
+                        ok, t1 - t0)
     assert "ENOBUFS" in why
+    assert at_count, "HOLD the tick after the 40th failed send in a row, not %d" % n
     assert 0 < t1 - t0 <= bound
     assert held[-1].can_tx_fail >= n
 
