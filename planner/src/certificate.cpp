@@ -405,6 +405,7 @@ class ElbowSolver {
   using Values = std::vector<std::vector<double>>;
   void backward(Values* V, const Values* F, const Values* Bk, double ub, int only_start) const;
   void forward(Values* F) const;
+  double window_min(const Vec6& p, int first, int lo, int hi, const double* val, double dt) const;
   std::vector<Point> extract(const Values& V, int start) const;
   void finish_path(const std::vector<Point>& pts, CertificatePath* out) const;
   int nearest_sample(int k, const Vec6& q) const;
@@ -852,6 +853,24 @@ inline double seg_min(const Vec6& d0, const Vec6& d1, double v0, double v1, doub
   return 0.5 * d.squaredNorm() / dt + v0 + s * (v1 - v0);
 }
 
+// Cheapest step from point p onto the polyline of strip nodes first+lo .. first+hi
+// carrying values val[lo..hi] (indexed as the strip): seg_min on each segment, the
+// node itself when the window is one node wide; +inf when nothing is reachable.
+// The one relaxation both passes use (backward: p in slice k, the polyline in k+1;
+// forward: the reverse).
+double ElbowSolver::window_min(const Vec6& p, int first, int lo, int hi, const double* val, double dt) const {
+  double best = kInfD;
+  Vec6 dprev = wrap_.diff(phi_[first + lo], p);
+  if (lo == hi && val[lo] < kInfD) best = 0.5 * dprev.squaredNorm() / dt + val[lo];
+  for (int j = lo; j < hi; ++j) {
+    const Vec6 dnext = wrap_.diff(phi_[first + j + 1], p);
+    double sg;
+    best = std::min(best, seg_min(dprev, dnext, val[j], val[j + 1], dt, &sg));
+    dprev = dnext;
+  }
+  return best;
+}
+
 // Backward semi-Lagrangian pass: V[k] from V[k+1], k = N-1 .. 0 (V[N] given).
 // With F and Bk: nodes outside the tube F + Bk <= ub, and values with F + V > ub,
 // are set to +inf. only_start >= 0: at slice 0 only that node is computed.
@@ -864,7 +883,6 @@ void ElbowSolver::backward(Values* V, const Values* F, const Values* Bk, double 
     const std::vector<double>& vn = (*V)[k + 1];
     v.assign(s0.nnodes, kInfD);
     const double dt = dt_[k];
-    std::vector<Vec6> dcache;
     for (const Pair& P : pairs_[k]) {
       const Strip& A = s0.strips[P.from];
       const Strip& B = s1.strips[P.to];
@@ -874,20 +892,8 @@ void ElbowSolver::backward(Values* V, const Values* F, const Values* Bk, double 
         if (F && (*F)[k][la] + (*Bk)[k][la] > tol) continue;
         const int lo = P.lo[a], hi = P.hi[a];
         if (lo > hi) continue;
-        const Vec6& pa = phi_[ga];
-        double best = v[la];
-        Vec6 dprev = wrap_.diff(phi_[B.first + lo], pa);
         const double* vb = vn.data() + (B.first - s1.node0);
-        if (lo == hi) {
-          if (vb[lo] < kInfD) best = std::min(best, 0.5 * dprev.squaredNorm() / dt + vb[lo]);
-        }
-        for (int j = lo; j < hi; ++j) {
-          const Vec6 dnext = wrap_.diff(phi_[B.first + j + 1], pa);
-          double sg;
-          best = std::min(best, seg_min(dprev, dnext, vb[j], vb[j + 1], dt, &sg));
-          dprev = dnext;
-        }
-        v[la] = best;
+        v[la] = std::min(v[la], window_min(phi_[ga], B.first, lo, hi, vb, dt));
       }
     }
     if (F)
@@ -913,17 +919,7 @@ void ElbowSolver::forward(Values* F) const {
         const int lb = B.first + b - s1.node0;
         const int lo = P.rlo[b], hi = P.rhi[b];
         if (lo > hi) continue;
-        const Vec6& pb = phi_[B.first + b];
-        double best = fn[lb];
-        Vec6 dprev = wrap_.diff(phi_[A.first + lo], pb);
-        if (lo == hi && fa[lo] < kInfD) best = std::min(best, 0.5 * dprev.squaredNorm() / dt + fa[lo]);
-        for (int j = lo; j < hi; ++j) {
-          const Vec6 dnext = wrap_.diff(phi_[A.first + j + 1], pb);
-          double sg;
-          best = std::min(best, seg_min(dprev, dnext, fa[j], fa[j + 1], dt, &sg));
-          dprev = dnext;
-        }
-        fn[lb] = best;
+        fn[lb] = std::min(fn[lb], window_min(phi_[B.first + b], A.first, lo, hi, fa, dt));
       }
     }
   }
