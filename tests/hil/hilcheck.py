@@ -7,7 +7,8 @@ import re
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DBC = os.path.join(REPO, "executor", "protocol", "vsa.dbc")
 
-LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\w+) ([0-9A-Fa-f]{3,8})#([0-9A-Fa-f]*)$")
+# candump -L, and vsacan dump (its interface is loop:NAME on the user-space bus)
+LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\S+) ([0-9A-Fa-f]{3,8})#([0-9A-Fa-f]*)$")
 DROP_LINE = re.compile(r"DROPCOUNT: dropped \d+ CAN frames? on '\w+' socket \(total drops (\d+)\)")
 
 ID_SYNC = 0x080
@@ -16,25 +17,31 @@ ID_FB = (0x181, 0x182, 0x183)
 ID_HB = (0x701, 0x702, 0x703)
 
 
-def read_candump(path):
-    """Returns (frames, dropped): frames as (time_s, can_id, data_bytes) in log
-    order, dropped the total candump -d reported."""
+def parse_candump(text, where="candump log"):
+    """Returns (frames, dropped) of a candump -L (or vsacan dump) log: frames as
+    (time_s, can_id, data_bytes) in log order, dropped the total candump -d
+    reported. Any other line is an error."""
     frames, dropped = [], 0
-    with open(path) as f:
-        for line in f:
-            line = line.strip()
-            if not line:
-                continue
-            m = LOG_LINE.match(line)
-            if m:
-                frames.append((float(m.group(1)), int(m.group(3), 16), bytes.fromhex(m.group(4))))
-                continue
-            m = DROP_LINE.match(line)
-            if m:
-                dropped = int(m.group(1))
-                continue
-            raise AssertionError("%s: unexpected line %r" % (path, line))
+    for line in text.splitlines():
+        line = line.strip()
+        if not line:
+            continue
+        m = LOG_LINE.match(line)
+        if m:
+            frames.append((float(m.group(1)), int(m.group(3), 16), bytes.fromhex(m.group(4))))
+            continue
+        m = DROP_LINE.match(line)
+        if m:
+            dropped = int(m.group(1))
+            continue
+        raise AssertionError("%s: unexpected line %r" % (where, line))
     return frames, dropped
+
+
+def read_candump(path):
+    """parse_candump() of the file at path."""
+    with open(path) as f:
+        return parse_candump(f.read(), path)
 
 
 def load_dbc():

@@ -35,6 +35,16 @@ def parse_frame(line):
     return int(ident, 16), data, int(rc)
 
 
+def command_periods(db, frames):
+    """[(seq, pos[6], vel[6], req)] of a bus log [(t, id, data)], numpy arrays, for
+    each SYNC preceded by its 3 CMD frames (tests/hil/hilcheck.py does the grouping)."""
+    import hilcheck
+    import numpy as np
+    cmd = [f for f in frames if f[1] in hilcheck.ID_CMD or f[1] == hilcheck.ID_SYNC]
+    return [(seq, np.array(pos), np.array(vel), req)
+            for _t, seq, pos, vel, req in hilcheck.command_periods(hilcheck.decode_frames(db, cmd))]
+
+
 # ---------------------------------------------------------------- loopback bus node
 import select
 import socket

@@ -11,8 +11,9 @@ import sys
 
 import pytest
 
+import hilcheck
 import lcmlog
-from conftest import BIN, BUILD, RTCTL
+from conftest import BIN, BUILD, RTCTL, command_periods
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, str(BUILD / "lcmgen" / "python"))
@@ -136,26 +137,11 @@ def test_period_change_and_swap_without_a_jump_on_the_bus(out, dbc):
     decoded with cantools: consecutive command periods never move a channel by more
     than vmax * 2 ms, and the commanded speed changes by a bounded step, except into
     HOLD (speed set to 0 at once, by design) and where the loop caught up overruns."""
-    import re
     import numpy as np
-    log = re.compile(r"^\((\d+\.\d+)\) \S+ ([0-9A-F]{3,8})#([0-9A-F]*)$")
-    per, cur = [], {}
-    for line in (out / "busA.log").read_text().splitlines():
-        m = log.match(line)
-        assert m, line
-        fid, data = int(m.group(2), 16), bytes.fromhex(m.group(3))
-        if 0x101 <= fid <= 0x103:
-            cur[fid - 0x101] = dbc.decode_message(fid, data, decode_choices=False)
-        elif fid == 0x080:
-            s = dbc.decode_message(fid, data, decode_choices=False)
-            if len(cur) == 3:
-                pos = [cur[j]["pos_primary"] for j in range(3)] + [cur[j]["pos_vsa"] for j in range(3)]
-                vel = [cur[j]["vel_primary"] for j in range(3)] + [cur[j]["vel_vsa"] for j in range(3)]
-                per.append((s["seq"], np.array(pos), np.array(vel)))
-            cur = {}
+    per = command_periods(dbc, hilcheck.read_candump(str(out / "busA.log"))[0])
     assert len(per) > 1000
     dpos, dvel = [], []
-    for (s0, p0, v0), (s1, p1, v1) in zip(per, per[1:]):
+    for (s0, p0, v0, _r0), (s1, p1, v1, _r1) in zip(per, per[1:]):
         if (s1 - s0) % 256 != 1:
             continue
         dpos.append(np.abs((p1 - p0 + np.pi) % (2 * np.pi) - np.pi).max())

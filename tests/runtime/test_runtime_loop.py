@@ -12,10 +12,10 @@ import time
 import numpy as np
 import pytest
 
+import hilcheck
 import paths
-from conftest import BUILD, CAN_ERR_FLAG, VSACAN, VSAEXEC, VSAFW, LoopNode, new_bus, parse_summary
+from conftest import BUILD, CAN_ERR_FLAG, VSACAN, VSAEXEC, VSAFW, LoopNode, command_periods, new_bus, parse_summary
 
-LOG = re.compile(r"^\((\d+\.\d+)\) \S+ ([0-9A-F]{3,8})#([0-9A-F]*)$")
 TRACK_BOUND = 0.05   # rad: 5 ms lag at <= 7.5 rad/s plus one feedback period of age
 
 
@@ -68,10 +68,7 @@ class Run:
                 self.dump_p.terminate()
                 self.dump_p.wait(timeout=10)
                 self.dump_f.seek(0)
-                for line in self.dump_f.read().splitlines():
-                    m = LOG.match(line)
-                    assert m, line
-                    self.frames.append((float(m.group(1)), int(m.group(2), 16), bytes.fromhex(m.group(3))))
+                self.frames = hilcheck.parse_candump(self.dump_f.read(), "vsacan dump")[0]
         finally:
             for p in procs:   # never leave a process behind, also when a step above failed
                 if p.poll() is None:
@@ -81,18 +78,7 @@ class Run:
 
     def command_periods(self, db):
         """[(seq, pos[6], vel[6], req)] for each SYNC preceded by its 3 CMD frames."""
-        out, cur = [], {}
-        for _t, fid, data in self.frames:
-            if 0x101 <= fid <= 0x103:
-                cur[fid - 0x101] = db.decode_message(fid, data, decode_choices=False)
-            elif fid == 0x080:
-                s = db.decode_message(fid, data, decode_choices=False)
-                if len(cur) == 3:
-                    pos = [cur[j]["pos_primary"] for j in range(3)] + [cur[j]["pos_vsa"] for j in range(3)]
-                    vel = [cur[j]["vel_primary"] for j in range(3)] + [cur[j]["vel_vsa"] for j in range(3)]
-                    out.append((s["seq"], np.array(pos), np.array(vel), (s["req_j1"], s["req_j2"], s["req_j3"])))
-                cur = {}
-        return out
+        return command_periods(db, self.frames)
 
 
 class PathGrid:
