@@ -80,6 +80,19 @@ def _run(cmd, **kw):
     return r.stdout
 
 
+def nominal_rows():
+    """[(t, phi1..phi6)] of the nominal path CSV (make_path.py)."""
+    import csv
+    with open(os.path.join(INP, "nominal.csv")) as f:
+        return [(float(r["t"]), *(float(r["phi%d" % k]) for k in range(1, 7))) for r in csv.DictReader(f)]
+
+
+def phi5_limits():
+    """limited.bin's limits of phi5: its range on the nominal path +- RANGE_MARGIN."""
+    phi5 = [r[5] for r in nominal_rows()]
+    return min(phi5) - RANGE_MARGIN, max(phi5) + RANGE_MARGIN
+
+
 def make_inputs():
     """Tables for the scenarios, built from synthetic CSVs with vsatable."""
     shutil.rmtree(INP, ignore_errors=True)
@@ -95,17 +108,12 @@ def make_inputs():
     open(os.path.join(INP, "corrupt.bin"), "wb").write(bad)
     open(os.path.join(INP, "truncated.bin"), "wb").write(good[: len(good) // 2])
     # limited.bin: nominal with VSA actuator 2 (phi5) limited to its path range +- 0.3 rad
-    import csv
-    with open(os.path.join(INP, "nominal.csv")) as f:
-        phi5 = [float(r["phi5"]) for r in csv.DictReader(f)]
-    lim = "phi5=%.6f,%.6f" % (min(phi5) - RANGE_MARGIN, max(phi5) + RANGE_MARGIN)
+    lo, hi = phi5_limits()
     # the joints power up at the path's start (0 would be outside phi5's limits: start refused)
-    with open(os.path.join(INP, "nominal.csv")) as f:
-        row0 = next(csv.DictReader(f))
     with open(os.path.join(INP, "limited.init"), "w") as f:
-        f.write(",".join("%.6f" % float(row0["phi%d" % k]) for k in range(1, 7)))
+        f.write(",".join("%.6f" % x for x in nominal_rows()[0][1:]))
     _run([VSATABLE, "build", "--csv", os.path.join(INP, "nominal.csv"), "--out", os.path.join(INP, "limited.bin"),
-          "--limit", lim])
+          "--limit", "phi5=%.6f,%.6f" % (lo, hi)])
     for f in ("corrupt.bin", "truncated.bin"):
         r = subprocess.run([VSATABLE, "validate", os.path.join(INP, f)], capture_output=True)
         assert r.returncode != 0, "the table reader accepted %s" % f
@@ -641,10 +649,7 @@ def test_feedback_out_of_range_holds(run):
     name = "fault_range"
     assert steps(name)["run_rc"] == 0, text(name, "run.txt")
     held = check_hold(name, FAULT_FEEDBACK_RANGE)
-    import csv
-    with open(os.path.join(INP, "nominal.csv")) as f:
-        phi5 = [float(r["phi5"]) for r in csv.DictReader(f)]
-    hi = max(phi5) + RANGE_MARGIN + 0.05
+    hi = phi5_limits()[1] + 0.05        # + vsaexec's --meas-margin
     _f, _d, dec = bus(name)
     t_f, s_f = next((t, int(sig["seq_echo"])) for t, fid, _n, sig in dec
                     if fid == hilcheck.ID_FB[1] and sig["pos_vsa"] > hi)
