@@ -166,9 +166,10 @@ static struct {
     uint32_t tx_fail_run;
     uint64_t tx_fail_since;     /* tick of the first failure of the current run */
     int tx_last_err;
-    uint16_t dup_hist;          /* bit k: a duplicated node seen k command periods ago */
-    int dup_now;                /* seen in the current command period: 1 a joint answered twice, 2 SYNC/CMD of another node */
-    int dup_kinds;              /* what the periods in dup_hist saw (the same bits) */
+    /* A duplicated node, per kind (0: a joint answered twice, 1: SYNC/CMD of another
+     * node): bit k of dup_hist seen k command periods ago, dup_now bit kind in the current one */
+    uint16_t dup_hist[2];
+    unsigned dup_now;
     uint32_t err_classes_seen;  /* CAN error classes already reported */
     /* counters */
     uint64_t tick, overruns, can_tx, can_tx_fail, can_rx, can_rx_stale, can_rx_bad, can_rx_foreign,
@@ -355,7 +356,7 @@ static void can_receive(vsa_exec_input *in, int *busoff)
                 /* a second answer to the same SYNC: two controllers use joint j's ID */
                 if (G.can_rx_duplicate++ == 0)
                     event("joint %u: two feedback frames for SYNC %u (a duplicated node on the bus?)", j + 1, fb.seq_echo);
-                G.dup_now |= 1;
+                G.dup_now |= 1u;
                 break;
             }
             if (vsa_proto_seq_age(G.seq, fb.seq_echo) > FRESH_MAX_AGE || !G.cmd_tick) {
@@ -370,7 +371,7 @@ static void can_receive(vsa_exec_input *in, int *busoff)
                 else G.meas[c] = vsa_proto_unwrap_near(fb.pos[k], G.meas[c]);
             }
             /* (with a duplicated node the two controllers' states alternate: not an event each time) */
-            if (fb.state != G.joint_state[j] && G.have_fb[j] && !G.dup_hist && !G.dup_now)
+            if (fb.state != G.joint_state[j] && G.have_fb[j] && !G.dup_hist[0] && !G.dup_hist[1] && !G.dup_now)
                 event("joint %u: %s -> %s (faults 0x%02x)", j + 1,
                       (const char *[]){"BOOT", "DISABLED", "ENABLED", "FAULT"}[G.joint_state[j] & 3],
                       (const char *[]){"BOOT", "DISABLED", "ENABLED", "FAULT"}[fb.state & 3], fb.faults);
@@ -392,7 +393,7 @@ static void can_receive(vsa_exec_input *in, int *busoff)
         case VSA_PROTO_KIND_CMD:
             /* another node commands this bus: a duplicated executor */
             if (G.can_rx_foreign++ == 0) event("another node sends SYNC/CMD frames (ID 0x%03x) on this bus", p.id);
-            G.dup_now |= 2;
+            G.dup_now |= 2u;
             break;
         default:
             G.can_rx_foreign++;
@@ -424,9 +425,7 @@ static void send_commands(void)
     can_send(&p);
     G.seq = y.seq;
     if (G.can_tx_fail == fails && G.tx_fail_run) G.tx_fail_run = 0;
-    G.dup_hist = (uint16_t)((G.dup_hist << 1) | (G.dup_now ? 1u : 0u));
-    if (G.dup_now) G.dup_kinds |= G.dup_now;
-    else if (!G.dup_hist) G.dup_kinds = 0;
+    for (unsigned k = 0; k < 2; ++k) G.dup_hist[k] = (uint16_t)((G.dup_hist[k] << 1) | ((G.dup_now >> k) & 1u));
     G.dup_now = 0;
     G.cmd_tick = G.tick;
     G.req_bits = bits;
@@ -564,28 +563,25 @@ static void tick(int do_io, uint32_t extra_req, uint64_t extra_period_ns)
     if (busoff && !(G.rt_faults & RT_FAULT_CAN_BUS)) {
         G.rt_faults |= RT_FAULT_CAN_BUS;
         event("CAN bus-off reported: hold at tick %llu", (unsigned long long)G.tick);
-        in.requests |= VSA_REQ_HOLD;
     }
     if (G.tx_fail_run >= TX_FAIL_HOLD_PERIODS * 4 && !(G.rt_faults & RT_FAULT_CAN_BUS)) {
         G.rt_faults |= RT_FAULT_CAN_BUS;
         event("CAN transmission failing (%u frames in a row since tick %llu: %s): hold at tick %llu", G.tx_fail_run,
               (unsigned long long)G.tx_fail_since, G.tx_last_err == ENOBUFS ? "ENOBUFS, TX queue full" : strerror(G.tx_last_err),
               (unsigned long long)G.tick);
-        in.requests |= VSA_REQ_HOLD;
     }
-    unsigned dups = (unsigned)__builtin_popcount(G.dup_hist) + (G.dup_now ? 1u : 0u);
+    unsigned dups = (unsigned)__builtin_popcount((unsigned)(G.dup_hist[0] | G.dup_hist[1])) + (G.dup_now ? 1u : 0u);
     if (dups >= DUP_HOLD_PERIODS && !(G.rt_faults & RT_FAULT_DUPLICATE_NODE)) {
         G.rt_faults |= RT_FAULT_DUPLICATE_NODE;
-        int kinds = G.dup_kinds | G.dup_now;
+        unsigned kinds = (G.dup_hist[0] || (G.dup_now & 1u) ? 1u : 0u) | (G.dup_hist[1] || (G.dup_now & 2u) ? 2u : 0u);
         event("duplicated node: %s in %u of the last 16 command periods: hold at tick %llu",
               kinds == 1 ? "a joint answered twice per SYNC" : kinds == 2 ? "SYNC/CMD frames of another executor"
                                                                    : "joints answered twice and another executor sent",
               dups, (unsigned long long)G.tick);
-        in.requests |= VSA_REQ_HOLD;
     }
-    /* The runtime's own faults hold until a RESUME clears them: a HOLD refused
-     * where there is nothing to hold yet (WAIT_FEEDBACK) is asked again, so the
-     * core holds on its first active tick instead of running on. */
+    /* The runtime's own faults (above) hold until a RESUME clears them: asked for
+     * on every tick until the core holds, so one refused where there is nothing to
+     * hold yet (WAIT_FEEDBACK) holds on the core's first active tick. */
     if ((G.rt_faults & (RT_FAULT_CAN_BUS | RT_FAULT_DUPLICATE_NODE)) && G.ex.mode != VSA_MODE_HOLD)
         in.requests |= VSA_REQ_HOLD;
     in.requests |= extra_req;
