@@ -22,9 +22,9 @@ $(BIN)/vsaplan: planner/cli/vsaplan.cpp $(PLANNER_LIB) $(VSAHOST_LIB) $(VSACORE_
 	@mkdir -p $(@D)
 	$(CXX) $(CXXFLAGS) $(PLANNER_INC) $< $(PLANNER_LIB) $(PLANNER_LIBS) -o $@
 
-$(PLANNER_TEST_BIN): $(PLANNER_TEST_SRC) $(PLANNER_LIB) $(VSAHOST_LIB) $(VSACORE_LIB)
+$(PLANNER_TEST_BIN): $(PLANNER_TEST_SRC) $(wildcard planner/test/*.hpp) $(PLANNER_LIB) $(VSAHOST_LIB) $(VSACORE_LIB)
 	@mkdir -p $(@D)
-	$(CXX) $(CXXFLAGS) $(PLANNER_INC) $(PLANNER_TEST_SRC) $(PLANNER_LIB) $(PLANNER_LIBS) $(GTEST_LIBS) -o $@
+	$(CXX) $(CXXFLAGS) $(PLANNER_INC) -Iplanner/test $(PLANNER_TEST_SRC) $(PLANNER_LIB) $(PLANNER_LIBS) $(GTEST_LIBS) -o $@
 
 .PHONY: planner-test
 planner-test: $(PLANNER_TEST_BIN)

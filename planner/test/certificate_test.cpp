@@ -11,15 +11,12 @@
 #include "vsaplan/certificate.hpp"
 #include "vsaplan/self_motion.hpp"
 
+#include "test_tasks.hpp"
+
 using namespace vsaplan;
+using vsaplan::test::crank;
 
 namespace {
-
-Task crank(double gamma) {
-  CrankTask c;
-  c.gamma = gamma;
-  return Task::crank(c);
-}
 
 CertificateOptions coarse(int nt = 50) {
   CertificateOptions o;

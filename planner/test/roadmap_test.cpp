@@ -9,15 +9,12 @@
 #include "vsaplan/boundary_tracker.hpp"
 #include "vsaplan/roadmap.hpp"
 
+#include "test_tasks.hpp"
+
 using namespace vsaplan;
+using vsaplan::test::crank;
 
 namespace {
-Task crank(double gamma, double radius = 0.2) {
-  CrankTask c;
-  c.gamma = gamma;
-  c.radius = radius;
-  return Task::crank(c);
-}
 
 struct Built {
   Analysis a;

@@ -8,15 +8,10 @@
 
 #include "vsaplan/analysis.hpp"
 
-using namespace vsaplan;
+#include "test_tasks.hpp"
 
-namespace {
-Task crank(double gamma) {
-  CrankTask c;
-  c.gamma = gamma;
-  return Task::crank(c);
-}
-}  // namespace
+using namespace vsaplan;
+using vsaplan::test::crank;
 
 TEST(TwistAlignment, RootsMatchDenseSampling) {
   Robot r;
