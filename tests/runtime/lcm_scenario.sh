@@ -14,6 +14,11 @@ step() {  # step NAME CMD...
     echo "${n}_rc=$?" >> "$OUT/steps.env"
 }
 C="$RTCTL --lcm $LCM --name rt1 --timeout 15"
+# the joints' margins against this shared machine's stalls, as in test_runtime_loop.py:
+# SYNC timeout 400 ms (10 periods at 25 Hz), following-error limit 1 rad (default 0.3;
+# a stalled loop catches up its ticks and the command jumps ahead: CI once saw
+# joints 1 and 3 fault on it just before scenario B's fault flag)
+FW_MARGINS="--cmd-rate 25 --follow-limit 1.0"
 lcm-logger -q -f --lcm-url="$LCM" "$OUT/lcm.log" > "$OUT/logger.txt" 2>&1 &
 LOGGER=$!
 sleep 0.3
@@ -23,7 +28,7 @@ sleep 0.3
 DUMP=$!
 # margins against this shared VM's stalls (see test_runtime_loop.py): SYNC timeout 400 ms,
 # executor watchdog 400 ms
-"$BIN/vsafw" --cmd-rate 25 --can loop:lcmA --duration 60 > "$OUT/fwA.txt" 2>&1 &
+"$BIN/vsafw" $FW_MARGINS --can loop:lcmA --duration 60 > "$OUT/fwA.txt" 2>&1 &
 FW=$!
 sleep 0.2
 "$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmA --lcm "$LCM" --name rt1 --watchdog-ms 400 --period 0.5 > "$OUT/execA.txt" 2> "$OUT/execA.err" &
@@ -52,7 +57,7 @@ kill -TERM $FW; wait $FW
 kill -TERM $DUMP; wait $DUMP
 
 # B: a joint fault (flag for 1 s) -> HOLD; resume resets the controller and runs again
-"$BIN/vsafw" --cmd-rate 25 --can loop:lcmB --duration 60 --fault-flag 2:2.5:1 > "$OUT/fwB.txt" 2>&1 &
+"$BIN/vsafw" $FW_MARGINS --can loop:lcmB --duration 60 --fault-flag 2:2.5:1 > "$OUT/fwB.txt" 2>&1 &
 FW=$!
 sleep 0.2
 "$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmB --lcm "$LCM" --name rt1 --watchdog-ms 400 --period 0.5 > "$OUT/execB.txt" 2> "$OUT/execB.err" &
@@ -66,7 +71,7 @@ kill -TERM $EX; wait $EX; echo "execB_exit=$?" >> "$OUT/steps.env"
 kill -TERM $FW; wait $FW
 
 # D: --wait-start: READY until an LCM start arrives
-"$BIN/vsafw" --cmd-rate 25 --can loop:lcmD --duration 60 > "$OUT/fwD.txt" 2>&1 &
+"$BIN/vsafw" $FW_MARGINS --can loop:lcmD --duration 60 > "$OUT/fwD.txt" 2>&1 &
 FW=$!
 sleep 0.2
 "$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmD --lcm "$LCM" --name rt1 --watchdog-ms 400 --period 0.5 --wait-start \
