@@ -5,7 +5,7 @@ VSAFW := $(BIN)/vsafw
 
 $(OBJ)/fw/vsafw.o: firmware_sim/vsafw.c $(RT_CAN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -pthread -c $< -o $@
+	$(CC) $(CFLAGS) $(CAN_INC) -pthread -c $< -o $@
 
 $(VSAFW): $(OBJ)/fw/vsafw.o $(RT_CAN_LIB)
 	@mkdir -p $(dir $@)

@@ -11,8 +11,8 @@
  * See firmware_sim/README.md for the options and the summary line.
  */
 #include "../executor/core/protocol.h"
-#include "../executor/linux/can_transport.h"
-#include "../executor/linux/frame_conv.h"
+#include "can_transport.h"
+#include "frame_conv.h"
 
 #include <errno.h>
 #include <getopt.h>

@@ -1,26 +1,14 @@
-# executor/linux: the Linux runtime vsaexec, the CAN transports, and vsacan.
-# The protocol encoder (executor/core/protocol.c) is compiled here into our own
-# objects as well; the core library builds its own copy.
+# executor/linux: the Linux runtime vsaexec and vsacan (the CAN transports they
+# use are in executor/can, executor/can/build.mk).
 
 RT_OBJ      := $(OBJ)/rt
-RT_CAN_SRC  := executor/core/protocol.c executor/linux/can_transport.c \
-               executor/linux/can_socketcan.c executor/linux/can_loop.c
-RT_CAN_HDRS := executor/core/protocol.h executor/linux/can_transport.h executor/linux/frame_conv.h
-RT_CAN_OBJ  := $(patsubst %.c,$(RT_OBJ)/%.o,$(notdir $(RT_CAN_SRC)))
-RT_CAN_LIB  := $(BUILD)/lib/libvsacan.a
+RT_CAN_HDRS := $(CAN_HDRS)
+RT_CAN_LIB  := $(CAN_LIB)
 VSACAN      := $(BIN)/vsacan
-
-$(RT_OBJ)/protocol.o: executor/core/protocol.c executor/core/protocol.h
-	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -c $< -o $@
 
 $(RT_OBJ)/%.o: executor/linux/%.c $(RT_CAN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -c $< -o $@
-
-$(RT_CAN_LIB): $(RT_CAN_OBJ)
-	@mkdir -p $(dir $@)
-	$(AR) rcs $@ $^
+	$(CC) $(CFLAGS) $(CAN_INC) -c $< -o $@
 
 $(VSACAN): $(RT_OBJ)/vsacan.o $(RT_CAN_LIB)
 	@mkdir -p $(dir $@)
@@ -43,7 +31,7 @@ RT_EXEC_OBJ  := $(patsubst executor/linux/%.c,$(RT_OBJ)/exec/%.o,$(RT_EXEC_SRC))
 ifneq ($(VSACORE_LIB),)
 $(RT_OBJ)/exec/%.o: executor/linux/%.c $(RT_EXEC_HDRS) $(RT_LCMGEN_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -pthread $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -c $< -o $@
+	$(CC) $(CFLAGS) -pthread $(CAN_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -c $< -o $@
 
 $(VSAEXEC): $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(VSACORE_LIB) $(RT_LCMTYPES_LIB)
 	@mkdir -p $(dir $@)

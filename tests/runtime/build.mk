@@ -25,10 +25,8 @@ RT_TEST_DEPS += $(RT_TEST_OBJ)/rtctl $(RT_TEST_OBJ)/alloc_count.so $(BIN)/vsafw 
 
 # Sanitizer builds of the runtime for the tests: ASan+UBSan (build/asan/bin) and
 # ThreadSanitizer (build/tsan/bin), from the same sources (core included).
-RT_SAN_C     := $(RT_EXEC_SRC) executor/linux/can_transport.c executor/linux/can_socketcan.c \
-                executor/linux/can_loop.c $(sort $(wildcard executor/core/*.c))
-RT_SAN_FW    := firmware_sim/vsafw.c executor/linux/can_transport.c executor/linux/can_socketcan.c \
-                executor/linux/can_loop.c executor/core/protocol.c
+RT_SAN_C     := $(RT_EXEC_SRC) $(filter-out executor/core/%,$(CAN_SRC)) $(sort $(wildcard executor/core/*.c))
+RT_SAN_FW    := firmware_sim/vsafw.c $(CAN_SRC)
 RT_TSANFLAGS := -fsanitize=thread -fno-omit-frame-pointer -O1 -g
 RT_LCMGEN_C  := $(patsubst lcmtypes/%.lcm,$(BUILD)/lcmgen/c/vsa_%.c,$(sort $(wildcard lcmtypes/*.lcm)))
 RT_SAN_HDRS  := $(RT_EXEC_HDRS) $(wildcard executor/core/*.h)
@@ -42,18 +40,18 @@ $(BUILD)/%/obj/rt_lcmgen.o: $(RT_LCMGEN_STAMP)
 
 $(ASAN)/bin/vsaexec: $(RT_SAN_C) $(RT_SAN_HDRS) $(ASAN)/obj/rt_lcmgen.o
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
+	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(CAN_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
 	  $(ASAN)/obj/rt_lcmgen.o $(LCM_LIBS)
 $(BUILD)/tsan/bin/vsaexec: $(RT_SAN_C) $(RT_SAN_HDRS) $(BUILD)/tsan/obj/rt_lcmgen.o
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(RT_TSANFLAGS) -pthread $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
+	$(CC) $(CFLAGS) $(RT_TSANFLAGS) -pthread $(CAN_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
 	  $(BUILD)/tsan/obj/rt_lcmgen.o $(LCM_LIBS)
 $(ASAN)/bin/vsafw: $(RT_SAN_FW) $(RT_SAN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(SANFLAGS) -pthread -o $@ $(RT_SAN_FW)
+	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(CAN_INC) -o $@ $(RT_SAN_FW)
 $(ASAN)/bin/vsacan: executor/linux/vsacan.c $(RT_SAN_FW) $(RT_SAN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(SANFLAGS) -o $@ executor/linux/vsacan.c $(filter-out firmware_sim/vsafw.c,$(RT_SAN_FW))
+	$(CC) $(CFLAGS) $(SANFLAGS) $(CAN_INC) -o $@ executor/linux/vsacan.c $(filter-out firmware_sim/vsafw.c,$(RT_SAN_FW))
 ifneq ($(VSACORE_LIB),)
 RT_TEST_DEPS += $(ASAN)/bin/vsaexec $(ASAN)/bin/vsafw $(ASAN)/bin/vsacan $(BUILD)/tsan/bin/vsaexec
 endif
@@ -74,7 +72,7 @@ BENCH_TARGETS += bench-runtime
 # (RT_FUZZ_SMOKE_SECONDS, default 20), a long one in `make fuzz` (FUZZ_SECONDS, default 600).
 RT_FUZZ      := $(BUILD)/fuzz/protocol/fuzz_protocol
 RT_FUZZ_SMOKE_SECONDS ?= 20
-$(RT_FUZZ): tests/runtime/fuzz_protocol.c executor/core/protocol.c executor/core/protocol.h executor/linux/frame_conv.h
+$(RT_FUZZ): tests/runtime/fuzz_protocol.c executor/core/protocol.c executor/core/protocol.h executor/can/frame_conv.h
 	@mkdir -p $(dir $@)
 	clang -std=c11 -g -O1 -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
 	  -o $@ tests/runtime/fuzz_protocol.c executor/core/protocol.c

@@ -65,7 +65,7 @@ _FRAME = struct.Struct("<IB3x8s")   # Linux struct can_frame, 16 bytes
 
 
 class LoopNode:
-    """A node on the user-space loopback bus loop:NAME (executor/linux/can_loop.c),
+    """A node on the user-space loopback bus loop:NAME (executor/can/can_loop.c),
     speaking the same datagrams (one struct can_frame each) from Python."""
 
     SLOTS = 16

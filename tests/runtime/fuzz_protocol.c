@@ -11,7 +11,7 @@
 #include <string.h>
 
 #include "../../executor/core/protocol.h"
-#include "../../executor/linux/frame_conv.h"
+#include "../../executor/can/frame_conv.h"
 
 #define CHECK(c) do { if (!(c)) abort(); } while (0)
 

@@ -1,4 +1,4 @@
-"""The user-space loopback CAN transport (executor/linux/can_loop.c) and vsacan:
+"""The user-space loopback CAN transport (executor/can/can_loop.c) and vsacan:
 every other node receives each frame, the sender does not, error frames pass,
 and the frame format is Linux's struct can_frame. Spec: SYSTEM.md "Virtual CAN
 loopback" (user-space loopback for fast unit tests)."""
