@@ -21,17 +21,20 @@ VSAEXEC      := $(BIN)/vsaexec
 RT_LCMGEN_DIR   := $(BUILD)/lcmgen/c
 RT_LCMGEN_STAMP := $(BUILD)/lcmgen/.c.stamp
 RT_LCMTYPES_LIB := $(BUILD)/lib/libvsalcm.a
-RT_EXEC_SRC  := executor/linux/vsaexec.c executor/linux/lcm_bridge.c executor/linux/control_msg.c \
-                executor/linux/table_store.c
-RT_EXEC_HDRS := $(RT_CAN_HDRS) executor/linux/runtime.h executor/linux/rt_mailbox.h executor/linux/lcm_bridge.h \
-                executor/linux/control_msg.h \
+RT_EXEC_SRC  := executor/linux/vsaexec.c executor/linux/options.c executor/linux/loop.c executor/linux/can_io.c \
+                executor/linux/stats.c executor/linux/events.c executor/linux/lcm_bridge.c \
+                executor/linux/control_msg.c executor/linux/table_store.c $(CLI_DIR)/cli_args.c
+RT_EXEC_HDRS := $(RT_CAN_HDRS) $(CLI_HDRS) $(wildcard executor/linux/*.h) \
                 $(wildcard executor/core/vsa_*.h)
-RT_EXEC_OBJ  := $(patsubst executor/linux/%.c,$(RT_OBJ)/exec/%.o,$(RT_EXEC_SRC))
+RT_EXEC_OBJ  := $(patsubst %.c,$(RT_OBJ)/exec/%.o,$(notdir $(RT_EXEC_SRC)))
 
 ifneq ($(VSACORE_LIB),)
 $(RT_OBJ)/exec/%.o: executor/linux/%.c $(RT_EXEC_HDRS) $(RT_LCMGEN_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -pthread $(CAN_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -c $< -o $@
+	$(CC) $(CFLAGS) -pthread $(CAN_INC) $(CLI_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -c $< -o $@
+$(RT_OBJ)/exec/cli_args.o: $(CLI_DIR)/cli_args.c $(CLI_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -c $< -o $@
 
 $(VSAEXEC): $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(VSACORE_LIB) $(RT_LCMTYPES_LIB)
 	@mkdir -p $(dir $@)

@@ -40,11 +40,11 @@ $(BUILD)/%/obj/rt_lcmgen.o: $(RT_LCMGEN_STAMP)
 
 $(ASAN)/bin/vsaexec: $(RT_SAN_C) $(RT_SAN_HDRS) $(ASAN)/obj/rt_lcmgen.o
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(CAN_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
+	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(CAN_INC) $(CLI_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
 	  $(ASAN)/obj/rt_lcmgen.o $(LCM_LIBS)
 $(BUILD)/tsan/bin/vsaexec: $(RT_SAN_C) $(RT_SAN_HDRS) $(BUILD)/tsan/obj/rt_lcmgen.o
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(RT_TSANFLAGS) -pthread $(CAN_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
+	$(CC) $(CFLAGS) $(RT_TSANFLAGS) -pthread $(CAN_INC) $(CLI_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
 	  $(BUILD)/tsan/obj/rt_lcmgen.o $(LCM_LIBS)
 $(ASAN)/bin/vsafw: $(RT_SAN_FW) $(RT_SAN_HDRS)
 	@mkdir -p $(dir $@)

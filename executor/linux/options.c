@@ -1,0 +1,125 @@
+/* options.c -- vsaexec's command line; see options.h. */
+#include "options.h"
+
+#include <getopt.h>
+#include <string.h>
+
+#include "../core/protocol.h"
+#include "cli_args.h"
+
+void vx_options_usage(FILE *o)
+{
+    fprintf(o,
+"usage: vsaexec --table FILE --can SPEC [options]\n"
+"Plays a lookup table (executor/TABLE_FORMAT.md) over CAN to the three joint\n"
+"controllers (executor/protocol/PROTOCOL.md), monitored and controlled over LCM.\n"
+"  --table FILE        the table to run (validated first; nothing runs if it is bad)\n"
+"  --can SPEC          SocketCAN interface (can0, vcan0) or user-space loopback loop:NAME\n"
+"  --rate HZ           loop rate (default 1000)\n"
+"  --cmd-rate HZ       CAN command/feedback rate, divides --rate (default 500)\n"
+"  --period S          cycle period in seconds (default 2)\n"
+"  --vmax V[,V..]      actuator speed limits, rad/s, one or six values (default 10)\n"
+"  --watchdog-ms MS    feedback age that leads to a hold (default 50)\n"
+"  --tracking-limit E  hold when |measured - commanded| > E rad (default 0 = off)\n"
+"  --meas-margin E     hold when a joint reports a position more than E rad beyond\n"
+"                      the table's limits (default 0.05; winding channels exempt)\n"
+"  --lcm URL           LCM URL (default udpm://239.255.76.67:7667?ttl=0; 'none': no LCM)\n"
+"  --name NAME         executor name and LCM channel prefix (default vsa0)\n"
+"  --state-rate HZ     LCM state publishing rate (default 50)\n"
+"  --wait-start        do not start on launch; wait for an LCM start command\n"
+"  --cycles N          bounded run: stop at the boundary after N cycles, then exit\n"
+"  --duration S        bounded run: exit after S seconds\n"
+"  --no-rt             do not ask for SCHED_FIFO and mlockall\n"
+"  --prio N            SCHED_FIFO priority (default 80)\n"
+"  --bus-load          print the protocol's worst-case bus load and exit\n"
+"  --quiet             no event messages on stderr\n"
+"examples:\n"
+"  vsaexec --table table.bin --can vcan0 --period 1.5\n"
+"  vsaexec --table table.bin --can loop:bus0 --lcm none --cycles 3\n"
+"  vsaexec --table t.bin --can vcan0 --name left --lcm 'udpm://239.255.76.67:7667?ttl=0'\n"
+"On exit prints one line 'vsaexec: summary key=value ...' on stdout (README.md).\n"
+"exit status: 0 ok; 1 runtime error (CAN/LCM); 2 usage; 3 table refused;\n"
+"             4 start refused (period too short, position outside limits); 5 ended in HOLD/fault\n");
+}
+
+static void defaults(vx_options *o)
+{
+    memset(o, 0, sizeof *o);
+    o->rate_hz = 1000;
+    o->cmd_hz = VSA_PROTO_DEFAULT_CMD_HZ;
+    o->period_s = 2.0;
+    o->state_rate = 50;
+    o->lcm_url = "udpm://239.255.76.67:7667?ttl=0";
+    o->name = "vsa0";
+    o->watchdog_ms = 50;
+    o->duration_s = -1;
+    o->cycles = -1;
+    o->rt = 1;
+    o->prio = 80;
+    o->meas_margin = 0.05;
+    for (int c = 0; c < 6; ++c) o->vmax[c] = 10.0;
+}
+
+int vx_options_parse(vx_options *o, int argc, char **argv)
+{
+    defaults(o);
+    enum { O_TABLE = 1, O_CAN, O_RATE, O_CMDRATE, O_PERIOD, O_VMAX, O_WD, O_TRACK, O_LCM, O_NAME, O_SRATE,
+           O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_MARGIN, O_HELP };
+    static const struct option lo[] = {
+        {"table", 1, 0, O_TABLE}, {"can", 1, 0, O_CAN}, {"rate", 1, 0, O_RATE}, {"cmd-rate", 1, 0, O_CMDRATE},
+        {"period", 1, 0, O_PERIOD}, {"vmax", 1, 0, O_VMAX}, {"watchdog-ms", 1, 0, O_WD},
+        {"tracking-limit", 1, 0, O_TRACK}, {"lcm", 1, 0, O_LCM}, {"name", 1, 0, O_NAME},
+        {"state-rate", 1, 0, O_SRATE}, {"wait-start", 0, 0, O_WAIT}, {"cycles", 1, 0, O_CYCLES},
+        {"duration", 1, 0, O_DUR}, {"no-rt", 0, 0, O_NORT}, {"prio", 1, 0, O_PRIO}, {"bus-load", 0, 0, O_BUS},
+        {"quiet", 0, 0, O_QUIET}, {"meas-margin", 1, 0, O_MARGIN}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
+    int opt;
+    optind = 1;
+    while ((opt = getopt_long(argc, argv, "h", lo, NULL)) != -1) {
+        unsigned long u;
+        switch (opt) {
+        case O_TABLE: o->table = optarg; break;
+        case O_CAN: o->can = optarg; break;
+        case O_RATE: if (cli_ulong(optarg, 1, 1000000, &u)) goto bad; o->rate_hz = (unsigned)u; break;
+        case O_CMDRATE: if (cli_ulong(optarg, 1, 1000000, &u)) goto bad; o->cmd_hz = (unsigned)u; break;
+        case O_PERIOD: if (cli_double(optarg, &o->period_s) || !(o->period_s > 0) || o->period_s > 1e6) goto bad; break;
+        case O_VMAX: {
+            double v[6];
+            int n = cli_double_list(optarg, v, 6);
+            if (n != 1 && n != 6) goto bad;
+            for (int c = 0; c < n; ++c)
+                if (!(v[c] > 0) || v[c] > 1e6) goto bad;
+            for (int c = 0; c < 6; ++c) o->vmax[c] = v[n == 1 ? 0 : c];
+            break;
+        }
+        case O_WD: if (cli_double(optarg, &o->watchdog_ms) || !(o->watchdog_ms > 0)) goto bad; break;
+        case O_TRACK: if (cli_double(optarg, &o->tracking_limit) || o->tracking_limit < 0) goto bad; break;
+        case O_MARGIN: if (cli_double(optarg, &o->meas_margin) || o->meas_margin < 0) goto bad; break;
+        case O_LCM: o->lcm_url = optarg; break;
+        case O_NAME: o->name = optarg; break;
+        case O_SRATE: if (cli_double(optarg, &o->state_rate) || !(o->state_rate > 0) || o->state_rate > 1000) goto bad; break;
+        case O_WAIT: o->wait_start = 1; break;
+        case O_CYCLES: if (cli_ulong(optarg, 1, 1000000, &u)) goto bad; o->cycles = (long)u; break;
+        case O_DUR: if (cli_double(optarg, &o->duration_s) || o->duration_s < 0) goto bad; break;
+        case O_NORT: o->rt = 0; break;
+        case O_PRIO: if (cli_ulong(optarg, 1, 99, &u)) goto bad; o->prio = (int)u; break;
+        case O_BUS: o->bus_load_only = 1; break;
+        case O_QUIET: o->quiet = 1; break;
+        case O_HELP: case 'h': vx_options_usage(stdout); return VX_OPTIONS_EXIT_OK;
+        default: goto bad;
+        }
+        continue;
+    bad:
+        fprintf(stderr, "vsaexec: bad option or value%s%s\n", optarg ? ": " : "", optarg ? optarg : "");
+        vx_options_usage(stderr);
+        return VX_OPTIONS_USAGE;
+    }
+    if (optind != argc) {
+        fprintf(stderr, "vsaexec: unexpected argument '%s'\n", argv[optind]);
+        return VX_OPTIONS_USAGE;
+    }
+    if (o->rate_hz % o->cmd_hz || o->cmd_hz > o->rate_hz) {
+        fprintf(stderr, "vsaexec: --cmd-rate %u must divide --rate %u\n", o->cmd_hz, o->rate_hz);
+        return VX_OPTIONS_USAGE;
+    }
+    return VX_OPTIONS_RUN;
+}

@@ -1,0 +1,28 @@
+/*
+ * options.h -- vsaexec's command line: the options, their defaults, --help.
+ */
+#ifndef VSAEXEC_OPTIONS_H
+#define VSAEXEC_OPTIONS_H
+
+#include <stdio.h>
+
+typedef struct {
+    const char *table, *can, *lcm_url, *name;
+    unsigned rate_hz, cmd_hz;
+    double period_s, state_rate, vmax[6], watchdog_ms, tracking_limit, meas_margin, duration_s;
+    long cycles;                 /* -1: unbounded */
+    int wait_start, rt, prio, bus_load_only, quiet;
+} vx_options;
+
+/* Outcome of vx_options_parse. */
+enum { VX_OPTIONS_RUN = 0, VX_OPTIONS_EXIT_OK, VX_OPTIONS_USAGE };
+
+/* Fill *o with the defaults, then parse argv. Returns VX_OPTIONS_RUN when the
+ * program should go on, VX_OPTIONS_EXIT_OK after --help (printed on stdout), or
+ * VX_OPTIONS_USAGE after a message naming the bad option (usage on stderr). */
+int vx_options_parse(vx_options *o, int argc, char **argv);
+
+/* Print the usage text with examples and exit codes. */
+void vx_options_usage(FILE *f);
+
+#endif

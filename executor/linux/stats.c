@@ -1,0 +1,143 @@
+/* stats.c -- timing statistics, the LCM state snapshot and the exit summary; see stats.h. */
+#include "stats.h"
+
+#include <string.h>
+#include <time.h>
+
+#include "../core/protocol.h"
+#include "vsaexec_ctx.h"
+
+void vx_hist_add(uint32_t *h, uint64_t *n, int64_t *mx, int64_t v_ns)
+{
+    if (v_ns < 0) v_ns = -v_ns;
+    int64_t us = v_ns / 1000;
+    h[us > VX_HIST_US ? VX_HIST_US : us]++;
+    (*n)++;
+    if (v_ns > *mx) *mx = v_ns;
+}
+
+double vx_hist_pct(const uint32_t *h, uint64_t n, double p)
+{
+    if (!n) return 0;
+    uint64_t want = (uint64_t)(p * (double)n + 0.999999), acc = 0;
+    if (want < 1) want = 1;
+    for (int i = 0; i <= VX_HIST_US; ++i) {
+        acc += h[i];
+        if (acc >= want) return (double)i;
+    }
+    return VX_HIST_US;
+}
+
+static int8_t pub_mode(uint8_t core_mode)
+{
+    switch (core_mode) {
+    case VSA_MODE_IDLE: return RT_MODE_READY;
+    case VSA_MODE_WAIT_FEEDBACK: return RT_MODE_WAIT_FEEDBACK;
+    case VSA_MODE_RAMP: return RT_MODE_RAMP_IN;
+    case VSA_MODE_RUN: return RT_MODE_RUN;
+    case VSA_MODE_STOPPING: return RT_MODE_STOPPING;
+    case VSA_MODE_STOPPED: return RT_MODE_STOPPED;
+    case VSA_MODE_HOLD: return RT_MODE_HOLD;
+    default: return RT_MODE_FAULT;
+    }
+}
+
+/* The published fault bits (lcmtypes/exec_state_t.lcm FAULT_*) of the core's and the runtime's faults. */
+static int32_t pub_faults(const vsaexec *x, uint32_t core)
+{
+    int32_t f = (int32_t)x->rt_faults;
+    if (core & VSA_FAULT_WATCHDOG) f |= RT_FAULT_FEEDBACK_TIMEOUT;
+    if (core & VSA_FAULT_JOINT) f |= RT_FAULT_JOINT_FAULT;
+    if (core & VSA_FAULT_BAD_INPUT) f |= RT_FAULT_BAD_FEEDBACK;
+    if (core & (VSA_FAULT_POS_LIMIT | VSA_FAULT_SPEED_LIMIT)) f |= RT_FAULT_LIMIT;
+    if (core & VSA_FAULT_TRACKING) f |= RT_FAULT_TRACKING;
+    if ((core & VSA_FAULT_HOLD_REQUEST) && x->operator_hold) f |= RT_FAULT_HOLD_REQUEST;
+    if (core & VSA_FAULT_MEAS_RANGE) f |= RT_FAULT_FEEDBACK_RANGE;
+    return f;
+}
+
+void vx_snapshot(vsaexec *x)
+{
+    rt_snapshot *s = rt_snap_buf_back(&x->snap);
+    const vsa_exec_output *o = &x->out;
+    const vx_can_io *io = &x->io;
+    struct timespec t;
+    clock_gettime(CLOCK_REALTIME, &t);
+    s->utime = ((int64_t)t.tv_sec * 1000000000LL + t.tv_nsec) / 1000;
+    s->tick = x->tick;
+    s->rate_hz = (int32_t)x->o.rate_hz;
+    s->mode = x->run_started ? pub_mode(o->mode) : RT_MODE_INIT;
+    s->phase = o->phase;
+    s->cycle = o->cycles;
+    s->period_s = o->rate > 0 ? 1.0 / o->rate : 0.0;
+    s->period_target_s = (double)x->ex.run_period_ns * 1e-9;
+    memcpy(s->cmd_pos, o->pos, sizeof s->cmd_pos);
+    memcpy(s->cmd_vel, o->vel, sizeof s->cmd_vel);
+    memcpy(s->meas_pos, io->meas, sizeof s->meas_pos);
+    for (int c = 0; c < 6; ++c) s->track_err[c] = io->meas[c] - o->pos[c];
+    s->max_abs_track_err = x->max_abs_track_err;
+    s->overruns = x->st.overruns;
+    s->max_late_us = (int32_t)(x->st.late_max_ns / 1000);
+    s->fault_bits = pub_faults(x, o->faults);
+    for (int j = 0; j < 3; ++j) {
+        s->joint_state[j] = (int8_t)io->joint_state[j];
+        s->joint_faults[j] = io->joint_faults[j];
+        s->fb_tick[j] = io->fb_tick[j];
+        s->fb_seq[j] = io->fb_seq[j];
+    }
+    memcpy(s->fb_pos, io->fb_pos, sizeof s->fb_pos);
+    s->can_tx = io->tx;
+    s->can_tx_fail = io->tx_fail;
+    s->can_rx = io->rx;
+    s->can_rx_stale = io->rx_stale;
+    s->can_rx_bad = vx_can_io_rx_bad(io);
+    s->can_rx_foreign = io->rx_foreign;
+    s->can_err_frames = io->err_frames;
+    s->ctrl_accepted = x->ctrl_accepted;
+    s->ctrl_rejected = x->ctrl_rejected;
+    memcpy(s->last_event, x->ev.last, sizeof s->last_event);
+    s->last_event_ns = x->ev.last_ns;
+    s->table_crc = x->ex.table ? x->ex.table->crc : 0;
+    s->table_swaps = x->ex.diag.table_swaps;
+    s->table_swaps_refused = x->swaps_refused;
+    s->cmd_tick = io->cmd_tick;
+    s->seq = io->seq;
+    s->req_bits = io->req_bits;
+    memcpy(s->sent_pos, io->sent_pos, sizeof s->sent_pos);
+    memcpy(s->sent_vel, io->sent_vel, sizeof s->sent_vel);
+    rt_snap_buf_publish(&x->snap);
+}
+
+void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_reason, uint64_t bridge_rejected,
+                      uint64_t bridge_swaps_refused, int use_lcm)
+{
+    const vx_stats *st = &x->st;
+    const vx_can_io *io = &x->io;
+    char fnames[160];
+    int32_t pf = pub_faults(x, x->out.faults);
+    vsa_fault_names(x->out.faults, fnames, sizeof fnames);
+    fprintf(f,
+            "vsaexec: summary exit=%d end=%s mode=%s ticks=%llu cycles=%llu phase=%.6f overruns=%llu rebases=%llu "
+            "late_p50_us=%.0f late_p99_us=%.0f late_max_us=%.0f period_err_p50_us=%.0f period_err_p99_us=%.0f "
+            "period_err_max_us=%.0f cycles_equiv=%.4f max_track_err=%.6g faults=0x%x core_faults=%s can_tx=%llu "
+            "can_tx_fail=%llu can_rx=%llu rx_stale=%llu rx_bad=%llu rx_foreign=%llu rx_filtered=%llu rx_duplicate=%llu "
+            "err_frames=%llu ctrl_accepted=%llu ctrl_rejected=%llu swaps=%llu swaps_refused=%llu bus_load=%.4f "
+            "run_id=%lld\n",
+            exit_code, end_reason, vsa_mode_name(x->out.mode), (unsigned long long)x->tick,
+            (unsigned long long)x->out.cycles, x->out.phase, (unsigned long long)st->overruns,
+            (unsigned long long)st->rebases, vx_hist_pct(st->late_hist, st->late_n, 0.5),
+            vx_hist_pct(st->late_hist, st->late_n, 0.99), (double)st->late_max_ns / 1000,
+            vx_hist_pct(st->perr_hist, st->perr_n, 0.5), vx_hist_pct(st->perr_hist, st->perr_n, 0.99),
+            (double)st->perr_max_ns / 1000, (double)x->out.cycles + x->out.phase, x->max_abs_track_err, (unsigned)pf,
+            x->out.faults ? fnames : "none", (unsigned long long)io->tx, (unsigned long long)io->tx_fail,
+            (unsigned long long)io->rx, (unsigned long long)io->rx_stale, (unsigned long long)vx_can_io_rx_bad(io),
+            (unsigned long long)io->rx_foreign, (unsigned long long)io->can.rx_filtered,
+            (unsigned long long)io->rx_duplicate, (unsigned long long)io->err_frames,
+            (unsigned long long)x->ctrl_accepted,
+            (unsigned long long)(x->ctrl_rejected + (use_lcm ? bridge_rejected : 0)),
+            (unsigned long long)x->ex.diag.table_swaps,
+            (unsigned long long)(x->swaps_refused + (use_lcm ? bridge_swaps_refused : 0)),
+            vsa_proto_bus_load(x->o.cmd_hz, VSA_PROTO_DEFAULT_HB_HZ, VSA_PROTO_DEFAULT_BITRATE),
+            (long long)x->run_id);
+    fflush(f);
+}
