@@ -22,7 +22,7 @@ RT_LCMGEN_DIR   := $(BUILD)/lcmgen/c
 RT_LCMGEN_STAMP := $(BUILD)/lcmgen/.c.stamp
 RT_LCMTYPES_LIB := $(BUILD)/lib/libvsalcm.a
 RT_EXEC_SRC  := executor/linux/vsaexec.c executor/linux/options.c executor/linux/loop.c executor/linux/can_io.c \
-                executor/linux/stats.c executor/linux/events.c executor/linux/lcm_bridge.c \
+                executor/linux/stats.c executor/linux/events.c executor/linux/rt_setup.c executor/linux/lcm_bridge.c \
                 executor/linux/control_msg.c executor/linux/table_store.c $(CLI_DIR)/cli_args.c
 RT_EXEC_HDRS := $(RT_CAN_HDRS) $(CLI_HDRS) $(wildcard executor/linux/*.h) \
                 $(wildcard executor/core/vsa_*.h)

@@ -8,9 +8,6 @@
 
 #include "lcm_bridge.h"
 
-/* The printing thread needs little: a small stack keeps mlockall from pinning 8 MB. */
-#define VX_EVENTS_STACK (64 * 1024)
-
 void vx_events_init(vx_events *ev, int quiet)
 {
     memset(ev->last, 0, sizeof ev->last);
@@ -50,12 +47,7 @@ static void *log_thread(void *arg)
 
 int vx_events_start(vx_events *ev)
 {
-    pthread_attr_t a;
-    pthread_attr_init(&a);
-    pthread_attr_setstacksize(&a, VX_EVENTS_STACK);
-    int rc = pthread_create(&ev->thread, &a, log_thread, ev);
-    pthread_attr_destroy(&a);
-    return rc;
+    return pthread_create(&ev->thread, NULL, log_thread, ev);
 }
 
 void vx_events_stop(vx_events *ev)

@@ -30,7 +30,7 @@ typedef struct {
 
 /* Prepare the ring (before the loop starts). */
 void vx_events_init(vx_events *ev, int quiet);
-/* Start the printing thread (small stack). Returns 0 or an errno value. */
+/* Start the printing thread. Returns 0 or an errno value. */
 int vx_events_start(vx_events *ev);
 /* Print what is left and join the thread. */
 void vx_events_stop(vx_events *ev);

@@ -3,12 +3,9 @@
 #include "loop.h"
 
 #include <errno.h>
-#include <pthread.h>
-#include <sched.h>
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
-#include <sys/mman.h>
 #include <time.h>
 
 #include "../core/protocol.h"
@@ -46,23 +43,6 @@ static struct timespec ns_ts(int64_t n)
 {
     struct timespec t = {(time_t)(n / 1000000000LL), (long)(n % 1000000000LL)};
     return t;
-}
-
-void vx_setup_rt(vsaexec *x)
-{
-    if (!x->o.rt) return;
-    struct sched_param sp = {.sched_priority = x->o.prio};
-    int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
-    if (rc)
-        fprintf(stderr, "vsaexec: note: SCHED_FIFO priority %d not permitted (%s): running with normal "
-                        "scheduling, loop timing may suffer (run as root or with CAP_SYS_NICE, or --no-rt)\n",
-                x->o.prio, strerror(rc));
-    if (mlockall(MCL_CURRENT | MCL_FUTURE))
-        fprintf(stderr, "vsaexec: note: mlockall not permitted (%s): memory may be paged (raise RLIMIT_MEMLOCK "
-                        "or run as root, or --no-rt)\n", strerror(errno));
-    /* pre-fault the stack the loop may use */
-    volatile unsigned char stack[64 * 1024];
-    for (size_t i = 0; i < sizeof stack; i += 4096) stack[i] = 0;
 }
 
 /* ---------------------------------------------------------------- tables */

@@ -24,9 +24,6 @@ extern volatile int vsa_rt_in_loop;
 /* Install the SIGINT/SIGTERM handlers the loop reacts to (a controlled stop). */
 void vx_install_signals(void);
 
-/* Ask for SCHED_FIFO and locked memory when x->o.rt (failures are notes), pre-fault the stack. */
-void vx_setup_rt(vsaexec *x);
-
 /* Run the loop until the run ends; returns the exit code (EXIT_* of vsaexec.c's
  * usage text) and sets *end_reason to a static string naming why it ended. */
 int vx_loop_run(vsaexec *x, const char **end_reason);

@@ -29,8 +29,10 @@ void vx_options_usage(FILE *o)
 "  --wait-start        do not start on launch; wait for an LCM start command\n"
 "  --cycles N          bounded run: stop at the boundary after N cycles, then exit\n"
 "  --duration S        bounded run: exit after S seconds\n"
-"  --no-rt             do not ask for SCHED_FIFO and mlockall\n"
+"  --no-rt             run without real-time set-up (SCHED_FIFO, mlockall, CPU DMA\n"
+"                      latency); without --no-rt a failure of any of them is fatal\n"
 "  --prio N            SCHED_FIFO priority (default 80)\n"
+"  --cpu N             pin the loop thread to CPU N (default: not pinned)\n"
 "  --bus-load          print the protocol's worst-case bus load and exit\n"
 "  --quiet             no event messages on stderr\n"
 "examples:\n"
@@ -57,6 +59,7 @@ static void defaults(vx_options *o)
     o->rt = 1;
     o->prio = 80;
     o->meas_margin = 0.05;
+    o->cpu = -1;
     for (int c = 0; c < 6; ++c) o->vmax[c] = 10.0;
 }
 
@@ -64,14 +67,14 @@ int vx_options_parse(vx_options *o, int argc, char **argv)
 {
     defaults(o);
     enum { O_TABLE = 1, O_CAN, O_RATE, O_CMDRATE, O_PERIOD, O_VMAX, O_WD, O_TRACK, O_LCM, O_NAME, O_SRATE,
-           O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_MARGIN, O_HELP };
+           O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_MARGIN, O_CPU, O_HELP };
     static const struct option lo[] = {
         {"table", 1, 0, O_TABLE}, {"can", 1, 0, O_CAN}, {"rate", 1, 0, O_RATE}, {"cmd-rate", 1, 0, O_CMDRATE},
         {"period", 1, 0, O_PERIOD}, {"vmax", 1, 0, O_VMAX}, {"watchdog-ms", 1, 0, O_WD},
         {"tracking-limit", 1, 0, O_TRACK}, {"lcm", 1, 0, O_LCM}, {"name", 1, 0, O_NAME},
         {"state-rate", 1, 0, O_SRATE}, {"wait-start", 0, 0, O_WAIT}, {"cycles", 1, 0, O_CYCLES},
         {"duration", 1, 0, O_DUR}, {"no-rt", 0, 0, O_NORT}, {"prio", 1, 0, O_PRIO}, {"bus-load", 0, 0, O_BUS},
-        {"quiet", 0, 0, O_QUIET}, {"meas-margin", 1, 0, O_MARGIN}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
+        {"quiet", 0, 0, O_QUIET}, {"meas-margin", 1, 0, O_MARGIN}, {"cpu", 1, 0, O_CPU}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
     int opt;
     optind = 1;
     while ((opt = getopt_long(argc, argv, "h", lo, NULL)) != -1) {
@@ -102,6 +105,7 @@ int vx_options_parse(vx_options *o, int argc, char **argv)
         case O_DUR: if (cli_double(optarg, &o->duration_s) || o->duration_s < 0) goto bad; break;
         case O_NORT: o->rt = 0; break;
         case O_PRIO: if (cli_ulong(optarg, 1, 99, &u)) goto bad; o->prio = (int)u; break;
+        case O_CPU: if (cli_ulong(optarg, 0, 1023, &u)) goto bad; o->cpu = (int)u; break;
         case O_BUS: o->bus_load_only = 1; break;
         case O_QUIET: o->quiet = 1; break;
         case O_HELP: case 'h': vx_options_usage(stdout); return VX_OPTIONS_EXIT_OK;

@@ -12,6 +12,7 @@ typedef struct {
     double period_s, state_rate, vmax[6], watchdog_ms, tracking_limit, meas_margin, duration_s;
     long cycles;                 /* -1: unbounded */
     int wait_start, rt, prio, bus_load_only, quiet;
+    int cpu;                     /* CPU the loop thread is pinned to; -1: not pinned */
 } vx_options;
 
 /* Outcome of vx_options_parse. */

@@ -126,6 +126,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "vsaexec: %s\n", err);
         return VX_EXIT_RUNTIME;
     }
+    if (vx_rt_small_thread_stacks()) fprintf(stderr, "vsaexec: note: threads keep the default stack size\n");
     rt_snap_buf_init(&x->snap);
     rt_req_ring_init(&x->req);
     rt_res_ring_init(&x->res);
@@ -155,12 +156,21 @@ int main(int argc, char **argv)
                     "(bus load %.1f %%), LCM %s, run_id %lld\n",
             o->name, o->table, tab->knot_count, tab->crc, o->period_s, o->rate_hz, o->can, o->cmd_hz, 100 * load,
             use_lcm ? o->lcm_url : "off", (long long)x->run_id);
-    vx_setup_rt(x);
+    /* last, on the loop thread itself: the LCM and log threads keep the default scheduling and CPUs */
+    if (vx_rt_setup(&x->rt, o, err, sizeof err)) {
+        fprintf(stderr, "vsaexec: real-time set-up failed: %s; nothing runs\n", err);
+        if (use_lcm) lcm_bridge_stop(&br);
+        vx_events_stop(&x->ev);
+        vx_can_io_close(&x->io);
+        return VX_EXIT_RUNTIME;
+    }
+    fprintf(stderr, "vsaexec: %s\n", x->rt.summary);
 
     const char *end_reason = "running";
     int exit_code = vx_loop_run(x, &end_reason);
 
     vx_can_io_send_disable(&x->io, x->tick);
+    vx_rt_release(&x->rt);
     vx_snapshot(x);
     if (use_lcm) lcm_bridge_stop(&br);
     vx_events_stop(&x->ev);

@@ -12,6 +12,7 @@
 #include "can_io.h"
 #include "events.h"
 #include "options.h"
+#include "rt_setup.h"
 #include "runtime.h"
 #include "stats.h"
 
@@ -20,6 +21,7 @@ typedef struct vsaexec {
     vx_can_io io;
     vx_events ev;
     vx_stats st;
+    vx_rt rt;
     /* the core */
     vsa_exec ex;
     vsa_exec_config cfg;
