@@ -286,7 +286,7 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
     const int64_t tick_ns = x->cfg.tick_ns;
     struct timespec now_ts;
     clock_gettime(CLOCK_MONOTONIC, &now_ts);
-    int64_t t0 = ts_ns(&now_ts), deadline = t0 + tick_ns, prev_wake = 0;
+    int64_t t0 = ts_ns(&now_ts), deadline = t0 + tick_ns, prev_wake = 0, prev_work = 0;
     int64_t end_ns = o->duration_s >= 0 ? t0 + (int64_t)(o->duration_s * 1e9) : INT64_MAX;
     int started = 0, stop_requested = 0, signal_seen = 0, exit_code = VX_EXIT_OK, stopping_for_exit = 0;
     int64_t signal_deadline = 0, hold_since = 0, wait_since = 0;
@@ -304,6 +304,7 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
         if (prev_wake) vx_hist_add(st->perr_hist, &st->perr_n, &st->perr_max_ns, (now - prev_wake) - tick_ns);
         prev_wake = now;
         uint64_t missed = late > 0 ? (uint64_t)(late / tick_ns) : 0;
+        if (missed) vx_stats_overrun(st, now, late, prev_work, missed);
         if (missed > 1000) {
             st->overruns += missed;
             st->rebases++;
@@ -336,6 +337,9 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
             stop_requested = 1;
         }
         tick(x, 1, extra);
+        clock_gettime(CLOCK_MONOTONIC, &now_ts);
+        prev_work = ts_ns(&now_ts) - now;
+        if (prev_work > st->work_max_ns) st->work_max_ns = prev_work;
 
         /* ends */
         if (extra & VSA_REQ_START && (x->out.rejected & VSA_REQ_START)) {

@@ -33,6 +33,8 @@ void vx_options_usage(FILE *o)
 "                      latency); without --no-rt a failure of any of them is fatal\n"
 "  --prio N            SCHED_FIFO priority (default 80)\n"
 "  --cpu N             pin the loop thread to CPU N (default: not pinned)\n"
+"  --timing-log FILE   at exit, write every overrun (wake-up time, lateness, the\n"
+"                      previous tick's work, ticks missed) to FILE as CSV\n"
 "  --bus-load          print the protocol's worst-case bus load and exit\n"
 "  --quiet             no event messages on stderr\n"
 "examples:\n"
@@ -67,14 +69,14 @@ int vx_options_parse(vx_options *o, int argc, char **argv)
 {
     defaults(o);
     enum { O_TABLE = 1, O_CAN, O_RATE, O_CMDRATE, O_PERIOD, O_VMAX, O_WD, O_TRACK, O_LCM, O_NAME, O_SRATE,
-           O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_MARGIN, O_CPU, O_HELP };
+           O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_MARGIN, O_CPU, O_TLOG, O_HELP };
     static const struct option lo[] = {
         {"table", 1, 0, O_TABLE}, {"can", 1, 0, O_CAN}, {"rate", 1, 0, O_RATE}, {"cmd-rate", 1, 0, O_CMDRATE},
         {"period", 1, 0, O_PERIOD}, {"vmax", 1, 0, O_VMAX}, {"watchdog-ms", 1, 0, O_WD},
         {"tracking-limit", 1, 0, O_TRACK}, {"lcm", 1, 0, O_LCM}, {"name", 1, 0, O_NAME},
         {"state-rate", 1, 0, O_SRATE}, {"wait-start", 0, 0, O_WAIT}, {"cycles", 1, 0, O_CYCLES},
         {"duration", 1, 0, O_DUR}, {"no-rt", 0, 0, O_NORT}, {"prio", 1, 0, O_PRIO}, {"bus-load", 0, 0, O_BUS},
-        {"quiet", 0, 0, O_QUIET}, {"meas-margin", 1, 0, O_MARGIN}, {"cpu", 1, 0, O_CPU}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
+        {"quiet", 0, 0, O_QUIET}, {"meas-margin", 1, 0, O_MARGIN}, {"cpu", 1, 0, O_CPU}, {"timing-log", 1, 0, O_TLOG}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
     int opt;
     optind = 1;
     while ((opt = getopt_long(argc, argv, "h", lo, NULL)) != -1) {
@@ -105,6 +107,7 @@ int vx_options_parse(vx_options *o, int argc, char **argv)
         case O_DUR: if (cli_double(optarg, &o->duration_s) || o->duration_s < 0) goto bad; break;
         case O_NORT: o->rt = 0; break;
         case O_PRIO: if (cli_ulong(optarg, 1, 99, &u)) goto bad; o->prio = (int)u; break;
+        case O_TLOG: o->timing_log = optarg; break;
         case O_CPU: if (cli_ulong(optarg, 0, 1023, &u)) goto bad; o->cpu = (int)u; break;
         case O_BUS: o->bus_load_only = 1; break;
         case O_QUIET: o->quiet = 1; break;

@@ -8,6 +8,7 @@
 
 typedef struct {
     const char *table, *can, *lcm_url, *name;
+    const char *timing_log;      /* --timing-log FILE: the overruns as CSV at exit (NULL: none) */
     unsigned rate_hz, cmd_hz;
     double period_s, state_rate, vmax[6], watchdog_ms, tracking_limit, meas_margin, duration_s;
     long cycles;                 /* -1: unbounded */

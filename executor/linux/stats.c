@@ -28,6 +28,30 @@ double vx_hist_pct(const uint32_t *h, uint64_t n, double p)
     return VX_HIST_US;
 }
 
+void vx_stats_overrun(vx_stats *st, int64_t wake_ns, int64_t late_ns, int64_t prev_work_ns, uint64_t missed)
+{
+    if (st->overrun_events < VX_OVERRUN_LOG) {
+        vx_overrun_rec *r = &st->overrun_log[st->overrun_events];
+        r->wake_ns = wake_ns;
+        r->late_us = (int32_t)(late_ns / 1000);
+        r->prev_work_us = (int32_t)(prev_work_ns / 1000);
+        r->missed = (uint32_t)missed;
+    }
+    st->overrun_events++;
+}
+
+int vx_stats_write_overruns(const vx_stats *st, const char *path)
+{
+    FILE *f = fopen(path, "w");
+    if (!f) return -1;
+    fprintf(f, "wake_ns,late_us,prev_work_us,missed\n");
+    uint32_t n = st->overrun_events < VX_OVERRUN_LOG ? st->overrun_events : VX_OVERRUN_LOG;
+    for (uint32_t i = 0; i < n; ++i)
+        fprintf(f, "%lld,%d,%d,%u\n", (long long)st->overrun_log[i].wake_ns, st->overrun_log[i].late_us,
+                st->overrun_log[i].prev_work_us, st->overrun_log[i].missed);
+    return fclose(f) ? -1 : 0;
+}
+
 static int8_t pub_mode(uint8_t core_mode)
 {
     switch (core_mode) {
@@ -117,15 +141,16 @@ void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_
     int32_t pf = pub_faults(x, x->out.faults);
     vsa_fault_names(x->out.faults, fnames, sizeof fnames);
     fprintf(f,
-            "vsaexec: summary exit=%d end=%s mode=%s ticks=%llu cycles=%llu phase=%.6f overruns=%llu rebases=%llu "
+            "vsaexec: summary exit=%d end=%s mode=%s ticks=%llu cycles=%llu phase=%.6f overruns=%llu overrun_events=%u "
+            "rebases=%llu work_max_us=%.0f "
             "late_p50_us=%.0f late_p99_us=%.0f late_max_us=%.0f period_err_p50_us=%.0f period_err_p99_us=%.0f "
             "period_err_max_us=%.0f cycles_equiv=%.4f max_track_err=%.6g faults=0x%x core_faults=%s can_tx=%llu "
             "can_tx_fail=%llu can_rx=%llu rx_stale=%llu rx_bad=%llu rx_foreign=%llu rx_filtered=%llu rx_duplicate=%llu "
             "err_frames=%llu ctrl_accepted=%llu ctrl_rejected=%llu swaps=%llu swaps_refused=%llu bus_load=%.4f "
             "run_id=%lld\n",
             exit_code, end_reason, vsa_mode_name(x->out.mode), (unsigned long long)x->tick,
-            (unsigned long long)x->out.cycles, x->out.phase, (unsigned long long)st->overruns,
-            (unsigned long long)st->rebases, vx_hist_pct(st->late_hist, st->late_n, 0.5),
+            (unsigned long long)x->out.cycles, x->out.phase, (unsigned long long)st->overruns, st->overrun_events,
+            (unsigned long long)st->rebases, (double)st->work_max_ns / 1000, vx_hist_pct(st->late_hist, st->late_n, 0.5),
             vx_hist_pct(st->late_hist, st->late_n, 0.99), (double)st->late_max_ns / 1000,
             vx_hist_pct(st->perr_hist, st->perr_n, 0.5), vx_hist_pct(st->perr_hist, st->perr_n, 0.99),
             (double)st->perr_max_ns / 1000, (double)x->out.cycles + x->out.phase, x->max_abs_track_err, (unsigned)pf,

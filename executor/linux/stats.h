@@ -11,18 +11,36 @@
 
 #define VX_HIST_US 20000
 
+/* One overrun (a wake-up a whole tick or more late), for explaining it afterwards
+ * (tests/runtime/bench_loop.py matches it against cyclictest run alongside). */
+typedef struct {
+    int64_t wake_ns;             /* CLOCK_MONOTONIC of the late wake-up */
+    int32_t late_us;             /* how late */
+    int32_t prev_work_us;        /* how long the tick before it worked (wake-up to sleep) */
+    uint32_t missed;             /* whole ticks missed */
+} vx_overrun_rec;
+#define VX_OVERRUN_LOG 4096
+
 typedef struct {
     uint32_t late_hist[VX_HIST_US + 1], perr_hist[VX_HIST_US + 1];
     uint64_t late_n, perr_n;
     int64_t late_max_ns, perr_max_ns;
     uint64_t overruns;           /* ticks missed */
     uint64_t rebases;            /* schedule re-based after a long stall */
+    vx_overrun_rec overrun_log[VX_OVERRUN_LOG]; /* the first VX_OVERRUN_LOG overruns */
+    uint32_t overrun_events;     /* late wake-ups (each may miss several ticks) */
+    int64_t work_max_ns;         /* longest tick (wake-up to sleep) */
 } vx_stats;
 
 /* Count one sample |v_ns| into a histogram (the last bin takes everything beyond). */
 void vx_hist_add(uint32_t *h, uint64_t *n, int64_t *max_ns, int64_t v_ns);
 /* The p-quantile (0..1) of a histogram in us; 0 when empty. */
 double vx_hist_pct(const uint32_t *h, uint64_t n, double p);
+
+/* Record one late wake-up (constant time, no allocation; beyond the log's size only counted). */
+void vx_stats_overrun(vx_stats *st, int64_t wake_ns, int64_t late_ns, int64_t prev_work_ns, uint64_t missed);
+/* Write the overrun log as CSV (wake_ns,late_us,prev_work_us,missed) to path. Returns 0 or -1 (errno). */
+int vx_stats_write_overruns(const vx_stats *st, const char *path);
 
 struct vsaexec;
 /* Fill the back buffer of x->snap from the loop's state and publish it. */

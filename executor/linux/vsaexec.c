@@ -12,6 +12,7 @@
  * (stats.c). All state is one vsaexec context (vsaexec_ctx.h) passed to each part.
  */
 #define _GNU_SOURCE
+#include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -177,5 +178,7 @@ int main(int argc, char **argv)
     vx_print_summary(x, stdout, exit_code, end_reason, use_lcm ? atomic_load(&br.rejected) : 0,
                      use_lcm ? atomic_load(&br.swaps_refused) : 0, use_lcm);
     vx_can_io_close(&x->io);
+    if (o->timing_log && vx_stats_write_overruns(&x->st, o->timing_log))
+        fprintf(stderr, "vsaexec: --timing-log %s: %s\n", o->timing_log, strerror(errno));
     return exit_code;
 }
