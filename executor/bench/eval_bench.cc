@@ -188,14 +188,18 @@ int main()
         vsa_table_open(&t, buf.data(), buf.size(), nullptr);
         vsa_exec_config cfg;
         vsa_exec_config_default(&cfg);
-        for (double &v : cfg.vmax) v = 20;
+        for (int32_t &v : cfg.vmax) v = vsa_pos_from_rad(20.0);
         vsa_exec ex;
         vsa_exec_init(&ex, &cfg, &t);
         vsa_exec_input in;
         std::memset(&in, 0, sizeof in);
-        vsa_table_eval(&t, 0, in.meas, nullptr);
+        double p0[VSA_NUM_CHANNELS];
+        vsa_table_eval(&t, 0, p0, nullptr);
+        for (int c = 0; c < VSA_NUM_CHANNELS; c++) in.meas[c] = vsa_pos_from_rad(p0[c]);
         vsa_exec_output out;
         in.fresh_mask = 7;
+        in.elapsed_ticks = 1;
+        in.cmd_tick = 1;   // every call a command period: the following check runs on every call
         in.requests = VSA_REQ_START;
         vsa_exec_step(&ex, &in, &out);
         in.requests = 0;

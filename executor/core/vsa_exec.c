@@ -4,8 +4,62 @@
 #include "vsa_interp.h"
 #include "vsa_profile.h"
 
-static int finite_(double d) { return d == d && d < 1e308 && d > -1e308; }
-static double fabs_(double d) { return d < 0.0 ? -d : d; }
+#define TWO_POW_M64F 5.421010862e-20f /* 2^-64 */
+#define JOINTS_MASK ((1u << VSA_NUM_JOINTS) - 1u)
+
+/* Faults by reaction (vsa_exec.h, "Faults"). */
+#define QUICK_STOP_FAULTS \
+    (VSA_FAULT_WATCHDOG | VSA_FAULT_JOINT | VSA_FAULT_FOLLOWING | VSA_FAULT_MEAS_RANGE | VSA_FAULT_OVERRUN)
+#define FREEZE_FAULTS (VSA_FAULT_POS_LIMIT | VSA_FAULT_SPEED_LIMIT | VSA_FAULT_STEP | VSA_FAULT_FREEZE)
+/* Faults whose condition is a level the monitor sees on every call. */
+#define LEVEL_FAULTS (VSA_FAULT_WATCHDOG | VSA_FAULT_JOINT | VSA_FAULT_FOLLOWING | VSA_FAULT_MEAS_RANGE)
+
+/* ====================================================================== *
+ * Table adapter: the only double arithmetic in the executor step.        *
+ * It evaluates the table through the double API (vsa_table_eval_q64,     *
+ * vsa_channel_info, vsa_table_compatible) and converts to counts. The    *
+ * float32 table cursor replaces these bodies: in-cycle position in int32 *
+ * counts and dphi/du in counts per unit phase as float, limits converted *
+ * once when a table is taken.                                            *
+ * ====================================================================== */
+
+/* Per-channel limits, max |dphi/du| and winding of table t, in counts. */
+static void table_channels(const vsa_table *t, vsa_exec_channel ch[VSA_NUM_CHANNELS])
+{
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        ch[c].pos_min = vsa_pos_from_rad(t->ch[c].pos_min);
+        ch[c].pos_max = vsa_pos_from_rad(t->ch[c].pos_max);
+        ch[c].max_slope = (float)(t->ch[c].max_abs_slope * VSA_COUNTS_PER_RAD);
+        ch[c].winding = t->ch[c].winding;
+    }
+}
+
+/* In-cycle position phi(u) (counts) and, when slope != NULL, dphi/du (counts
+ * per unit phase) of every channel at phase q (Q0.64). */
+static void table_at(const vsa_table *t, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+{
+    double p[VSA_NUM_CHANNELS], d[VSA_NUM_CHANNELS];
+    vsa_table_eval_q64(t, q, p, (slope != NULL) ? d : NULL);
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        pos[c] = vsa_pos_from_rad(p[c]);
+        if (slope != NULL) slope[c] = (float)(d[c] * VSA_COUNTS_PER_RAD);
+    }
+}
+
+/* 1 when table b may replace a at a cycle boundary (vsa_table_compatible),
+ * with the tolerances in counts and counts per unit phase. */
+static int table_compatible(const vsa_table *a, const vsa_table *b, int32_t pos_tol, float slope_tol)
+{
+    return vsa_table_compatible(a, b, (double)pos_tol * VSA_RAD_PER_COUNT, (double)slope_tol * VSA_RAD_PER_COUNT,
+                                NULL);
+}
+
+/* ====================================================================== *
+ * End of the table adapter; integers and float32 from here on.           *
+ * ====================================================================== */
+
+static int finite_f(float x) { return x == x && x < 3.0e38f && x > -3.0e38f; }
+static int64_t abs64(int64_t v) { return (v < 0) ? -v : v; }
 
 static unsigned popcount(uint32_t v)
 {
@@ -14,43 +68,95 @@ static unsigned popcount(uint32_t v)
     return n;
 }
 
-/* Nearest integer for |x| < 2^62, without libm. */
-static int64_t round_i64(double x)
+static uint32_t sat_add(uint32_t a, uint32_t b) { return (a > UINT32_MAX - b) ? UINT32_MAX : a + b; }
+
+static uint32_t sat_mul(uint32_t a, uint32_t b)
 {
-    if (!(x < 4.6e18 && x > -4.6e18)) return 0;
-    return (x >= 0.0) ? (int64_t)(x + 0.5) : -(int64_t)(-x + 0.5);
+    uint64_t p = (uint64_t)a * b;
+    return (p > UINT32_MAX) ? UINT32_MAX : (uint32_t)p;
 }
+
+/* Rate of a phase, in units of its parameter per tick. */
+static float per_tick(const vsa_phase *p) { return (float)p->f * TWO_POW_M64F; }
+
+/* m whole turns as a position difference in counts (modulo 2^32). */
+static int32_t turns(int32_t m) { return (int32_t)((uint32_t)m << VSA_POS_TURN_BITS); }
+
+static int is_enabled_mode(uint8_t m) { return m != VSA_MODE_IDLE && m != VSA_MODE_WAIT_FEEDBACK; }
+
+/* Modes in which the set-point is (or may start) moving. */
+static int is_moving_mode(uint8_t m)
+{
+    return m == VSA_MODE_RAMP || m == VSA_MODE_RUN || m == VSA_MODE_STOPPING || m == VSA_MODE_STOPPED ||
+           m == VSA_MODE_QUICK_STOP;
+}
+
+/* ---- configuration ------------------------------------------------------ */
 
 void vsa_exec_config_default(vsa_exec_config *cfg)
 {
     if (cfg == NULL) return;
     cfg->tick_ns = 1000000u;
+    cfg->cmd_period_ticks = 2u;
     cfg->period_ns = UINT64_C(2000000000);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        cfg->vmax[c] = 3.0;
-        cfg->tracking_limit[c] = 0.0;
+        cfg->vmax[c] = 500658;   /* 3 rad/s */
+        cfg->amax[c] = 5006582;  /* 30 rad/s^2 */
+        cfg->following_window[c] = 0;
     }
-    cfg->ramp_speed_fraction = 0.5;
+    cfg->ramp_speed_fraction = 0.5f;
     cfg->ramp_min_ticks = 100u;
-    cfg->watchdog_ticks = 50u;
     cfg->slew_ticks = 1000u;
-    cfg->limit_margin = 1e-3;
-    cfg->meas_margin = 0.05;
-    cfg->swap_pos_tol = 1e-4;
-    cfg->swap_slope_tol = 1e-2;
+    cfg->watchdog_periods = 4u;
+    cfg->overrun_periods = 4u;
+    cfg->start_timeout_periods = 500u;
+    cfg->following_periods = 4u;
+    cfg->following_floor = 8344; /* 0.05 rad */
+    cfg->limit_margin = 167;     /* 1e-3 rad */
+    cfg->meas_margin = 8344;     /* 0.05 rad */
+    cfg->swap_pos_tol = 17;      /* 1e-4 rad */
+    cfg->swap_slope_tol = 1669.0f; /* 1e-2 rad per unit phase */
 }
 
-vsa_exec_status vsa_exec_check_period(const vsa_table *t, const double vmax[VSA_NUM_CHANNELS], uint32_t tick_ns,
-                                      uint64_t period_ns, int *channel)
+static int config_ok(const vsa_exec_config *cfg)
+{
+    if (cfg->tick_ns == 0u || cfg->cmd_period_ticks == 0u || cfg->watchdog_periods == 0u ||
+        cfg->overrun_periods == 0u || cfg->start_timeout_periods == 0u ||
+        cfg->ramp_min_ticks < VSA_PHASE_MIN_PERIOD_TICKS)
+        return 0;
+    if (!(cfg->ramp_speed_fraction > 0.0f) || !(cfg->ramp_speed_fraction <= 1.0f)) return 0;
+    if (cfg->following_floor < 0 || cfg->limit_margin < 0 || cfg->meas_margin < 0 || cfg->swap_pos_tol < 0 ||
+        !(cfg->swap_slope_tol >= 0.0f) || !finite_f(cfg->swap_slope_tol))
+        return 0;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+        if (cfg->vmax[c] <= 0 || cfg->amax[c] <= 0) return 0;
+    return cfg->period_ns >= (uint64_t)VSA_PHASE_MIN_PERIOD_TICKS * cfg->tick_ns &&
+           cfg->period_ns <= VSA_PHASE_MAX_PERIOD_NS;
+}
+
+/* ---- periods ------------------------------------------------------------ */
+
+/* Shortest period of one channel: max|dphi/du| (1 + 2^-20) / vmax, rounded up. */
+static uint64_t channel_min_period_ns(float max_slope, int32_t vmax)
+{
+    if (vmax <= 0 || !finite_f(max_slope)) return VSA_PHASE_MAX_PERIOD_NS;
+    const float p = max_slope * 1.0e9f / (float)vmax * (1.0f + 9.5367431640625e-07f);
+    if (!(p < (float)VSA_PHASE_MAX_PERIOD_NS)) return VSA_PHASE_MAX_PERIOD_NS;
+    if (!(p > 0.0f)) return 0u;
+    uint64_t r = (uint64_t)p;
+    return ((float)r < p) ? r + 1u : r;
+}
+
+static vsa_exec_status check_period_ch(const vsa_exec_channel ch[VSA_NUM_CHANNELS],
+                                       const int32_t vmax[VSA_NUM_CHANNELS], uint32_t tick_ns, uint64_t period_ns,
+                                       int *channel)
 {
     if (channel != NULL) *channel = -1;
-    if (t == NULL || vmax == NULL) return VSA_EXEC_ERR_NULL;
     if (tick_ns == 0u || period_ns < (uint64_t)VSA_PHASE_MIN_PERIOD_TICKS * tick_ns ||
         period_ns > VSA_PHASE_MAX_PERIOD_NS)
         return VSA_EXEC_ERR_PERIOD_RANGE;
-    const double period_s = (double)period_ns * 1e-9;
     for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
-        if (!(t->ch[c].max_abs_slope / period_s <= vmax[c])) {
+        if (period_ns < channel_min_period_ns(ch[c].max_slope, vmax[c])) {
             if (channel != NULL) *channel = c;
             return VSA_EXEC_ERR_PERIOD_TOO_SHORT;
         }
@@ -58,125 +164,353 @@ vsa_exec_status vsa_exec_check_period(const vsa_table *t, const double vmax[VSA_
     return VSA_EXEC_OK;
 }
 
-uint64_t vsa_exec_min_period_ns(const vsa_table *t, const double vmax[VSA_NUM_CHANNELS], uint32_t tick_ns)
+vsa_exec_status vsa_exec_check_period(const vsa_table *t, const int32_t vmax[VSA_NUM_CHANNELS], uint32_t tick_ns,
+                                      uint64_t period_ns, int *channel)
 {
-    double p = (double)VSA_PHASE_MIN_PERIOD_TICKS * (double)tick_ns;
+    if (channel != NULL) *channel = -1;
+    if (t == NULL || vmax == NULL || t->knots == NULL) return VSA_EXEC_ERR_NULL;
+    vsa_exec_channel ch[VSA_NUM_CHANNELS];
+    table_channels(t, ch);
+    return check_period_ch(ch, vmax, tick_ns, period_ns, channel);
+}
+
+uint64_t vsa_exec_min_period_ns(const vsa_table *t, const int32_t vmax[VSA_NUM_CHANNELS], uint32_t tick_ns)
+{
+    if (t == NULL || vmax == NULL || t->knots == NULL) return VSA_PHASE_MAX_PERIOD_NS;
+    vsa_exec_channel ch[VSA_NUM_CHANNELS];
+    table_channels(t, ch);
+    uint64_t p = (uint64_t)VSA_PHASE_MIN_PERIOD_TICKS * tick_ns;
     for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
-        if (!(vmax[c] > 0.0)) return VSA_PHASE_MAX_PERIOD_NS;
-        double pc = t->ch[c].max_abs_slope / vmax[c] * 1e9;
+        uint64_t pc = channel_min_period_ns(ch[c].max_slope, vmax[c]);
         if (pc > p) p = pc;
     }
-    if (!(p < (double)VSA_PHASE_MAX_PERIOD_NS)) return VSA_PHASE_MAX_PERIOD_NS;
-    uint64_t r = (uint64_t)p;
-    return ((double)r < p) ? r + 1u : r;
+    return (p > VSA_PHASE_MAX_PERIOD_NS) ? VSA_PHASE_MAX_PERIOD_NS : p;
 }
+
+/* ---- following window --------------------------------------------------- */
+
+/* The window in force (vsa_exec.h "Following window") for running at
+ * period_ns, with the current ramp's peak speeds when with_ramp. */
+static void update_follow_window(vsa_exec *ex, uint64_t period_ns, int with_ramp)
+{
+    const float period_s = (float)period_ns * 1.0e-9f;
+    const float cmd_s = (float)ex->cfg.cmd_period_ticks * ex->tick_s;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        const int32_t w = ex->cfg.following_window[c];
+        if (w != 0) {
+            ex->follow_window[c] = (w > 0) ? w : -1;
+            continue;
+        }
+        float v = (period_s > 0.0f) ? ex->ch[c].max_slope / period_s : 0.0f;
+        if (with_ramp && ex->ramp_len > 0u) {
+            const float d = (ex->ramp_dist[c] < 0) ? -(float)ex->ramp_dist[c] : (float)ex->ramp_dist[c];
+            const float vr = VSA_QUINTIC_PEAK_D * d / ((float)ex->ramp_len * ex->tick_s);
+            if (vr > v) v = vr;
+        }
+        ex->follow_window[c] = vsa_follow_window(ex->cfg.following_floor, ex->cfg.following_periods, cmd_s, v);
+    }
+}
+
+/* ---- init ----------------------------------------------------------------- */
 
 vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vsa_table *table)
 {
     if (ex == NULL || cfg == NULL || table == NULL || table->knots == NULL) return VSA_EXEC_ERR_NULL;
-    if (cfg->tick_ns == 0u || cfg->watchdog_ticks == 0u || !(cfg->ramp_speed_fraction > 0.0) ||
-        !(cfg->ramp_speed_fraction <= 1.0) || !(cfg->limit_margin >= 0.0) || !finite_(cfg->limit_margin) ||
-        !(cfg->meas_margin >= 0.0) || !finite_(cfg->meas_margin) ||
-        !(cfg->swap_pos_tol >= 0.0) || !(cfg->swap_slope_tol >= 0.0))
-        return VSA_EXEC_ERR_CONFIG;
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-        if (!(cfg->vmax[c] > 0.0) || !finite_(cfg->vmax[c]) || !(cfg->tracking_limit[c] >= 0.0) ||
-            !finite_(cfg->tracking_limit[c]))
-            return VSA_EXEC_ERR_CONFIG;
-    if (cfg->period_ns < (uint64_t)VSA_PHASE_MIN_PERIOD_TICKS * cfg->tick_ns || cfg->period_ns > VSA_PHASE_MAX_PERIOD_NS)
-        return VSA_EXEC_ERR_CONFIG;
+    if (!config_ok(cfg)) return VSA_EXEC_ERR_CONFIG;
     uint8_t *p = (uint8_t *)ex;
     for (size_t i = 0; i < sizeof *ex; i++) p[i] = 0u;
     ex->cfg = *cfg;
     ex->table = table;
+    table_channels(table, ex->ch);
     ex->mode = VSA_MODE_IDLE;
     ex->fault_channel = -1;
     ex->run_period_ns = cfg->period_ns;
-    ex->tick_s = (double)cfg->tick_ns * 1e-9;
+    ex->tick_s = (float)cfg->tick_ns * 1.0e-9f;
+    ex->watchdog_ticks = sat_mul(cfg->watchdog_periods, cfg->cmd_period_ticks);
+    ex->overrun_ticks = sat_mul(cfg->overrun_periods, cfg->cmd_period_ticks);
+    ex->start_timeout_ticks = sat_mul(cfg->start_timeout_periods, cfg->cmd_period_ticks);
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        const uint64_t s = (uint64_t)cfg->vmax[c] * cfg->tick_ns / UINT64_C(1000000000) + 1u;
+        ex->step_max[c] = (s > (uint64_t)INT32_MAX) ? INT32_MAX : (int32_t)s;
+    }
     (void)vsa_phase_init(&ex->phase, cfg->tick_ns);
+    (void)vsa_phase_init(&ex->ramp, cfg->tick_ns);
+    update_follow_window(ex, ex->run_period_ns, 0);
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) ex->fb_age[j] = UINT32_MAX;
     return VSA_EXEC_OK;
 }
 
-/* Commanded position and speed on the path at the current phase. */
-static void path_command(const vsa_exec *ex, double pos[VSA_NUM_CHANNELS], double vel[VSA_NUM_CHANNELS])
+/* ---- set-points ----------------------------------------------------------- */
+
+/* Command on the path at the current phase: phi(u) + the channel's turns. */
+static void path_setpoint(const vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    double p[VSA_NUM_CHANNELS], dp[VSA_NUM_CHANNELS];
-    vsa_table_eval_q64(ex->table, ex->phase.q, p, dp);
-    const double rate = vsa_phase_rate(&ex->phase);
+    int32_t p[VSA_NUM_CHANNELS];
+    float s[VSA_NUM_CHANNELS];
+    table_at(ex->table, ex->phase.q, p, s);
+    const float rate = per_tick(&ex->phase) / ex->tick_s;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        pos[c] = p[c] + VSA_TWO_PI * (double)ex->turn[c];
-        vel[c] = dp[c] * rate;
+        pos[c] = vsa_pos_add(p[c], ex->turn[c]);
+        vel[c] = vsa_round_i32(s[c] * rate);
     }
 }
 
-static int feedback_ok(const vsa_exec *ex, const vsa_exec_input *in)
+static int ramp_done(const vsa_exec *ex) { return ex->ramp.cycles > 0u; }
+
+/* Command on the ramp at its current fraction. */
+static void ramp_setpoint(const vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++)
-        if (ex->fb_age[j] > ex->cfg.watchdog_ticks) return 0;
-    if (in->fault_mask & ((1u << VSA_NUM_JOINTS) - 1u)) return 0;
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-        if (!finite_(in->meas[c])) return 0;
-    return 1;
+    const float x = ramp_done(ex) ? 1.0f : (float)ex->ramp.q * TWO_POW_M64F;
+    vsa_ramp_eval(ex->ramp_from, ex->ramp_dist, x, per_tick(&ex->ramp) / ex->tick_s, pos, vel);
 }
 
-/* Begin a ramp from the measurement onto the path at the current (frozen)
- * phase. Picks whole-turn offsets of winding channels nearest to the
- * measurement. Returns VSA_EXEC_OK or VSA_EXEC_ERR_OUT_OF_LIMITS. */
-static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in)
+/* Nearest whole turn to d counts: round(d / 2^20), as a count of turns. */
+static int32_t nearest_turn(int32_t d)
 {
-    double p[VSA_NUM_CHANNELS];
-    int64_t turn[VSA_NUM_CHANNELS];
-    vsa_table_eval_q64(ex->table, ex->phase.q, p, NULL);
+    const int64_t x = (int64_t)d + (VSA_POS_PER_TURN / 2);
+    /* floor division by 2^20 without shifting a negative value */
+    return (int32_t)((x >= 0) ? x / VSA_POS_PER_TURN : -((-x + VSA_POS_PER_TURN - 1) / VSA_POS_PER_TURN));
+}
+
+/* Begin a ramp onto the path at the current (frozen) phase: from the
+ * measurement when from_meas (the start from IDLE; winding channels pick the
+ * turn nearest to it), else from the last command (keeping the turns). Returns
+ * VSA_EXEC_OK, VSA_EXEC_ERR_OUT_OF_LIMITS (ex->fault_channel names the channel)
+ * or VSA_EXEC_ERR_RAMP_TOO_LONG; on error nothing changes but fault_channel. */
+static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int from_meas)
+{
+    int32_t phi[VSA_NUM_CHANNELS], turn[VSA_NUM_CHANNELS], from[VSA_NUM_CHANNELS], dist[VSA_NUM_CHANNELS];
+    table_at(ex->table, ex->phase.q, phi, NULL);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const vsa_channel_info *ci = &ex->table->ch[c];
-        turn[c] = (ci->winding != 0) ? round_i64((in->meas[c] - p[c]) / VSA_TWO_PI) : 0;
-        double m = in->meas[c] - VSA_TWO_PI * (double)turn[c];
-        if (!(m >= ci->pos_min - ex->cfg.limit_margin && m <= ci->pos_max + ex->cfg.limit_margin)) {
-            ex->fault_channel = (int32_t)c;
+        const vsa_exec_channel *ch = &ex->ch[c];
+        if (from_meas) {
+            from[c] = in->meas[c];
+            turn[c] = (ch->winding != 0) ? turns(nearest_turn(vsa_pos_diff(in->meas[c], phi[c]))) : 0;
+            /* absolute for winding 0; less the chosen turns for a winding channel */
+            const int64_t v = (ch->winding != 0) ? vsa_pos_diff(in->meas[c], turn[c]) : in->meas[c];
+            if (v < (int64_t)ch->pos_min - ex->cfg.limit_margin || v > (int64_t)ch->pos_max + ex->cfg.limit_margin) {
+                if (ex->fault_channel < 0) ex->fault_channel = (int32_t)c;
+                return VSA_EXEC_ERR_OUT_OF_LIMITS;
+            }
+        } else {
+            from[c] = ex->cmd_pos[c];
+            turn[c] = ex->turn[c];
+        }
+        const int32_t to = vsa_pos_add(phi[c], turn[c]);
+        /* winding 0: both ends absolute, the plain difference; else modulo 2^32 */
+        const int64_t d = (ch->winding != 0) ? vsa_pos_diff(to, from[c]) : (int64_t)to - from[c];
+        if (abs64(d) > INT32_MAX) {
+            if (ex->fault_channel < 0) ex->fault_channel = (int32_t)c;
             return VSA_EXEC_ERR_OUT_OF_LIMITS;
         }
+        dist[c] = (int32_t)d;
     }
-    double vr[VSA_NUM_CHANNELS];
+    float vr[VSA_NUM_CHANNELS], ar[VSA_NUM_CHANNELS];
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        vr[c] = (float)ex->cfg.vmax[c] * ex->cfg.ramp_speed_fraction;
+        ar[c] = (float)ex->cfg.amax[c] * ex->cfg.ramp_speed_fraction;
+    }
+    const uint32_t n = vsa_ramp_ticks(dist, vr, ar, ex->tick_s, ex->cfg.ramp_min_ticks);
+    if (n == UINT32_MAX || (uint64_t)n * ex->cfg.tick_ns > VSA_PHASE_MAX_PERIOD_NS) return VSA_EXEC_ERR_RAMP_TOO_LONG;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         ex->turn[c] = turn[c];
-        ex->ramp_from[c] = in->meas[c];
-        ex->ramp_to[c] = p[c] + VSA_TWO_PI * (double)turn[c];
-        vr[c] = ex->cfg.vmax[c] * ex->cfg.ramp_speed_fraction;
+        ex->ramp_from[c] = from[c];
+        ex->ramp_dist[c] = dist[c];
     }
-    ex->ramp_len = vsa_ramp_ticks(ex->ramp_from, ex->ramp_to, vr, ex->tick_s, ex->cfg.ramp_min_ticks);
-    ex->ramp_pos = 0u;
+    ex->ramp_len = n;
+    (void)vsa_phase_init(&ex->ramp, ex->cfg.tick_ns);
+    (void)vsa_phase_set_period(&ex->ramp, (uint64_t)n * ex->cfg.tick_ns, 0u);
     ex->mode = VSA_MODE_RAMP;
+    ex->stop = VSA_STOP_NONE;
+    update_follow_window(ex, ex->run_period_ns, 1);
     return VSA_EXEC_OK;
 }
 
-static void enter_hold(vsa_exec *ex)
+/* ---- stops ---------------------------------------------------------------- */
+
+static void go_idle(vsa_exec *ex)
+{
+    ex->mode = VSA_MODE_IDLE;
+    ex->stop = VSA_STOP_NONE;
+    ex->idle_after_stop = 0u;
+    ex->follow_bad = 0u; /* no drive follows: no following condition */
+}
+
+/* Remember where a hold began: RESUME ends in STOPPED after a stop, in RUN
+ * after running; a hold during a ramp keeps the ramp's own plan. */
+static void note_hold_origin(vsa_exec *ex)
 {
     if (ex->mode == VSA_MODE_STOPPED || ex->mode == VSA_MODE_STOPPING) ex->stop_after_ramp = 1u;
     else if (ex->mode == VSA_MODE_RUN) ex->stop_after_ramp = 0u;
-    vsa_phase_stop(&ex->phase, 0u); /* freeze the phase where it is */
-    ex->mode = VSA_MODE_HOLD;
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->cmd_vel[c] = 0.0;
-    ex->diag.holds++;
 }
 
-static void latch(vsa_exec *ex, uint32_t bit, int32_t channel)
+/* Quick stop: decelerate the moving parameter (phase, or the ramp's fraction)
+ * over vsa_stop_ticks() so the added deceleration stays within amax. */
+static void begin_quick_stop(vsa_exec *ex)
 {
-    if ((ex->faults & bit) == 0u) {
-        switch (bit) {
-        case VSA_FAULT_WATCHDOG: ex->diag.watchdog_trips++; break;
-        case VSA_FAULT_JOINT: ex->diag.joint_fault_trips++; break;
-        case VSA_FAULT_BAD_INPUT: ex->diag.bad_input_trips++; break;
-        case VSA_FAULT_POS_LIMIT: ex->diag.pos_limit_trips++; break;
-        case VSA_FAULT_SPEED_LIMIT: ex->diag.speed_limit_trips++; break;
-        case VSA_FAULT_TRACKING: ex->diag.tracking_trips++; break;
-        case VSA_FAULT_MEAS_RANGE: ex->diag.meas_range_trips++; break;
-        default: break;
+    if (!is_moving_mode(ex->mode) || ex->mode == VSA_MODE_QUICK_STOP) return;
+    note_hold_origin(ex);
+    float slope[VSA_NUM_CHANNELS];
+    vsa_phase *p;
+    ex->stop_on_ramp = (ex->mode == VSA_MODE_RAMP) ? 1u : 0u;
+    if (ex->stop_on_ramp) {
+        p = &ex->ramp;
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+            const float d = (ex->ramp_dist[c] < 0) ? -(float)ex->ramp_dist[c] : (float)ex->ramp_dist[c];
+            slope[c] = VSA_QUINTIC_PEAK_D * d;
+        }
+    } else {
+        p = &ex->phase;
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) slope[c] = ex->ch[c].max_slope;
+    }
+    vsa_phase_stop(p, vsa_stop_ticks(per_tick(p), slope, ex->cfg.amax, ex->tick_s));
+    ex->mode = VSA_MODE_QUICK_STOP;
+    ex->stop = VSA_STOP_QUICK;
+    ex->diag.quick_stops++;
+}
+
+/* Freeze: the set-point stays at the last command, speed 0, at once. */
+static void freeze(vsa_exec *ex)
+{
+    if (!is_moving_mode(ex->mode)) return;
+    note_hold_origin(ex);
+    vsa_phase_stop(&ex->phase, 0u);
+    vsa_phase_stop(&ex->ramp, 0u);
+    ex->diag.freezes++;
+    if (ex->idle_after_stop) {
+        go_idle(ex);
+        return;
+    }
+    ex->mode = VSA_MODE_HOLD;
+    ex->stop = VSA_STOP_FREEZE;
+}
+
+static void latch(vsa_exec *ex, uint32_t bits, int32_t channel)
+{
+    const uint32_t fresh = bits & ~ex->faults;
+    if (fresh & VSA_FAULT_WATCHDOG) ex->diag.watchdog_trips++;
+    if (fresh & VSA_FAULT_JOINT) ex->diag.joint_fault_trips++;
+    if (fresh & VSA_FAULT_FOLLOWING) ex->diag.following_trips++;
+    if (fresh & VSA_FAULT_POS_LIMIT) ex->diag.pos_limit_trips++;
+    if (fresh & VSA_FAULT_SPEED_LIMIT) ex->diag.speed_limit_trips++;
+    if (fresh & VSA_FAULT_STEP) ex->diag.step_trips++;
+    if (fresh & VSA_FAULT_MEAS_RANGE) ex->diag.meas_range_trips++;
+    if (fresh & VSA_FAULT_OVERRUN) ex->diag.overrun_trips++;
+    if (fresh & VSA_FAULT_START_TIMEOUT) ex->diag.start_timeouts++;
+    if (ex->fault_channel < 0 && channel >= 0) ex->fault_channel = channel;
+    ex->faults |= bits;
+}
+
+/* The reaction the latched faults ask for (vsa_exec.h "Faults"). */
+static void react(vsa_exec *ex)
+{
+    if (ex->faults & FREEZE_FAULTS) freeze(ex);
+    else if (ex->faults & QUICK_STOP_FAULTS) begin_quick_stop(ex);
+}
+
+/* ---- step 1: time and feedback bookkeeping -------------------------------- */
+
+static uint32_t note_time(vsa_exec *ex, const vsa_exec_input *in)
+{
+    const uint32_t elapsed = (in->elapsed_ticks == 0u) ? 1u : in->elapsed_ticks;
+    const uint32_t slip = elapsed - 1u;
+    ex->diag.ticks++;
+    if (slip > 0u) {
+        ex->diag.late_calls++;
+        ex->diag.slipped_ticks += slip;
+        if (slip > ex->diag.max_slip) ex->diag.max_slip = slip;
+    }
+    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
+        if (in->fresh_mask & (1u << j)) {
+            ex->fb_age[j] = 0u;
+            ex->fb_seen |= (uint8_t)(1u << j);
+        } else {
+            ex->fb_age[j] = sat_add(ex->fb_age[j], elapsed);
         }
     }
-    if (ex->fault_channel < 0 && channel >= 0) ex->fault_channel = channel;
-    ex->faults |= bit;
+    if (ex->mode == VSA_MODE_WAIT_FEEDBACK) ex->wait_ticks = sat_add(ex->wait_ticks, elapsed);
+    return slip;
 }
+
+/* Joints not ready to start: no fresh feedback within the watchdog, a fault
+ * flag, or a drive not enabled. */
+static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
+{
+    uint8_t m = (uint8_t)((in->fault_mask | in->disabled_mask) & JOINTS_MASK);
+    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++)
+        if (!(ex->fb_seen & (1u << j)) || ex->fb_age[j] > ex->watchdog_ticks) m |= (uint8_t)(1u << j);
+    return m;
+}
+
+/* ---- step 2: monitoring --------------------------------------------------- */
+
+/* Compare every fresh sample with the command that was in force when it was
+ * taken; keeps ex->follow_bad (per joint) as the level condition. */
+static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
+{
+    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
+        if (in->disabled_mask & (1u << j)) {
+            ex->follow_bad &= (uint8_t)~(1u << j); /* not following by design */
+            continue;
+        }
+        if (!(in->fresh_mask & (1u << j))) continue;
+        const int32_t *target = vsa_follow_at(&ex->history, in->sample_age[j]);
+        if (target == NULL) {
+            if (ex->history.count > 0u) ex->diag.following_unchecked++;
+            continue;
+        }
+        int bad = 0;
+        for (unsigned c = j; c < VSA_NUM_CHANNELS; c += VSA_NUM_JOINTS) {
+            const int32_t e = vsa_pos_diff(in->meas[c], target[c]);
+            ex->follow_err[c] = e;
+            if (ex->follow_window[c] >= 0 && abs64(e) > ex->follow_window[c]) {
+                bad = 1;
+                if (*fch < 0) *fch = (int32_t)c;
+            }
+        }
+        if (bad) ex->follow_bad |= (uint8_t)(1u << j);
+        else ex->follow_bad &= (uint8_t)~(1u << j);
+    }
+}
+
+/* The level conditions present now (LEVEL_FAULTS bits); *fch gets the first
+ * channel of a range or following condition. */
+static uint32_t level_conditions(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
+{
+    uint32_t f = 0u;
+    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++)
+        if (ex->fb_age[j] > ex->watchdog_ticks) f |= VSA_FAULT_WATCHDOG;
+    if (in->fault_mask & JOINTS_MASK) f |= VSA_FAULT_JOINT;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        const vsa_exec_channel *ch = &ex->ch[c];
+        if (ch->winding == 0 && ((int64_t)in->meas[c] < (int64_t)ch->pos_min - ex->cfg.meas_margin ||
+                                 (int64_t)in->meas[c] > (int64_t)ch->pos_max + ex->cfg.meas_margin)) {
+            f |= VSA_FAULT_MEAS_RANGE;
+            if (*fch < 0) *fch = (int32_t)c;
+        }
+    }
+    if (is_enabled_mode(ex->mode)) check_following(ex, in, fch);
+    if (ex->follow_bad) f |= VSA_FAULT_FOLLOWING;
+    return f;
+}
+
+/* Latch what the monitor sees (enabled modes only) and react; returns the
+ * level conditions for FAULT_RESET. */
+static uint32_t monitor(vsa_exec *ex, const vsa_exec_input *in, uint32_t slip)
+{
+    int32_t fch = -1;
+    uint32_t cond = level_conditions(ex, in, &fch);
+    if (!is_enabled_mode(ex->mode)) return cond;
+    uint32_t f = cond;
+    if (slip > ex->overrun_ticks) f |= VSA_FAULT_OVERRUN;
+    if (f != 0u) {
+        latch(ex, f, fch);
+        react(ex);
+    }
+    return cond;
+}
+
+/* ---- step 3: requests ----------------------------------------------------- */
 
 typedef struct {
     uint32_t accepted, rejected;
@@ -186,141 +520,211 @@ typedef struct {
 static void accept(req_result *r, uint32_t bit) { r->accepted |= bit; }
 static void reject(req_result *r, uint32_t bit, vsa_exec_status why)
 {
+    r->accepted &= ~bit;
     r->rejected |= bit;
     r->reason = why;
 }
 
-static void start_stop_now(vsa_exec *ex)
+static void req_freeze(vsa_exec *ex, req_result *r)
+{
+    latch(ex, VSA_FAULT_FREEZE, -1);
+    if (ex->mode == VSA_MODE_WAIT_FEEDBACK) go_idle(ex);
+    freeze(ex);
+    accept(r, VSA_REQ_FREEZE);
+}
+
+static void req_hold(vsa_exec *ex, req_result *r)
+{
+    if (!is_enabled_mode(ex->mode)) {
+        reject(r, VSA_REQ_HOLD, VSA_EXEC_ERR_STATE);
+        return;
+    }
+    begin_quick_stop(ex);
+    accept(r, VSA_REQ_HOLD);
+}
+
+static void begin_stop_now(vsa_exec *ex)
 {
     vsa_phase_stop(&ex->phase, ex->cfg.slew_ticks);
-    ex->stop_at_boundary = 0u;
+    ex->stop_at = VSA_STOP_AT_NOW;
     ex->mode = VSA_MODE_STOPPING;
+    ex->stop = VSA_STOP_NORMAL;
 }
 
-static void handle_requests(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
+/* STOP (at the boundary) and STOP_NOW: the same in every mode but RUN. */
+static void req_stop(vsa_exec *ex, uint32_t bit, req_result *r)
+{
+    switch (ex->mode) {
+    case VSA_MODE_RUN:
+        if (bit == VSA_REQ_STOP_NOW) {
+            begin_stop_now(ex);
+        } else {
+            ex->stop_at = (vsa_exec_stop_boundary(ex) == ex->phase.cycles + 2u) ? VSA_STOP_AT_AFTER_WRAP
+                                                                                : VSA_STOP_AT_DECEL_POINT;
+            ex->mode = VSA_MODE_STOPPING;
+            ex->stop = VSA_STOP_NORMAL;
+        }
+        break;
+    case VSA_MODE_STOPPING:
+        if (bit == VSA_REQ_STOP_NOW) begin_stop_now(ex);
+        break;
+    case VSA_MODE_RAMP: ex->stop_after_ramp = 1u; break;
+    case VSA_MODE_QUICK_STOP: ex->idle_after_stop = 1u; break;
+    case VSA_MODE_WAIT_FEEDBACK:
+    case VSA_MODE_STOPPED:
+    case VSA_MODE_HOLD: go_idle(ex); break;
+    default: break; /* IDLE: nothing to do */
+    }
+    accept(r, bit);
+}
+
+static void req_fault_reset(vsa_exec *ex, const vsa_exec_input *in, uint32_t cond, req_result *r)
+{
+    uint32_t keep = cond & LEVEL_FAULTS;
+    if (in->requests & VSA_REQ_FREEZE) keep |= VSA_FAULT_FREEZE;
+    ex->faults &= keep;
+    if (ex->faults == 0u) ex->fault_channel = -1;
+    ex->diag.fault_resets++;
+    accept(r, VSA_REQ_FAULT_RESET);
+}
+
+static void req_resume(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
+{
+    if (ex->mode != VSA_MODE_HOLD) {
+        reject(r, VSA_REQ_RESUME, VSA_EXEC_ERR_STATE);
+        return;
+    }
+    if (ex->faults != 0u) {
+        reject(r, VSA_REQ_RESUME, VSA_EXEC_ERR_FAULT_ACTIVE);
+        return;
+    }
+    const uint8_t after = ex->stop_after_ramp;
+    if (in->disabled_mask & JOINTS_MASK) {
+        reject(r, VSA_REQ_RESUME, VSA_EXEC_ERR_DISABLED);
+        return;
+    }
+    vsa_exec_status s = begin_ramp(ex, in, 0);
+    if (s != VSA_EXEC_OK) {
+        reject(r, VSA_REQ_RESUME, s);
+        return;
+    }
+    ex->stop_after_ramp = after;
+    accept(r, VSA_REQ_RESUME);
+}
+
+static void clear_faults(vsa_exec *ex)
+{
+    ex->faults = 0u;
+    ex->fault_channel = -1;
+    ex->follow_bad = 0u;
+}
+
+static void req_start(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
+{
+    const uint64_t period = in->period_ns ? in->period_ns : ex->run_period_ns;
+    if (ex->mode != VSA_MODE_IDLE && ex->mode != VSA_MODE_STOPPED) {
+        reject(r, VSA_REQ_START, VSA_EXEC_ERR_STATE);
+        return;
+    }
+    if (in->requests & VSA_REQ_FREEZE) {
+        reject(r, VSA_REQ_START, VSA_EXEC_ERR_FAULT_ACTIVE);
+        return;
+    }
+    vsa_exec_status s = check_period_ch(ex->ch, ex->cfg.vmax, ex->cfg.tick_ns, period, NULL);
+    if (s != VSA_EXEC_OK) {
+        reject(r, VSA_REQ_START, s);
+        return;
+    }
+    if (ex->mode == VSA_MODE_IDLE) {
+        ex->run_period_ns = period;
+        (void)vsa_phase_init(&ex->phase, ex->cfg.tick_ns);
+        clear_faults(ex);
+        ex->stop_after_ramp = 0u;
+        ex->wait_ticks = 0u;
+        ex->mode = VSA_MODE_WAIT_FEEDBACK;
+    } else { /* STOPPED: ramp from the last command, keep the phase */
+        if (in->disabled_mask & JOINTS_MASK) {
+            reject(r, VSA_REQ_START, VSA_EXEC_ERR_DISABLED);
+            return;
+        }
+        const uint64_t old = ex->run_period_ns;
+        ex->run_period_ns = period;
+        s = begin_ramp(ex, in, 0);
+        if (s != VSA_EXEC_OK) {
+            ex->run_period_ns = old;
+            reject(r, VSA_REQ_START, s);
+            return;
+        }
+        ex->stop_after_ramp = 0u;
+        clear_faults(ex);
+    }
+    ex->diag.starts++;
+    accept(r, VSA_REQ_START);
+}
+
+static void req_period(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
+{
+    vsa_exec_status s = check_period_ch(ex->ch, ex->cfg.vmax, ex->cfg.tick_ns, in->period_ns, NULL);
+    if (s != VSA_EXEC_OK) {
+        reject(r, VSA_REQ_PERIOD, s);
+        return;
+    }
+    if (ex->mode == VSA_MODE_STOPPING) {
+        reject(r, VSA_REQ_PERIOD, VSA_EXEC_ERR_STATE);
+        return;
+    }
+    const uint64_t shorter = (in->period_ns < ex->run_period_ns) ? in->period_ns : ex->run_period_ns;
+    ex->run_period_ns = in->period_ns;
+    if (ex->mode == VSA_MODE_RUN) (void)vsa_phase_set_period(&ex->phase, in->period_ns, ex->cfg.slew_ticks);
+    update_follow_window(ex, shorter, ex->mode == VSA_MODE_RAMP);
+    ex->diag.period_changes++;
+    accept(r, VSA_REQ_PERIOD);
+}
+
+static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
+{
+    const vsa_table *nt = in->table;
+    if (nt == NULL || nt->knots == NULL) {
+        reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_NO_TABLE);
+        return;
+    }
+    vsa_exec_channel nch[VSA_NUM_CHANNELS];
+    table_channels(nt, nch);
+    if (check_period_ch(nch, ex->cfg.vmax, ex->cfg.tick_ns, ex->run_period_ns, NULL) != VSA_EXEC_OK) {
+        reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_PERIOD_TOO_SHORT);
+        return;
+    }
+    if (ex->mode == VSA_MODE_IDLE) {
+        ex->table = nt;
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = nch[c];
+        ex->pending_table = NULL;
+        update_follow_window(ex, ex->run_period_ns, 0);
+        ex->diag.table_swaps++;
+    } else if (!table_compatible(ex->table, nt, ex->cfg.swap_pos_tol, ex->cfg.swap_slope_tol)) {
+        reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_TABLE_INCOMPATIBLE);
+        return;
+    } else {
+        ex->pending_table = nt;
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->pending_ch[c] = nch[c];
+    }
+    accept(r, VSA_REQ_SWAP_TABLE);
+}
+
+static void handle_requests(vsa_exec *ex, const vsa_exec_input *in, uint32_t cond, req_result *r)
 {
     const uint32_t rq = in->requests;
-    const uint8_t mode = ex->mode;
-
-    if (rq & VSA_REQ_HOLD) {
-        if (mode == VSA_MODE_IDLE || mode == VSA_MODE_WAIT_FEEDBACK) {
-            reject(r, VSA_REQ_HOLD, VSA_EXEC_ERR_STATE);
-        } else {
-            if (mode != VSA_MODE_HOLD) enter_hold(ex);
-            ex->faults |= VSA_FAULT_HOLD_REQUEST;
-            accept(r, VSA_REQ_HOLD);
-        }
-    }
-    if (rq & VSA_REQ_STOP_NOW) {
-        switch (ex->mode) {
-        case VSA_MODE_RUN:
-        case VSA_MODE_STOPPING: start_stop_now(ex); break;
-        case VSA_MODE_RAMP: ex->stop_after_ramp = 1u; break;
-        case VSA_MODE_WAIT_FEEDBACK:
-        case VSA_MODE_STOPPED:
-        case VSA_MODE_HOLD: ex->mode = VSA_MODE_IDLE; break;
-        default: break;
-        }
-        accept(r, VSA_REQ_STOP_NOW);
-    }
-    if (rq & VSA_REQ_STOP) {
-        switch (ex->mode) {
-        case VSA_MODE_RUN:
-            ex->stop_at_boundary = (vsa_exec_stop_boundary(ex) == ex->phase.cycles + 2u) ? 2u : 1u;
-            ex->mode = VSA_MODE_STOPPING;
-            break;
-        case VSA_MODE_RAMP: ex->stop_after_ramp = 1u; break;
-        case VSA_MODE_WAIT_FEEDBACK:
-        case VSA_MODE_STOPPED:
-        case VSA_MODE_HOLD: ex->mode = VSA_MODE_IDLE; break;
-        default: break; /* IDLE, STOPPING: nothing to do */
-        }
-        accept(r, VSA_REQ_STOP);
-    }
-    if (rq & VSA_REQ_RESUME) {
-        if (ex->mode != VSA_MODE_HOLD) {
-            reject(r, VSA_REQ_RESUME, VSA_EXEC_ERR_STATE);
-        } else if (!feedback_ok(ex, in)) {
-            reject(r, VSA_REQ_RESUME, VSA_EXEC_ERR_FAULT_ACTIVE);
-        } else {
-            uint8_t after = ex->stop_after_ramp;
-            vsa_exec_status s = begin_ramp(ex, in);
-            if (s != VSA_EXEC_OK) {
-                reject(r, VSA_REQ_RESUME, s);
-            } else {
-                ex->stop_after_ramp = after;
-                ex->faults = 0u;
-                ex->fault_channel = -1;
-                accept(r, VSA_REQ_RESUME);
-            }
-        }
-    }
-    if (rq & VSA_REQ_START) {
-        uint64_t period = in->period_ns ? in->period_ns : ex->run_period_ns;
-        vsa_exec_status s = vsa_exec_check_period(ex->table, ex->cfg.vmax, ex->cfg.tick_ns, period, NULL);
-        if (ex->mode != VSA_MODE_IDLE && ex->mode != VSA_MODE_STOPPED) {
-            reject(r, VSA_REQ_START, VSA_EXEC_ERR_STATE);
-        } else if (s != VSA_EXEC_OK) {
-            reject(r, VSA_REQ_START, s);
-        } else if (ex->mode == VSA_MODE_IDLE) {
-            ex->run_period_ns = period;
-            (void)vsa_phase_init(&ex->phase, ex->cfg.tick_ns);
-            ex->faults = 0u;
-            ex->fault_channel = -1;
-            ex->stop_after_ramp = 0u;
-            ex->mode = VSA_MODE_WAIT_FEEDBACK;
-            ex->diag.starts++;
-            accept(r, VSA_REQ_START);
-        } else { /* STOPPED: ramp from where we are, keep the phase */
-            if (!feedback_ok(ex, in)) {
-                reject(r, VSA_REQ_START, VSA_EXEC_ERR_FAULT_ACTIVE);
-            } else {
-                vsa_exec_status b = begin_ramp(ex, in);
-                if (b != VSA_EXEC_OK) {
-                    reject(r, VSA_REQ_START, b);
-                } else {
-                    ex->run_period_ns = period;
-                    ex->stop_after_ramp = 0u;
-                    ex->faults = 0u;
-                    ex->fault_channel = -1;
-                    ex->diag.starts++;
-                    accept(r, VSA_REQ_START);
-                }
-            }
-        }
-    }
-    if (rq & VSA_REQ_PERIOD) {
-        vsa_exec_status s = vsa_exec_check_period(ex->table, ex->cfg.vmax, ex->cfg.tick_ns, in->period_ns, NULL);
-        if (s != VSA_EXEC_OK) {
-            reject(r, VSA_REQ_PERIOD, s);
-        } else if (ex->mode == VSA_MODE_STOPPING) {
-            reject(r, VSA_REQ_PERIOD, VSA_EXEC_ERR_STATE);
-        } else {
-            ex->run_period_ns = in->period_ns;
-            if (ex->mode == VSA_MODE_RUN) (void)vsa_phase_set_period(&ex->phase, in->period_ns, ex->cfg.slew_ticks);
-            ex->diag.period_changes++;
-            accept(r, VSA_REQ_PERIOD);
-        }
-    }
-    if (rq & VSA_REQ_SWAP_TABLE) {
-        const vsa_table *nt = in->table;
-        if (nt == NULL || nt->knots == NULL) {
-            reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_NO_TABLE);
-        } else if (vsa_exec_check_period(nt, ex->cfg.vmax, ex->cfg.tick_ns, ex->run_period_ns, NULL) != VSA_EXEC_OK) {
-            reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_PERIOD_TOO_SHORT);
-        } else if (ex->mode == VSA_MODE_IDLE) {
-            ex->table = nt;
-            ex->pending_table = NULL;
-            ex->diag.table_swaps++;
-            accept(r, VSA_REQ_SWAP_TABLE);
-        } else if (!vsa_table_compatible(ex->table, nt, ex->cfg.swap_pos_tol, ex->cfg.swap_slope_tol, NULL)) {
-            reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_TABLE_INCOMPATIBLE);
-        } else {
-            ex->pending_table = nt;
-            accept(r, VSA_REQ_SWAP_TABLE);
-        }
-    }
+    if (rq & VSA_REQ_FREEZE) req_freeze(ex, r);
+    if (rq & VSA_REQ_HOLD) req_hold(ex, r);
+    if (rq & VSA_REQ_STOP_NOW) req_stop(ex, VSA_REQ_STOP_NOW, r);
+    if (rq & VSA_REQ_STOP) req_stop(ex, VSA_REQ_STOP, r);
+    if (rq & VSA_REQ_FAULT_RESET) req_fault_reset(ex, in, cond, r);
+    if (rq & VSA_REQ_RESUME) req_resume(ex, in, r);
+    if (rq & VSA_REQ_START) req_start(ex, in, r);
+    if (rq & VSA_REQ_PERIOD) req_period(ex, in, r);
+    if (rq & VSA_REQ_SWAP_TABLE) req_swap(ex, in, r);
 }
+
+/* ---- step 4: motion, one function per mode -------------------------------- */
 
 uint64_t vsa_exec_stop_boundary(const vsa_exec *ex)
 {
@@ -334,16 +738,19 @@ uint64_t vsa_exec_stop_boundary(const vsa_exec *ex)
 /* Side effects of a completed cycle: winding turns, pending table swap. */
 static void on_wrap(vsa_exec *ex, vsa_exec_output *out)
 {
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->turn[c] += ex->table->ch[c].winding;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+        ex->turn[c] = vsa_pos_add(ex->turn[c], turns(ex->ch[c].winding));
     ex->diag.cycles++;
     out->cycle_wrapped = 1u;
     if (ex->pending_table != NULL) {
         ex->table = ex->pending_table;
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = ex->pending_ch[c];
         ex->pending_table = NULL;
+        update_follow_window(ex, ex->run_period_ns, 0);
         ex->diag.table_swaps++;
         out->table_swapped = 1u;
     }
-    if (ex->stop_at_boundary == 2u) ex->stop_at_boundary = 1u;
+    if (ex->stop_at == VSA_STOP_AT_AFTER_WRAP) ex->stop_at = VSA_STOP_AT_DECEL_POINT;
 }
 
 /* Advance the phase one tick; handles the wrap. */
@@ -352,188 +759,245 @@ static void advance_phase(vsa_exec *ex, vsa_exec_output *out)
     if (vsa_phase_tick(&ex->phase)) on_wrap(ex, out);
 }
 
+static void mirror_measurement(const vsa_exec_input *in, int32_t pos[VSA_NUM_CHANNELS])
+{
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) pos[c] = in->meas[c];
+}
+
+static void move_wait_feedback(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out, req_result *r,
+                               int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
+{
+    mirror_measurement(in, pos);
+    const uint8_t missing = joints_not_ready(ex, in);
+    out->missing_mask = missing;
+    if (missing == 0u) {
+        vsa_exec_status s = begin_ramp(ex, in, 1);
+        if (s != VSA_EXEC_OK) {
+            go_idle(ex);
+            reject(r, VSA_REQ_START, s);
+        } else {
+            ramp_setpoint(ex, pos, vel);
+        }
+    } else if (ex->wait_ticks > ex->start_timeout_ticks) {
+        latch(ex, VSA_FAULT_START_TIMEOUT, -1);
+        go_idle(ex);
+        reject(r, VSA_REQ_START, VSA_EXEC_ERR_START_TIMEOUT);
+    }
+}
+
+static void move_ramp(vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
+{
+    (void)vsa_phase_tick(&ex->ramp);
+    ramp_setpoint(ex, pos, vel);
+    if (!ramp_done(ex)) return;
+    if (ex->stop_after_ramp) {
+        ex->mode = VSA_MODE_STOPPED;
+        ex->stop = VSA_STOP_NORMAL;
+        ex->diag.stops++;
+    } else {
+        ex->mode = VSA_MODE_RUN;
+        (void)vsa_phase_set_period(&ex->phase, ex->run_period_ns, ex->cfg.slew_ticks);
+    }
+}
+
+/* STOPPING: a STOP runs on to the point where decelerating over about
+ * slew_ticks lands exactly on u = 0 of the boundary vsa_exec_stop_boundary()
+ * named; STOP_NOW decelerates wherever it is. */
+static void move_stopping(vsa_exec *ex, vsa_exec_output *out, int32_t pos[VSA_NUM_CHANNELS],
+                          int32_t vel[VSA_NUM_CHANNELS])
+{
+    if (ex->stop_at == VSA_STOP_AT_DECEL_POINT && ex->phase.f > 0u) {
+        uint64_t remaining = (uint64_t)0u - ex->phase.q;
+        uint64_t d = vsa_phase_stop_distance(&ex->phase, ex->cfg.slew_ticks);
+        if (remaining <= d + ex->phase.f || d == UINT64_MAX) {
+            (void)vsa_phase_stop_exact(&ex->phase, remaining);
+            ex->stop_at = VSA_STOP_AT_ONTO_BOUNDARY;
+        }
+    }
+    advance_phase(ex, out);
+    if (ex->stop_at == VSA_STOP_AT_ONTO_BOUNDARY) {
+        /* Land on the boundary: clamp a rounding overshoot back to u = 0, or
+         * complete the last units of 2^-64 a cycle the integer steps left
+         * (< one unit per slew tick). */
+        if (out->cycle_wrapped) {
+            ex->phase.q = 0u;
+            vsa_phase_stop(&ex->phase, 0u);
+        } else if (vsa_phase_stopped(&ex->phase) && (uint64_t)0u - ex->phase.q <= (UINT64_C(1) << 40)) {
+            ex->phase.q = 0u;
+            ex->phase.cycles++;
+            on_wrap(ex, out);
+        }
+    }
+    path_setpoint(ex, pos, vel);
+    if ((ex->stop_at == VSA_STOP_AT_NOW || ex->stop_at == VSA_STOP_AT_ONTO_BOUNDARY) &&
+        vsa_phase_stopped(&ex->phase)) {
+        ex->mode = VSA_MODE_STOPPED;
+        ex->stop_at = VSA_STOP_AT_NOW;
+        ex->diag.stops++;
+    }
+}
+
+static void move_quick_stop(vsa_exec *ex, vsa_exec_output *out, int32_t pos[VSA_NUM_CHANNELS],
+                            int32_t vel[VSA_NUM_CHANNELS])
+{
+    const vsa_phase *p = ex->stop_on_ramp ? &ex->ramp : &ex->phase;
+    if (ex->stop_on_ramp) {
+        (void)vsa_phase_tick(&ex->ramp);
+        ramp_setpoint(ex, pos, vel);
+    } else {
+        advance_phase(ex, out);
+        path_setpoint(ex, pos, vel);
+    }
+    if (!vsa_phase_stopped(p)) return;
+    if (ex->idle_after_stop) {
+        go_idle(ex);
+    } else {
+        ex->mode = VSA_MODE_HOLD;
+    }
+}
+
+/* In HOLD, a disabled drive's channels follow its measurement, so that it is
+ * enabled again with its target at its actual position (HOLD is left only by
+ * RESUME, refused while a drive is disabled, or into IDLE: the set-point never
+ * has to come back from there); returns the channels so mirrored. */
+static uint32_t mirror_disabled(const vsa_exec *ex, const vsa_exec_input *in, int32_t pos[VSA_NUM_CHANNELS])
+{
+    uint32_t mirrored = 0u;
+    if (ex->mode != VSA_MODE_HOLD) return 0u;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        if (!(in->disabled_mask & (1u << (c % VSA_NUM_JOINTS)))) continue;
+        pos[c] = in->meas[c];
+        mirrored |= 1u << c;
+    }
+    return mirrored;
+}
+
+/* The mode's set-point, one tick on; returns the channels that mirror a
+ * disabled drive's measurement (exempt from the command checks). */
+static uint32_t move(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out, req_result *r,
+                     int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
+{
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        pos[c] = ex->cmd_pos[c];
+        vel[c] = 0;
+    }
+    switch (ex->mode) {
+    case VSA_MODE_IDLE: mirror_measurement(in, pos); break;
+    case VSA_MODE_WAIT_FEEDBACK: move_wait_feedback(ex, in, out, r, pos, vel); break;
+    case VSA_MODE_RAMP: move_ramp(ex, pos, vel); break;
+    case VSA_MODE_RUN:
+        advance_phase(ex, out);
+        path_setpoint(ex, pos, vel);
+        break;
+    case VSA_MODE_STOPPING: move_stopping(ex, out, pos, vel); break;
+    case VSA_MODE_STOPPED:
+        path_setpoint(ex, pos, vel);
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) vel[c] = 0;
+        break;
+    case VSA_MODE_QUICK_STOP: move_quick_stop(ex, out, pos, vel); break;
+    case VSA_MODE_HOLD:
+    default: break; /* standing at the last command */
+    }
+    return mirror_disabled(ex, in, pos);
+}
+
+/* ---- step 5: command checks, the step bound last ------------------------- */
+
+static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_CHANNELS],
+                          int32_t vel[VSA_NUM_CHANNELS])
+{
+    if (!is_enabled_mode(ex->mode)) return; /* IDLE, WAIT_FEEDBACK mirror the measurement */
+    uint32_t f = 0u;
+    int32_t fch = -1;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        if (mirrored & (1u << c)) continue;
+        const vsa_exec_channel *ch = &ex->ch[c];
+        /* in-cycle value: absolute for winding 0 (turn 0), less the turns otherwise */
+        const int64_t v = vsa_pos_diff(pos[c], ex->turn[c]);
+        if (v < (int64_t)ch->pos_min - ex->cfg.limit_margin || v > (int64_t)ch->pos_max + ex->cfg.limit_margin) {
+            f |= VSA_FAULT_POS_LIMIT;
+            if (fch < 0) fch = (int32_t)c;
+        }
+        if (abs64(vel[c]) > (int64_t)ex->cfg.vmax[c] + 1) {
+            f |= VSA_FAULT_SPEED_LIMIT;
+            if (fch < 0) fch = (int32_t)c;
+        }
+        if (ex->enabled && abs64(vsa_pos_diff(pos[c], ex->cmd_pos[c])) > ex->step_max[c]) {
+            f |= VSA_FAULT_STEP;
+            if (fch < 0) fch = (int32_t)c;
+        }
+    }
+    if (f == 0u) return;
+    latch(ex, f, fch);
+    freeze(ex);
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        if (!(mirrored & (1u << c))) pos[c] = ex->cmd_pos[c]; /* the last command that passed */
+        vel[c] = 0;
+    }
+}
+
+/* ---- step 6: outputs ------------------------------------------------------ */
+
+static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip,
+                   const int32_t pos[VSA_NUM_CHANNELS], const int32_t vel[VSA_NUM_CHANNELS], vsa_exec_output *out)
+{
+    const uint8_t enable = is_enabled_mode(ex->mode) ? 1u : 0u;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        ex->cmd_pos[c] = pos[c];
+        ex->cmd_vel[c] = enable ? vel[c] : 0;
+        out->pos[c] = pos[c];
+        out->vel[c] = ex->cmd_vel[c];
+        out->follow_err[c] = ex->follow_err[c];
+    }
+    if (!enable) vsa_follow_forget(&ex->history);
+    else if (in->cmd_tick) vsa_follow_push(&ex->history, pos);
+    ex->enabled = enable;
+    ex->diag.requests_accepted += (uint32_t)popcount(r->accepted);
+    ex->diag.requests_rejected += (uint32_t)popcount(r->rejected);
+    out->enable = enable;
+    out->mode = ex->mode;
+    out->stop = ex->stop;
+    out->faults = ex->faults;
+    out->fault_channel = ex->fault_channel;
+    out->slipped_ticks = slip;
+    out->cmd_seq = ex->history.seq;
+    out->phase_q = ex->phase.q;
+    out->cycles = ex->phase.cycles;
+    out->rate = per_tick(&ex->phase) / ex->tick_s;
+    out->accepted = r->accepted;
+    out->rejected = r->rejected;
+    out->reject_reason = r->reason;
+}
+
 void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
 {
     if (ex == NULL || in == NULL || out == NULL || ex->table == NULL) return;
     uint8_t *op = (uint8_t *)out;
     for (size_t i = 0; i < sizeof *out; i++) op[i] = 0u;
-    ex->diag.ticks++;
-
-    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
-        if (in->fresh_mask & (1u << j)) {
-            ex->fb_age[j] = 0u;
-            ex->fb_seen |= (uint8_t)(1u << j);
-        } else if (ex->fb_age[j] < UINT32_MAX) {
-            ex->fb_age[j]++;
-        }
-    }
-
     req_result r = {0u, 0u, VSA_EXEC_OK};
-    handle_requests(ex, in, &r);
+    int32_t pos[VSA_NUM_CHANNELS], vel[VSA_NUM_CHANNELS];
 
-    double pos[VSA_NUM_CHANNELS], vel[VSA_NUM_CHANNELS];
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        pos[c] = ex->cmd_pos[c];
-        vel[c] = 0.0;
-    }
-
-    switch (ex->mode) {
-    case VSA_MODE_IDLE:
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-            if (finite_(in->meas[c])) pos[c] = in->meas[c];
-        break;
-    case VSA_MODE_WAIT_FEEDBACK:
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-            if (finite_(in->meas[c])) pos[c] = in->meas[c];
-        if (ex->fb_seen == (1u << VSA_NUM_JOINTS) - 1u && feedback_ok(ex, in)) {
-            vsa_exec_status s = begin_ramp(ex, in);
-            if (s != VSA_EXEC_OK) {
-                ex->mode = VSA_MODE_IDLE;
-                r.accepted &= ~VSA_REQ_START;
-                reject(&r, VSA_REQ_START, s);
-            } else {
-                vsa_ramp_eval(ex->ramp_from, ex->ramp_to, ex->ramp_len, 0u, ex->tick_s, pos, vel);
-            }
-        }
-        break;
-    case VSA_MODE_RAMP:
-        if (ex->ramp_pos < ex->ramp_len) ex->ramp_pos++;
-        vsa_ramp_eval(ex->ramp_from, ex->ramp_to, ex->ramp_len, ex->ramp_pos, ex->tick_s, pos, vel);
-        if (ex->ramp_pos >= ex->ramp_len) {
-            if (ex->stop_after_ramp) {
-                ex->mode = VSA_MODE_STOPPED;
-                ex->diag.stops++;
-            } else {
-                ex->mode = VSA_MODE_RUN;
-                (void)vsa_phase_set_period(&ex->phase, ex->run_period_ns, ex->cfg.slew_ticks);
-            }
-        }
-        break;
-    case VSA_MODE_RUN:
-        advance_phase(ex, out);
-        path_command(ex, pos, vel);
-        break;
-    case VSA_MODE_STOPPING:
-        if (ex->stop_at_boundary == 1u && ex->phase.f > 0u) {
-            uint64_t remaining = (uint64_t)0u - ex->phase.q;
-            uint64_t d = vsa_phase_stop_distance(&ex->phase, ex->cfg.slew_ticks);
-            if (remaining <= d + ex->phase.f || d == UINT64_MAX) {
-                /* decelerate onto u = 0 exactly (vsa_phase_stop_exact) */
-                (void)vsa_phase_stop_exact(&ex->phase, remaining);
-                ex->stop_at_boundary = 3u;
-            }
-        }
-        advance_phase(ex, out);
-        if (ex->stop_at_boundary == 3u) {
-            /* Land on the boundary: clamp a rounding overshoot back to u = 0,
-             * or complete the last units of 2^-64 a cycle the integer steps
-             * left (< one unit per slew tick). */
-            if (out->cycle_wrapped) {
-                ex->phase.q = 0u;
-                vsa_phase_stop(&ex->phase, 0u);
-            } else if (vsa_phase_stopped(&ex->phase) && (uint64_t)0u - ex->phase.q <= (UINT64_C(1) << 40)) {
-                ex->phase.q = 0u;
-                ex->phase.cycles++;
-                on_wrap(ex, out);
-            }
-        }
-        path_command(ex, pos, vel);
-        if ((ex->stop_at_boundary == 0u || ex->stop_at_boundary == 3u) && vsa_phase_stopped(&ex->phase)) {
-            ex->mode = VSA_MODE_STOPPED;
-            ex->stop_at_boundary = 0u;
-            ex->diag.stops++;
-        }
-        break;
-    case VSA_MODE_STOPPED:
-        path_command(ex, pos, vel);
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) vel[c] = 0.0;
-        break;
-    case VSA_MODE_HOLD:
-    default:
-        break;
-    }
-
-    /* Safety checks on the active modes. */
-    const uint8_t mode = ex->mode;
-    if (mode == VSA_MODE_RAMP || mode == VSA_MODE_RUN || mode == VSA_MODE_STOPPING || mode == VSA_MODE_STOPPED ||
-        mode == VSA_MODE_HOLD) {
-        uint32_t f = 0u;
-        int32_t fch = -1;
-        for (unsigned j = 0; j < VSA_NUM_JOINTS; j++)
-            if (ex->fb_age[j] > ex->cfg.watchdog_ticks) f |= VSA_FAULT_WATCHDOG;
-        if (in->fault_mask & ((1u << VSA_NUM_JOINTS) - 1u)) f |= VSA_FAULT_JOINT;
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-            const vsa_channel_info *ci = &ex->table->ch[c];
-            if (!finite_(in->meas[c])) {
-                f |= VSA_FAULT_BAD_INPUT;
-            } else if (ci->winding == 0 && !(in->meas[c] >= ci->pos_min - ex->cfg.meas_margin &&
-                                             in->meas[c] <= ci->pos_max + ex->cfg.meas_margin)) {
-                f |= VSA_FAULT_MEAS_RANGE;
-                if (fch < 0) fch = (int32_t)c;
-            }
-        }
-        if (mode != VSA_MODE_HOLD) {
-            for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-                const vsa_channel_info *ci = &ex->table->ch[c];
-                double inc = pos[c] - VSA_TWO_PI * (double)ex->turn[c];
-                if (!(inc >= ci->pos_min - ex->cfg.limit_margin && inc <= ci->pos_max + ex->cfg.limit_margin)) {
-                    f |= VSA_FAULT_POS_LIMIT;
-                    if (fch < 0) fch = (int32_t)c;
-                }
-                if (!(fabs_(vel[c]) <= ex->cfg.vmax[c] * (1.0 + 1e-9))) {
-                    f |= VSA_FAULT_SPEED_LIMIT;
-                    if (fch < 0) fch = (int32_t)c;
-                }
-                if (ex->cfg.tracking_limit[c] > 0.0 && finite_(in->meas[c]) &&
-                    fabs_(in->meas[c] - pos[c]) > ex->cfg.tracking_limit[c]) {
-                    f |= VSA_FAULT_TRACKING;
-                    if (fch < 0) fch = (int32_t)c;
-                }
-            }
-        }
-        if (f != 0u) {
-            for (uint32_t bit = 1u; bit <= VSA_FAULT_MEAS_RANGE; bit <<= 1)
-                if (f & bit) latch(ex, bit, fch);
-            if (mode != VSA_MODE_HOLD) enter_hold(ex);
-            /* hold the last command that passed the checks */
-            for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-                pos[c] = ex->cmd_pos[c];
-                vel[c] = 0.0;
-            }
-        }
-    }
-    if (ex->mode == VSA_MODE_HOLD)
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-            pos[c] = ex->cmd_pos[c];
-            vel[c] = 0.0;
-        }
-
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        ex->cmd_pos[c] = pos[c];
-        ex->cmd_vel[c] = vel[c];
-        out->pos[c] = pos[c];
-        out->vel[c] = vel[c];
-        out->track_err[c] = finite_(in->meas[c]) ? in->meas[c] - pos[c] : 0.0;
-    }
-    ex->diag.requests_accepted += (uint32_t)popcount(r.accepted);
-    ex->diag.requests_rejected += (uint32_t)popcount(r.rejected);
-    out->enable = (ex->mode != VSA_MODE_IDLE && ex->mode != VSA_MODE_WAIT_FEEDBACK) ? 1u : 0u;
-    out->mode = ex->mode;
-    out->faults = ex->faults;
-    out->fault_channel = ex->fault_channel;
-    out->phase = vsa_phase_u(&ex->phase);
-    out->cycles = ex->phase.cycles;
-    out->rate = vsa_phase_rate(&ex->phase);
-    out->accepted = r.accepted;
-    out->rejected = r.rejected;
-    out->reject_reason = r.reason;
+    const uint32_t slip = note_time(ex, in);
+    const uint32_t cond = monitor(ex, in, slip);
+    handle_requests(ex, in, cond, &r);
+    const uint32_t mirrored = move(ex, in, out, &r, pos, vel);
+    check_command(ex, mirrored, pos, vel);
+    finish(ex, in, &r, slip, pos, vel, out);
 }
+
+/* ---- names ---------------------------------------------------------------- */
 
 const char *vsa_mode_name(unsigned mode)
 {
-    static const char *const names[VSA_MODE_COUNT] = {"IDLE", "WAIT_FEEDBACK", "RAMP", "RUN",
-                                                      "STOPPING", "STOPPED", "HOLD"};
+    static const char *const names[VSA_MODE_COUNT] = {"IDLE",    "WAIT_FEEDBACK", "RAMP", "RUN",
+                                                      "STOPPING", "STOPPED",      "HOLD", "QUICK_STOP"};
     return (mode < (unsigned)VSA_MODE_COUNT) ? names[mode] : "?";
+}
+
+const char *vsa_stop_name(unsigned stop)
+{
+    static const char *const names[VSA_STOP_COUNT] = {"NONE", "NORMAL", "QUICK", "FREEZE"};
+    return (stop < (unsigned)VSA_STOP_COUNT) ? names[stop] : "?";
 }
 
 const char *vsa_exec_strerror(vsa_exec_status s)
@@ -545,21 +1009,25 @@ const char *vsa_exec_strerror(vsa_exec_status s)
         "request not allowed in the current mode",
         "period outside the representable range",
         "period too short for the actuator speed limits",
-        "a fault condition is still active",
+        "a fault is latched or its condition persists",
         "measured position outside the table's limits",
         "new table not continuous with the running one at u = 0",
         "no table given",
+        "no feedback from every joint within the start timeout",
+        "ramp too long",
+        "a joint's drive is not enabled",
     };
     return ((unsigned)s < (unsigned)VSA_EXEC_STATUS_COUNT) ? msg[s] : "unknown executor status";
 }
 
 const char *vsa_fault_names(uint32_t faults, char *buf, unsigned n)
 {
-    static const char *const names[] = {"WATCHDOG", "JOINT", "BAD_INPUT", "POS_LIMIT",
-                                        "SPEED_LIMIT", "TRACKING", "HOLD_REQUEST", "MEAS_RANGE"};
+    static const char *const names[VSA_FAULT_COUNT] = {"WATCHDOG",   "JOINT",  "FOLLOWING", "POS_LIMIT",
+                                                       "SPEED_LIMIT", "STEP",  "FREEZE",    "MEAS_RANGE",
+                                                       "OVERRUN",    "START_TIMEOUT"};
     unsigned k = 0;
     if (buf == NULL || n == 0u) return "";
-    for (unsigned b = 0; b < sizeof names / sizeof names[0]; b++) {
+    for (unsigned b = 0; b < VSA_FAULT_COUNT; b++) {
         if (!(faults & (1u << b))) continue;
         const char *s = names[b];
         if (k > 0u && k + 1u < n) buf[k++] = '|';

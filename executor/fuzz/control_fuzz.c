@@ -28,7 +28,7 @@ static int acceptable(const vsa_control_t *m)
 {
     int c = m->command;
     return !strcmp(m->target, CTL_FUZZ_NAME) && m->run_id == CTL_FUZZ_RUN_ID &&
-           c >= VSA_CONTROL_T_CMD_START && c <= VSA_CONTROL_T_CMD_SWAP_TABLE &&
+           c >= VSA_CONTROL_T_CMD_START && c <= VSA_CONTROL_T_CMD_FAULT_RESET &&
            m->value == m->value && m->value >= -1e9 && m->value <= 1e9 &&
            (c != VSA_CONTROL_T_CMD_PERIOD || (m->value > 0 && m->value <= 86400.0)) &&
            (c != VSA_CONTROL_T_CMD_SWAP_TABLE || (*m->arg && strlen(m->arg) < CONTROL_MSG_PATH_MAX));

@@ -140,19 +140,26 @@ void vx_can_io_receive(vx_can_io *io, uint64_t tick, vsa_exec_input *in, int *bu
     }
 }
 
-void vx_can_io_send_commands(vx_can_io *io, uint64_t tick, const vsa_exec_output *o, int reset_faulted)
+/* The protocol carries rad (wrapped on the wire); the core counts (vsa_units.h). */
+void vx_can_io_meas_counts(const vx_can_io *io, int32_t meas[6])
+{
+    for (int c = 0; c < 6; ++c) meas[c] = io->meas_init[c] ? vsa_pos_from_rad(io->meas[c]) : 0;
+}
+
+void vx_can_io_send_commands(vx_can_io *io, uint64_t tick, const vsa_exec_output *o, int enable, int reset_faulted)
 {
     uint8_t bits = 0;
     /* No CMD frames before every joint has reported: there is nothing sensible to command yet. */
     int have_all = io->have_fb[0] && io->have_fb[1] && io->have_fb[2];
     for (unsigned j = 0; j < 3; ++j) {
-        vsa_proto_cmd c = {{o->pos[j], o->pos[j + 3]}, {o->vel[j], o->vel[j + 3]}};
+        vsa_proto_cmd c = {{vsa_pos_to_rad(o->pos[j]), vsa_pos_to_rad(o->pos[j + 3])},
+                           {vsa_pos_to_rad(o->vel[j]), vsa_pos_to_rad(o->vel[j + 3])}};
         vsa_proto_frame p;
         vsa_proto_encode_cmd(j, &c, &p);
         if (have_all) can_send(io, tick, &p);
         uint8_t r;
         if (reset_faulted && io->joint_state[j] == VSA_PROTO_JS_FAULT) r = VSA_PROTO_REQ_RESET;
-        else r = o->enable ? VSA_PROTO_REQ_ENABLE : VSA_PROTO_REQ_DISABLE;
+        else r = enable ? VSA_PROTO_REQ_ENABLE : VSA_PROTO_REQ_DISABLE;
         bits |= (uint8_t)(r << (2 * j));
     }
     vsa_proto_sync y = {(uint8_t)(io->seq + 1),
@@ -168,8 +175,10 @@ void vx_can_io_send_commands(vx_can_io *io, uint64_t tick, const vsa_exec_output
     io->dup_now = 0;
     io->cmd_tick = tick;
     io->req_bits = bits;
-    memcpy(io->sent_pos, o->pos, sizeof io->sent_pos);
-    memcpy(io->sent_vel, o->vel, sizeof io->sent_vel);
+    for (int c = 0; c < 6; ++c) {
+        io->sent_pos[c] = vsa_pos_to_rad(o->pos[c]);
+        io->sent_vel[c] = vsa_pos_to_rad(o->vel[c]);
+    }
 }
 
 void vx_can_io_send_disable(vx_can_io *io, uint64_t tick)

@@ -60,8 +60,12 @@ void vx_can_io_close(vx_can_io *io);
 void vx_can_io_receive(vx_can_io *io, uint64_t tick, vsa_exec_input *in, int *busoff);
 
 /* Send one command period for the core's output: 3 CMD (once every joint has
- * reported) and SYNC with per-joint requests (reset_faulted: RESET joints in FAULT). */
-void vx_can_io_send_commands(vx_can_io *io, uint64_t tick, const vsa_exec_output *out, int reset_faulted);
+ * reported) and SYNC with per-joint requests: ENABLE when enable, else DISABLE;
+ * reset_faulted: RESET the joints in FAULT instead. */
+void vx_can_io_send_commands(vx_can_io *io, uint64_t tick, const vsa_exec_output *out, int enable, int reset_faulted);
+
+/* The measured positions in the core's units (vsa_units.h); 0 for a channel not yet reported. */
+void vx_can_io_meas_counts(const vx_can_io *io, int32_t meas[6]);
 
 /* Send a SYNC that disables every joint (at exit). */
 void vx_can_io_send_disable(vx_can_io *io, uint64_t tick);

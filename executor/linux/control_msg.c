@@ -32,7 +32,7 @@ static int layout_ok(const uint8_t *p, size_t len)
     return string_ok(p, len, &pos);
 }
 
-static int known_command(int c) { return c >= RT_CMD_START && c <= RT_CMD_SWAP_TABLE; }
+static int known_command(int c) { return c >= RT_CMD_START && c <= RT_CMD_FAULT_RESET; }
 
 /* The checks after decoding, in the documented order; fills out->reason or the request. */
 static int check_fields(const vsa_control_t *m, const char *my_name, int64_t my_run_id, control_msg *out)

@@ -112,6 +112,7 @@ static void publish(lcm_bridge *b)
     m.run_id = b->run_id;
     m.name = (char *)b->name;
     m.mode = s->mode;
+    m.stop_kind = s->stop_kind;
     m.tick = (int64_t)s->tick;
     m.rate_hz = s->rate_hz;
     m.phase = s->phase;
@@ -122,8 +123,10 @@ static void publish(lcm_bridge *b)
     memcpy(m.cmd_vel, s->cmd_vel, sizeof m.cmd_vel);
     memcpy(m.meas_pos, s->meas_pos, sizeof m.meas_pos);
     memcpy(m.track_err, s->track_err, sizeof m.track_err);
+    memcpy(m.follow_window, s->follow_window, sizeof m.follow_window);
     m.max_abs_track_err = s->max_abs_track_err;
     m.overruns = (int64_t)s->overruns;
+    m.slipped_ticks = (int64_t)s->slipped_ticks;
     m.max_late_us = s->max_late_us;
     m.fault_bits = s->fault_bits;
     memcpy(m.joint_state, s->joint_state, sizeof m.joint_state);

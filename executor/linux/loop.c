@@ -13,7 +13,8 @@
 #include "lcm_bridge.h"
 
 #define ENABLE_TIMEOUT_PERIODS 25u
-#define RESUME_TIMEOUT_PERIODS 100u
+/* A FAULT_RESET waits this long for the joints to leave FAULT after RESET. */
+#define RESET_TIMEOUT_PERIODS 100u
 /* Sends failing this many command periods in a row (ENOBUFS: the TX queue is
  * full because the bus does not take frames) hold the arm: well before the
  * watchdog (50 ticks = 25 periods by default), so the cause is named. */
@@ -73,6 +74,7 @@ static uint32_t req_bit(int cmd)
     case RT_CMD_PERIOD: return VSA_REQ_PERIOD;
     case RT_CMD_STOP_NOW: return VSA_REQ_STOP_NOW;
     case RT_CMD_SWAP_TABLE: return VSA_REQ_SWAP_TABLE;
+    case RT_CMD_FAULT_RESET: return VSA_REQ_FAULT_RESET;
     default: return 0;
     }
 }
@@ -89,41 +91,59 @@ static void answer(vsaexec *x, const rt_request *rq, int ok, const char *why)
     (void)rt_res_ring_push(&x->res, &r);
 }
 
-/* The joints' fault and enable state into the core's input (fault_mask). */
-static void supervise_joints(vsaexec *x, int do_io, vsa_exec_input *in)
+/* "1,3" for the joints of a mask. */
+static const char *joint_list(uint8_t mask, char *buf, size_t n)
 {
-    uint8_t core_mode = x->ex.mode;
-    int enable_expected = core_mode == VSA_MODE_RAMP || core_mode == VSA_MODE_RUN ||
-                          core_mode == VSA_MODE_STOPPING || core_mode == VSA_MODE_STOPPED;
+    buf[0] = 0;
+    for (unsigned j = 0; j < 3; ++j)
+        if (mask & (1u << j)) snprintf(buf + strlen(buf), n - strlen(buf), "%s%u", buf[0] ? "," : "", j + 1);
+    return buf;
+}
+
+/* Modes in which the drives are to be enabled: every enabled mode, and
+ * WAIT_FEEDBACK, where the core waits for them to be (its command mirrors their
+ * measurement, so enabling moves nothing). */
+static int drives_wanted(uint8_t mode)
+{
+    return mode != VSA_MODE_IDLE;
+}
+
+/* The joints' fault and enable state into the core's input (fault_mask, disabled_mask). */
+static void supervise_joints(vsaexec *x, vsa_exec_input *in)
+{
+    int enable_expected = drives_wanted(x->ex.mode);
     for (unsigned j = 0; j < 3; ++j) {
         if (!x->io.have_fb[j]) continue;
-        if (x->io.joint_state[j] == VSA_PROTO_JS_FAULT) in->fault_mask |= (uint8_t)(1u << j);
-        if (do_io && (in->fresh_mask & (1u << j))) {
-            if (enable_expected && x->io.joint_state[j] != VSA_PROTO_JS_ENABLED) {
+        uint8_t bit = (uint8_t)(1u << j);
+        if (x->io.joint_state[j] == VSA_PROTO_JS_FAULT) in->fault_mask |= bit;
+        if (x->io.joint_state[j] != VSA_PROTO_JS_ENABLED) in->disabled_mask |= bit;
+        if (in->fresh_mask & bit) {
+            if (enable_expected && x->io.joint_state[j] != VSA_PROTO_JS_ENABLED &&
+                x->io.joint_state[j] != VSA_PROTO_JS_FAULT) {
                 if (++x->not_enabled[j] == ENABLE_TIMEOUT_PERIODS)
                     vx_event(&x->ev, "joint %u does not enable (state %u)", j + 1, x->io.joint_state[j]);
             } else {
                 x->not_enabled[j] = 0;
             }
         }
-        if (x->not_enabled[j] >= ENABLE_TIMEOUT_PERIODS) in->fault_mask |= (uint8_t)(1u << j);
+        if (x->not_enabled[j] >= ENABLE_TIMEOUT_PERIODS) in->fault_mask |= bit;
     }
 }
 
-/* The runtime's own faults: bus-off, sends failing, a duplicated node. Each holds
- * until a RESUME clears it: asked for on every tick until the core holds, so one
- * refused where there is nothing to hold yet (WAIT_FEEDBACK) holds on the core's
- * first active tick. */
+/* The runtime's own faults. A bus that does not take frames (bus-off, sends
+ * failing) freezes the set-point: no controlled stop can reach the drives. A
+ * duplicated node quick-stops (the bus works; which node answers is in doubt).
+ * Both are asked for on every call until a FAULT_RESET clears them. */
 static void supervise_bus(vsaexec *x, int busoff, vsa_exec_input *in)
 {
     vx_can_io *io = &x->io;
     if (busoff && !(x->rt_faults & RT_FAULT_CAN_BUS)) {
         x->rt_faults |= RT_FAULT_CAN_BUS;
-        vx_event(&x->ev, "CAN bus-off reported: hold at tick %llu", (unsigned long long)x->tick);
+        vx_event(&x->ev, "CAN bus-off reported: freeze at tick %llu", (unsigned long long)x->tick);
     }
     if (io->tx_fail_run >= TX_FAIL_HOLD_PERIODS * 4 && !(x->rt_faults & RT_FAULT_CAN_BUS)) {
         x->rt_faults |= RT_FAULT_CAN_BUS;
-        vx_event(&x->ev, "CAN transmission failing (%u frames in a row since tick %llu: %s): hold at tick %llu",
+        vx_event(&x->ev, "CAN transmission failing (%u frames in a row since tick %llu: %s): freeze at tick %llu",
                  io->tx_fail_run, (unsigned long long)io->tx_fail_since,
                  io->tx_last_err == ENOBUFS ? "ENOBUFS, TX queue full" : strerror(io->tx_last_err),
                  (unsigned long long)x->tick);
@@ -131,38 +151,77 @@ static void supervise_bus(vsaexec *x, int busoff, vsa_exec_input *in)
     unsigned dups = vx_can_io_dup_periods(io);
     if (dups >= DUP_HOLD_PERIODS && !(x->rt_faults & RT_FAULT_DUPLICATE_NODE)) {
         x->rt_faults |= RT_FAULT_DUPLICATE_NODE;
-        vx_event(&x->ev, "duplicated node: %s in %u of the last 16 command periods: hold at tick %llu",
+        vx_event(&x->ev, "duplicated node: %s in %u of the last 16 command periods: quick stop at tick %llu",
                  vx_can_io_dup_kind(io), dups, (unsigned long long)x->tick);
     }
-    if ((x->rt_faults & (RT_FAULT_CAN_BUS | RT_FAULT_DUPLICATE_NODE)) && x->ex.mode != VSA_MODE_HOLD)
-        in->requests |= VSA_REQ_HOLD;
+    if (x->rt_faults & RT_FAULT_CAN_BUS) in->requests |= VSA_REQ_FREEZE;
+    else if (x->rt_faults & RT_FAULT_DUPLICATE_NODE) in->requests |= VSA_REQ_HOLD;
 }
 
-/* At most one control request per tick; a RESUME with joints in FAULT first
- * RESETs them (the next command periods) and is passed on once they have left FAULT. */
-static int take_request(vsaexec *x, int do_io, rt_request *rq)
+/* Clear the runtime's own faults whose condition is gone (FAULT_RESET). */
+static void reset_runtime_faults(vsaexec *x)
 {
-    if (x->resume_pending) {
+    if (x->io.tx_fail_run == 0) x->rt_faults &= ~(uint32_t)RT_FAULT_CAN_BUS;
+    if (vx_can_io_dup_periods(&x->io) == 0) x->rt_faults &= ~(uint32_t)RT_FAULT_DUPLICATE_NODE;
+    x->rt_faults &= ~(uint32_t)RT_FAULT_STALE;
+}
+
+/* At most one control request per call. A FAULT_RESET with joints in FAULT first
+ * RESETs them (the next command periods) and goes to the core once they have
+ * left FAULT, so the core sees their fault conditions gone. */
+static int take_request(vsaexec *x, rt_request *rq)
+{
+    if (x->reset_pending) {
         if (!vx_can_io_any_joint_faulted(&x->io)) {
-            *rq = x->resume_req;
-            x->resume_pending = 0;
+            *rq = x->reset_req;
+            x->reset_pending = 0;
             for (unsigned j = 0; j < 3; ++j) x->not_enabled[j] = 0;
             return 1;
         }
-        if (++x->resume_wait > RESUME_TIMEOUT_PERIODS * x->io.ticks_per_cmd) {
-            x->resume_pending = 0;
-            answer(x, &x->resume_req, 0, "a joint controller stays in FAULT after RESET");
+        if (++x->reset_wait > RESET_TIMEOUT_PERIODS * x->io.ticks_per_cmd) {
+            x->reset_pending = 0;
+            answer(x, &x->reset_req, 0, "a joint controller stays in FAULT after RESET");
         }
         return 0;
     }
-    if (!do_io || !rt_req_ring_pop(&x->req, rq)) return 0;
-    if (rq->command == RT_CMD_RESUME && vx_can_io_any_joint_faulted(&x->io) && x->ex.mode == VSA_MODE_HOLD) {
-        x->resume_pending = 1; /* RESET the controllers first (vx_can_io_send_commands) */
-        x->resume_req = *rq;
-        x->resume_wait = 0;
+    if (!rt_req_ring_pop(&x->req, rq)) return 0;
+    if (rq->command == RT_CMD_FAULT_RESET && vx_can_io_any_joint_faulted(&x->io)) {
+        x->reset_pending = 1; /* RESET the controllers first (vx_can_io_send_commands) */
+        x->reset_req = *rq;
+        x->reset_wait = 0;
         return 0;
     }
     return 1;
+}
+
+/* Answer the START the core took once the start has an outcome: the ramp began,
+ * or WAIT_FEEDBACK gave up (the joints named). */
+static void conclude_start(vsaexec *x)
+{
+    const vsa_exec_output *o = &x->out;
+    if (!x->start_pending || o->mode == VSA_MODE_WAIT_FEEDBACK) return;
+    x->start_pending = 0;
+    if (o->mode != VSA_MODE_IDLE) {
+        answer(x, &x->start_req, 1, "ok");
+        return;
+    }
+    char why[RT_EVENT_MAX], who[16];
+    if (o->faults & VSA_FAULT_START_TIMEOUT)
+        snprintf(why, sizeof why, "joint(s) %s not ready (no fresh feedback, a fault, or not enabled) within %.3g s",
+                 joint_list(o->missing_mask, who, sizeof who), x->o.start_timeout_s);
+    else
+        snprintf(why, sizeof why, "%s", vsa_exec_strerror(o->reject_reason));
+    vx_event(&x->ev, "start refused: %s", why);
+    answer(x, &x->start_req, 0, why);
+}
+
+/* The names of the runtime's own latched faults, appended to buf. */
+static void append_rt_fault_names(const vsaexec *x, char *buf, size_t n)
+{
+    static const struct { uint32_t bit; const char *name; } rtn[] = {
+        {RT_FAULT_CAN_BUS, "CAN_BUS"}, {RT_FAULT_STALE, "STALE"}, {RT_FAULT_DUPLICATE_NODE, "DUPLICATE_NODE"}};
+    for (unsigned k = 0; k < sizeof rtn / sizeof rtn[0]; ++k)
+        if (x->rt_faults & rtn[k].bit) snprintf(buf + strlen(buf), n - strlen(buf), "%s%s", buf[0] ? "|" : "", rtn[k].name);
 }
 
 /* Answer the request the core just saw, with its verdict. */
@@ -173,11 +232,13 @@ static void conclude_request(vsaexec *x, const rt_request *rq, const vsa_exec_in
     char why[RT_EVENT_MAX];
     int ok = (o->accepted & bit) && !(o->rejected & bit);
     snprintf(why, sizeof why, "%s", vsa_exec_strerror(o->reject_reason));
-    if (rq->command == RT_CMD_SWAP_TABLE) {
+    switch (rq->command) {
+    case RT_CMD_SWAP_TABLE:
         if (!ok) {
             int ch = -1;
             if (o->reject_reason == VSA_EXEC_ERR_TABLE_INCOMPATIBLE &&
-                !vsa_table_compatible(x->ex.table, in->table, x->cfg.swap_pos_tol, x->cfg.swap_slope_tol, &ch) &&
+                !vsa_table_compatible(x->ex.table, in->table, x->cfg.swap_pos_tol * VSA_RAD_PER_COUNT,
+                                      x->cfg.swap_slope_tol * VSA_RAD_PER_COUNT, &ch) &&
                 ch >= 0)
                 snprintf(why, sizeof why, "%s (channel phi%d at u = 0)", vsa_exec_strerror(o->reject_reason), ch + 1);
             atomic_store(&g_tables[rq->table_slot].state, TS_FREE);
@@ -187,96 +248,133 @@ static void conclude_request(vsaexec *x, const rt_request *rq, const vsa_exec_in
             vx_event(&x->ev, "table swap accepted (CRC 0x%08x), switching at the cycle boundary", in->table->crc);
         }
         reconcile_tables(x);
-    } else if (ok && (rq->command == RT_CMD_RESUME || rq->command == RT_CMD_START)) {
-        x->rt_faults = 0;
-        x->operator_hold = 0;
-        x->max_abs_track_err = 0;
-    } else if (ok && rq->command == RT_CMD_HOLD) {
-        x->operator_hold = 1;
+        break;
+    case RT_CMD_START:
+        if (ok && o->mode == VSA_MODE_WAIT_FEEDBACK) {
+            x->start_pending = 1; /* answered by conclude_start */
+            x->start_req = *rq;
+            x->rt_faults = 0;
+            x->operator_hold = 0;
+            x->max_abs_track_err = 0;
+            return;
+        }
+        if (ok) x->rt_faults = 0, x->operator_hold = 0, x->max_abs_track_err = 0;
+        break;
+    case RT_CMD_RESUME:
+        if (ok) x->operator_hold = 0, x->max_abs_track_err = 0;
+        break;
+    case RT_CMD_HOLD:
+        if (ok) x->operator_hold = 1;
+        break;
+    case RT_CMD_FAULT_RESET:
+        if (ok && (o->faults || x->rt_faults)) {
+            char fb[96];
+            vsa_fault_names(o->faults, fb, sizeof fb);
+            append_rt_fault_names(x, fb, sizeof fb);
+            snprintf(why, sizeof why, "faults still active: %s", fb);
+            ok = 0;
+        }
+        if (ok) vx_event(&x->ev, "faults reset");
+        break;
+    default: break;
     }
     if (!ok && rq->command != RT_CMD_SWAP_TABLE) vx_event(&x->ev, "control command %d refused: %s", rq->command, why);
     else if (ok && rq->command == RT_CMD_PERIOD) vx_event(&x->ev, "period -> %.6g s", rq->value);
     answer(x, rq, ok, why);
 }
 
-/* Events for what the core's step changed: stale feedback, a table swapped, a mode change. */
+/* Events for what the core's step changed: stale feedback, a table swapped, a mode change, a stall. */
 static void report_step(vsaexec *x, uint8_t core_mode)
 {
     const vsa_exec_output *o = &x->out;
     /* A watchdog trip while feedback keeps arriving, only too old: say so (FAULT_STALE). */
     if ((o->faults & VSA_FAULT_WATCHDOG) && !(x->rt_faults & RT_FAULT_STALE) && x->io.last_stale_tick &&
-        x->tick - x->io.last_stale_tick <= 2u * x->cfg.watchdog_ticks) {
+        x->tick - x->io.last_stale_tick <= 2u * x->ex.watchdog_ticks) {
         x->rt_faults |= RT_FAULT_STALE;
         vx_event(&x->ev, "feedback arrives but is stale (older than %u command periods): delayed frames",
                  VX_FRESH_MAX_AGE);
     }
+    if (o->slipped_ticks > x->cfg.overrun_periods * x->cfg.cmd_period_ticks && drives_wanted(core_mode))
+        vx_event(&x->ev, "loop stalled for %u ticks (%.1f ms): more than --overrun-periods %u", o->slipped_ticks,
+                 o->slipped_ticks * x->cfg.tick_ns * 1e-6, x->cfg.overrun_periods);
     if (o->table_swapped) {
         reconcile_tables(x);
         vx_event(&x->ev, "table swapped at the cycle boundary (CRC 0x%08x)", x->ex.table->crc);
     }
     if (o->mode != core_mode) {
-        /* the runtime's own holds go through the core's HOLD request: name their cause instead */
         char fb[160];
-        uint32_t core_f = x->operator_hold ? o->faults : (o->faults & ~VSA_FAULT_HOLD_REQUEST);
-        vsa_fault_names(core_f, fb, sizeof fb);
-        static const struct { uint32_t bit; const char *name; } rtn[] = {
-            {RT_FAULT_CAN_BUS, "CAN_BUS"}, {RT_FAULT_STALE, "STALE"}, {RT_FAULT_DUPLICATE_NODE, "DUPLICATE_NODE"}};
-        for (unsigned k = 0; k < sizeof rtn / sizeof rtn[0]; ++k)
-            if (x->rt_faults & rtn[k].bit)
-                snprintf(fb + strlen(fb), sizeof fb - strlen(fb), "%s%s", fb[0] ? "|" : "", rtn[k].name);
-        vx_event(&x->ev, "mode %s -> %s%s%s", vsa_mode_name(core_mode), vsa_mode_name(o->mode), fb[0] ? " faults " : "",
-                 fb);
+        vsa_fault_names(o->faults, fb, sizeof fb);
+        append_rt_fault_names(x, fb, sizeof fb);
+        vx_event(&x->ev, "mode %s -> %s%s%s%s%s", vsa_mode_name(core_mode), vsa_mode_name(o->mode),
+                 o->stop ? " stop " : "", o->stop ? vsa_stop_name(o->stop) : "", fb[0] ? " faults " : "", fb);
     }
     if (o->mode == VSA_MODE_RUN && o->cycles >= 1) {
         for (int c = 0; c < 6; ++c) {
-            double e = x->io.meas[c] - o->pos[c];
+            double e = vsa_pos_to_rad(o->follow_err[c]);
             if (e < 0) e = -e;
             if (e > x->max_abs_track_err) x->max_abs_track_err = e;
         }
     }
 }
 
-/* One loop tick. extra_req: requests from the runtime itself (autostart, bounded stop, signals). */
-static void tick(vsaexec *x, int do_io, uint32_t extra_req)
+/* Per fresh joint, how many commands the core output after the one in force
+ * when the joint sampled (the core's sample_age, vsa_exec.h): the feedback of
+ * SYNC m was sampled while the command applied at SYNC m-1 was being followed. */
+static void sample_ages(const vsaexec *x, vsa_exec_input *in)
+{
+    for (unsigned j = 0; j < 3; ++j) {
+        if (!(in->fresh_mask & (1u << j))) continue;
+        uint32_t in_force = x->cmd_seq_at_sync[(uint8_t)(x->io.fb_seq[j] - 1u)];
+        uint32_t age = x->out.cmd_seq - in_force;
+        in->sample_age[j] = (uint8_t)(age > 255u ? 255u : age);
+    }
+}
+
+/* One call of the core per wake-up. elapsed: wall-clock ticks since the last
+ * call (1 + the ticks a stall missed); extra_req: requests from the runtime
+ * itself (autostart, bounded stop, signals). */
+static void tick(vsaexec *x, uint32_t elapsed, uint32_t extra_req)
 {
     vsa_exec_input in;
     memset(&in, 0, sizeof in);
     int busoff = 0;
-    if (do_io) vx_can_io_receive(&x->io, x->tick, &in, &busoff);
-    memcpy(in.meas, x->io.meas, sizeof in.meas);
-    for (int c = 0; c < 6; ++c)
-        if (!x->io.meas_init[c]) in.meas[c] = 0.0;
+    vx_can_io_receive(&x->io, x->tick, &in, &busoff);
+    vx_can_io_meas_counts(&x->io, in.meas);
     uint8_t core_mode = x->ex.mode;
-    supervise_joints(x, do_io, &in);
+    supervise_joints(x, &in);
     supervise_bus(x, busoff, &in);
+    sample_ages(x, &in);
     in.requests |= extra_req;
+    in.elapsed_ticks = elapsed;
+    uint64_t now_tick = x->tick + elapsed;
+    unsigned tpc = x->io.ticks_per_cmd;
+    in.cmd_tick = (uint8_t)(now_tick / tpc != x->tick / tpc);
 
     rt_request rq;
-    int have_rq = take_request(x, do_io, &rq);
+    int have_rq = take_request(x, &rq);
     if (have_rq) {
         in.requests |= req_bit(rq.command);
         if (rq.command == RT_CMD_PERIOD) in.period_ns = (uint64_t)(rq.value * 1e9 + 0.5);
         if (rq.command == RT_CMD_SWAP_TABLE) in.table = &g_tables[rq.table_slot].table;
+        if (rq.command == RT_CMD_RESUME && x->rt_faults) {
+            in.requests &= ~VSA_REQ_RESUME; /* the runtime's own fault needs a FAULT_RESET first */
+            answer(x, &rq, 0, "a fault is latched (send FAULT_RESET first)");
+            have_rq = 0;
+        }
+        if (rq.command == RT_CMD_FAULT_RESET) reset_runtime_faults(x);
     }
 
     vsa_exec_step(&x->ex, &in, &x->out);
-    x->tick++;
+    x->tick = now_tick;
 
     if (have_rq) conclude_request(x, &rq, &in);
+    conclude_start(x);
     report_step(x, core_mode);
-    if (do_io && (x->tick % x->io.ticks_per_cmd) == 0) vx_can_io_send_commands(&x->io, x->tick, &x->out, x->resume_pending);
+    if (in.cmd_tick) {
+        vx_can_io_send_commands(&x->io, x->tick, &x->out, drives_wanted(x->out.mode), x->reset_pending);
+        x->cmd_seq_at_sync[x->io.seq] = x->out.cmd_seq; /* old protocol: applied at the SYNC sent with it */
+    }
     vx_snapshot(x);
-}
-
-/* Log once, after 1 s in WAIT_FEEDBACK, which joints have not sent fresh feedback. */
-static void report_waiting(vsaexec *x)
-{
-    char who[16] = "";
-    for (unsigned j = 0; j < 3; ++j)
-        if (x->ex.fb_age[j] > x->cfg.watchdog_ticks || !(x->ex.fb_seen & (1u << j)))
-            snprintf(who + strlen(who), sizeof who - strlen(who), "%s%u", who[0] ? "," : "", j + 1);
-    vx_event(&x->ev, "still waiting for fresh feedback from joint(s) %s after 1 s (stale frames so far: %llu)",
-             who[0] ? who : "?", (unsigned long long)x->io.rx_stale);
 }
 
 int vx_loop_run(vsaexec *x, const char **end_reason_out)
@@ -289,8 +387,8 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
     int64_t t0 = ts_ns(&now_ts), deadline = t0 + tick_ns, prev_wake = 0, prev_work = 0;
     int64_t end_ns = o->duration_s >= 0 ? t0 + (int64_t)(o->duration_s * 1e9) : INT64_MAX;
     int started = 0, stop_requested = 0, signal_seen = 0, exit_code = VX_EXIT_OK, stopping_for_exit = 0;
-    int64_t signal_deadline = 0, hold_since = 0, wait_since = 0;
-    int reached_run = 0, wait_reported = 0;
+    int64_t signal_deadline = 0, hold_since = 0;
+    int reached_run = 0;
     const char *end_reason = "running";
     x->run_started = 1;
     vsa_rt_in_loop = 1;
@@ -303,19 +401,15 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
         vx_hist_add(st->late_hist, &st->late_n, &st->late_max_ns, late);
         if (prev_wake) vx_hist_add(st->perr_hist, &st->perr_n, &st->perr_max_ns, (now - prev_wake) - tick_ns);
         prev_wake = now;
+        /* Overrun policy (loop.h): one core call whatever was missed; the phase slips by the
+         * missed ticks and the schedule keeps its grid, so no command step follows a stall. */
         uint64_t missed = late > 0 ? (uint64_t)(late / tick_ns) : 0;
-        if (missed) vx_stats_overrun(st, now, late, prev_work, missed);
-        if (missed > 1000) {
+        if (missed) {
+            vx_stats_overrun(st, now, late, prev_work, missed);
             st->overruns += missed;
-            st->rebases++;
-            vx_event(&x->ev, "loop stalled for %lld ms: schedule re-based", (long long)(late / 1000000));
-            deadline = now;
-            missed = 0;
-        } else if (missed) {
-            st->overruns += missed;
-            for (uint64_t m = 0; m < missed; ++m) tick(x, 0, 0); /* catch up: phase stays on the clock */
-            deadline += (int64_t)missed * tick_ns;
+            if (missed > UINT32_MAX - 1) missed = UINT32_MAX - 1;
         }
+        deadline += (int64_t)missed * tick_ns;
 
         uint32_t extra = 0;
         if (!started && !o->wait_start) {
@@ -336,23 +430,23 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
             extra |= VSA_REQ_STOP;
             stop_requested = 1;
         }
-        tick(x, 1, extra);
+        tick(x, (uint32_t)missed + 1u, extra);
         clock_gettime(CLOCK_MONOTONIC, &now_ts);
         prev_work = ts_ns(&now_ts) - now;
         if (prev_work > st->work_max_ns) st->work_max_ns = prev_work;
 
         /* ends */
-        if (extra & VSA_REQ_START && (x->out.rejected & VSA_REQ_START)) {
-            fprintf(stderr, "vsaexec: refusing to start: %s\n", vsa_exec_strerror(x->out.reject_reason));
-            exit_code = VX_EXIT_START;
-            end_reason = "start_refused";
-            break;
-        }
-        if (!o->wait_start && started && x->out.mode == VSA_MODE_IDLE && !stopping_for_exit && x->tick > 1 &&
+        if (!o->wait_start && started && x->out.mode == VSA_MODE_IDLE && !stopping_for_exit &&
             (x->out.rejected & VSA_REQ_START)) {
-            fprintf(stderr, "vsaexec: refusing to start: %s\n", vsa_exec_strerror(x->out.reject_reason));
+            char who[16];
+            if (x->out.faults & VSA_FAULT_START_TIMEOUT)
+                fprintf(stderr, "vsaexec: refusing to start: joint(s) %s not ready (no fresh feedback, a fault, or "
+                        "not enabled) within --start-timeout %.3g s\n",
+                        joint_list(x->out.missing_mask, who, sizeof who), o->start_timeout_s);
+            else
+                fprintf(stderr, "vsaexec: refusing to start: %s\n", vsa_exec_strerror(x->out.reject_reason));
             exit_code = VX_EXIT_START;
-            end_reason = "start_refused";
+            end_reason = x->out.faults & VSA_FAULT_START_TIMEOUT ? "start_timeout" : "start_refused";
             break;
         }
         if (stopping_for_exit && (x->out.mode == VSA_MODE_IDLE || x->out.mode == VSA_MODE_STOPPED)) break;
@@ -362,20 +456,12 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
             break;
         }
         if (x->out.mode == VSA_MODE_RUN) reached_run = 1;
-        if (o->cycles > 0 && x->out.mode == VSA_MODE_HOLD && !hold_since) hold_since = now;
+        int stopped_by_fault = x->out.mode == VSA_MODE_HOLD || x->out.mode == VSA_MODE_QUICK_STOP;
+        if (o->cycles > 0 && stopped_by_fault && !hold_since) hold_since = now;
         if (o->cycles > 0 && hold_since && now - hold_since > 500000000LL) {
             end_reason = "hold"; /* a bounded run that cannot complete */
             exit_code = VX_EXIT_FAULT;
             break;
-        }
-        if (x->out.mode == VSA_MODE_WAIT_FEEDBACK) {
-            if (!wait_since) wait_since = now;
-            if (now - wait_since > 1000000000LL && !wait_reported) {
-                report_waiting(x);
-                wait_reported = 1;
-            }
-        } else {
-            wait_since = 0;
         }
         if (now >= end_ns) {
             end_reason = "duration";
@@ -390,7 +476,8 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
         exit_code = VX_EXIT_FAULT; /* a bounded run that never reached RUN */
         if (!strcmp(end_reason, "duration")) end_reason = "duration_not_run";
     }
-    if (x->out.mode == VSA_MODE_HOLD && exit_code == VX_EXIT_OK) exit_code = VX_EXIT_FAULT;
+    if ((x->out.mode == VSA_MODE_HOLD || x->out.mode == VSA_MODE_QUICK_STOP) && exit_code == VX_EXIT_OK)
+        exit_code = VX_EXIT_FAULT;
     *end_reason_out = end_reason;
     return exit_code;
 }

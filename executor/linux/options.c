@@ -19,8 +19,18 @@ void vx_options_usage(FILE *o)
 "  --cmd-rate HZ       CAN command/feedback rate, divides --rate (default 500)\n"
 "  --period S          cycle period in seconds (default 2)\n"
 "  --vmax V[,V..]      actuator speed limits, rad/s, one or six values (default 10)\n"
-"  --watchdog-ms MS    feedback age that leads to a hold (default 50)\n"
-"  --tracking-limit E  hold when |measured - commanded| > E rad (default 0 = off)\n"
+"  --amax A[,A..]      actuator acceleration limits of the ramps and the quick stop,\n"
+"                      rad/s^2, one or six values (default 50)\n"
+"  --watchdog-periods N  quick stop when a joint's feedback is N command periods old\n"
+"                      (default 4)\n"
+"  --watchdog-ms MS    the same in milliseconds, rounded up to command periods\n"
+"  --following-window E  quick stop when a joint's position differs from the target in\n"
+"                      force when it was sampled by more than E rad; 'auto' (default):\n"
+"                      derived from the table's speeds (executor/core/vsa_exec.h); 'off'\n"
+"  --overrun-periods N a loop stall longer than N command periods quick-stops (OVERRUN);\n"
+"                      a shorter one slips the phase (default 4)\n"
+"  --start-timeout S   give the start up when a joint has not reported ready after S s\n"
+"                      (default 2)\n"
 "  --meas-margin E     hold when a joint reports a position more than E rad beyond\n"
 "                      the table's limits (default 0.05; winding channels exempt)\n"
 "  --lcm URL           LCM URL (default udpm://239.255.76.67:7667?ttl=0; 'none': no LCM)\n"
@@ -55,25 +65,45 @@ static void defaults(vx_options *o)
     o->state_rate = 50;
     o->lcm_url = "udpm://239.255.76.67:7667?ttl=0";
     o->name = "vsa0";
-    o->watchdog_ms = 50;
+    o->watchdog_periods = 4;
+    o->overrun_periods = 4;
+    o->start_timeout_s = 2.0;
     o->duration_s = -1;
     o->cycles = -1;
     o->rt = 1;
     o->prio = 80;
     o->meas_margin = 0.05;
     o->cpu = -1;
-    for (int c = 0; c < 6; ++c) o->vmax[c] = 10.0;
+    for (int c = 0; c < 6; ++c) {
+        o->vmax[c] = 10.0;
+        o->amax[c] = 50.0;
+    }
+}
+
+/* One value for every channel, or six: each in (0, max]. */
+static int per_channel(const char *s, double max, double out[6])
+{
+    double v[6];
+    int n = cli_double_list(s, v, 6);
+    if (n != 1 && n != 6) return -1;
+    for (int c = 0; c < n; ++c)
+        if (!(v[c] > 0) || v[c] > max) return -1;
+    for (int c = 0; c < 6; ++c) out[c] = v[n == 1 ? 0 : c];
+    return 0;
 }
 
 int vx_options_parse(vx_options *o, int argc, char **argv)
 {
     defaults(o);
-    enum { O_TABLE = 1, O_CAN, O_RATE, O_CMDRATE, O_PERIOD, O_VMAX, O_WD, O_TRACK, O_LCM, O_NAME, O_SRATE,
+    enum { O_TABLE = 1, O_CAN, O_RATE, O_CMDRATE, O_PERIOD, O_VMAX, O_AMAX, O_WD, O_WDP, O_FOLLOW, O_OVERRUN,
+           O_STIMEOUT, O_LCM, O_NAME, O_SRATE,
            O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_MARGIN, O_CPU, O_TLOG, O_HELP };
     static const struct option lo[] = {
         {"table", 1, 0, O_TABLE}, {"can", 1, 0, O_CAN}, {"rate", 1, 0, O_RATE}, {"cmd-rate", 1, 0, O_CMDRATE},
-        {"period", 1, 0, O_PERIOD}, {"vmax", 1, 0, O_VMAX}, {"watchdog-ms", 1, 0, O_WD},
-        {"tracking-limit", 1, 0, O_TRACK}, {"lcm", 1, 0, O_LCM}, {"name", 1, 0, O_NAME},
+        {"period", 1, 0, O_PERIOD}, {"vmax", 1, 0, O_VMAX}, {"amax", 1, 0, O_AMAX},
+        {"watchdog-ms", 1, 0, O_WD}, {"watchdog-periods", 1, 0, O_WDP}, {"following-window", 1, 0, O_FOLLOW},
+        {"overrun-periods", 1, 0, O_OVERRUN}, {"start-timeout", 1, 0, O_STIMEOUT},
+        {"lcm", 1, 0, O_LCM}, {"name", 1, 0, O_NAME},
         {"state-rate", 1, 0, O_SRATE}, {"wait-start", 0, 0, O_WAIT}, {"cycles", 1, 0, O_CYCLES},
         {"duration", 1, 0, O_DUR}, {"no-rt", 0, 0, O_NORT}, {"prio", 1, 0, O_PRIO}, {"bus-load", 0, 0, O_BUS},
         {"quiet", 0, 0, O_QUIET}, {"meas-margin", 1, 0, O_MARGIN}, {"cpu", 1, 0, O_CPU}, {"timing-log", 1, 0, O_TLOG}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
@@ -87,17 +117,19 @@ int vx_options_parse(vx_options *o, int argc, char **argv)
         case O_RATE: if (cli_ulong(optarg, 1, 1000000, &u)) goto bad; o->rate_hz = (unsigned)u; break;
         case O_CMDRATE: if (cli_ulong(optarg, 1, 1000000, &u)) goto bad; o->cmd_hz = (unsigned)u; break;
         case O_PERIOD: if (cli_double(optarg, &o->period_s) || !(o->period_s > 0) || o->period_s > 1e6) goto bad; break;
-        case O_VMAX: {
-            double v[6];
-            int n = cli_double_list(optarg, v, 6);
-            if (n != 1 && n != 6) goto bad;
-            for (int c = 0; c < n; ++c)
-                if (!(v[c] > 0) || v[c] > 1e6) goto bad;
-            for (int c = 0; c < 6; ++c) o->vmax[c] = v[n == 1 ? 0 : c];
+        case O_VMAX: if (per_channel(optarg, 1e3, o->vmax)) goto bad; break;
+        case O_AMAX: if (per_channel(optarg, 1e4, o->amax)) goto bad; break; /* int32 counts/s^2 */
+        case O_WD: if (cli_double(optarg, &o->watchdog_ms) || !(o->watchdog_ms > 0) || o->watchdog_ms > 1e5) goto bad; break;
+        case O_WDP: if (cli_ulong(optarg, 1, 100000, &u)) goto bad; o->watchdog_periods = (unsigned)u; break;
+        case O_FOLLOW:
+            if (!strcmp(optarg, "auto")) o->following_window = 0;
+            else if (!strcmp(optarg, "off")) o->following_window = -1;
+            else if (cli_double(optarg, &o->following_window) || !(o->following_window > 0) ||
+                     o->following_window > 1e3)
+                goto bad;
             break;
-        }
-        case O_WD: if (cli_double(optarg, &o->watchdog_ms) || !(o->watchdog_ms > 0)) goto bad; break;
-        case O_TRACK: if (cli_double(optarg, &o->tracking_limit) || o->tracking_limit < 0) goto bad; break;
+        case O_OVERRUN: if (cli_ulong(optarg, 1, 100000, &u)) goto bad; o->overrun_periods = (unsigned)u; break;
+        case O_STIMEOUT: if (cli_double(optarg, &o->start_timeout_s) || !(o->start_timeout_s > 0) || o->start_timeout_s > 3600) goto bad; break;
         case O_MARGIN: if (cli_double(optarg, &o->meas_margin) || o->meas_margin < 0) goto bad; break;
         case O_LCM: o->lcm_url = optarg; break;
         case O_NAME: o->name = optarg; break;

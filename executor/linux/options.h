@@ -10,7 +10,12 @@ typedef struct {
     const char *table, *can, *lcm_url, *name;
     const char *timing_log;      /* --timing-log FILE: the overruns as CSV at exit (NULL: none) */
     unsigned rate_hz, cmd_hz;
-    double period_s, state_rate, vmax[6], watchdog_ms, tracking_limit, meas_margin, duration_s;
+    double period_s, state_rate, vmax[6], amax[6], meas_margin, duration_s;
+    double watchdog_ms;          /* > 0: --watchdog-ms given (rounded up to command periods) */
+    unsigned watchdog_periods;   /* feedback watchdog, command periods */
+    unsigned overrun_periods;    /* a stall longer than this quick-stops (OVERRUN), command periods */
+    double start_timeout_s;      /* WAIT_FEEDBACK gives up after this */
+    double following_window;     /* rad; 0: derived from the table's speeds; < 0: off */
     long cycles;                 /* -1: unbounded */
     int wait_start, rt, prio, bus_load_only, quiet;
     int cpu;                     /* CPU the loop thread is pinned to; -1: not pinned */

@@ -19,18 +19,20 @@
 /* Published modes (lcmtypes/exec_state_t.lcm MODE_*). */
 enum {
     RT_MODE_INIT = 0, RT_MODE_WAIT_FEEDBACK = 1, RT_MODE_READY = 2, RT_MODE_RAMP_IN = 3,
-    RT_MODE_RUN = 4, RT_MODE_STOPPING = 5, RT_MODE_STOPPED = 6, RT_MODE_HOLD = 7, RT_MODE_FAULT = 8
+    RT_MODE_RUN = 4, RT_MODE_STOPPING = 5, RT_MODE_STOPPED = 6, RT_MODE_HOLD = 7, RT_MODE_FAULT = 8,
+    RT_MODE_QUICK_STOP = 9
 };
 /* Published fault bits (lcmtypes/exec_state_t.lcm FAULT_*). */
 enum {
     RT_FAULT_FEEDBACK_TIMEOUT = 1, RT_FAULT_JOINT_FAULT = 2, RT_FAULT_TRACKING = 4, RT_FAULT_LIMIT = 8,
     RT_FAULT_CAN_BUS = 16, RT_FAULT_STALE = 32, RT_FAULT_TABLE = 64, RT_FAULT_OVERRUN = 128,
     RT_FAULT_CORE = 256, RT_FAULT_HOLD_REQUEST = 512, RT_FAULT_BAD_FEEDBACK = 1024,
-    RT_FAULT_FEEDBACK_RANGE = 2048, RT_FAULT_DUPLICATE_NODE = 4096
+    RT_FAULT_FEEDBACK_RANGE = 2048, RT_FAULT_DUPLICATE_NODE = 4096,
+    RT_FAULT_START_TIMEOUT = 8192
 };
 /* Control commands (lcmtypes/control_t.lcm CMD_*). */
 enum { RT_CMD_START = 1, RT_CMD_STOP = 2, RT_CMD_HOLD = 3, RT_CMD_RESUME = 4, RT_CMD_PERIOD = 5,
-       RT_CMD_STOP_NOW = 6, RT_CMD_SWAP_TABLE = 7 };
+       RT_CMD_STOP_NOW = 6, RT_CMD_SWAP_TABLE = 7, RT_CMD_FAULT_RESET = 8 };
 
 /* Everything the LCM thread publishes; written by the loop once per tick. */
 typedef struct {
@@ -38,12 +40,13 @@ typedef struct {
     uint64_t tick;
     int32_t rate_hz;
     int8_t mode;
+    int8_t stop_kind;            /* vsa_stop_kind */
     double phase;
     uint64_t cycle;
     double period_s, period_target_s;
-    double cmd_pos[6], cmd_vel[6], meas_pos[6], track_err[6];
+    double cmd_pos[6], cmd_vel[6], meas_pos[6], track_err[6], follow_window[6];
     double max_abs_track_err;
-    uint64_t overruns;
+    uint64_t overruns, slipped_ticks;
     int32_t max_late_us;
     int32_t fault_bits;
     int8_t joint_state[3];

@@ -62,6 +62,7 @@ static int8_t pub_mode(uint8_t core_mode)
     case VSA_MODE_STOPPING: return RT_MODE_STOPPING;
     case VSA_MODE_STOPPED: return RT_MODE_STOPPED;
     case VSA_MODE_HOLD: return RT_MODE_HOLD;
+    case VSA_MODE_QUICK_STOP: return RT_MODE_QUICK_STOP;
     default: return RT_MODE_FAULT;
     }
 }
@@ -72,11 +73,14 @@ static int32_t pub_faults(const vsaexec *x, uint32_t core)
     int32_t f = (int32_t)x->rt_faults;
     if (core & VSA_FAULT_WATCHDOG) f |= RT_FAULT_FEEDBACK_TIMEOUT;
     if (core & VSA_FAULT_JOINT) f |= RT_FAULT_JOINT_FAULT;
-    if (core & VSA_FAULT_BAD_INPUT) f |= RT_FAULT_BAD_FEEDBACK;
-    if (core & (VSA_FAULT_POS_LIMIT | VSA_FAULT_SPEED_LIMIT)) f |= RT_FAULT_LIMIT;
-    if (core & VSA_FAULT_TRACKING) f |= RT_FAULT_TRACKING;
-    if ((core & VSA_FAULT_HOLD_REQUEST) && x->operator_hold) f |= RT_FAULT_HOLD_REQUEST;
+    if (core & (VSA_FAULT_POS_LIMIT | VSA_FAULT_SPEED_LIMIT | VSA_FAULT_STEP)) f |= RT_FAULT_LIMIT;
+    if (core & VSA_FAULT_FOLLOWING) f |= RT_FAULT_TRACKING;
     if (core & VSA_FAULT_MEAS_RANGE) f |= RT_FAULT_FEEDBACK_RANGE;
+    if (core & VSA_FAULT_OVERRUN) f |= RT_FAULT_OVERRUN;
+    if (core & VSA_FAULT_START_TIMEOUT) f |= RT_FAULT_START_TIMEOUT;
+    /* an operator hold is no fault of the core's; LCM shows it while it lasts */
+    if (x->operator_hold && (x->out.mode == VSA_MODE_HOLD || x->out.mode == VSA_MODE_QUICK_STOP))
+        f |= RT_FAULT_HOLD_REQUEST;
     return f;
 }
 
@@ -91,16 +95,23 @@ void vx_snapshot(vsaexec *x)
     s->tick = x->tick;
     s->rate_hz = (int32_t)x->o.rate_hz;
     s->mode = x->run_started ? pub_mode(o->mode) : RT_MODE_INIT;
-    s->phase = o->phase;
+    s->stop_kind = (int8_t)o->stop;
+    s->phase = vx_phase_u(o);
     s->cycle = o->cycles;
     s->period_s = o->rate > 0 ? 1.0 / o->rate : 0.0;
     s->period_target_s = (double)x->ex.run_period_ns * 1e-9;
-    memcpy(s->cmd_pos, o->pos, sizeof s->cmd_pos);
-    memcpy(s->cmd_vel, o->vel, sizeof s->cmd_vel);
-    memcpy(s->meas_pos, io->meas, sizeof s->meas_pos);
-    for (int c = 0; c < 6; ++c) s->track_err[c] = io->meas[c] - o->pos[c];
+    int32_t meas[6];
+    vx_can_io_meas_counts(io, meas);
+    for (int c = 0; c < 6; ++c) {
+        s->cmd_pos[c] = vsa_pos_to_rad(o->pos[c]);
+        s->cmd_vel[c] = vsa_pos_to_rad(o->vel[c]);
+        s->meas_pos[c] = vsa_pos_to_rad(meas[c]);
+        s->track_err[c] = vsa_pos_to_rad(o->follow_err[c]);
+        s->follow_window[c] = x->ex.follow_window[c] < 0 ? -1.0 : vsa_pos_to_rad(x->ex.follow_window[c]);
+    }
     s->max_abs_track_err = x->max_abs_track_err;
     s->overruns = x->st.overruns;
+    s->slipped_ticks = x->ex.diag.slipped_ticks;
     s->max_late_us = (int32_t)(x->st.late_max_ns / 1000);
     s->fault_bits = pub_faults(x, o->faults);
     for (int j = 0; j < 3; ++j) {
@@ -141,19 +152,20 @@ void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_
     int32_t pf = pub_faults(x, x->out.faults);
     vsa_fault_names(x->out.faults, fnames, sizeof fnames);
     fprintf(f,
-            "vsaexec: summary exit=%d end=%s mode=%s ticks=%llu cycles=%llu phase=%.6f overruns=%llu overrun_events=%u "
-            "rebases=%llu work_max_us=%.0f "
+            "vsaexec: summary exit=%d end=%s mode=%s stop=%s ticks=%llu cycles=%llu phase=%.6f overruns=%llu "
+            "overrun_events=%u slipped_ticks=%llu max_slip=%u quick_stops=%u freezes=%u work_max_us=%.0f "
             "late_p50_us=%.0f late_p99_us=%.0f late_max_us=%.0f period_err_p50_us=%.0f period_err_p99_us=%.0f "
             "period_err_max_us=%.0f cycles_equiv=%.4f max_track_err=%.6g faults=0x%x core_faults=%s can_tx=%llu "
             "can_tx_fail=%llu can_rx=%llu rx_stale=%llu rx_bad=%llu rx_foreign=%llu rx_filtered=%llu rx_duplicate=%llu "
             "err_frames=%llu ctrl_accepted=%llu ctrl_rejected=%llu swaps=%llu swaps_refused=%llu bus_load=%.4f "
             "run_id=%lld\n",
-            exit_code, end_reason, vsa_mode_name(x->out.mode), (unsigned long long)x->tick,
-            (unsigned long long)x->out.cycles, x->out.phase, (unsigned long long)st->overruns, st->overrun_events,
-            (unsigned long long)st->rebases, (double)st->work_max_ns / 1000, vx_hist_pct(st->late_hist, st->late_n, 0.5),
+            exit_code, end_reason, vsa_mode_name(x->out.mode), vsa_stop_name(x->out.stop), (unsigned long long)x->tick,
+            (unsigned long long)x->out.cycles, vx_phase_u(&x->out), (unsigned long long)st->overruns,
+            st->overrun_events, (unsigned long long)x->ex.diag.slipped_ticks, x->ex.diag.max_slip,
+            x->ex.diag.quick_stops, x->ex.diag.freezes, (double)st->work_max_ns / 1000, vx_hist_pct(st->late_hist, st->late_n, 0.5),
             vx_hist_pct(st->late_hist, st->late_n, 0.99), (double)st->late_max_ns / 1000,
             vx_hist_pct(st->perr_hist, st->perr_n, 0.5), vx_hist_pct(st->perr_hist, st->perr_n, 0.99),
-            (double)st->perr_max_ns / 1000, (double)x->out.cycles + x->out.phase, x->max_abs_track_err, (unsigned)pf,
+            (double)st->perr_max_ns / 1000, (double)x->out.cycles + vx_phase_u(&x->out), x->max_abs_track_err, (unsigned)pf,
             x->out.faults ? fnames : "none", (unsigned long long)io->tx, (unsigned long long)io->tx_fail,
             (unsigned long long)io->rx, (unsigned long long)io->rx_stale, (unsigned long long)vx_can_io_rx_bad(io),
             (unsigned long long)io->rx_foreign, (unsigned long long)io->can.rx_filtered,

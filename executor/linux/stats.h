@@ -9,6 +9,8 @@
 #include <stdint.h>
 #include <stdio.h>
 
+#include "../core/vsa_exec.h"
+
 #define VX_HIST_US 20000
 
 /* One overrun (a wake-up a whole tick or more late), for explaining it afterwards
@@ -26,7 +28,6 @@ typedef struct {
     uint64_t late_n, perr_n;
     int64_t late_max_ns, perr_max_ns;
     uint64_t overruns;           /* ticks missed */
-    uint64_t rebases;            /* schedule re-based after a long stall */
     vx_overrun_rec overrun_log[VX_OVERRUN_LOG]; /* the first VX_OVERRUN_LOG overruns */
     uint32_t overrun_events;     /* late wake-ups (each may miss several ticks) */
     int64_t work_max_ns;         /* longest tick (wake-up to sleep) */
@@ -41,6 +42,9 @@ double vx_hist_pct(const uint32_t *h, uint64_t n, double p);
 void vx_stats_overrun(vx_stats *st, int64_t wake_ns, int64_t late_ns, int64_t prev_work_ns, uint64_t missed);
 /* Write the overrun log as CSV (wake_ns,late_us,prev_work_us,missed) to path. Returns 0 or -1 (errno). */
 int vx_stats_write_overruns(const vx_stats *st, const char *path);
+
+/* The phase u in [0,1) of a core output, as a double (host only). */
+static inline double vx_phase_u(const vsa_exec_output *o) { return (double)o->phase_q * 0x1p-64; }
 
 struct vsaexec;
 /* Fill the back buffer of x->snap from the loop's state and publish it. */

@@ -38,32 +38,44 @@ static int print_bus_load(const vx_options *o)
     return VX_EXIT_OK;
 }
 
-/* The core's configuration from the options; refuses a period the table's speeds do not allow. */
+/* The core's configuration from the options (rad and seconds to counts and
+ * ticks, vsa_units.h); refuses a period the table's speeds do not allow. */
 static int configure_core(vsaexec *x, const vsa_table *tab)
 {
     const vx_options *o = &x->o;
-    vsa_exec_config_default(&x->cfg);
-    x->cfg.tick_ns = (uint32_t)(1000000000u / o->rate_hz);
-    x->cfg.period_ns = (uint64_t)(o->period_s * 1e9 + 0.5);
+    vsa_exec_config *cfg = &x->cfg;
+    vsa_exec_config_default(cfg);
+    unsigned tpc = o->rate_hz / o->cmd_hz;
+    cfg->tick_ns = (uint32_t)(1000000000u / o->rate_hz);
+    cfg->cmd_period_ticks = tpc;
+    cfg->period_ns = (uint64_t)(o->period_s * 1e9 + 0.5);
     for (int c = 0; c < 6; ++c) {
-        x->cfg.vmax[c] = o->vmax[c];
-        x->cfg.tracking_limit[c] = o->tracking_limit;
+        cfg->vmax[c] = vsa_pos_from_rad(o->vmax[c]);
+        cfg->amax[c] = vsa_pos_from_rad(o->amax[c]);
+        cfg->following_window[c] = o->following_window > 0 ? vsa_pos_from_rad(o->following_window)
+                                 : o->following_window < 0 ? -1 : 0;
     }
-    x->cfg.meas_margin = o->meas_margin;
-    x->cfg.watchdog_ticks = (uint32_t)(o->watchdog_ms * 1e-3 * o->rate_hz + 0.5);
-    if (x->cfg.watchdog_ticks < 2 * o->rate_hz / o->cmd_hz) x->cfg.watchdog_ticks = 2 * o->rate_hz / o->cmd_hz;
+    cfg->meas_margin = vsa_pos_from_rad(o->meas_margin);
+    cfg->watchdog_periods = o->watchdog_periods;
+    if (o->watchdog_ms > 0) {
+        double periods = o->watchdog_ms * 1e-3 * o->cmd_hz;
+        cfg->watchdog_periods = (uint32_t)periods + ((double)(uint32_t)periods < periods ? 1u : 0u);
+    }
+    cfg->overrun_periods = o->overrun_periods;
+    cfg->start_timeout_periods = (uint32_t)(o->start_timeout_s * o->cmd_hz + 0.5);
+    if (cfg->start_timeout_periods == 0) cfg->start_timeout_periods = 1;
     int ch = -1;
-    vsa_exec_status ps = vsa_exec_check_period(tab, x->cfg.vmax, x->cfg.tick_ns, x->cfg.period_ns, &ch);
+    vsa_exec_status ps = vsa_exec_check_period(tab, cfg->vmax, cfg->tick_ns, cfg->period_ns, &ch);
     if (ps != VSA_EXEC_OK) {
-        uint64_t minp = vsa_exec_min_period_ns(tab, x->cfg.vmax, x->cfg.tick_ns);
+        uint64_t minp = vsa_exec_min_period_ns(tab, cfg->vmax, cfg->tick_ns);
         fprintf(stderr, "vsaexec: refusing to start: period %.6g s: %s", o->period_s, vsa_exec_strerror(ps));
         if (ch >= 0)
             fprintf(stderr, " (channel phi%d needs %.4g rad/s, --vmax %.4g rad/s)", ch + 1,
-                    tab->ch[ch].max_abs_slope / o->period_s, x->cfg.vmax[ch]);
+                    tab->ch[ch].max_abs_slope / o->period_s, o->vmax[ch]);
         fprintf(stderr, "; the shortest period this table allows is %.6g s; nothing runs\n", (double)minp * 1e-9);
         return VX_EXIT_START;
     }
-    vsa_exec_status is = vsa_exec_init(&x->ex, &x->cfg, tab);
+    vsa_exec_status is = vsa_exec_init(&x->ex, cfg, tab);
     if (is != VSA_EXEC_OK) {
         fprintf(stderr, "vsaexec: configuration refused: %s\n", vsa_exec_strerror(is));
         return VX_EXIT_USAGE;

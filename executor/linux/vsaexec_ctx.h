@@ -40,9 +40,14 @@ typedef struct vsaexec {
     rt_snap_buf snap;
     rt_req_ring req;
     rt_res_ring res;
-    int resume_pending;          /* a RESUME waits for the joints' RESET */
-    rt_request resume_req;
-    uint32_t resume_wait;
+    int reset_pending;           /* a FAULT_RESET waits for the joints' RESET */
+    rt_request reset_req;
+    uint32_t reset_wait;
+    int start_pending;           /* a START the core took, answered once the ramp begins or it gives up */
+    rt_request start_req;
+    /* per SYNC sequence number, the core's cmd_seq of the command applied at that SYNC
+     * (for the following check's sample ages, vsa_exec.h) */
+    uint32_t cmd_seq_at_sync[256];
 } vsaexec;
 
 #endif

@@ -1,75 +1,11 @@
-// exec_test.cc -- the executor state machine against a simulated plant: start-up
-// ramp, cycles, winding, period change, stops, hold on faults, resume, hot swap,
-// refusals, counters. Spec: SYSTEM.md "Executor".
-#include <gtest/gtest.h>
-
-#include <cmath>
-#include <cstring>
-
-#include "test_paths.h"
-#include "vsa_exec.h"
+// exec_test.cc -- the executor state machine against simulated drives
+// (exec_rig.h): start-up ramp, cycles, winding, period change, normal stops,
+// reactions to faults, resume, hot swap, refusals, counters; positions in counts.
+// Spec: SYSTEM.md "Executor". The safe-motion items (absolute positions, stalls,
+// quick stop and freeze, C2 ramp, monitoring) are in exec_motion_test.cc.
+#include "exec_rig.h"
 
 using namespace vsatest;
-
-namespace {
-
-struct Rig {
-    std::vector<uint8_t> buf;
-    vsa_table table;
-    vsa_exec_config cfg;
-    vsa_exec ex;
-    vsa_exec_input in;
-    vsa_exec_output out, prev;
-    double plant[6];
-    bool lag = false;  // first-order lag plant instead of perfect tracking
-    uint8_t silent = 0, faulty = 0;
-    double max_dvel = 0;  // largest per-tick change of commanded speed (outside HOLD)
-
-    explicit Rig(char which, double start_offset = 0.3)
-    {
-        buf = build_table(which);
-        EXPECT_FALSE(buf.empty());
-        EXPECT_EQ(vsa_table_open(&table, buf.data(), buf.size(), nullptr), VSA_TABLE_OK);
-        vsa_exec_config_default(&cfg);
-        for (double &v : cfg.vmax) v = 20.0;
-        cfg.period_ns = 2000000000ull;
-        init();
-        double p[6];
-        vsa_table_eval(&table, 0.0, p, nullptr);
-        for (int c = 0; c < 6; c++) plant[c] = p[c] + start_offset * (c % 2 ? 1 : -1);
-    }
-    void init()
-    {
-        ASSERT_EQ(vsa_exec_init(&ex, &cfg, &table), VSA_EXEC_OK);
-        std::memset(&in, 0, sizeof in);
-        std::memset(&out, 0, sizeof out);
-    }
-    void step(uint32_t req = 0, uint64_t period = 0, const vsa_table *t = nullptr)
-    {
-        for (int c = 0; c < 6; c++) in.meas[c] = plant[c];
-        in.fresh_mask = uint8_t(7 & ~silent);
-        in.fault_mask = faulty;
-        in.requests = req;
-        in.period_ns = period;
-        in.table = t;
-        prev = out;
-        vsa_exec_step(&ex, &in, &out);
-        if (out.mode != VSA_MODE_HOLD && prev.mode != VSA_MODE_HOLD && prev.enable)
-            for (int c = 0; c < 6; c++) max_dvel = std::max(max_dvel, std::fabs(out.vel[c] - prev.vel[c]));
-        if (out.enable)
-            for (int c = 0; c < 6; c++) plant[c] = lag ? plant[c] + 0.2 * (out.pos[c] - plant[c]) : out.pos[c];
-    }
-    int run_until(uint8_t mode, int max_ticks)
-    {
-        for (int i = 0; i < max_ticks; i++) {
-            if (out.mode == mode) return i;
-            step();
-        }
-        return -1;
-    }
-};
-
-}  // namespace
 
 TEST(Exec, NominalStartRampRunFollowsTheTable)
 {
@@ -78,24 +14,26 @@ TEST(Exec, NominalStartRampRunFollowsTheTable)
     EXPECT_EQ(r.out.accepted, VSA_REQ_START);
     EXPECT_EQ(r.out.mode, VSA_MODE_RAMP);  // all joints already fresh
     // ramp: continuous from the measured position, speed-limited
-    double vr = r.cfg.vmax[0] * r.cfg.ramp_speed_fraction;
-    double last[6];
+    const double vr = r.cfg.vmax[0] * r.cfg.ramp_speed_fraction;
+    int32_t last[6];
     std::memcpy(last, r.plant, sizeof last);
+    for (int c = 0; c < 6; c++) EXPECT_EQ(r.out.pos[c], last[c]) << "the ramp starts at the measurement";
     int ramp_ticks = 0;
     while (r.out.mode == VSA_MODE_RAMP) {
         r.step();
         for (int c = 0; c < 6; c++) {
-            ASSERT_LE(std::fabs(r.out.vel[c]), vr * (1 + 1e-9));
-            ASSERT_LE(std::fabs(r.out.pos[c] - last[c]), vr * 1e-3 * (1 + 1e-9) + 1e-12);
+            ASSERT_LE(std::abs(r.out.vel[c]), vr * (1 + 1e-6) + 1);
+            ASSERT_LE(std::abs(vsa_pos_diff(r.out.pos[c], last[c])), vr * r.tick_s() + 1);
             last[c] = r.out.pos[c];
         }
         ASSERT_LT(++ramp_ticks, 100000);
     }
     ASSERT_EQ(r.out.mode, VSA_MODE_RUN);
-    r.max_dvel = 0;  // the ramp itself accelerates hard; measure from here
+    r.max_dvel = 0;  // the ramp itself accelerates; measure from here
     // Three cycles; after the start slew the command is exactly the table.
     int wraps = 0;
-    double worst = 0;
+    int64_t worst = 0;
+    double worst_vel = 0;
     for (int i = 0; i < 6500; i++) {
         r.step();
         wraps += r.out.cycle_wrapped;
@@ -105,34 +43,39 @@ TEST(Exec, NominalStartRampRunFollowsTheTable)
             double p[6], d[6];
             vsa_table_eval_q64(&r.table, r.ex.phase.q, p, d);
             for (int c = 0; c < 6; c++) {
-                worst = std::max(worst, std::fabs(r.out.pos[c] - p[c]));
-                EXPECT_NEAR(r.out.vel[c], d[c] * 0.5, 1e-9);  // period 2 s: du/dt = 0.5
+                worst = std::max<int64_t>(worst, std::llabs(vsa_pos_diff(r.out.pos[c], C(p[c]))));
+                // period 2 s: du/dt = 0.5; the speed is rounded to whole counts/s
+                double want = d[c] * VSA_COUNTS_PER_RAD * 0.5;
+                worst_vel = std::max(worst_vel, std::fabs(r.out.vel[c] - want) - std::fabs(want) * 1e-6);
             }
         }
     }
-    EXPECT_EQ(worst, 0.0);
+    EXPECT_EQ(worst, 0);
+    EXPECT_LE(worst_vel, 0.5);
     EXPECT_EQ(wraps, 3);
     EXPECT_EQ(r.ex.diag.cycles, 3u);
     // Natural acceleration of this path at a 2 s period is ~0.04 rad/s per tick;
     // a jump in speed would be of the order of the speed itself (~3 rad/s).
-    EXPECT_LT(r.max_dvel, 0.1) << "commanded speed must not jump";
+    EXPECT_LT(r.max_dvel, C(0.1)) << "commanded speed must not jump";
 }
 
 TEST(Exec, WindingJointStaysContinuousAcrossCycles)
 {
     Rig r('B', 0.0);
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
-    double prev0 = r.out.pos[0], prev2 = r.out.pos[2], start0 = prev0;
+    r.start_and_run();
+    int32_t prev0 = r.out.pos[0], prev2 = r.out.pos[2];
+    int64_t moved0 = 0;
     for (int i = 0; i < 2000 * 5; i++) {
         r.step();
-        ASSERT_LT(std::fabs(r.out.pos[0] - prev0), 0.05) << "tick " << i;
-        ASSERT_LT(std::fabs(r.out.pos[2] - prev2), 0.05);
+        ASSERT_LT(std::abs(vsa_pos_diff(r.out.pos[0], prev0)), C(0.05)) << "tick " << i;
+        ASSERT_LT(std::abs(vsa_pos_diff(r.out.pos[2], prev2)), C(0.05));
+        moved0 += vsa_pos_diff(r.out.pos[0], prev0);
         prev0 = r.out.pos[0];
         prev2 = r.out.pos[2];
     }
     // joint 1 turned forward about 5 times (plus the start slew's lag), joint 3 backward
-    EXPECT_NEAR((r.out.pos[0] - start0) / kTwoPi, double(r.out.cycles) + r.out.phase, 0.15);
+    const double u = double(r.out.phase_q) / 18446744073709551616.0;
+    EXPECT_NEAR(double(moved0) / VSA_POS_PER_TURN, double(r.out.cycles) + u, 0.15);
     EXPECT_GE(r.out.cycles, 4u);
     EXPECT_EQ(r.out.faults, 0u);
 }
@@ -140,11 +83,15 @@ TEST(Exec, WindingJointStaysContinuousAcrossCycles)
 TEST(Exec, WindingJointStartsOnTheNearestTurn)
 {
     Rig r('B', 0.0);
-    r.plant[0] += 3 * kTwoPi + 0.2;  // the joint sits three turns further on
+    const int32_t start0 = r.plant[0];
+    r.plant[0] = vsa_pos_add(r.plant[0], 3 * VSA_POS_PER_TURN + C(0.2));  // three turns further on
     r.step(VSA_REQ_START);
     ASSERT_EQ(r.out.mode, VSA_MODE_RAMP);
+    EXPECT_EQ(r.ex.ramp_dist[0], -C(0.2)) << "ramps 0.2 rad back, not three turns";
     int n = r.run_until(VSA_MODE_RUN, 100000);
-    EXPECT_LT(n, 200) << "ramped 0.2 rad, not three turns";
+    EXPECT_GT(n, 0);
+    EXPECT_LE(n, int(r.ex.ramp_len) + 1);
+    EXPECT_EQ(r.prev.pos[0], vsa_pos_add(start0, 3 * VSA_POS_PER_TURN)) << "ends on the table three turns on";
 }
 
 TEST(Exec, RefusesAPeriodTooShortForTheActuators)
@@ -166,29 +113,29 @@ TEST(Exec, RefusesAPeriodTooShortForTheActuators)
     EXPECT_EQ(r.ex.diag.requests_rejected, 2u);
 }
 
-static double period_change_max_dvel(uint32_t slew_ticks, double *steady)
+static int32_t period_change_max_dvel(uint32_t slew_ticks, int32_t *steady)
 {
     Rig r('A', 0.0);
     r.cfg.slew_ticks = slew_ticks;
     r.init();
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
-    for (int i = 0; i < 3000; i++) r.step();
+    r.start_and_run(3000);
     r.max_dvel = 0;
-    double maxdp = 0, prevp = r.out.pos[1];
+    int64_t maxdp = 0;
+    int32_t prevp = r.out.pos[1];
     r.step(VSA_REQ_PERIOD, 1000000000ull);
     EXPECT_EQ(r.out.accepted, VSA_REQ_PERIOD);
     for (int i = 0; i < 3000; i++) {
         r.step();
-        maxdp = std::max(maxdp, std::fabs(r.out.pos[1] - prevp));
+        maxdp = std::max<int64_t>(maxdp, std::llabs(vsa_pos_diff(r.out.pos[1], prevp)));
         prevp = r.out.pos[1];
     }
-    double during = r.max_dvel;
+    int32_t during = r.max_dvel;
     r.max_dvel = 0;
     for (int i = 0; i < 1000; i++) r.step();  // one full cycle at the new period
     *steady = r.max_dvel;
-    EXPECT_NEAR(r.out.rate, 1.0, 1e-9);
-    EXPECT_LE(maxdp, r.table.ch[1].max_abs_slope * 1e-3 * 1.001);  // position never jumps
+    EXPECT_NEAR(r.out.rate, 1.0, 1e-6);
+    // position never jumps: at most the path's speed at the new period, plus a count of rounding
+    EXPECT_LE(maxdp, r.table.ch[1].max_abs_slope * VSA_COUNTS_PER_RAD * 1e-3 * 1.001 + 1);
     EXPECT_EQ(r.ex.diag.period_changes, 1u);
     // too short while running: refused, the old period keeps running
     r.step(VSA_REQ_PERIOD, 10000000ull);
@@ -199,35 +146,34 @@ static double period_change_max_dvel(uint32_t slew_ticks, double *steady)
 
 TEST(Exec, PeriodChangeMidRunHasNoJump)
 {
-    double steady, steady0;
-    double slewed = period_change_max_dvel(1000, &steady);
+    int32_t steady, steady0;
+    int32_t slewed = period_change_max_dvel(1000, &steady);
     // the change adds little to the path's own acceleration at the faster period
     EXPECT_LT(slewed, 1.5 * steady) << "steady " << steady;
     // negative control: without a slew the speed does jump
-    double stepped = period_change_max_dvel(0, &steady0);
+    int32_t stepped = period_change_max_dvel(0, &steady0);
     EXPECT_GT(stepped, 5 * steady0);
 }
 
 TEST(Exec, ControlledStopAtTheCycleBoundary)
 {
     Rig r('A', 0.0);
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
-    for (int i = 0; i < 1700; i++) r.step();
+    r.start_and_run(1700);
     r.max_dvel = 0;
     uint64_t landing = vsa_exec_stop_boundary(&r.ex);
     EXPECT_EQ(landing, r.out.cycles + 1);
     r.step(VSA_REQ_STOP);
     EXPECT_EQ(r.out.mode, VSA_MODE_STOPPING);
+    EXPECT_EQ(r.out.stop, VSA_STOP_NORMAL);
     int n = r.run_until(VSA_MODE_STOPPED, 20000);
     ASSERT_GT(n, 0);
     EXPECT_EQ(r.out.cycles, landing) << "stops on the predicted boundary";
     EXPECT_EQ(r.ex.phase.q, 0u) << "exactly at u = 0";
     double p0[6];
     vsa_table_eval(&r.table, 0.0, p0, nullptr);
-    for (int c = 0; c < 6; c++) EXPECT_NEAR(r.out.pos[c], p0[c], 1e-12);
-    EXPECT_LT(r.max_dvel, 0.05);
-    for (int c = 0; c < 6; c++) EXPECT_EQ(r.out.vel[c], 0.0);
+    for (int c = 0; c < 6; c++) EXPECT_EQ(r.out.pos[c], C(p0[c]));
+    EXPECT_LT(r.max_dvel, C(0.05));
+    for (int c = 0; c < 6; c++) EXPECT_EQ(r.out.vel[c], 0);
     EXPECT_EQ(r.out.enable, 1);
     // start again from the stop: short ramp, runs
     r.step(VSA_REQ_START);
@@ -238,10 +184,10 @@ TEST(Exec, ControlledStopAtTheCycleBoundary)
 TEST(Exec, StopRequestedLateInTheCycleLandsOnTheFollowingBoundary)
 {
     Rig r('A', 0.0);
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
+    r.start_and_run();
     // run to 0.9 of a cycle: 0.1 cycle left < stopping distance (slew 1 s at 0.5 cycle/s = 0.25 cycle)
-    while (!(r.out.cycles == 2 && r.out.phase > 0.9)) r.step();
+    const uint64_t q09 = uint64_t(0.9 * 18446744073709551616.0);
+    while (!(r.out.cycles == 2 && r.out.phase_q > q09)) r.step();
     uint64_t landing = vsa_exec_stop_boundary(&r.ex);
     EXPECT_EQ(landing, 4u);
     r.step(VSA_REQ_STOP);
@@ -253,107 +199,97 @@ TEST(Exec, StopRequestedLateInTheCycleLandsOnTheFollowingBoundary)
 TEST(Exec, ControlledStopNow)
 {
     Rig r('A', 0.0);
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
-    for (int i = 0; i < 2500; i++) r.step();
+    r.start_and_run(2500);
     r.max_dvel = 0;
     r.step(VSA_REQ_STOP_NOW);
     int n = r.run_until(VSA_MODE_STOPPED, 5000);
     EXPECT_GE(n, 0);
     EXPECT_LE(n, (int)r.cfg.slew_ticks + 2);
-    EXPECT_LT(r.max_dvel, 0.05);
+    EXPECT_LT(r.max_dvel, C(0.05));
     r.step(VSA_REQ_STOP);
     EXPECT_EQ(r.out.mode, VSA_MODE_IDLE);
     EXPECT_EQ(r.out.enable, 0);
 }
 
-TEST(Exec, SilentJointLeadsToHoldWithinTheWatchdogTime)
+TEST(Exec, SilentJointQuickStopsWithinTheWatchdogTime)
 {
     Rig r('A', 0.0);
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
-    for (int i = 0; i < 1500; i++) r.step();
+    r.start_and_run(1500);
     r.silent = 2;  // joint 2 stops answering
-    int n = r.run_until(VSA_MODE_HOLD, 1000);
-    EXPECT_EQ(n, (int)r.cfg.watchdog_ticks + 1);
+    int n = r.run_until(VSA_MODE_QUICK_STOP, 1000);
+    EXPECT_EQ(n, int(r.cfg.watchdog_periods * r.cfg.cmd_period_ticks) + 1);
     EXPECT_TRUE(r.out.faults & VSA_FAULT_WATCHDOG);
     EXPECT_EQ(r.ex.diag.watchdog_trips, 1u);
-    double held[6];
+    ASSERT_GE(r.run_until(VSA_MODE_HOLD, 1000), 0);
+    int32_t held[6];
     std::memcpy(held, r.out.pos, sizeof held);
     for (int i = 0; i < 100; i++) r.step();
     for (int c = 0; c < 6; c++) {
         EXPECT_EQ(r.out.pos[c], held[c]);
-        EXPECT_EQ(r.out.vel[c], 0.0);
+        EXPECT_EQ(r.out.vel[c], 0);
     }
-    // resume refused while the joint is silent, accepted when it is back
+    // resume refused while the fault is latched; a reset while the joint is silent keeps it
     r.step(VSA_REQ_RESUME);
     EXPECT_EQ(r.out.reject_reason, VSA_EXEC_ERR_FAULT_ACTIVE);
+    r.step(VSA_REQ_FAULT_RESET);
+    EXPECT_TRUE(r.out.faults & VSA_FAULT_WATCHDOG);
     r.silent = 0;
     r.step();
-    r.step(VSA_REQ_RESUME);
-    EXPECT_EQ(r.out.accepted, VSA_REQ_RESUME);
+    r.step(VSA_REQ_FAULT_RESET | VSA_REQ_RESUME);
+    EXPECT_EQ(r.out.accepted, VSA_REQ_FAULT_RESET | VSA_REQ_RESUME);
     EXPECT_EQ(r.out.faults, 0u);
     EXPECT_GE(r.run_until(VSA_MODE_RUN, 10000), 0);
-    EXPECT_EQ(r.ex.diag.holds, 1u);
+    EXPECT_EQ(r.ex.diag.quick_stops, 1u);
 }
 
-TEST(Exec, JointFaultFlagAndBadInputHoldAtOnce)
+TEST(Exec, JointFaultFlagQuickStopsAtOnce)
 {
     Rig r('A', 0.0);
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
+    r.start_and_run(300);
     r.faulty = 4;
     r.step();
-    EXPECT_EQ(r.out.mode, VSA_MODE_HOLD);
-    EXPECT_TRUE(r.out.faults & VSA_FAULT_JOINT);
-    r.faulty = 0;
-    r.step(VSA_REQ_RESUME);
-    r.run_until(VSA_MODE_RUN, 10000);
-    r.plant[4] = NAN;
-    r.step();
-    EXPECT_EQ(r.out.mode, VSA_MODE_HOLD);
-    EXPECT_TRUE(r.out.faults & VSA_FAULT_BAD_INPUT);
-    for (int c = 0; c < 6; c++) EXPECT_TRUE(std::isfinite(r.out.pos[c]));
+    EXPECT_EQ(r.out.mode, VSA_MODE_QUICK_STOP);
+    EXPECT_EQ(r.out.stop, VSA_STOP_QUICK);
+    EXPECT_EQ(r.out.faults, VSA_FAULT_JOINT);
     char names[64];
-    EXPECT_STREQ(vsa_fault_names(r.out.faults, names, sizeof names), "BAD_INPUT");
+    EXPECT_STREQ(vsa_fault_names(r.out.faults, names, sizeof names), "JOINT");
+    r.faulty = 0;
+    ASSERT_GE(r.run_until(VSA_MODE_HOLD, 10000), 0);
+    r.step(VSA_REQ_FAULT_RESET | VSA_REQ_RESUME);
+    EXPECT_GE(r.run_until(VSA_MODE_RUN, 10000), 0);
 }
 
-TEST(Exec, MeasurementOutsideTheLimitsHoldsAtOnce)
+TEST(Exec, MeasurementOutsideTheLimitsQuickStopsAtOnce)
 {
     // A sensor that reports the impossible (an encoder jump, a wrong zero): the
     // command is fine, the measurement lies beyond the table's limits.
     Rig r('A', 0.0);
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
-    for (int i = 0; i < 300; i++) r.step();
+    r.start_and_run(300);
     ASSERT_EQ(r.out.mode, VSA_MODE_RUN);
-    const vsa_channel_info &ci = r.table.ch[4];
-    r.plant[4] = ci.pos_max + r.cfg.meas_margin * 0.5;  // within the margin: tolerated
+    const int32_t vmax4 = r.ex.ch[4].pos_max;
+    // the drives hold still, so the test's pushes stay in place; the following
+    // monitor (which would see the push too) is off to isolate the range check
+    r.stuck = true;
+    for (int32_t &w : r.ex.follow_window) w = -1;
+    r.plant[4] = vmax4 + r.cfg.meas_margin / 2;  // within the margin: tolerated
     r.step();
-    r.plant[4] = ci.pos_max + r.cfg.meas_margin * 0.5;
     r.step();
     EXPECT_EQ(r.out.mode, VSA_MODE_RUN);
-    EXPECT_EQ(r.out.faults, 0u);
-    r.plant[4] = ci.pos_max + r.cfg.meas_margin * 1.5;
-    double held[6];
-    std::memcpy(held, r.out.pos, sizeof held);
+    EXPECT_EQ(r.out.faults & VSA_FAULT_MEAS_RANGE, 0u);
+    r.plant[4] = vmax4 + r.cfg.meas_margin * 3 / 2;
     r.step();
-    EXPECT_EQ(r.out.mode, VSA_MODE_HOLD);
-    EXPECT_EQ(r.out.faults, VSA_FAULT_MEAS_RANGE);
+    EXPECT_EQ(r.out.mode, VSA_MODE_QUICK_STOP);
+    EXPECT_TRUE(r.out.faults & VSA_FAULT_MEAS_RANGE);
     EXPECT_EQ(r.out.fault_channel, 4);
-    for (int c = 0; c < 6; c++) {
-        EXPECT_EQ(r.out.pos[c], held[c]);  // the last command that passed the checks
-        EXPECT_EQ(r.out.vel[c], 0.0);
-    }
     EXPECT_EQ(r.ex.diag.meas_range_trips, 1u);
-    char names[64];
-    EXPECT_STREQ(vsa_fault_names(r.out.faults, names, sizeof names), "MEAS_RANGE");
-    // no resume while the measurement is still impossible
-    r.plant[4] = ci.pos_max + 1.0;
-    r.step(VSA_REQ_RESUME);
+    ASSERT_GE(r.run_until(VSA_MODE_HOLD, 10000), 0);
+    // no resume while the measurement is still impossible: the reset keeps the fault
+    r.plant[4] = vmax4 + C(1.0);
+    r.step(VSA_REQ_FAULT_RESET | VSA_REQ_RESUME);
     EXPECT_EQ(r.out.mode, VSA_MODE_HOLD);
+    EXPECT_TRUE(r.out.faults & VSA_FAULT_MEAS_RANGE);
     EXPECT_EQ(r.out.rejected, VSA_REQ_RESUME);
-    EXPECT_EQ(r.out.reject_reason, VSA_EXEC_ERR_OUT_OF_LIMITS);
+    EXPECT_EQ(r.out.reject_reason, VSA_EXEC_ERR_FAULT_ACTIVE);
 }
 
 TEST(Exec, WindingChannelMeasurementIsNotRangeChecked)
@@ -365,35 +301,17 @@ TEST(Exec, WindingChannelMeasurementIsNotRangeChecked)
     for (int c = 0; c < 6; c++)
         if (r.table.ch[c].winding != 0) wc = c;
     ASSERT_GE(wc, 0);
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
+    r.start_and_run();
     for (int i = 0; i < 4500; i++) r.step();  // two cycles and more: the crank turned twice
     EXPECT_EQ(r.out.mode, VSA_MODE_RUN);
     EXPECT_EQ(r.out.faults, 0u);
-    EXPECT_GT(std::fabs(r.plant[wc]), r.table.ch[wc].pos_max + 1.0);
-}
-
-TEST(Exec, TrackingErrorLeadsToHold)
-{
-    Rig r('A', 0.0);
-    for (double &t : r.cfg.tracking_limit) t = 0.05;
-    r.init();
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
-    for (int i = 0; i < 500; i++) r.step();
-    EXPECT_EQ(r.out.mode, VSA_MODE_RUN);
-    r.plant[3] += 0.2;  // a stuck or pushed actuator
-    r.lag = true;
-    r.step();
-    EXPECT_EQ(r.out.mode, VSA_MODE_HOLD);
-    EXPECT_TRUE(r.out.faults & VSA_FAULT_TRACKING);
-    EXPECT_EQ(r.out.fault_channel, 3);
+    EXPECT_GT(std::abs(r.plant[wc]), r.ex.ch[wc].pos_max + C(1.0));
 }
 
 TEST(Exec, OperatorHoldAndStartFromArbitraryPosition)
 {
     Rig r('A', 0.2);
-    for (int c = 0; c < 3; c++) r.plant[c] += 1.0;  // primary joints more than a radian off
+    for (int c = 0; c < 3; c++) r.plant[c] += C(1.0);  // primary joints more than a radian off
     r.step(VSA_REQ_HOLD);
     EXPECT_EQ(r.out.reject_reason, VSA_EXEC_ERR_STATE);  // nothing to hold in IDLE
     r.step(VSA_REQ_START);
@@ -401,9 +319,12 @@ TEST(Exec, OperatorHoldAndStartFromArbitraryPosition)
     for (int i = 0; i < 50; i++) r.step();
     ASSERT_EQ(r.out.mode, VSA_MODE_RAMP);
     r.step(VSA_REQ_HOLD);
-    EXPECT_EQ(r.out.mode, VSA_MODE_HOLD);
-    EXPECT_TRUE(r.out.faults & VSA_FAULT_HOLD_REQUEST);
+    EXPECT_EQ(r.out.mode, VSA_MODE_QUICK_STOP);
+    ASSERT_GE(r.run_until(VSA_MODE_HOLD, 10000), 0);
+    EXPECT_EQ(r.out.faults, 0u) << "an operator hold is no fault";
+    EXPECT_EQ(r.out.stop, VSA_STOP_QUICK);
     r.step(VSA_REQ_RESUME);
+    EXPECT_EQ(r.out.accepted, VSA_REQ_RESUME);
     EXPECT_EQ(r.out.mode, VSA_MODE_RAMP);
     EXPECT_GE(r.run_until(VSA_MODE_RUN, 100000), 0);
 }
@@ -411,7 +332,7 @@ TEST(Exec, OperatorHoldAndStartFromArbitraryPosition)
 TEST(Exec, RefusesToStartOutsideTheLimits)
 {
     Rig r('A', 0.0);
-    r.plant[4] = 3.0;  // VSA actuator far beyond its 1.67 rad limit
+    r.plant[4] = C(3.0);  // VSA actuator far beyond its 1.67 rad limit
     r.step(VSA_REQ_START);
     EXPECT_EQ(r.out.mode, VSA_MODE_IDLE);
     EXPECT_EQ(r.out.rejected, VSA_REQ_START);
@@ -428,9 +349,11 @@ TEST(Exec, WaitsForFeedbackFromEveryJoint)
     for (int i = 0; i < 200; i++) r.step();
     EXPECT_EQ(r.out.mode, VSA_MODE_WAIT_FEEDBACK);
     EXPECT_EQ(r.out.enable, 0);
+    EXPECT_EQ(r.out.missing_mask, 1);
     r.silent = 0;
     r.step();
     EXPECT_EQ(r.out.mode, VSA_MODE_RAMP);
+    EXPECT_EQ(r.out.missing_mask, 0);
 }
 
 TEST(Exec, HotSwapAtTheBoundaryOnlyWhenContinuous)
@@ -443,9 +366,7 @@ TEST(Exec, HotSwapAtTheBoundaryOnlyWhenContinuous)
     std::vector<uint8_t> b3 = build_table('B');
     vsa_table t3;
     ASSERT_EQ(vsa_table_open(&t3, b3.data(), b3.size(), nullptr), VSA_TABLE_OK);
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
-    for (int i = 0; i < 1200; i++) r.step();
+    r.start_and_run(1200);
     r.step(VSA_REQ_SWAP_TABLE, 0, &t3);
     EXPECT_EQ(r.out.rejected, VSA_REQ_SWAP_TABLE);
     EXPECT_EQ(r.out.reject_reason, VSA_EXEC_ERR_TABLE_INCOMPATIBLE);
@@ -462,39 +383,58 @@ TEST(Exec, HotSwapAtTheBoundaryOnlyWhenContinuous)
     EXPECT_EQ(swapped_at_wrap, 1);
     EXPECT_EQ(r.ex.table, &t2);
     EXPECT_EQ(r.ex.diag.table_swaps, 1u);
-    EXPECT_LT(r.max_dvel, 0.05);
+    EXPECT_LT(r.max_dvel, C(0.05));
+    EXPECT_EQ(r.out.faults, 0u);
 }
 
 TEST(Exec, CountersOnlyGoUpAndConfigIsChecked)
 {
     Rig r('A', 0.0);
     vsa_exec_diag d0 = r.ex.diag;
-    r.step(VSA_REQ_START);
-    r.run_until(VSA_MODE_RUN, 100000);
+    r.start_and_run();
     r.faulty = 1;
     r.step();
     r.faulty = 0;
-    r.step(VSA_REQ_RESUME);
+    r.run_until(VSA_MODE_HOLD, 10000);
+    r.step(VSA_REQ_FAULT_RESET | VSA_REQ_RESUME);
     vsa_exec_diag d1 = r.ex.diag;
     EXPECT_GT(d1.ticks, d0.ticks);
-    EXPECT_GE(d1.requests_accepted, 2u);
+    EXPECT_GE(d1.requests_accepted, 3u);
     EXPECT_EQ(d1.joint_fault_trips, 1u);
+    EXPECT_EQ(d1.fault_resets, 1u);
     EXPECT_EQ(d1.starts, 1u);
     vsa_exec_config bad = r.cfg;
-    bad.vmax[2] = 0;
     vsa_exec ex2;
+    bad.vmax[2] = 0;
+    EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
+    bad = r.cfg;
+    bad.amax[5] = -1;
     EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
     bad = r.cfg;
     bad.tick_ns = 0;
     EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
     bad = r.cfg;
-    bad.meas_margin = -0.01;
+    bad.cmd_period_ticks = 0;
     EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
-    bad.meas_margin = NAN;
+    bad = r.cfg;
+    bad.watchdog_periods = 0;
+    EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
+    bad = r.cfg;
+    bad.meas_margin = -1;
+    EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
+    bad = r.cfg;
+    bad.ramp_speed_fraction = NAN;
+    EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
+    bad = r.cfg;
+    bad.ramp_min_ticks = 3;
     EXPECT_EQ(vsa_exec_init(&ex2, &bad, &r.table), VSA_EXEC_ERR_CONFIG);
     EXPECT_EQ(vsa_exec_init(&ex2, &r.cfg, nullptr), VSA_EXEC_ERR_NULL);
     EXPECT_STREQ(vsa_mode_name(VSA_MODE_RUN), "RUN");
+    EXPECT_STREQ(vsa_mode_name(VSA_MODE_QUICK_STOP), "QUICK_STOP");
     EXPECT_STREQ(vsa_mode_name(99), "?");
+    EXPECT_STREQ(vsa_stop_name(VSA_STOP_FREEZE), "FREEZE");
+    EXPECT_STREQ(vsa_exec_strerror(VSA_EXEC_ERR_START_TIMEOUT),
+                 "no feedback from every joint within the start timeout");
 }
 
 TEST(Exec, RunsAtTheShortestAllowedPeriodWithoutSpeedFaults)
@@ -504,7 +444,7 @@ TEST(Exec, RunsAtTheShortestAllowedPeriodWithoutSpeedFaults)
     // 0.5 % shorter is refused.
     for (char which : {'A', 'B'}) {
         Rig r(which, 0.0);
-        for (double &v : r.cfg.vmax) v = 6.0;
+        for (int32_t &v : r.cfg.vmax) v = C(6.0);
         r.init();
         uint64_t pmin = vsa_exec_min_period_ns(&r.table, r.cfg.vmax, r.cfg.tick_ns);
         r.step(VSA_REQ_START, pmin * 995 / 1000);
@@ -516,7 +456,7 @@ TEST(Exec, RunsAtTheShortestAllowedPeriodWithoutSpeedFaults)
         for (int i = 0; i < 3 * int(pmin / 1000000) + 2000; i++) {
             r.step();
             ASSERT_EQ(r.out.faults, 0u) << "tick " << i;
-            for (int c = 0; c < 6; c++) peak = std::max(peak, std::fabs(r.out.vel[c]) / r.cfg.vmax[c]);
+            for (int c = 0; c < 6; c++) peak = std::max(peak, std::abs(r.out.vel[c]) / double(r.cfg.vmax[c]));
         }
         EXPECT_GT(peak, 0.99) << "some channel reaches its speed limit";
         EXPECT_LE(peak, 1.0);

@@ -1,13 +1,12 @@
 // phase_test.cc -- tick -> phase exactness (no drift after 10^9 ticks), smooth
-// slews, ramp profile. Spec: SYSTEM.md "Executor" (phase from an integer tick
-// count, no drift; period changeable smoothly).
+// slews. Spec: SYSTEM.md "Executor" (phase from an integer tick count, no
+// drift; period changeable smoothly). The ramp profile: profile_test.cc.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
 #include "vsa_phase.h"
-#include "vsa_profile.h"
 
 namespace {
 typedef unsigned __int128 u128;
@@ -154,30 +153,4 @@ TEST(Phase, StopExactCoversTheDistance)
         ASSERT_NEAR(double(covered), double(dist), slack) << trial;
         ASSERT_LE(maxjump, 2.5 * double(f0) / S + 2) << trial;  // smooth deceleration
     }
-}
-
-TEST(Profile, RampRespectsSpeedAndEndsAtRest)
-{
-    double from[6] = {0, 1, -2, 0.5, 0.2, 1.5}, to[6] = {1.5, 1, 0.3, 0.1, 1.2, 0.0};
-    double vmax[6] = {1, 1, 2, 0.5, 0.5, 3};
-    const double dt = 1e-3;
-    uint32_t n = vsa_ramp_ticks(from, to, vmax, dt, 10);
-    ASSERT_GT(n, 10u);
-    double pos[6], vel[6], prev[6];
-    vsa_ramp_eval(from, to, n, 0, dt, prev, vel);
-    for (int c = 0; c < 6; c++) EXPECT_EQ(prev[c], from[c]);
-    for (uint32_t k = 1; k <= n; k++) {
-        vsa_ramp_eval(from, to, n, k, dt, pos, vel);
-        for (int c = 0; c < 6; c++) {
-            ASSERT_LE(std::fabs(vel[c]), vmax[c] * (1 + 1e-12));
-            ASSERT_LE(std::fabs(pos[c] - prev[c]), vmax[c] * dt * (1 + 1e-9));
-            prev[c] = pos[c];
-        }
-    }
-    for (int c = 0; c < 6; c++) {
-        EXPECT_EQ(pos[c], to[c]);
-        EXPECT_EQ(vel[c], 0.0);
-    }
-    double bad[6] = {1, 1, 1, 1, 1, 0};
-    EXPECT_EQ(vsa_ramp_ticks(from, to, bad, dt, 1), UINT32_MAX);
 }

@@ -202,8 +202,8 @@ static int cmd_info(int argc, char **argv)
     }
     printf("  units: positions in rad; slopes dphi/du in rad per unit phase (divide by the period for rad/s)\n");
     if (vmax > 0) {
-        double v[VSA_NUM_CHANNELS];
-        for (int c = 0; c < VSA_NUM_CHANNELS; c++) v[c] = vmax;
+        int32_t v[VSA_NUM_CHANNELS];
+        for (int c = 0; c < VSA_NUM_CHANNELS; c++) v[c] = vsa_pos_from_rad(vmax);
         uint64_t p = vsa_exec_min_period_ns(t, v, 1000000u);
         printf("  shortest period at %.4g rad/s: %.6f s\n", vmax, p * 1e-9);
     }

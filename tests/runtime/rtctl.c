@@ -4,7 +4,7 @@
  *   rtctl [...] wait [--mode M] [--cycle-ge N] [--fault] [--swaps-ge N]
  *   rtctl [...] send CMD [VALUE [ARG]] [--run-id ID] [--target T]
  *   rtctl [...] garbage                       (undecodable bytes on NAME.control)
- * CMD: start stop hold resume period stop_now swap, or a number.
+ * CMD: start stop hold resume period stop_now swap fault_reset, or a number.
  * Prints "state k=v ..." or "reply command=C accepted=A reason=R".
  * Exit: 0 condition met / accepted; 1 rejected; 3 timeout; 2 usage.
  */
@@ -123,9 +123,9 @@ int main(int argc, char **argv)
     } else if (!strcmp(verb, "send")) {
         if (i >= argc) return 2;
         const char *c = argv[i++];
-        static const char *names[] = {"", "start", "stop", "hold", "resume", "period", "stop_now", "swap"};
+        static const char *names[] = {"", "start", "stop", "hold", "resume", "period", "stop_now", "swap", "fault_reset"};
         int code = -1000;
-        for (int k = 1; k < 8; ++k) if (!strcmp(c, names[k])) code = k;
+        for (int k = 1; k < (int)(sizeof names / sizeof names[0]); ++k) if (!strcmp(c, names[k])) code = k;
         if (code == -1000) code = atoi(c);
         m.command = (int8_t)code;
         if (i < argc && strncmp(argv[i], "--", 2)) m.value = strtod(argv[i++], NULL);

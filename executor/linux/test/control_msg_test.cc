@@ -70,7 +70,7 @@ const std::string kMalformed = "malformed control message (does not decode as vs
 
 TEST(ControlMsg, EachCommandAccepted)
 {
-    for (int c = VSA_CONTROL_T_CMD_START; c <= VSA_CONTROL_T_CMD_SWAP_TABLE; ++c) {
+    for (int c = VSA_CONTROL_T_CMD_START; c <= VSA_CONTROL_T_CMD_FAULT_RESET; ++c) {
         Msg m;
         m.command = c;
         if (c == VSA_CONTROL_T_CMD_PERIOD) m.value = 1.5;
@@ -122,7 +122,7 @@ TEST(ControlMsg, StaleOrWrongRunId)
 
 TEST(ControlMsg, UnknownCommand)
 {
-    for (int c : {0, 8, 42, -1, -128, 127}) {
+    for (int c : {0, 9, 42, -1, -128, 127}) {
         Msg m;
         m.command = c;
         expect_rejected(encode(m), c, "unknown command " + std::to_string(c));

@@ -10,7 +10,7 @@
  *   hilctl [--lcm URL] [--name NAME] [--timeout S] state
  *   hilctl [...] wait [--mode M] [--cycle-ge N] [--tick-ge N] [--fault]
  *   hilctl [...] send CMD [VALUE [ARG]] [--run-id ID] [--target T]
- *     CMD: start stop hold resume period stop_now swap, or a number (-128..127)
+ *     CMD: start stop hold resume period stop_now swap fault_reset, or a number (-128..127)
  * Examples:
  *   hilctl --name vsa wait --mode RUN --cycle-ge 2
  *   hilctl --name vsa send period 1.5
@@ -44,7 +44,7 @@ static const struct { const char *name; int code; } COMMANDS[] = {
     { "start", VSA_CONTROL_T_CMD_START },   { "stop", VSA_CONTROL_T_CMD_STOP },
     { "hold", VSA_CONTROL_T_CMD_HOLD },     { "resume", VSA_CONTROL_T_CMD_RESUME },
     { "period", VSA_CONTROL_T_CMD_PERIOD }, { "stop_now", VSA_CONTROL_T_CMD_STOP_NOW },
-    { "swap", VSA_CONTROL_T_CMD_SWAP_TABLE },
+    { "swap", VSA_CONTROL_T_CMD_SWAP_TABLE }, { "fault_reset", VSA_CONTROL_T_CMD_FAULT_RESET },
 };
 
 typedef struct {
@@ -172,7 +172,7 @@ static int usage(void)
             "usage: hilctl [--lcm URL] [--name NAME] [--timeout S] state\n"
             "       hilctl [...] wait [--mode M] [--cycle-ge N] [--tick-ge N] [--fault]\n"
             "       hilctl [...] send CMD [VALUE [ARG]] [--run-id ID] [--target T]\n"
-            "  CMD: start stop hold resume period stop_now swap, or a number\n"
+            "  CMD: start stop hold resume period stop_now swap fault_reset, or a number\n"
             "examples:\n"
             "  hilctl --name vsa wait --mode RUN --cycle-ge 2\n"
             "  hilctl --name vsa send period 1.5\n"
