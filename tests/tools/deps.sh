@@ -2,7 +2,8 @@
 # Installs what the build and the tests need, and nothing twice:
 #  - Debian packages, with apt-get (through sudo when not root), only those missing;
 #  - a Python virtual environment under build/venv with the test tools (pytest,
-#    cantools, matplotlib, numpy), only when a module is missing;
+#    cantools, matplotlib, numpy, and python-can with canopen, the independent
+#    CANopen stack the HIL tests check against), only when a module is missing;
 #  - Debian's stock kernel for the vcan virtual machine, under build/vm/kernel.
 # Safe to run any number of times; prints one line when nothing was to do.
 set -euo pipefail
@@ -13,7 +14,7 @@ PKGS=(build-essential pkg-config libeigen3-dev libnlopt-dev libnlopt-cxx-dev
       libjchart2d-java libglib2.0-dev openjdk-17-jdk-headless can-utils rt-tests graphviz
       qemu-system-x86 busybox-static cpio xvfb xauth gcc-arm-none-eabi libnewlib-arm-none-eabi
       clang libclang-rt-14-dev python3 python3-venv iproute2 kmod util-linux strace)
-PYMODS=(pytest cantools matplotlib numpy)
+PYMODS=(pytest cantools matplotlib numpy python-can canopen)
 
 SUDO=
 if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
@@ -39,7 +40,7 @@ if [ ! -x "$VENV/bin/python" ]; then
   mkdir -p build
   python3 -m venv "$VENV"
 fi
-if ! "$VENV/bin/python" -c "import pytest, cantools, matplotlib, numpy" 2>/dev/null; then
+if ! "$VENV/bin/python" -c "import pytest, cantools, matplotlib, numpy, can, canopen" 2>/dev/null; then
   echo "deps: installing ${PYMODS[*]} into $VENV"
   "$VENV/bin/pip" install -q --disable-pip-version-check "${PYMODS[@]}"
 fi
