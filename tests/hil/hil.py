@@ -7,8 +7,14 @@ The same POSIX shell script runs both ways. It finds:
   HIL_OUT    a directory whose files come back to the host (artifacts)
   HIL_IN     a read-only directory with the input files the caller listed
   HIL_MODE   "direct" or "vm"
-  PATH       the binaries under test and can-utils first
+  PATH       the binaries under test, can-utils and hilpy first
+  HIL_PY     the host's build/venv python, when hilpy can run it (always
+             directly; in the VM with --python)
 LCM works inside (loopback with a multicast route, no other network).
+
+hilpy ARGS... runs HIL_PY with ARGS on the same vcan0 (vm/hilpy). With --python,
+HIL_OUT and HIL_IN are host absolute paths, the same for the script, for hilpy
+and on the host, as they are directly.
 
 direct: the host kernel has SocketCAN (socket(PF_CAN, SOCK_RAW, CAN_RAW) works)
   and vcan: the script runs in a private network namespace (unshare -n, or -rn
@@ -22,6 +28,9 @@ vm: otherwise (this project's build machines). Debian's stock kernel
   directory shared over 9p (virtio); the script's output and the result come
   back over the serial console between HIL-BEGIN and HIL-END markers. qemu runs
   under a hard timeout.
+  --python also shares the host's root file system read-only over 9p (mounted
+  on /host with the VM's own proc, sys, dev and tmp over it); hilpy runs the
+  host's python chrooted there, with the host's paths.
 
 Writes OUT/hil-summary.json: mode, rc, timed_out, boot_s (host wall time from
 starting qemu to the VM reporting vcan0 up), vm_uptime_s, total_s; and
@@ -29,7 +38,7 @@ OUT/console.log (the serial console, or the script's output in direct mode).
 
 Command line (python3 tests/hil/hil.py --help):
   hil.py --script S --out DIR [--bin FILE]... [--in FILE]... [--mode auto|vm|direct]
-         [--timeout SECONDS]
+         [--python] [--timeout SECONDS]
 Exit status: the script's, 124 on timeout, 125 when the harness itself failed.
 """
 import argparse
@@ -48,10 +57,16 @@ KROOT = os.path.join(REPO, "build", "vm", "kernel", "root")
 
 # Loaded in this order; their dependencies (modinfo -F depends) are pulled in first.
 # sch_plug: the TX-queue-full scenario's qdisc (tc, iproute2) holds frames back
-MODULES = ["can", "can-raw", "can-dev", "vcan", "virtio_pci", "9pnet_virtio", "9p", "sch_plug"]
+# can-bcm: python-can sends periodic frames (canopen's SYNC, heartbeats) through CAN_BCM
+MODULES = ["can", "can-raw", "can-bcm", "can-dev", "vcan", "virtio_pci", "9pnet_virtio", "9p", "sch_plug"]
 # can-utils tools always put in the VM, with whatever the caller adds.
 CAN_UTILS = ["candump", "cansend", "canbusload", "cangen"]
 NET_TOOLS = ["tc"]        # iproute2
+VENV_PY = os.path.join(REPO, "build", "venv", "bin", "python")
+HILPY = os.path.join(HERE, "vm", "hilpy")
+# The VM mounts its own file systems over these in the host's root (vm/init), so
+# a host path below them is not the host's inside the VM.
+VM_OWN_DIRS = ("/proc", "/sys", "/dev", "/tmp")
 
 
 ANSI = re.compile(r"\x1b(\[[0-9;?]*[A-Za-z]|c)")
@@ -173,8 +188,9 @@ def _add_file(root, src, dst_abs, mode=None):
     os.chmod(dst, mode if mode is not None else (os.stat(src).st_mode & 0o777))
 
 
-def build_initramfs(workdir, script, bins, inputs):
-    """Builds workdir/initramfs.cpio (newc, uncompressed) and returns its path."""
+def build_initramfs(workdir, script, bins, inputs, hostroot_env=None):
+    """Builds workdir/initramfs.cpio (newc, uncompressed) and returns its path.
+    hostroot_env: the variables vm/init needs to mount the host's root (--python)."""
     root = os.path.join(workdir, "root")
     shutil.rmtree(root, ignore_errors=True)
     os.makedirs(root)
@@ -208,9 +224,13 @@ def build_initramfs(workdir, script, bins, inputs):
         _add_file(root, e, "/hil/bin/" + os.path.basename(e), 0o755)
     for lib in ldd_closure(exes):
         _add_file(root, os.path.realpath(lib), lib, 0o755)
+    _add_file(root, HILPY, "/hil/bin/hilpy", 0o755)
     for i in inputs:
         _add_file(root, i, "/hil/in/" + os.path.basename(i), 0o644)
     _add_file(root, script, "/hil/script", 0o755)
+    if hostroot_env is not None:
+        with open(os.path.join(root, "hil", "hostroot.env"), "w") as f:
+            f.writelines("%s=%s\n" % (k, _sh_quote(v)) for k, v in sorted(hostroot_env.items()))
 
     cpio = os.path.join(workdir, "initramfs.cpio")
     with open(cpio, "wb") as out:
@@ -221,23 +241,50 @@ def build_initramfs(workdir, script, bins, inputs):
     return cpio
 
 
+def _sh_quote(v):
+    return "'" + v.replace("'", "'\\''") + "'"
+
+
+def _host_python_env(workdir, out):
+    """The paths --python gives the script and hilpy (the host's, valid in the VM too)."""
+    if not os.path.isfile(VENV_PY):
+        raise HarnessError("%s missing: run make deps (tests/tools/deps.sh)" % VENV_PY)
+    env = {"HIL_PY": VENV_PY, "HIL_OUT": os.path.abspath(out),
+           "HIL_IN": os.path.join(os.path.abspath(workdir), "root", "hil", "in")}
+    for k in ("HIL_OUT", "HIL_IN"):
+        for d in VM_OWN_DIRS:
+            if env[k] == d or env[k].startswith(d + "/"):
+                raise HarnessError("--python: %s %s is under %s, which the VM mounts its own over; "
+                                   "use a directory elsewhere" % (k, env[k], d))
+    return env
+
+
 # ---------------------------------------------------------------- runs
 
-def run_vm(script, out, bins, inputs, timeout, cpus=2):
+def run_vm(script, out, bins, inputs, timeout, python=False, cpus=2):
     workdir = os.path.join(REPO, "build", "hil", "vm-" + os.path.basename(os.path.abspath(out)))
     os.makedirs(workdir, exist_ok=True)
+    hostroot_env = _host_python_env(workdir, out) if python else None
     t_build = time.monotonic()
-    cpio = build_initramfs(workdir, script, bins, inputs)
+    cpio = build_initramfs(workdir, script, bins, inputs, hostroot_env)
     build_s = time.monotonic() - t_build
     vmlinuz, _ = kernel_paths()
-    cmd = ["qemu-system-x86_64", "-accel", "tcg", "-m", "256", "-smp", str(cpus), "-nographic"] + \
+    # Python processes (about 30 MB each with canopen) and the 9p page cache want more room.
+    mem = "512" if python else "256"
+    cmd = ["qemu-system-x86_64", "-accel", "tcg", "-m", mem, "-smp", str(cpus), "-nographic"] + \
         os.environ.get("HIL_QEMU_EXTRA", "").split() + [
            "-no-reboot", "-nic", "none",
            "-kernel", vmlinuz, "-initrd", cpio,
            "-append", "console=ttyS0 quiet panic=-1",
            "-virtfs", "local,path=%s,mount_tag=hilout,security_model=none,id=hilout"
            % os.path.abspath(out)]
-    summary = {"mode": "vm", "rc": None, "timed_out": False, "initramfs_build_s": round(build_s, 2),
+    if python:
+        # multidevs=remap: the host's root spans several file systems, whose inode
+        # numbers would otherwise collide in the one 9p export.
+        cmd += ["-virtfs", "local,path=/,mount_tag=hostroot,security_model=none,readonly=on,"
+                "multidevs=remap,id=hostroot"]
+    summary = {"mode": "vm", "python": python, "rc": None, "timed_out": False,
+               "initramfs_build_s": round(build_s, 2),
                "initramfs_bytes": os.path.getsize(cpio), "boot_s": None, "vm_uptime_s": None}
     console = []
     t0 = time.monotonic()
@@ -289,7 +336,7 @@ def run_vm(script, out, bins, inputs, timeout, cpus=2):
     return summary, console
 
 
-def run_direct(script, out, bins, inputs, timeout):
+def run_direct(script, out, bins, inputs, timeout, python=False):
     stage = os.path.join(REPO, "build", "hil", "direct-" + os.path.basename(os.path.abspath(out)))
     shutil.rmtree(stage, ignore_errors=True)
     bindir, indir = os.path.join(stage, "bin"), os.path.join(stage, "in")
@@ -297,10 +344,13 @@ def run_direct(script, out, bins, inputs, timeout):
     os.makedirs(indir)
     for b in bins:
         os.symlink(os.path.abspath(b), os.path.join(bindir, os.path.basename(b)))
+    os.symlink(HILPY, os.path.join(bindir, "hilpy"))
     for i in inputs:
         shutil.copyfile(i, os.path.join(indir, os.path.basename(i)))
+    # hilpy is the venv's python here, with or without --python (the host is the host).
     env = dict(os.environ, HIL_OUT=os.path.abspath(out), HIL_IN=indir, HIL_IFACE="vcan0",
-               HIL_MODE="direct", PATH=bindir + ":" + os.environ.get("PATH", "/usr/bin:/bin"))
+               HIL_MODE="direct", HIL_PY=VENV_PY, PATH=bindir + ":" + os.environ.get("PATH", "/usr/bin:/bin"))
+    env.pop("HIL_HOSTROOT", None)
     setup = ("ip link set lo up && ip link set lo multicast on && "
              "ip route add 224.0.0.0/4 dev lo && "
              "ip link add dev vcan0 type vcan && ip link set vcan0 up && "
@@ -310,7 +360,8 @@ def run_direct(script, out, bins, inputs, timeout):
     os.makedirs(tmp)
     env["TMPDIR"] = tmp
     t0 = time.monotonic()
-    summary = {"mode": "direct", "rc": None, "timed_out": False, "boot_s": 0.0, "vm_uptime_s": None}
+    summary = {"mode": "direct", "python": python, "rc": None, "timed_out": False, "boot_s": 0.0,
+               "vm_uptime_s": None}
     try:
         r = subprocess.run(_unshare() + ["sh", "-c", setup, os.path.abspath(script)], env=env,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=timeout)
@@ -324,8 +375,9 @@ def run_direct(script, out, bins, inputs, timeout):
     return summary, console
 
 
-def run(script, out, bins=(), inputs=(), mode="auto", timeout=300):
-    """Runs script with the binaries and inputs; returns the summary dict (see module doc)."""
+def run(script, out, bins=(), inputs=(), mode="auto", timeout=300, python=False):
+    """Runs script with the binaries and inputs (and hilpy with python=True); returns the
+    summary dict (see module doc)."""
     os.makedirs(out, exist_ok=True)
     for f in os.listdir(out):
         p = os.path.join(out, f)
@@ -333,7 +385,7 @@ def run(script, out, bins=(), inputs=(), mode="auto", timeout=300):
     mode = choose_mode(mode)
     runner = run_vm if mode == "vm" else run_direct
     try:
-        summary, console = runner(script, out, list(bins), list(inputs), timeout)
+        summary, console = runner(script, out, list(bins), list(inputs), timeout, python)
     except HarnessError as e:
         summary, console = {"mode": mode, "rc": 125, "error": str(e)}, ["HIL-ERROR " + str(e)]
     with open(os.path.join(out, "console.log"), "w") as f:
@@ -367,6 +419,9 @@ def main(argv=None):
     ap.add_argument("--bin", action="append", default=[], help="executable to put on PATH (repeatable)")
     ap.add_argument("--in", dest="inputs", action="append", default=[], help="input file for HIL_IN (repeatable)")
     ap.add_argument("--mode", choices=["auto", "vm", "direct"], default="auto")
+    ap.add_argument("--python", action="store_true",
+                    help="let the script run the host's build/venv python with hilpy (in the VM: the "
+                         "host's root shared read-only over 9p, hilpy chroots into it)")
     ap.add_argument("--timeout", type=float, default=300.0, help="hard limit in seconds (default 300)")
     ap.add_argument("--summaries", nargs="+", metavar="DIR", help="only print the summaries of earlier runs")
     a = ap.parse_args(argv)
@@ -375,7 +430,7 @@ def main(argv=None):
         return 0
     if not a.script or not a.out:
         ap.error("--script and --out are required")
-    s = run(a.script, a.out, a.bin, a.inputs, a.mode, a.timeout)
+    s = run(a.script, a.out, a.bin, a.inputs, a.mode, a.timeout, a.python)
     with open(os.path.join(a.out, "console.log")) as f:
         sys.stdout.write(f.read())
     print("hil: mode=%s rc=%s boot_s=%s total_s=%s%s" % (s.get("mode"), s.get("rc"), s.get("boot_s"),
