@@ -10,10 +10,10 @@ $(HIL_BUILD)/canpingpong: $(HIL_SRC)/src/canpingpong.c
 	$(CC) $(CFLAGS) -static -o $@ $<
 
 .PHONY: hil-selftest
-## hil-selftest: the harness itself: two CAN_RAW sockets and candump on vcan0 (in the VM here)
+## hil-selftest: the harness itself: CAN_RAW sockets, candump, LCM, and python-canopen (host Python) on vcan0 (in the VM here)
 hil-selftest: $(HIL_BUILD)/canpingpong $(HIL_BUILD)/hilctl lcmtypes
 	@$(HIL_PYTEST) $(HIL_SRC)/test_selftest.py; rc=$$?; \
-	  $(PY) $(HIL_SRC)/hil.py --summaries $(HIL_BUILD)/selftest; exit $$rc
+	  $(PY) $(HIL_SRC)/hil.py --summaries $(HIL_BUILD)/selftest $(HIL_BUILD)/selftest-canopen; exit $$rc
 
 ALL_TARGETS  += $(HIL_BUILD)/canpingpong
 HIL_TARGETS  += hil-selftest

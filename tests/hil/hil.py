@@ -397,16 +397,21 @@ def run(script, out, bins=(), inputs=(), mode="auto", timeout=300, python=False)
 
 
 def print_summaries(dirs):
-    """One line per run directory: what ran, how, how long the boot and the run took."""
+    """One line per run directory: what ran, how, how long the boot and the run took;
+    then the figures a test measured there (DIR/figures.json, one line a figure)."""
     for d in dirs:
         p = os.path.join(d, "hil-summary.json")
         if not os.path.isfile(p):
             print("hil: %s: no summary (did not run)" % d)
             continue
         s = json.load(open(p))
-        print("hil: %-28s mode=%s rc=%s boot_s=%s (VM uptime at vcan0 up %s s) total_s=%s%s"
-              % (s.get("script"), s.get("mode"), s.get("rc"), s.get("boot_s"), s.get("vm_uptime_s"),
-                 s.get("total_s"), " TIMEOUT" if s.get("timed_out") else ""))
+        print("hil: %-28s mode=%s%s rc=%s boot_s=%s (VM uptime at vcan0 up %s s) total_s=%s%s"
+              % (s.get("script"), s.get("mode"), "+python" if s.get("python") else "", s.get("rc"),
+                 s.get("boot_s"), s.get("vm_uptime_s"), s.get("total_s"), " TIMEOUT" if s.get("timed_out") else ""))
+        f = os.path.join(d, "figures.json")
+        if os.path.isfile(f):
+            for k, v in json.load(open(f)).items():
+                print("hil:   %s: %s" % (k, json.dumps(v)))
 
 
 def main(argv=None):

@@ -4,13 +4,18 @@ the script runs, candump records the bus, results and exit codes come back.
 Runs tests/hil/selftest.sh once (in the VM on hosts without SocketCAN) and checks
 its artifacts from the host."""
 import json
+import math
 import os
 import re
+import struct
+from collections import namedtuple
 
 import pytest
 
+import cia301
 import hil
 import lcmlog
+import selftest_canopen as co
 
 REPO = hil.REPO
 OUT = os.path.join(REPO, "build", "hil", "selftest")
@@ -113,3 +118,289 @@ def test_hard_timeout_stops_the_run(tmp_path):
     s = hil.run(str(script), os.path.join(REPO, "build", "hil", "selftest-timeout"), timeout=4)
     assert s["timed_out"] and s["rc"] == 124
     assert s["total_s"] < 20
+
+
+# ---------------------------------------------------------------- CANopen
+# python-canopen on vcan0 (tests/hil/README.md, "The CANopen self-test"): the
+# host's venv python in the VM (hil.py --python, hilpy), a LocalNode device and a
+# RemoteNode master (selftest_canopen.py) in two processes, candump on the bus.
+# The host reads the bus with its own CiA 301 decoder (cia301.py) and checks it
+# against what both nodes logged.
+
+CO_OUT = os.path.join(REPO, "build", "hil", "selftest-canopen")
+CO_INPUTS = [os.path.join(hil.HERE, "selftest_canopen.py"), os.path.join(hil.HERE, "selftest_canopen.eds")]
+NODE = co.NODE_ID
+SAME_FRAME_S = 2e-6     # candump's timestamps are whole microseconds, python-can's nanoseconds
+CoRun = namedtuple("CoRun", "summary rc master device frames dropped")
+
+
+def _percentile(xs, p):
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(round(p / 100.0 * (len(xs) - 1))))]
+
+
+def _co_artifacts():
+    rc = {}
+    with open(os.path.join(CO_OUT, "rc.txt")) as f:
+        for line in f:
+            for kv in line.split():
+                k, v = kv.split("=", 1)
+                rc[k] = v
+    master = json.load(open(os.path.join(CO_OUT, "master.json")))
+    device = json.load(open(os.path.join(CO_OUT, "device.json")))
+    frames, dropped = cia301.read_log(os.path.join(CO_OUT, "candump.log"))
+    return rc, master, device, frames, dropped
+
+
+def setpoint_ages(answered):
+    """Per answered SYNC k, k - j for the set-point setpoint_for(j) it applied (None
+    before the first): 1 when the master's answer to TPDO k-1 came in time."""
+    j_of = {co.setpoint_for(d["k"]): d["k"] for d in answered}
+    return [d["k"] - j_of[d["applied"]] if d["applied"] in j_of else None for d in answered]
+
+
+def co_figures(run):
+    """What the run measured (beside the harness's boot and total times): interpreter
+    start, import times and peak memory of each node, SDO round trips,
+    the SYNC producer's rate and spread per rate, heartbeat periods (reported by
+    make hil-selftest, not asserted)."""
+    m, d, frames = run.master, run.device, run.frames
+    fig = {}
+    for who, log in (("master", m), ("device", d)):
+        for k, v in log["figures"].items():
+            fig["%s_%s" % (who, k)] = round(v, 2) if v is not None else None
+    a, b = m["rtt_ops"]
+    rtt = [op["s"] * 1e3 for op in m["sdo_ops"][a:b]]
+    fig["sdo_rtt_ms"] = {"n": len(rtt), "median": round(_percentile(rtt, 50), 2),
+                         "p90": round(_percentile(rtt, 90), 2), "max": round(max(rtt), 2)}
+    syncs = [f.t for f in frames if f.cob == 0x080]
+    for ph in m["phases"] + [m["stopped_phase"]]:
+        ts = [t for t in syncs if ph["t_start"] <= t <= ph["t_stop"]]
+        iv = [(y - x) * 1e3 for x, y in zip(ts, ts[1:])]
+        period = 1e3 / ph["rate_hz"]
+        key = "sync_%dhz%s" % (ph["rate_hz"], "_stopped" if ph is m["stopped_phase"] else "")
+        if len(iv) < 2:
+            fig[key] = {"n": len(ts)}
+            continue
+        mean = sum(iv) / len(iv)
+        fig[key] = {"n": len(ts), "rate_hz": round(1e3 / mean, 2),
+                    "interval_ms": {"min": round(min(iv), 2), "median": round(_percentile(iv, 50), 2),
+                                    "p99": round(_percentile(iv, 99), 2), "max": round(max(iv), 2),
+                                    "sd": round(math.sqrt(sum((x - mean) ** 2 for x in iv) / len(iv)), 3)},
+                    "late_over_1.5_periods": sum(1 for x in iv if x > 1.5 * period)}
+    ages = [a for a in setpoint_ages([x for x in d["syncs"] if "k" in x]) if a is not None]
+    fig["setpoint_age_syncs"] = {"1": ages.count(1), "2": ages.count(2), "more": sum(1 for a in ages if a > 2),
+                                 "max": max(ages)}
+    hb = [(f.t, f.data[0]) for f in frames if f.cob == 0x700 + NODE]
+    t_50 = next(x.t_end for x in cia301.sdo_transfers(frames, NODE)
+                if x.direction == "download" and (x.index, x.sub) == (0x1017, 0))
+    pre = [t for t, st in hb if st == cia301.PREOP and t < t_50]
+    run50 = [t for t, st in hb if st == cia301.OPERATIONAL]      # at 50 ms from the write on
+    for key, ts in (("heartbeat_100ms_preop_interval_ms", pre), ("heartbeat_50ms_operational_interval_ms", run50)):
+        iv = [(y - x) * 1e3 for x, y in zip(ts, ts[1:])]
+        fig[key] = round(_percentile(iv, 50), 2) if iv else None
+    return fig
+
+
+@pytest.fixture(scope="module")
+def canopen_run():
+    if os.environ.get("HIL_REUSE") == "1":   # developers: check the artifacts of the last run again
+        s = json.load(open(os.path.join(CO_OUT, "hil-summary.json")))
+    else:
+        s = hil.run(os.path.join(hil.HERE, "selftest_canopen.sh"), CO_OUT, inputs=CO_INPUTS,
+                    python=True, timeout=600)
+    print("harness summary:", json.dumps(s))
+    assert s["rc"] == 0, open(os.path.join(CO_OUT, "console.log")).read()[-4000:]
+    run = CoRun(s, *_co_artifacts())
+    with open(os.path.join(CO_OUT, "figures.json"), "w") as f:
+        json.dump(co_figures(run), f, indent=1)
+    return run
+
+
+def test_canopen_both_nodes_ran(canopen_run):
+    r = canopen_run
+    assert (r.rc["master_rc"], r.rc["device_rc"]) == ("0", "0"), open(os.path.join(CO_OUT, "console.log")).read()
+    assert r.master["errors"] == [] and r.device["errors"] == []
+    assert r.summary["python"] and not r.summary["timed_out"]
+    if r.summary["mode"] == "vm":
+        assert r.summary["boot_s"] is not None
+
+
+# What may be on the bus: (function, node) -> data length (CiA 301 7.3.5, 7.2).
+CO_FRAMES = {("NMT", None): 2, ("SYNC", None): 0, ("TPDO1", NODE): 6, ("RPDO1", NODE): 4,
+             ("SDO_RX", NODE): 8, ("SDO_TX", NODE): 8, ("NMT_EC", NODE): 1}
+
+
+def co_bus(run):
+    """The frames python-canopen sent, without the script's end marker (7FF#E0F0)."""
+    assert run.frames[-1] == cia301.Frame(run.frames[-1].t, 0x7FF, bytes.fromhex("E0F0"))
+    return run.frames[:-1]
+
+
+def test_canopen_bus_holds_only_canopen_frames(canopen_run):
+    bus = co_bus(canopen_run)
+    assert canopen_run.dropped == 0
+    seen = {}
+    for f in bus:
+        kind = cia301.function(f.cob)
+        assert kind in CO_FRAMES, "t=%.6f: unexpected COB-ID 0x%03X" % (f.t, f.cob)
+        assert len(f.data) == CO_FRAMES[kind], "t=%.6f: 0x%03X with %d bytes" % (f.t, f.cob, len(f.data))
+        seen[kind] = seen.get(kind, 0) + 1
+    assert set(seen) == set(CO_FRAMES)
+
+
+def test_canopen_sdo_frames_are_the_masters_transfers(canopen_run):
+    """Every transfer on the bus, decoded frame by frame, is one the master made, in
+    order, with the same data, and framed as CiA 301 says for its size: expedited
+    up to 4 bytes (command 0x23/0x27/0x2B/0x2F down, answered 0x43..0x4F up),
+    segmented beyond or for a DOMAIN download (0x21 with the size, 7 bytes a
+    segment, toggle alternating)."""
+    ops = canopen_run.master["sdo_ops"]
+    xs = cia301.sdo_transfers(co_bus(canopen_run), NODE)
+    assert len(xs) == len(ops)
+    for x, op in zip(xs, ops):
+        what = "%r vs %r" % (x, op)
+        data = bytes.fromhex(op["data"])
+        assert (x.direction, x.index, x.sub, x.data, x.abort) == (op["op"], op["index"], op["sub"], data, None), what
+        n = len(data)
+        segmented = n > 4 or op.get("force_segment")
+        assert x.mode == ("segmented" if segmented else "expedited"), what
+        assert x.size == n, what
+        assert x.segments == (max(1, math.ceil(n / 7)) if segmented else 0), what
+        if x.direction == "download":
+            assert x.request_cs == (0x21 if segmented else 0x23 | (4 - n) << 2), what
+            assert x.response_cs == 0x60, what
+        else:
+            assert x.request_cs == 0x40, what
+            assert x.response_cs == (0x41 if segmented else 0x43 | (4 - n) << 2), what
+    # The test covers every kind it names.
+    assert {0x21, 0x23, 0x2B, 0x2F} <= {x.request_cs for x in xs}
+    assert {0x41, 0x43, 0x47, 0x4B, 0x4F} <= {x.response_cs for x in xs}
+
+
+def u32(v):
+    return struct.pack("<I", v)
+
+
+def _reads(run, index, sub=0):
+    return [bytes.fromhex(op["data"]) for op in run.master["sdo_ops"]
+            if op["op"] == "upload" and (op["index"], op["sub"]) == (index, sub)]
+
+
+def test_canopen_sdo_values(canopen_run):
+    r = canopen_run
+    assert _reads(r, 0x1000) == [u32(0x00020192)]
+    assert _reads(r, 0x1018, 1) == [u32(0xABC)]
+    assert _reads(r, 0x1001) == [b"\x00"]
+    assert _reads(r, 0x1008) == [b"vsa-compliance HIL self-test node"]
+    assert _reads(r, 0x2000, 2) == [struct.pack("<h", 0), struct.pack("<h", -1234)]
+    assert _reads(r, 0x2000, 3) == [b"\xa5"]
+    # written, read back, RTT_SAMPLES times, and kept over the reset of communication
+    assert _reads(r, 0x2000, 1) == [u32(0x12345678)] * (2 + co.RTT_SAMPLES)
+    assert _reads(r, 0x2001) == [b"segmented download: 45 bytes in 7 segments..."]
+    assert _reads(r, 0x2002) == [b"\x01\x02\x03"]
+    assert r.device["data_2000"] == ["78563412", struct.pack("<h", -1234).hex(), "a5"]
+    # After the reset of communication: the EDS values (heartbeat 100 ms, TPDO invalid).
+    assert _reads(r, 0x1017)[-1] == struct.pack("<H", 100)
+    assert _reads(r, 0x1800, 1)[-1] == u32(0x80000000 | (0x180 + NODE))
+
+
+def test_canopen_pdo_mapping_written_over_sdo(canopen_run):
+    """The device runs the mapping the master wrote (python-canopen's PdoMap.save):
+    TPDO1 0x2100:1 (16 bit) and :2 (32), RPDO1 0x2200:1 (32), both synchronous."""
+    cfg = canopen_run.device["pdo_config"]
+    assert cfg == [[
+        {"pdo": "tpdo", "n": 1, "cob_id": 0x180 + NODE, "enabled": True, "trans_type": 1,
+         "map": [[0x2100, 1, 16], [0x2100, 2, 32]]},
+        {"pdo": "rpdo", "n": 1, "cob_id": 0x200 + NODE, "enabled": True, "trans_type": 1,
+         "map": [[0x2200, 1, 32]]}]]
+    assert _reads(canopen_run, 0x1A00, 1) == [u32(0x21000110)]
+    assert _reads(canopen_run, 0x1600, 1) == [u32(0x22000120)]
+
+
+def _state_at(bus, t):
+    """The NMT state the commands on the bus put the device in at time t."""
+    state = cia301.PREOP
+    to = {cia301.NMT_START: cia301.OPERATIONAL, cia301.NMT_STOP: cia301.STOPPED,
+          cia301.NMT_PREOP: cia301.PREOP, cia301.NMT_RESET_COMM: cia301.PREOP}
+    for f in bus:
+        if f.t > t:
+            break
+        if f.cob == 0:
+            state = to[f.data[0]]
+    return state
+
+
+def test_canopen_nmt_commands_and_heartbeats(canopen_run):
+    """The master's NMT commands on the bus, each answered by the heartbeat it asks
+    for; boot-up first and after the reset of communication; the device's NMT log
+    is the bus's."""
+    r = canopen_run
+    bus = co_bus(r)
+    nmt = [f for f in bus if f.cob == 0]
+    assert [tuple(f.data) for f in nmt] == [(cia301.NMT_START, NODE), (cia301.NMT_STOP, NODE),
+                                            (cia301.NMT_PREOP, NODE), (cia301.NMT_RESET_COMM, NODE)]
+    assert [c["cmd"] for c in r.master["nmt"]] == [f.data[0] for f in nmt]
+    assert len(r.device["nmt"]) == len(nmt)
+    for c, f in zip(r.device["nmt"], nmt):
+        assert (c["cmd"], abs(c["t"] - f.t) < SAME_FRAME_S) == (f.data[0], True)
+    hb = [(f.t, cia301.heartbeat_state(f)) for f in bus if f.cob == 0x700 + NODE]
+    assert bus[0].cob == 0x700 + NODE and hb[0][1] == cia301.BOOTUP
+    runs = [s for i, (_t, s) in enumerate(hb) if i == 0 or hb[i - 1][1] != s]
+    assert runs == [cia301.BOOTUP, cia301.PREOP, cia301.OPERATIONAL, cia301.STOPPED, cia301.PREOP,
+                    cia301.BOOTUP, cia301.PREOP]
+    # Each state change comes after its command and before the next one.
+    changes = [t for i, (t, s) in enumerate(hb) if i > 0 and hb[i - 1][1] != s]
+    cmd_t = [f.t for f in nmt]
+    assert changes[0] < cmd_t[0]
+    for i, t in enumerate(cmd_t):
+        nxt = cmd_t[i + 1] if i + 1 < len(cmd_t) else float("inf")
+        assert t < changes[i + 1] < nxt
+
+
+def test_canopen_pdo_exchange_follows_sync(canopen_run):
+    """Every SYNC reached the device; it answered each one in OPERATIONAL with TPDO1
+    (its count k, the set-point applied at that SYNC) and none in any other state;
+    the master answered every TPDO k with the RPDO setpoint_for(k); the set-point
+    the device applied at SYNC k is one of those RPDOs (the frame it names by
+    timestamp), the answer to an earlier TPDO j < k, never older than the one
+    before. Which j is timing (setpoint_ages, a figure); on vcan with two CPUs
+    even the timestamps of an RPDO and a SYNC need not say which the device got
+    first (cia301.read_log)."""
+    r = canopen_run
+    bus = co_bus(r)
+    sync_t = [f.t for f in bus if f.cob == 0x080]
+    dev = r.device["syncs"]
+    assert len(dev) == len(sync_t)
+    for d, t in zip(sorted(dev, key=lambda d: d["t"]), sync_t):
+        assert abs(d["t"] - t) < SAME_FRAME_S
+        assert d["state"] == _state_at(bus, t)
+        assert ("k" in d) == (d["state"] == cia301.OPERATIONAL)
+    answered = [d for d in dev if "k" in d]
+    assert [d["k"] for d in answered] == list(range(1, len(answered) + 1))
+    tpdo = [(f.t,) + struct.unpack("<HI", f.data) for f in bus if f.cob == 0x180 + NODE]
+    rpdo = [(f.t, struct.unpack("<I", f.data)[0]) for f in bus if f.cob == 0x200 + NODE]
+    assert [(k, echo) for _t, k, echo in tpdo] == [(d["k"] & 0xFFFF, d["applied"]) for d in answered]
+    for (t, _k, _e), d in zip(tpdo, answered):
+        assert t > d["t"]
+    assert [v for _t, v in rpdo] == [co.setpoint_for(k) for _t, k, _e in tpdo]
+    assert r.master["rpdos"] == [v for _t, v in rpdo]
+    assert [(t["k"], t["echo"]) for t in r.master["tpdos"]] == [(k, e) for _t, k, e in tpdo]
+    for d in answered:
+        if d["rpdo_t"] is not None:
+            assert [v for t, v in rpdo if abs(t - d["rpdo_t"]) < SAME_FRAME_S] == [d["applied"]]
+    ages = setpoint_ages(answered)
+    first = next(i for i, a in enumerate(ages) if a is not None)
+    assert all(d["applied"] == 0 for d in answered[:first])   # before the first set-point came
+    assert None not in ages[first:] and min(ages[first:]) >= 1
+    js = [d["k"] - a for d, a in zip(answered[first:], ages[first:])]
+    assert js == sorted(js)
+    for ph in r.master["phases"]:
+        assert ph["tpdos"] == ph["syncs_seen"] >= co.MIN_EXCHANGES
+
+
+def test_canopen_no_pdo_while_stopped(canopen_run):
+    r = canopen_run
+    stopped = [d for d in r.device["syncs"] if d["state"] == cia301.STOPPED]
+    assert len(stopped) == r.master["stopped_phase"]["syncs_seen"] >= co.STOPPED_SYNCS
+    assert {d["state"] for d in r.device["syncs"]} == {cia301.OPERATIONAL, cia301.STOPPED}
