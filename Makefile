@@ -85,6 +85,13 @@ demo: deps
 	@$(MAKE) --no-print-directory all
 	@$(MAKE) --no-print-directory $(DEMO_TARGETS)
 
+# The loaded-host check: the same verdict beside two CPU hogs (tests/tools/loaded.sh).
+.PHONY: test-loaded hil-loaded
+test-loaded: deps
+	@tests/tools/loaded.sh $(MAKE) --no-print-directory test
+hil-loaded: deps
+	@tests/tools/loaded.sh $(MAKE) --no-print-directory hil
+
 clean:
 	rm -rf $(BUILD)
 
@@ -95,6 +102,8 @@ help:
 	@echo "make test    the whole test suite (unit, sanitizers, fuzz smoke, vcan hardware-in-the-loop)"
 	@echo "make bench   benchmarks, reported as ratios against a baseline run side by side"
 	@echo "make hil     only the vcan hardware-in-the-loop tests"
+	@echo "make test-loaded  make test beside two CPU hogs (the loaded-host check, tests/tools/loaded.sh)"
+	@echo "make hil-loaded   make hil beside two CPU hogs"
 	@echo "make fuzz    longer fuzzing runs"
 	@echo "make soak    long run of the executor against the firmware simulator"
 	@echo "make m4      cross-compile the executor core for Cortex-M4F"
