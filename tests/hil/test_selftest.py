@@ -105,11 +105,18 @@ def test_lcm_multicast_works_inside(run):
 
 
 def test_exit_status_comes_back(tmp_path):
+    """Also: without --python, hilpy says so in the VM (exit 127); directly it is the
+    venv's python whatever the option."""
     script = tmp_path / "fail.sh"
-    script.write_text("echo about to fail\nexit 3\n")
+    script.write_text("hilpy -c 'print(6 * 7)'\necho hilpy_rc=$?\necho about to fail\nexit 3\n")
     s = hil.run(str(script), os.path.join(REPO, "build", "hil", "selftest-rc"), timeout=180)
     assert s["rc"] == 3
-    assert "about to fail" in open(os.path.join(REPO, "build", "hil", "selftest-rc", "console.log")).read()
+    log = open(os.path.join(REPO, "build", "hil", "selftest-rc", "console.log")).read()
+    assert "about to fail" in log
+    if s["mode"] == "vm":
+        assert "hilpy: no host python in this run" in log and "hilpy_rc=127" in log
+    else:
+        assert "42\nhilpy_rc=0" in log
 
 
 def test_hard_timeout_stops_the_run(tmp_path):
