@@ -35,7 +35,6 @@ import os
 import resource
 import struct
 import sys
-import threading
 import time
 
 NODE_ID = 0x2A
@@ -55,6 +54,7 @@ BOOTUP, STOPPED, OPERATIONAL, PREOP = 0x00, 0x04, 0x05, 0x7F
 
 
 def boottime():
+    """The VM's /proc/uptime clock, in seconds."""
     return time.clock_gettime(time.CLOCK_BOOTTIME)
 
 
@@ -83,6 +83,7 @@ def guarded(log):
 
 
 def wait_for(cond, what, bound=WAIT_BOUND_S, step=0.01):
+    """Polls cond() every `step` s until it holds; TimeoutError naming `what` after `bound` s."""
     end = time.monotonic() + bound
     while not cond():
         if time.monotonic() > end:
@@ -91,6 +92,7 @@ def wait_for(cond, what, bound=WAIT_BOUND_S, step=0.01):
 
 
 def connect(canopen):
+    """A python-canopen network on python-can's socketcan interface, $HIL_IFACE."""
     net = canopen.Network()
     net.connect(interface="socketcan", channel=os.environ.get("HIL_IFACE", "vcan0"))
     return net
@@ -203,6 +205,7 @@ class Device:
 
 
 def run_device(eds, out):
+    """The device's whole run: up, booted once the master listens, until STOP; its log to out."""
     fig = startup_figures()
     import canopen
     net = connect(canopen)
@@ -232,7 +235,6 @@ class Master:
         self.node = canopen.RemoteNode(NODE_ID, eds)
         net.add_node(self.node)
         self.node.sdo.RESPONSE_TIMEOUT = SDO_TIMEOUT_S
-        self.lock = threading.Lock()
         self.sdo_ops, self.nmt, self.heartbeats, self.syncs, self.tpdos, self.rpdos = [], [], [], [], [], []
         self.errors = []
         self.on_tpdo = guarded(self.errors)(self.on_tpdo)
@@ -329,6 +331,7 @@ def setpoint_for(k):
 
 
 def run_master(eds, out):
+    """The master's whole sequence (module doc); its log to out."""
     fig = startup_figures()
     import canopen
     net = connect(canopen)
@@ -390,6 +393,7 @@ def run_master(eds, out):
 
 
 def main(argv):
+    """Command line: device|master EDS OUT.json."""
     if len(argv) != 4 or argv[1] not in ("device", "master"):
         sys.stderr.write("usage: selftest_canopen.py device|master EDS OUT.json\n")
         return 2

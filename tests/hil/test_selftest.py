@@ -211,6 +211,7 @@ def co_figures(run):
 
 @pytest.fixture(scope="module")
 def canopen_run():
+    """One VM run of selftest_canopen.sh with --python, its artifacts, figures.json written."""
     if os.environ.get("HIL_REUSE") == "1":   # developers: check the artifacts of the last run again
         s = json.load(open(os.path.join(CO_OUT, "hil-summary.json")))
     else:
@@ -286,10 +287,12 @@ def test_canopen_sdo_frames_are_the_masters_transfers(canopen_run):
 
 
 def u32(v):
+    """v as CANopen puts an UNSIGNED32 on the bus (little endian)."""
     return struct.pack("<I", v)
 
 
 def _reads(run, index, sub=0):
+    """The data of every SDO upload the master made of (index, sub), in order."""
     return [bytes.fromhex(op["data"]) for op in run.master["sdo_ops"]
             if op["op"] == "upload" and (op["index"], op["sub"]) == (index, sub)]
 
@@ -407,6 +410,7 @@ def test_canopen_pdo_exchange_follows_sync(canopen_run):
 
 
 def test_canopen_no_pdo_while_stopped(canopen_run):
+    """The device saw the SYNCs sent while it was STOPPED (and answered none, above)."""
     r = canopen_run
     stopped = [d for d in r.device["syncs"] if d["state"] == cia301.STOPPED]
     assert len(stopped) == r.master["stopped_phase"]["syncs_seen"] >= co.STOPPED_SYNCS
