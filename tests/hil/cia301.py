@@ -2,7 +2,7 @@
 HIL tests' own reading of CiA 301 (CANopen application layer, version 4.2),
 independent of the stacks under test (python-canopen, the executor).
 
-  read_log(path)               -> ([Frame], dropped)   frames in the order sent, candump -d's drop count
+  read_log(path)               -> ([Frame], dropped)   frames in the bus's order, candump -d's drop count
   function(cob_id)             -> (name, node_id)       the predefined connection set (CiA 301 7.3.5)
   sdo_transfers(frames, node)  -> [Transfer]            SDO transfers, checked frame by frame (7.2.4.3)
   heartbeat_state(frame)       -> NMT state             (7.2.8.3.2.1)
@@ -36,14 +36,15 @@ class ProtocolError(AssertionError):
 
 
 def read_log(path):
-    """Frames of a candump -L log, in the order they were sent, and the drops candump -d
+    """Frames of a candump -L log, in the log's order, and the drops candump -d
     reported (the last total).
 
-    The order is the kernel's receive timestamps', not the log's lines': on vcan
-    with more than one CPU, a frame is stamped once and then handed to each socket
-    in turn, so a frame sent later from another CPU can reach candump (or any
-    receiver) first. Measured in the VM: an SDO response logged before its
-    request. Every receiver sees the same timestamp for a frame."""
+    In the harness's VM the log's order is the one order every receiver gets
+    (vm/init steers all of vcan0's frames through one CPU); without that, vcan on
+    two CPUs hands frames to receivers in different orders. The kernel's
+    timestamps (each receiver sees the same one for a frame, so they name it)
+    can disagree with the order by a little: a frame is stamped before it is
+    queued."""
     frames, dropped = [], 0
     with open(path) as f:
         for n, line in enumerate(f, 1):
@@ -57,7 +58,6 @@ def read_log(path):
                 dropped = int(m.group(1))
                 continue
             raise ProtocolError("%s:%d: not a candump -L line: %r" % (path, n, line))
-    frames.sort(key=lambda f: f.t)
     return frames, dropped
 
 

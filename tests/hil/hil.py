@@ -7,11 +7,13 @@ The same POSIX shell script runs both ways. It finds:
   HIL_OUT    a directory whose files come back to the host (artifacts)
   HIL_IN     a read-only directory with the input files the caller listed
   HIL_MODE   "direct" or "vm"
-  PATH       the binaries under test, can-utils and hilpy first
+  PATH       the binaries under test, can-utils, hilpy and hilmark first
   HIL_PY     the host's build/venv python, when hilpy can run it (always
              directly; in the VM with --python)
 LCM works inside (loopback with a multicast route, no other network).
 
+hilmark LOG sends the end marker frame and waits (bounded) until the script's
+candump has logged it (vm/hilmark).
 hilpy ARGS... runs HIL_PY with ARGS on the same vcan0 (vm/hilpy). With --python,
 HIL_OUT and HIL_IN are host absolute paths, the same for the script, for hilpy
 and on the host, as they are directly.
@@ -63,7 +65,8 @@ MODULES = ["can", "can-raw", "can-bcm", "can-dev", "vcan", "virtio_pci", "9pnet_
 CAN_UTILS = ["candump", "cansend", "canbusload", "cangen"]
 NET_TOOLS = ["tc"]        # iproute2
 VENV_PY = os.path.join(REPO, "build", "venv", "bin", "python")
-HILPY = os.path.join(HERE, "vm", "hilpy")
+# The harness's own commands on the script's PATH, both ways (vm/hilpy, vm/hilmark).
+HELPERS = [os.path.join(HERE, "vm", h) for h in ("hilpy", "hilmark")]
 # The VM mounts its own file systems over these in the host's root (vm/init), so
 # a host path below them is not the host's inside the VM.
 VM_OWN_DIRS = ("/proc", "/sys", "/dev", "/tmp")
@@ -224,7 +227,8 @@ def build_initramfs(workdir, script, bins, inputs, hostroot_env=None):
         _add_file(root, e, "/hil/bin/" + os.path.basename(e), 0o755)
     for lib in ldd_closure(exes):
         _add_file(root, os.path.realpath(lib), lib, 0o755)
-    _add_file(root, HILPY, "/hil/bin/hilpy", 0o755)
+    for h in HELPERS:
+        _add_file(root, h, "/hil/bin/" + os.path.basename(h), 0o755)
     for i in inputs:
         _add_file(root, i, "/hil/in/" + os.path.basename(i), 0o644)
     _add_file(root, script, "/hil/script", 0o755)
@@ -344,7 +348,8 @@ def run_direct(script, out, bins, inputs, timeout, python=False):
     os.makedirs(indir)
     for b in bins:
         os.symlink(os.path.abspath(b), os.path.join(bindir, os.path.basename(b)))
-    os.symlink(HILPY, os.path.join(bindir, "hilpy"))
+    for h in HELPERS:
+        os.symlink(h, os.path.join(bindir, os.path.basename(h)))
     for i in inputs:
         shutil.copyfile(i, os.path.join(indir, os.path.basename(i)))
     # hilpy is the venv's python here, with or without --python (the host is the host).

@@ -4,8 +4,11 @@
 # (tests/hil/test_selftest.py). Runs the same in the VM and directly.
 set -u
 out=$HIL_OUT
+tmp=${TMPDIR:-/tmp}
 uname -r > "$out/uname.txt"
-candump -d -L "$HIL_IFACE" > "$out/candump.log" &
+# The log stays in RAM until the end: a candump writing each line over 9p falls
+# seconds behind the bus on a loaded host.
+candump -d -L "$HIL_IFACE" > "$tmp/candump.log" &
 dump=$!
 sleep 1
 for i in 0 1 2 3 4 5 6 7 8 9; do
@@ -13,13 +16,11 @@ for i in 0 1 2 3 4 5 6 7 8 9; do
 done
 canpingpong "$HIL_IFACE" 20000 7f0 > "$out/pingpong.txt"
 echo "pingpong_rc=$?" >> "$out/pingpong.txt"
-# candump -d reports drops when the next frame arrives: a last marker frame
-# makes the host's count exact (logged + dropped == sent).
-sleep 1
-cansend "$HIL_IFACE" "7FF#E0F0" || echo "cansend marker failed"
-sleep 1
+# The end marker, once logged, makes the host's count exact (logged + dropped == sent).
+hilmark "$tmp/candump.log" || echo "hilmark failed"
 kill "$dump"
 wait "$dump"
+cp "$tmp/candump.log" "$out/candump.log"
 # LCM on the loopback multicast route: a control message hilctl publishes
 # (nobody answers it) must land in lcm-logger's log, decoded on the host.
 lcm-logger -q -f "$out/lcm.log" &

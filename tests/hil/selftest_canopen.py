@@ -16,15 +16,14 @@ Each writes what it did to OUT.json, frames named by their kernel timestamps,
 which every receiver on vcan (candump included) sees alike; the host compares
 both with candump's log of the bus (test_selftest.py, cia301.py) and takes the
 figures from them. The device starts (boot-up message) only once the master
-listens: files in /tmp, the script's and hilpy's alike. HIL_T0 (the VM's
+listens: files in $TMPDIR or /tmp, the script's and hilpy's alike. HIL_T0 (the VM's
 /proc/uptime when the script started hilpy) gives the time to a running
 interpreter.
 
-On vcan with two CPUs, frames of two senders can reach two receivers in
-different orders (cia301.read_log). So before each NMT command that changes what
-a SYNC does, the master waits until the device has counted every SYNC the master
-saw (0x2100:3, over SDO), and the device logs which RPDO (by timestamp) it
-applied at each SYNC.
+Before each NMT command that changes what a SYNC does, the master waits until
+the device has counted every SYNC the master saw (0x2100:3, over SDO), so that
+where a phase ends does not hang on timing; the device logs which RPDO (by
+timestamp) it applied at each SYNC.
 
 The waits are bounded and count events, not time: the PDO phases collect until
 they have MIN_EXCHANGES exchanges and MIN_PHASE_S seconds, for at most
@@ -38,8 +37,9 @@ import sys
 import time
 
 NODE_ID = 0x2A
-MASTER_READY = "/tmp/canopen-master.ready"
-STOP = "/tmp/canopen.stop"
+TMP = os.environ.get("TMPDIR", "/tmp")      # the script's (selftest_canopen.sh)
+MASTER_READY = os.path.join(TMP, "canopen-master.ready")
+STOP = os.path.join(TMP, "canopen.stop")
 SDO_TIMEOUT_S = 10.0       # python-canopen's default 0.3 s is shorter than a stall here
 WAIT_BOUND_S = 120.0       # any single wait for the other node
 MIN_EXCHANGES = 150        # SYNC -> TPDO -> RPDO round trips per rate

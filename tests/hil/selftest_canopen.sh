@@ -8,9 +8,10 @@ set -u
 out=$HIL_OUT
 node="$HIL_IN/selftest_canopen.py"
 eds="$HIL_IN/selftest_canopen.eds"
-rm -f /tmp/canopen-master.ready /tmp/canopen.stop
-# The log stays in the VM's RAM until the end (no 9p writes while the bus runs).
-candump -d -L "$HIL_IFACE" > /tmp/candump.log &
+tmp=${TMPDIR:-/tmp}     # the script's and hilpy's alike
+rm -f "$tmp/canopen-master.ready" "$tmp/canopen.stop"
+# The log stays in RAM until the end (no 9p writes while the bus runs).
+candump -d -L "$HIL_IFACE" > "$tmp/candump.log" &
 dump=$!
 read -r t0 _ < /proc/uptime
 HIL_T0=$t0 hilpy "$node" device "$eds" "$out/device.json" > "$out/device.txt" 2>&1 &
@@ -18,16 +19,13 @@ dev=$!
 HIL_T0=$t0 hilpy "$node" master "$eds" "$out/master.json" > "$out/master.txt" 2>&1
 echo "master_rc=$?" > "$out/rc.txt"
 read -r t1 _ < /proc/uptime
-touch /tmp/canopen.stop
+touch "$tmp/canopen.stop"
 wait "$dev"
 echo "device_rc=$?" >> "$out/rc.txt"
 echo "uptime_start=$t0 uptime_master_done=$t1" >> "$out/rc.txt"
-# candump -d reports drops when the next frame arrives: a last marker frame.
-sleep 0.5
-cansend "$HIL_IFACE" "7FF#E0F0" || echo "cansend marker failed"
-sleep 0.5
+hilmark "$tmp/candump.log" || echo "hilmark failed"
 kill "$dump"
 wait "$dump"
-cp /tmp/candump.log "$out/candump.log"
+cp "$tmp/candump.log" "$out/candump.log"
 cat "$out/rc.txt" "$out/master.txt" "$out/device.txt"
 echo "candump lines: $(wc -l < "$out/candump.log")"

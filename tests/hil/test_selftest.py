@@ -328,19 +328,6 @@ def test_canopen_pdo_mapping_written_over_sdo(canopen_run):
     assert _reads(canopen_run, 0x1600, 1) == [u32(0x22000120)]
 
 
-def _state_at(bus, t):
-    """The NMT state the commands on the bus put the device in at time t."""
-    state = cia301.PREOP
-    to = {cia301.NMT_START: cia301.OPERATIONAL, cia301.NMT_STOP: cia301.STOPPED,
-          cia301.NMT_PREOP: cia301.PREOP, cia301.NMT_RESET_COMM: cia301.PREOP}
-    for f in bus:
-        if f.t > t:
-            break
-        if f.cob == 0:
-            state = to[f.data[0]]
-    return state
-
-
 def test_canopen_nmt_commands_and_heartbeats(canopen_run):
     """The master's NMT commands on the bus, each answered by the heartbeat it asks
     for; boot-up first and after the reset of communication; the device's NMT log
@@ -368,43 +355,47 @@ def test_canopen_nmt_commands_and_heartbeats(canopen_run):
         assert t < changes[i + 1] < nxt
 
 
+NMT_TO = {cia301.NMT_START: cia301.OPERATIONAL, cia301.NMT_STOP: cia301.STOPPED,
+          cia301.NMT_PREOP: cia301.PREOP, cia301.NMT_RESET_COMM: cia301.PREOP}
+
+
 def test_canopen_pdo_exchange_follows_sync(canopen_run):
-    """Every SYNC reached the device; it answered each one in OPERATIONAL with TPDO1
-    (its count k, the set-point applied at that SYNC) and none in any other state;
-    the master answered every TPDO k with the RPDO setpoint_for(k); the set-point
-    the device applied at SYNC k is one of those RPDOs (the frame it names by
-    timestamp), the answer to an earlier TPDO j < k, never older than the one
-    before. Which j is timing (setpoint_ages, a figure); on vcan with two CPUs
-    even the timestamps of an RPDO and a SYNC need not say which the device got
-    first (cia301.read_log)."""
+    """Walking the bus in its one order (cia301.read_log), as the device must see it:
+    every SYNC reached the device, in the state the NMT commands before it set;
+    at each one in OPERATIONAL it applied the last RPDO received since the
+    previous SYNC (else kept its set-point) and answered TPDO k = (k, set-point),
+    after the SYNC; none in any other state. The master got the TPDOs in the
+    same order and answered each TPDO k with the RPDO setpoint_for(k)."""
     r = canopen_run
     bus = co_bus(r)
-    sync_t = [f.t for f in bus if f.cob == 0x080]
-    dev = r.device["syncs"]
-    assert len(dev) == len(sync_t)
-    for d, t in zip(sorted(dev, key=lambda d: d["t"]), sync_t):
-        assert abs(d["t"] - t) < SAME_FRAME_S
-        assert d["state"] == _state_at(bus, t)
-        assert ("k" in d) == (d["state"] == cia301.OPERATIONAL)
-    answered = [d for d in dev if "k" in d]
-    assert [d["k"] for d in answered] == list(range(1, len(answered) + 1))
+    dev = iter(r.device["syncs"])
+    state, pending, applied, k, expect = cia301.PREOP, None, 0, 0, []
+    for f in bus:
+        if f.cob == 0:
+            state = NMT_TO[f.data[0]]
+        elif f.cob == 0x200 + NODE and state == cia301.OPERATIONAL:
+            pending = struct.unpack("<I", f.data)[0]
+        elif f.cob == 0x080:
+            d = next(dev)
+            assert abs(d["t"] - f.t) < SAME_FRAME_S and d["state"] == state, (d, f)
+            if state != cia301.OPERATIONAL:
+                assert "k" not in d
+                continue
+            if pending is not None:
+                applied, pending = pending, None
+            k += 1
+            assert (d["k"], d["applied"]) == (k, applied), (d, f)
+            expect.append((f.t, k & 0xFFFF, applied))
+    assert next(dev, None) is None
     tpdo = [(f.t,) + struct.unpack("<HI", f.data) for f in bus if f.cob == 0x180 + NODE]
+    assert [(k, e) for _t, k, e in tpdo] == [(k, e) for _t, k, e in expect]
+    assert all(t > ts for (t, _k, _e), (ts, _k2, _e2) in zip(tpdo, expect))
     rpdo = [(f.t, struct.unpack("<I", f.data)[0]) for f in bus if f.cob == 0x200 + NODE]
-    assert [(k, echo) for _t, k, echo in tpdo] == [(d["k"] & 0xFFFF, d["applied"]) for d in answered]
-    for (t, _k, _e), d in zip(tpdo, answered):
-        assert t > d["t"]
-    assert [v for _t, v in rpdo] == [co.setpoint_for(k) for _t, k, _e in tpdo]
-    assert r.master["rpdos"] == [v for _t, v in rpdo]
     assert [(t["k"], t["echo"]) for t in r.master["tpdos"]] == [(k, e) for _t, k, e in tpdo]
-    for d in answered:
-        if d["rpdo_t"] is not None:
+    assert r.master["rpdos"] == [v for _t, v in rpdo] == [co.setpoint_for(k) for _t, k, _e in tpdo]
+    for d in r.device["syncs"]:
+        if d.get("rpdo_t") is not None:     # the frame it named is that set-point's
             assert [v for t, v in rpdo if abs(t - d["rpdo_t"]) < SAME_FRAME_S] == [d["applied"]]
-    ages = setpoint_ages(answered)
-    first = next(i for i, a in enumerate(ages) if a is not None)
-    assert all(d["applied"] == 0 for d in answered[:first])   # before the first set-point came
-    assert None not in ages[first:] and min(ages[first:]) >= 1
-    js = [d["k"] - a for d, a in zip(answered[first:], ages[first:])]
-    assert js == sorted(js)
     for ph in r.master["phases"]:
         assert ph["tpdos"] == ph["syncs_seen"] >= co.MIN_EXCHANGES
 
