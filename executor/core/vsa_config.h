@@ -14,6 +14,8 @@
 #ifndef VSA_CONFIG_H
 #define VSA_CONFIG_H
 
+#include <stdint.h>
+
 #ifdef VSA_USER_CONFIG
 #include "vsa_user_config.h"
 #endif
@@ -24,9 +26,10 @@
 /* Number of joint controllers; channel c belongs to joint (c % VSA_NUM_JOINTS). */
 #define VSA_NUM_JOINTS 3
 
-/* Largest knot count the reader accepts. Bounds the binary search in
- * vsa_table_eval() to ceil(log2(VSA_MAX_KNOTS)) iterations and the table size
- * to 456 + 52 * VSA_MAX_KNOTS bytes (213 KiB at 4096). */
+/* Largest knot count the reader accepts. Bounds the table to
+ * 196 + 26 n + 24 ceil(n / 32) bytes (107 KiB at 4096; TABLE_FORMAT.md "Size")
+ * and the segment search (vsa_interp_segment) to ceil(log2(VSA_MAX_KNOTS))
+ * iterations. At most 65536: knot phases are Q0.16. */
 #ifndef VSA_MAX_KNOTS
 #define VSA_MAX_KNOTS 4096u
 #endif
@@ -38,22 +41,31 @@
 #ifndef VSA_MAX_WINDING
 #define VSA_MAX_WINDING 16
 #endif
-/* Largest |position| (rad) and |dphi/du| (rad per unit phase) the reader
- * accepts in limits, scales and speeds: anything beyond is "absurd". */
-#ifndef VSA_MAX_ABS_POSITION
-#define VSA_MAX_ABS_POSITION 1.0e4
+/* Largest |position limit| the reader accepts, in counts of 2^-20 turn
+ * (vsa_units.h): 2^30 counts = 1024 turns = 6434 rad. Keeps every in-cycle
+ * position, plus a winding's turns, far inside int32. */
+#ifndef VSA_MAX_ABS_POS_COUNTS
+#define VSA_MAX_ABS_POS_COUNTS (INT32_C(1) << 30)
 #endif
-#ifndef VSA_MAX_ABS_SLOPE
-#define VSA_MAX_ABS_SLOPE 1.0e5
+/* Largest max |dphi/du| the reader accepts, counts per unit phase: 2^30
+ * (6434 rad per cycle, 6434 rad/s at a 1 s period: far beyond any actuator).
+ * Keeps every knot slope, and a segment's motion, within int32. */
+#ifndef VSA_MAX_SLOPE_COUNTS
+#define VSA_MAX_SLOPE_COUNTS (UINT32_C(1) << 30)
 #endif
-/* Coarsest quantisation step the reader accepts for positions (rad per LSB):
- * the format promises a resolution far below the default tolerance 1e-4 rad. */
-#ifndef VSA_MAX_POS_SCALE
-#define VSA_MAX_POS_SCALE 1.0e-6
+
+/* The double view of a table and of the phase: limits and max |dphi/du| in rad
+ * in vsa_channel_info, vsa_phase_u()/vsa_phase_rate() in double, and the double
+ * reference evaluation of vsa_ref.h. For host tools and tests, and for a state
+ * machine that still computes in double. 0 removes every double from the
+ * table reader, the cursor and the phase accumulator (the Cortex-M4F image's
+ * profile: executor/m4/README.md). */
+#ifndef VSA_DOUBLE_VIEW
+#define VSA_DOUBLE_VIEW 1
 #endif
 
 /* The reader builds a uniform-cell index of 2^VSA_INDEX_BITS cells inside
- * vsa_table (2 bytes per cell) so that vsa_table_segment() searches only the
+ * vsa_table (2 bytes per cell) so that the segment search looks only at the
  * knots of one cell: constant time independent of the knot count for tables
  * with at most a few knots per cell, and never more than
  * ceil(log2(VSA_MAX_KNOTS)) + 1 steps. */
@@ -72,6 +84,15 @@
 #endif
 #if (VSA_MAX_WINDING < 0) || (VSA_MAX_WINDING > 1000)
 #error "VSA_MAX_WINDING must be within [0, 1000]"
+#endif
+#if (VSA_MAX_ABS_POS_COUNTS < 1) || (VSA_MAX_ABS_POS_COUNTS > (INT32_C(1) << 30))
+#error "VSA_MAX_ABS_POS_COUNTS must be within [1, 2^30]"
+#endif
+#if (VSA_MAX_SLOPE_COUNTS < 1u) || (VSA_MAX_SLOPE_COUNTS > (UINT32_C(1) << 30))
+#error "VSA_MAX_SLOPE_COUNTS must be within [1, 2^30]"
+#endif
+#if (VSA_DOUBLE_VIEW != 0) && (VSA_DOUBLE_VIEW != 1)
+#error "VSA_DOUBLE_VIEW must be 0 or 1"
 #endif
 #if (VSA_NUM_CHANNELS != 2 * VSA_NUM_JOINTS)
 #error "each joint has one primary and one VSA channel"

@@ -1,22 +1,88 @@
-/* vsa_interp.c -- periodic C1 cubic Hermite evaluation; see vsa_interp.h. */
+/* vsa_interp.c -- the cursor: periodic C1 cubic Hermite evaluation in int32
+ * counts and binary32; see vsa_interp.h.
+ *
+ * ---- Error budget of the numeric profile --------------------------------
+ *
+ * What the executor commands, P_i + round(x(t^)), differs from the planner's
+ * path by the sum of (all in counts of 2^-20 turn, 1 count = 5.99e-6 rad;
+ * u = 2^-24, the binary32 unit roundoff; segment i, channel c, h its length in
+ * unit phase, D = P_{i+1} - P_i, A_0 = h M_i, A_1 = h M_{i+1}, c1..c3 the exact
+ * coefficients of vsa_interp.h):
+ *
+ *  (1) interpolation: the exact Hermite through the reference path's values and
+ *      slopes at the knots, against the path. The writer chooses the knots so
+ *      this stays within its selection limit (executor/host/table_writer.h).
+ *  (2) table quantisation (TABLE_FORMAT.md "Knot values"):
+ *      - P_i is the reference value rounded to a count: <= 0.5 at each knot,
+ *        and <= 0.5 between knots because the Hermite weights of the two
+ *        positions, h00 and h01, are >= 0 and sum to 1;
+ *      - M_i is rounded to a multiple of 2^e (e the channel's slope shift):
+ *        <= 2^(e-1) per knot, <= h 2^(e-1) / 4 = h 2^(e-3) between knots
+ *        because |h10| + |h11| = t (1 - t) <= 1/4;
+ *      - the residuals and checkpoints are exact integers (decoding adds no
+ *        error: every reader gets the same P_i).
+ *  (3) binary32 evaluation on segment-local values (this file): the values are
+ *      relative to P_i, so their size is one segment's motion, never the
+ *      absolute angle. With every binary32 operation rounding by at most u:
+ *      - the coefficients (D, M to binary32, h M with h exact as len is a
+ *        multiple of 2^16, then two additions each):
+ *            |dc1| <= 2.01 u |A_0|,  |dc2| <= 4.1 u (3|D| + 2|A_0| + |A_1|),
+ *            |dc3| <= 4.1 u (2|D| + |A_0| + |A_1|);  t^k <= 1 carries them over;
+ *      - Horner, five operations on t in [0,1]: <= 5.01 u (|c1| + |c2| + |c3|);
+ *      - t^ = fl(fl(off) fl(1/len)) is t (1 + theta), |theta| <= 3.01 u, which
+ *        moves the value by <= 3.01 u (|c1| + 2|c2| + 3|c3|) (the largest
+ *        |dx/dt| on [0,1]);
+ *      - only the top 32 bits of the Q0.64 phase are used: <= 2^-32 max|dphi/du|.
+ *      Sum, the bound vsa_ref_float_bound() computes for each segment:
+ *        u (20.5|D| + 14.4|A_0| + 8.2|A_1| + 8.1|c1| + 11.1|c2| + 14.1|c3|)
+ *          + 2^-32 max_slope.
+ *      For a segment moving 0.5 rad (83,000 counts) that is about 0.1 count;
+ *      measured on the reference tables it is below 0.03 (executor tests).
+ *  (4) rounding the command to a count: <= 0.5 (+ u |x| from the half added
+ *      before truncation).
+ * (2)-(4) together stay below 1 + h 2^(e-3) + (3) + u |x| counts, about 1.5
+ * counts = 9e-6 rad on the reference tables, against the tolerance 1e-4 rad:
+ * the writer selects knots for (1) <= 0.95 tolerance - that bound, then
+ * evaluates the finished table with this code at 32 points per input interval
+ * and at every input row and refuses it (tightening the selection) unless the
+ * whole chain (1)-(4) is within the tolerance.
+ *
+ * Why the turns never enter a float: the cursor returns in-cycle counts
+ * (|P| <= 2^30); the executor adds k turns per completed cycle as an int32
+ * (vsa_pos_add, modular like the bus). A binary32 angle after N cycles of one
+ * turn would have a spacing of 2 pi N 2^-24 rad: coarser than 1e-4 rad after
+ * about 170 cycles. Here the binary32 values never exceed one segment's motion
+ * and the error above does not grow with time.
+ *
+ * Identical on every IEEE-754 binary32 target: the same operations in the same
+ * order (the build disables contraction into fused multiply-adds), conversions
+ * int->float round to nearest, float->int truncates. */
 #include "vsa_interp.h"
 
-#define TWO_POW_32 4294967296.0
-#define TWO_POW_64 18446744073709551616.0
+#include "vsa_math.h"
+#include "vsa_units.h"
 
-uint32_t vsa_table_segment(const vsa_table *t, uint32_t phase32)
+/* 2^32 and 2^-32 as binary32 (exact). */
+#define TWO_POW_32_F 4294967296.0f
+#define TWO_POW_M32_F 2.3283064365386963e-10f
+/* |x| clamp before the conversion to int32 (absurd segments only: a validated
+ * table moves less than 2^31 counts per segment). */
+#define X_LIMIT 1073741824.0f
+
+uint32_t vsa_interp_segment(const vsa_table *t, uint32_t phase32)
 {
-    /* Invariant: phase[lo] <= phase32 < phase[hi] (phase[n] taken as 2^32).
-     * The cell index bounds both: every knot in between lies in this cell.
-     * The loop halves hi - lo, so it runs at most ceil(log2(VSA_MAX_KNOTS))
-     * times, and about log2(knots per cell) + 1 times in practice. */
-    const uint32_t cell = (VSA_INDEX_BITS > 0) ? (phase32 >> (32 - VSA_INDEX_BITS)) : 0u;
+    /* Invariant: phase[lo] <= p < phase[hi] (phase[n] taken as 2^16), in Q0.16.
+     * The cell index bounds both: every knot in between lies in this cell. The
+     * loop halves hi - lo, so it runs at most ceil(log2(VSA_MAX_KNOTS)) times,
+     * and about log2(knots per cell) + 1 times in practice. */
+    const uint32_t p = phase32 >> 16;
+    const uint32_t cell = (VSA_INDEX_BITS > 0) ? (p >> (16 - VSA_INDEX_BITS)) : 0u;
     uint32_t lo = t->index[cell];
     uint32_t hi = (uint32_t)t->index[cell + 1u] + 1u;
     if (hi > t->knot_count) hi = t->knot_count;
     while (hi - lo > 1u) {
-        uint32_t mid = lo + (hi - lo) / 2u;
-        if (vsa_le32(t->phases + 4u * mid) <= phase32)
+        const uint32_t mid = lo + (hi - lo) / 2u;
+        if ((uint32_t)vsa_le16(t->phases + VSA_TABLE_PHASE_SIZE * mid) <= p)
             lo = mid;
         else
             hi = mid;
@@ -24,73 +90,115 @@ uint32_t vsa_table_segment(const vsa_table *t, uint32_t phase32)
     return lo;
 }
 
-void vsa_table_eval_q64(const vsa_table *t, uint64_t q, double pos[VSA_NUM_CHANNELS], double dpos[VSA_NUM_CHANNELS])
+/* Segment seg with its start positions p0 known: decode P_{i+1}, compute the
+ * coefficients (vsa_interp.h; the operation order is part of the contract,
+ * see the budget above). */
+static void enter(vsa_interp_cursor *cur, uint32_t seg)
 {
-    const uint32_t n = t->knot_count;
-    const uint32_t i = vsa_table_segment(t, (uint32_t)(q >> 32));
-    const uint32_t j = (i + 1u < n) ? i + 1u : 0u;
-    const uint64_t u0 = (uint64_t)vsa_le32(t->phases + 4u * i) << 32;
-    /* Segment length in Q0.64; for the last segment it runs to 2^64 (wraps to 0). */
-    const uint64_t u1 = (j == 0u) ? 0u : ((uint64_t)vsa_le32(t->phases + 4u * j) << 32);
-    const uint64_t hq = u1 - u0; /* modular: exact for the closing segment too */
-    const double h = (double)hq / TWO_POW_64;
-    const double inv_h = 1.0 / h;
-    const double tt = (double)(q - u0) / (double)hq;
-    const double t2 = tt * tt, t3 = t2 * tt;
-    const double h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
-    const double h10 = t3 - 2.0 * t2 + tt;
-    const double h01 = -2.0 * t3 + 3.0 * t2;
-    const double h11 = t3 - t2;
-    /* derivatives with respect to t */
-    const double d00 = 6.0 * t2 - 6.0 * tt;
-    const double d10 = 3.0 * t2 - 4.0 * tt + 1.0;
-    const double d01 = -d00;
-    const double d11 = 3.0 * t2 - 2.0 * tt;
-    const uint8_t *ri = t->knots + (size_t)i * VSA_TABLE_KNOT_RECORD_SIZE;
-    const uint8_t *rj = t->knots + (size_t)j * VSA_TABLE_KNOT_RECORD_SIZE;
-    for (uint32_t c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const double ps = t->ch[c].pos_scale, ms = t->ch[c].slope_scale;
-        const double p0 = (double)vsa_le32s(ri + 4u * c) * ps;
-        double p1 = (double)vsa_le32s(rj + 4u * c) * ps;
-        if (j == 0u) p1 += VSA_TWO_PI * (double)t->ch[c].winding;
-        const double m0 = (double)vsa_le32s(ri + 4u * (VSA_NUM_CHANNELS + c)) * ms * h;
-        const double m1 = (double)vsa_le32s(rj + 4u * (VSA_NUM_CHANNELS + c)) * ms * h;
-        if (pos != NULL) pos[c] = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1;
-        if (dpos != NULL) dpos[c] = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) * inv_h;
+    const vsa_table *t = cur->table;
+    const uint32_t n = t->knot_count, j = (seg + 1u < n) ? seg + 1u : 0u;
+    cur->seg = seg;
+    cur->u0 = vsa_table_knot_phase(t, seg);
+    cur->len = vsa_table_segment_length(t, seg);
+    const float len = (float)cur->len; /* a multiple of 2^16 below 2^32: exact */
+    cur->inv_len = 1.0f / len;
+    const float h = len * TWO_POW_M32_F, inv_h = cur->inv_len * TWO_POW_32_F;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        cur->p1[c] = (int32_t)vsa_table_next_position(t, seg, c, cur->p0[c]);
+        const float d = (float)(cur->p1[c] - cur->p0[c]);
+        const float a0 = h * (float)vsa_table_slope(t, seg, c);
+        const float a1 = h * (float)vsa_table_slope(t, j, c);
+        const float c1 = a0, c2 = (3.0f * d - 2.0f * a0) - a1, c3 = (a0 + a1) - 2.0f * d;
+        cur->c1[c] = c1;
+        cur->c2[c] = c2;
+        cur->c3[c] = c3;
+        cur->d1[c] = c1 * inv_h;
+        cur->d2[c] = (2.0f * c2) * inv_h;
+        cur->d3[c] = (3.0f * c3) * inv_h;
     }
 }
 
-uint64_t vsa_phase_from_double(double u)
+void vsa_interp_seek(vsa_interp_cursor *cur, uint64_t q)
 {
-    if (!(u == u) || u > 1e15 || u < -1e15) return 0u; /* NaN or absurd */
-    /* reduce into [0,1) without libm: subtract the integer part */
-    long long ip = (long long)u;
-    double f = u - (double)ip;
-    if (f < 0.0) f += 1.0;
-    if (!(f < 1.0)) f = 0.0;
-    double s = f * TWO_POW_64;
-    if (s >= TWO_POW_64) return 0u;
-    return (uint64_t)s;
+    const uint32_t seg = vsa_interp_segment(cur->table, (uint32_t)(q >> 32));
+    vsa_table_positions(cur->table, seg, cur->p0);
+    enter(cur, seg);
+    cur->seeks++;
 }
 
-void vsa_table_eval(const vsa_table *t, double u, double pos[VSA_NUM_CHANNELS], double dpos[VSA_NUM_CHANNELS])
+vsa_interp_status vsa_interp_init(vsa_interp_cursor *cur, const vsa_table *table, uint64_t q)
 {
-    vsa_table_eval_q64(t, vsa_phase_from_double(u), pos, dpos);
+    if (cur == NULL || table == NULL || table->knots == NULL) return VSA_INTERP_ERR_NULL;
+    uint8_t *b = (uint8_t *)cur;
+    for (size_t i = 0; i < sizeof *cur; i++) b[i] = 0u;
+    cur->table = table;
+    vsa_interp_seek(cur, q);
+    return VSA_INTERP_OK;
 }
 
-int vsa_table_compatible(const vsa_table *a, const vsa_table *b, double pos_tol, double slope_tol, int *channel)
+/* Into the next segment: its start is this one's end (minus k turns across the
+ * wrap: P_n = P_0 + k turns). */
+static void advance(vsa_interp_cursor *cur)
 {
-    double pa[VSA_NUM_CHANNELS], pb[VSA_NUM_CHANNELS], ma[VSA_NUM_CHANNELS], mb[VSA_NUM_CHANNELS];
+    const vsa_table *t = cur->table;
+    const uint32_t next = (cur->seg + 1u < t->knot_count) ? cur->seg + 1u : 0u;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+        cur->p0[c] = (next == 0u) ? cur->p1[c] - t->ch[c].winding * VSA_POS_PER_TURN : cur->p1[c];
+    enter(cur, next);
+    cur->advances++;
+}
+
+void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+{
+    const uint32_t q32 = (uint32_t)(q >> 32);
+    uint32_t off = q32 - cur->u0; /* modular: below len exactly when q32 is in the segment */
+    if (off >= cur->len) {
+        const vsa_table *t = cur->table;
+        const uint32_t next = (cur->seg + 1u < t->knot_count) ? cur->seg + 1u : 0u;
+        if ((uint32_t)(q32 - vsa_table_knot_phase(t, next)) < vsa_table_segment_length(t, next))
+            advance(cur);
+        else
+            vsa_interp_seek(cur, q);
+        off = q32 - cur->u0;
+    }
+    const float tt = (float)off * cur->inv_len;
+    if (pos != NULL)
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+            float x = ((cur->c3[c] * tt + cur->c2[c]) * tt + cur->c1[c]) * tt;
+            x = x > X_LIMIT ? X_LIMIT : (x < -X_LIMIT ? -X_LIMIT : x);
+            const int32_t r = (int32_t)(x + (x >= 0.0f ? 0.5f : -0.5f));
+            pos[c] = vsa_pos_add(cur->p0[c], r);
+        }
+    if (slope != NULL)
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) slope[c] = (cur->d3[c] * tt + cur->d2[c]) * tt + cur->d1[c];
+}
+
+void vsa_interp_eval_at(const vsa_table *table, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+{
+    vsa_interp_cursor cur;
+    if (vsa_interp_init(&cur, table, q) != VSA_INTERP_OK) {
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+            if (pos != NULL) pos[c] = 0;
+            if (slope != NULL) slope[c] = 0.0f;
+        }
+        return;
+    }
+    vsa_interp_eval(&cur, q, pos, slope);
+}
+
+int vsa_interp_compatible(const vsa_table *a, const vsa_table *b, uint32_t pos_tol, float slope_tol, int *channel)
+{
+    int32_t pa[VSA_NUM_CHANNELS], pb[VSA_NUM_CHANNELS];
+    float ma[VSA_NUM_CHANNELS], mb[VSA_NUM_CHANNELS];
     if (channel != NULL) *channel = -1;
     if (a == NULL || b == NULL || a->knots == NULL || b->knots == NULL) return 0;
-    vsa_table_eval_q64(a, 0u, pa, ma);
-    vsa_table_eval_q64(b, 0u, pb, mb);
-    for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
-        double dp = pa[c] - pb[c], dm = ma[c] - mb[c];
-        if (dp < 0.0) dp = -dp;
-        if (dm < 0.0) dm = -dm;
-        if (a->ch[c].winding != b->ch[c].winding || !(dp <= pos_tol) || !(dm <= slope_tol)) {
-            if (channel != NULL) *channel = c;
+    vsa_interp_eval_at(a, 0u, pa, ma);
+    vsa_interp_eval_at(b, 0u, pb, mb);
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        const int64_t dp = vsa_abs64((int64_t)pa[c] - (int64_t)pb[c]);
+        const float dm = vsa_absf(ma[c] - mb[c]);
+        if (a->ch[c].winding != b->ch[c].winding || dp > (int64_t)pos_tol || !(dm <= slope_tol)) {
+            if (channel != NULL) *channel = (int)c;
             return 0;
         }
     }

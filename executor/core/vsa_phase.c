@@ -3,9 +3,10 @@
 
 #include <stddef.h>
 
-#include "vsa_profile.h"
+#include "vsa_math.h"
 
-#define TWO_POW_64 18446744073709551616.0
+/* 2^-64 as binary32 (exact). */
+#define TWO_POW_M64_F 5.42101086242752217e-20f
 
 void vsa_phase_increment(uint32_t tick_ns, uint64_t period_ns, uint64_t *inc, uint64_t *rem)
 {
@@ -40,7 +41,9 @@ vsa_phase_status vsa_phase_init(vsa_phase *ph, uint32_t tick_ns)
     ph->inc = ph->inc_rem = ph->acc_rem = 0u;
     ph->f = ph->f_from = ph->f_to = 0u;
     ph->slew_len = ph->slew_pos = 0u;
-    ph->bump = 0.0;
+    ph->slew_dx = 0u;
+    ph->bump = 0u;
+    ph->rate_scale = (1e9f / (float)tick_ns) * TWO_POW_M64_F;
     return VSA_PHASE_OK;
 }
 
@@ -50,8 +53,9 @@ static void begin_slew(vsa_phase *ph, uint64_t f_to, uint32_t slew_ticks)
     ph->f_to = f_to;
     ph->slew_len = slew_ticks;
     ph->slew_pos = 0u;
+    ph->slew_dx = (slew_ticks == 0u) ? 0u : (UINT64_C(1) << 32) / slew_ticks;
     ph->acc_rem = 0u;
-    ph->bump = 0.0;
+    ph->bump = 0u;
     if (slew_ticks == 0u) ph->f = f_to;
 }
 
@@ -77,23 +81,29 @@ void vsa_phase_stop(vsa_phase *ph, uint32_t slew_ticks)
     begin_slew(ph, 0u, slew_ticks);
 }
 
+/* The slew's increment at x = slew_pos / slew_len (Q0.32, x < 1):
+ * f_from + (f_to - f_from) s(x) + bump 4x(1-x), in fixed point. Every f is
+ * below 2^62 (a period of at least VSA_PHASE_MIN_PERIOD_TICKS ticks), so the
+ * sums cannot overflow. */
+static uint64_t slew_increment(const vsa_phase *ph, uint64_t x)
+{
+    const uint64_t s = vsa_smoothstep_q32(x);
+    uint64_t f = (ph->f_to >= ph->f_from) ? ph->f_from + vsa_mul_q32(ph->f_to - ph->f_from, s)
+                                          : ph->f_from - vsa_mul_q32(ph->f_from - ph->f_to, s);
+    if (ph->bump != 0u) {
+        const uint64_t x2 = (x * x) >> 32;             /* x < 2^32 */
+        f += vsa_mul_q32(ph->bump, 4u * (x - x2));     /* 4x(1-x) <= 1 */
+    }
+    return f;
+}
+
 int vsa_phase_tick(vsa_phase *ph)
 {
     uint64_t step;
     if (ph->slew_pos < ph->slew_len) {
-        /* f = f_from + (f_to - f_from) * s(k / len), evaluated in double: the
-         * slew is transient, exactness is restored when it ends. */
+        /* the slew is transient; exactness is restored when it ends */
         ph->slew_pos++;
-        if (ph->slew_pos >= ph->slew_len) {
-            step = ph->f_to;
-        } else {
-            double s = vsa_smoothstep((double)ph->slew_pos / (double)ph->slew_len);
-            double x = (double)ph->slew_pos / (double)ph->slew_len;
-            double f = (double)ph->f_from + ((double)ph->f_to - (double)ph->f_from) * s + ph->bump * 4.0 * x * (1.0 - x);
-            if (f < 0.0) f = 0.0;
-            if (f > 9.2e18) f = 9.2e18; /* < 2^63: stays representable */
-            step = (uint64_t)f;
-        }
+        step = (ph->slew_pos >= ph->slew_len) ? ph->f_to : slew_increment(ph, ph->slew_pos * ph->slew_dx);
         ph->acc_rem = 0u;
     } else if (ph->period_ns != 0u) {
         step = ph->inc;
@@ -106,7 +116,7 @@ int vsa_phase_tick(vsa_phase *ph)
         step = 0u;
     }
     ph->f = step;
-    uint64_t before = ph->q;
+    const uint64_t before = ph->q;
     ph->q = before + step; /* modular: a carry is a completed cycle */
     if (ph->q < before) {
         ph->cycles++;
@@ -115,16 +125,24 @@ int vsa_phase_tick(vsa_phase *ph)
     return 0;
 }
 
+uint32_t vsa_phase_u32(const vsa_phase *ph) { return (uint32_t)(ph->q >> 32); }
+
+float vsa_phase_rate_hz(const vsa_phase *ph) { return (float)ph->f * ph->rate_scale; }
+
+float vsa_phase_step(const vsa_phase *ph) { return (float)ph->f * TWO_POW_M64_F; }
+
+#if VSA_DOUBLE_VIEW
 double vsa_phase_u(const vsa_phase *ph)
 {
-    double u = (double)ph->q / TWO_POW_64;
+    const double u = (double)ph->q / 18446744073709551616.0;
     return (u < 1.0) ? u : 0.0; /* q close to 2^64 rounds up to 1.0 */
 }
 
 double vsa_phase_rate(const vsa_phase *ph)
 {
-    return ((double)ph->f / TWO_POW_64) / ((double)ph->tick_ns * 1e-9);
+    return ((double)ph->f / 18446744073709551616.0) / ((double)ph->tick_ns * 1e-9);
 }
+#endif
 
 int vsa_phase_slewing(const vsa_phase *ph) { return ph->slew_pos < ph->slew_len; }
 
@@ -133,22 +151,30 @@ int vsa_phase_stopped(const vsa_phase *ph) { return !vsa_phase_slewing(ph) && ph
 uint64_t vsa_phase_stop_distance(const vsa_phase *ph, uint32_t slew_ticks)
 {
     if (slew_ticks <= 1u) return 0u;
-    double d = (double)ph->f * ((double)(slew_ticks - 1u) * 0.5);
-    if (d >= 1.8e19) return UINT64_MAX;
-    return (uint64_t)d;
+    /* f (S - 1) / 2 in 128 bits, saturated */
+    uint64_t hi, lo;
+    vsa_mul_64x64(ph->f, (uint64_t)(slew_ticks - 1u), &hi, &lo);
+    if (hi >= 2u) return UINT64_MAX;
+    return (hi << 63) | (lo >> 1);
 }
 
 uint32_t vsa_phase_stop_exact(vsa_phase *ph, uint64_t distance)
 {
     if (ph == NULL || ph->f == 0u) return 0u;
-    const double f0 = (double)ph->f;
-    double sd = 2.0 * (double)distance / f0 + 1.0; /* f0 (S - 1) / 2 <= distance */
-    uint32_t S = (sd >= 4294967295.0) ? UINT32_MAX : (uint32_t)sd;
-    if (S < 1u) S = 1u;
+    const uint64_t f0 = ph->f;
+    /* S = floor(2 distance / f0) + 1, so that f0 (S - 1) / 2 <= distance */
+    const uint64_t quo = distance / f0, rem = distance % f0;
+    const uint64_t two = (quo > (UINT64_C(1) << 62)) ? UINT64_MAX : 2u * quo + ((rem >= f0 - rem) ? 1u : 0u);
+    const uint32_t S = (two >= (uint64_t)UINT32_MAX - 1u) ? UINT32_MAX : (uint32_t)(two + 1u);
     vsa_phase_stop(ph, S);
     /* the smoothstep part covers f0 (S - 1) / 2; spread the rest over a bump
-     * whose per-tick sum is 4 sum x(1-x) = 2 (S^2 - 1) / (3 S) */
-    double rest = (double)distance - f0 * (double)(S - 1u) * 0.5;
-    if (S >= 3u && rest > 0.0) ph->bump = rest / (2.0 * ((double)S * (double)S - 1.0) / (3.0 * (double)S));
+     * whose per-tick sum is 4 sum x(1-x) = 2 (S^2 - 1) / (3 S):
+     * bump = 3 S rest / (2 (S^2 - 1)) */
+    const uint64_t covered = vsa_phase_stop_distance(ph, S); /* ph->f is still f0 */
+    if (S >= 3u && S <= (UINT32_C(1) << 31) && distance > covered) {
+        const uint64_t rest = distance - covered;
+        const uint64_t s2 = (uint64_t)S * (uint64_t)S - 1u; /* < 2^62 */
+        ph->bump = vsa_muldiv_u64(rest, 3u * (uint64_t)S, 2u * s2);
+    }
     return S;
 }

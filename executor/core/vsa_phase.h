@@ -19,6 +19,12 @@
  * continuous. When the slew ends at a non-zero target the exact Bresenham
  * stepping takes over from the phase reached.
  *
+ * Integer arithmetic only: the slew's smoothstep is Q0.32 fixed point
+ * (vsa_math.h), so the phase is bit-identical on every target, and the queries
+ * the loop needs come as integers or binary32 (vsa_phase_u32,
+ * vsa_phase_rate_hz, vsa_phase_step); the double queries exist only with
+ * VSA_DOUBLE_VIEW (vsa_config.h).
+ *
  * All functions are constant time, allocation-free and operate only on the
  * caller's struct.
  */
@@ -26,6 +32,8 @@
 #define VSA_PHASE_H
 
 #include <stdint.h>
+
+#include "vsa_config.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -55,7 +63,9 @@ typedef struct {
     uint64_t f;          /* increment applied on the last tick (Q0.64 per tick) */
     uint64_t f_from, f_to;
     uint32_t slew_len, slew_pos; /* slewing while slew_pos < slew_len */
-    double bump;         /* amplitude of the 4x(1-x) term that makes a stop land exactly */
+    uint64_t slew_dx;    /* floor(2^32 / slew_len): the slew's x per tick, Q0.32 */
+    uint64_t bump;       /* amplitude (Q0.64 per tick) of the 4x(1-x) term that makes a stop land exactly */
+    float rate_scale;    /* 2^-64 * 1e9 / tick_ns: Q0.64 per tick to cycles per second */
 } vsa_phase;
 
 /* Reset to phase 0, cycle 0, standing still (f = 0). Requires tick_ns > 0.
@@ -72,23 +82,36 @@ void vsa_phase_stop(vsa_phase *ph, uint32_t slew_ticks);
 
 /* Decelerate to standstill so that the phase advances by `distance` (Q0.64
  * units) in total, as closely as integer steps allow (short by less than one
- * unit per slew tick, never over by more than rounding). The slew length is
- * the S with f (S - 1) / 2 <= distance < f S / 2; the remainder is added as a
- * smooth bump c * 4x(1-x) on the smoothstep profile, c <= ~f / S, so the rate
- * stays continuous. Returns S, or 0 (and does nothing) when standing still.
- * Constant time. */
+ * unit per slew tick plus the fixed-point rounding, about 2^-32 f per tick,
+ * never over by more than that). The slew length is the S with
+ * f (S - 1) / 2 <= distance < f S / 2; the remainder is added as a smooth bump
+ * c * 4x(1-x) on the smoothstep profile, c <= ~1.5 f / S, so the rate stays
+ * continuous. Returns S, or 0 (and does nothing) when standing still.
+ * Constant time (one 128-bit division by shifts). */
 uint32_t vsa_phase_stop_exact(vsa_phase *ph, uint64_t distance);
 
 /* Advance one tick. Returns 1 when the phase wrapped (a cycle completed),
  * else 0. Constant time. */
 int vsa_phase_tick(vsa_phase *ph);
 
-/* Phase as a double in [0,1). */
+/* Phase as Q0.32 (the top 32 bits of q): what the evaluation uses. */
+uint32_t vsa_phase_u32(const vsa_phase *ph);
+
+/* Current phase rate du/dt in cycles per second, binary32, from the increment
+ * of the last tick (0 at standstill); relative error below 2^-22. */
+float vsa_phase_rate_hz(const vsa_phase *ph);
+
+/* Increment of the last tick as a fraction of a cycle, binary32 (f / 2^64):
+ * a slope in counts per unit phase times this is the step in counts per tick. */
+float vsa_phase_step(const vsa_phase *ph);
+
+#if VSA_DOUBLE_VIEW
+/* Phase as a double in [0,1) (host tools; VSA_DOUBLE_VIEW only). */
 double vsa_phase_u(const vsa_phase *ph);
 
-/* Current phase rate du/dt in cycles per second, from the increment of the
- * last tick (0 at standstill). */
+/* Current phase rate du/dt in cycles per second, double (VSA_DOUBLE_VIEW only). */
 double vsa_phase_rate(const vsa_phase *ph);
+#endif
 
 /* 1 while a slew is in progress. */
 int vsa_phase_slewing(const vsa_phase *ph);

@@ -1,15 +1,12 @@
-/* vsa_table.c -- table reader/validator; see vsa_table.h and TABLE_FORMAT.md. */
+/* vsa_table.c -- table reader/validator and the knot decoding rule; see
+ * vsa_table.h and TABLE_FORMAT.md. */
 #include "vsa_table.h"
 
 #include "vsa_crc32.h"
+#include "vsa_math.h"
+#include "vsa_units.h"
 
-/* Bit-exact conversions between uint64 and double without memcpy or unions.
- * Deviation (MISRA 19.2 style): a union is used for type punning; C11 defines
- * reading another member as reinterpreting the bytes (6.5.2.3 fn 95). */
-typedef union {
-    uint64_t u;
-    double d;
-} vsa_pun64;
+float vsa_le_f32(const uint8_t *p) { return vsa_f32_from_bits(vsa_le32(p)); }
 
 double vsa_le_f64(const uint8_t *p)
 {
@@ -34,6 +31,8 @@ void vsa_put_le64(uint8_t *p, uint64_t v)
     for (unsigned i = 0; i < 8u; i++) p[i] = (uint8_t)((v >> (8u * i)) & 0xFFu);
 }
 
+void vsa_put_le_f32(uint8_t *p, float v) { vsa_put_le32(p, vsa_f32_bits(v)); }
+
 void vsa_put_le_f64(uint8_t *p, double v)
 {
     vsa_pun64 x;
@@ -41,40 +40,32 @@ void vsa_put_le_f64(uint8_t *p, double v)
     vsa_put_le64(p, x.u);
 }
 
-/* Finite test on the bit pattern (no <math.h>, no FP exceptions): exponent
- * not all ones. */
-static int is_finite(double d)
-{
-    vsa_pun64 x;
-    x.d = d;
-    return ((x.u >> 52) & 0x7FFu) != 0x7FFu;
-}
-
-static double fabs_(double d) { return d < 0.0 ? -d : d; }
-
 static const char *const status_msg[VSA_TABLE_STATUS_COUNT] = {
     [VSA_TABLE_OK] = "table valid",
     [VSA_TABLE_ERR_NULL] = "NULL table or buffer pointer",
     [VSA_TABLE_ERR_TRUNCATED] = "table truncated (buffer shorter than the header or than file_size)",
     [VSA_TABLE_ERR_MAGIC] = "not a lookup table (magic is not \"VSATABLE\")",
     [VSA_TABLE_ERR_VERSION] = "unsupported table format version",
-    [VSA_TABLE_ERR_HEADER_SIZE] = "header_size is not 448",
+    [VSA_TABLE_ERR_HEADER_SIZE] = "header_size is not 192",
     [VSA_TABLE_ERR_CHANNEL_COUNT] = "channel_count is not 6",
     [VSA_TABLE_ERR_INTERP_KIND] = "unknown interpolation kind",
     [VSA_TABLE_ERR_KNOT_COUNT] = "knot_count outside the supported range",
     [VSA_TABLE_ERR_FILE_SIZE] = "file_size disagrees with knot_count",
     [VSA_TABLE_ERR_TRAILING] = "trailing bytes after file_size",
     [VSA_TABLE_ERR_CRC] = "CRC-32 mismatch (table corrupt)",
-    [VSA_TABLE_ERR_RESERVED] = "reserved field or flag not zero",
+    [VSA_TABLE_ERR_RESERVED] = "reserved field not zero",
     [VSA_TABLE_ERR_HEADER_VALUE] = "cost, tolerance or max_error NaN, infinite or out of range",
-    [VSA_TABLE_ERR_CHANNEL_META] = "channel name, kind, unit or joint not as specified",
+    [VSA_TABLE_ERR_CHANNEL_META] = "channel kind, unit or joint not as specified",
     [VSA_TABLE_ERR_WINDING] = "channel winding out of range",
-    [VSA_TABLE_ERR_SCALE] = "quantisation scale NaN, not positive or too coarse",
-    [VSA_TABLE_ERR_LIMITS] = "position limits NaN, absurd or empty",
-    [VSA_TABLE_ERR_SPEED] = "max |dphi/du| or channel max_error NaN, negative or absurd",
+    [VSA_TABLE_ERR_SCALE] = "slope shift out of range",
+    [VSA_TABLE_ERR_LIMITS] = "position limits absurd or empty",
+    [VSA_TABLE_ERR_SPEED] = "max |dphi/du| absurd or below the winding's, or channel max_error bad",
     [VSA_TABLE_ERR_KNOT_PHASE] = "knot phases do not start at 0 or do not strictly increase",
     [VSA_TABLE_ERR_KNOT_POSITION] = "knot position outside the channel's limits",
     [VSA_TABLE_ERR_KNOT_SLOPE] = "knot slope beyond the channel's max |dphi/du|",
+    [VSA_TABLE_ERR_KNOT_CHAIN] = "knot positions do not meet a checkpoint or do not close the cycle",
+    [VSA_TABLE_ERR_OLD_VERSION] = "table format version 1 is no longer read: re-plan it (vsaplan plan) or rebuild "
+                                  "it from its path.csv (vsatable build)",
 };
 
 static const char *const status_id[VSA_TABLE_STATUS_COUNT] = {
@@ -100,6 +91,8 @@ static const char *const status_id[VSA_TABLE_STATUS_COUNT] = {
     [VSA_TABLE_ERR_KNOT_PHASE] = "ERR_KNOT_PHASE",
     [VSA_TABLE_ERR_KNOT_POSITION] = "ERR_KNOT_POSITION",
     [VSA_TABLE_ERR_KNOT_SLOPE] = "ERR_KNOT_SLOPE",
+    [VSA_TABLE_ERR_KNOT_CHAIN] = "ERR_KNOT_CHAIN",
+    [VSA_TABLE_ERR_OLD_VERSION] = "ERR_OLD_VERSION",
 };
 
 const char *vsa_table_strerror(vsa_table_status status)
@@ -113,6 +106,78 @@ const char *vsa_table_status_name(vsa_table_status status)
     if ((unsigned)status >= (unsigned)VSA_TABLE_STATUS_COUNT) return "ERR_UNKNOWN";
     return status_id[status];
 }
+
+static const char *const channel_names[VSA_NUM_CHANNELS] = {"phi1", "phi2", "phi3", "phi4", "phi5", "phi6"};
+
+const char *vsa_table_channel_name(unsigned c) { return (c < VSA_NUM_CHANNELS) ? channel_names[c] : "?"; }
+
+/* ---- the decoding rule (TABLE_FORMAT.md "Knot values") ----------------- */
+
+/* Q0.16 phase of knot i; i == n is the end of the cycle, 2^16. */
+static uint32_t phase16(const vsa_table *t, uint32_t i)
+{
+    return (i >= t->knot_count) ? 0x10000u : (uint32_t)vsa_le16(t->phases + VSA_TABLE_PHASE_SIZE * i);
+}
+
+static const uint8_t *record(const vsa_table *t, uint32_t i)
+{
+    return t->knots + (size_t)i * VSA_TABLE_KNOT_RECORD_SIZE;
+}
+
+int32_t vsa_table_slope(const vsa_table *t, uint32_t i, unsigned c)
+{
+    const vsa_channel_info *ci = &t->ch[c];
+    const int32_t s = vsa_le16s(record(t, i) + 2u * c);
+    /* |s 2^e| <= 2^31 and |k 2^20| <= 2^24: int64 before the reader's range check */
+    const int64_t m = (int64_t)ci->winding * VSA_POS_PER_TURN + (int64_t)s * ((int64_t)1 << ci->slope_shift);
+    return (int32_t)(m > INT32_MAX ? INT32_MAX : (m < INT32_MIN ? INT32_MIN : m));
+}
+
+int64_t vsa_table_next_position(const vsa_table *t, uint32_t i, unsigned c, int64_t p)
+{
+    const uint32_t n = t->knot_count, j = (i + 1u < n) ? i + 1u : 0u;
+    const int64_t h = (int64_t)(phase16(t, i + 1u) - phase16(t, i)); /* Q0.16, <= 2^16 */
+    const int64_t msum = (int64_t)vsa_table_slope(t, i, c) + (int64_t)vsa_table_slope(t, j, c);
+    /* h (M_i + M_{i+1}) / 2 with h in units of 2^-16: / 2^17, rounded half up.
+     * |h msum| < 2^16 2^32: no overflow. */
+    const int64_t pred = vsa_floor_shift64(h * msum + ((int64_t)1 << 16), 17u);
+    const int32_t r = vsa_le16s(record(t, i) + 2u * (VSA_NUM_CHANNELS + c));
+    return p + pred + r;
+}
+
+static int64_t checkpoint(const vsa_table *t, uint32_t k, unsigned c)
+{
+    return vsa_le32s(t->checkpoints + (size_t)k * VSA_TABLE_CHECKPOINT_SIZE + 4u * c);
+}
+
+void vsa_table_positions(const vsa_table *t, uint32_t i, int32_t p[VSA_NUM_CHANNELS])
+{
+    if (t == NULL || t->knots == NULL || i > t->knot_count) {
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) p[c] = 0;
+        return;
+    }
+    /* the closing position is decoded from the last checkpoint like any other */
+    const uint32_t k = (i == t->knot_count ? i - 1u : i) / VSA_TABLE_CHECKPOINT_KNOTS;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        int64_t v = checkpoint(t, k, c);
+        for (uint32_t j = k * VSA_TABLE_CHECKPOINT_KNOTS; j < i; j++) v = vsa_table_next_position(t, j, c, v);
+        p[c] = (int32_t)v; /* validated: within the limits */
+    }
+}
+
+uint32_t vsa_table_knot_phase(const vsa_table *t, uint32_t i)
+{
+    if (t == NULL || t->phases == NULL || i >= t->knot_count) return 0u;
+    return phase16(t, i) << 16;
+}
+
+uint32_t vsa_table_segment_length(const vsa_table *t, uint32_t i)
+{
+    if (t == NULL || t->phases == NULL || i >= t->knot_count) return 0u;
+    return (phase16(t, i + 1u) - phase16(t, i)) << 16; /* < 2^32: knot 0 is at 0 and n >= 4 */
+}
+
+/* ---- validation ------------------------------------------------------- */
 
 static void zero_table(vsa_table *t)
 {
@@ -137,7 +202,56 @@ static vsa_table_status fail(vsa_table *t, vsa_table_diag *diag, vsa_table_statu
 #define FAIL_CH(s, off, c) return fail(t, diag, (s), (uint32_t)(off), (int32_t)(c), -1)
 #define FAIL_KN(s, off, c, k) return fail(t, diag, (s), (uint32_t)(off), (int32_t)(c), (int32_t)(k))
 
-static const char *const channel_names[VSA_NUM_CHANNELS] = {"phi1", "phi2", "phi3", "phi4", "phi5", "phi6"};
+/* A binary32 field x with 0 <= x <= hi (lo_open: 0 < x); NaN fails every comparison. */
+static int f32_in(float x, int lo_open, float hi)
+{
+    return vsa_finite_f32(x) && (lo_open ? x > 0.0f : x >= 0.0f) && x <= hi;
+}
+
+/* The bits of 1e300, the largest |cost| accepted. */
+#define COST_LIMIT_BITS UINT64_C(0x7E37E43C8800759C)
+
+/* Channel descriptor c into *ci; returns OK or the status, *off the field. */
+static vsa_table_status read_channel(const uint8_t *b, uint32_t c, vsa_channel_info *ci, uint32_t *off)
+{
+    const uint32_t o = VSA_TABLE_FILE_HEADER_SIZE + c * VSA_TABLE_CHANNEL_DESC_SIZE;
+    const uint8_t *d = b + o;
+    ci->kind = d[VSA_COFF_KIND];
+    const uint8_t want_kind = (c < VSA_NUM_JOINTS) ? (uint8_t)VSA_CHANNEL_PRIMARY_ANGLE : (uint8_t)VSA_CHANNEL_VSA_POSITION;
+    *off = o + VSA_COFF_KIND;
+    if (ci->kind != want_kind) return VSA_TABLE_ERR_CHANNEL_META;
+    ci->unit = d[VSA_COFF_UNIT];
+    *off = o + VSA_COFF_UNIT;
+    if (ci->unit != (uint8_t)VSA_UNIT_COUNT) return VSA_TABLE_ERR_CHANNEL_META;
+    ci->joint = d[VSA_COFF_JOINT];
+    *off = o + VSA_COFF_JOINT;
+    if (ci->joint != (uint8_t)(c % VSA_NUM_JOINTS + 1u)) return VSA_TABLE_ERR_CHANNEL_META;
+    ci->slope_shift = d[VSA_COFF_SLOPE_SHIFT];
+    *off = o + VSA_COFF_SLOPE_SHIFT;
+    if (ci->slope_shift > VSA_TABLE_MAX_SLOPE_SHIFT) return VSA_TABLE_ERR_SCALE;
+    ci->winding = vsa_le16s(d + VSA_COFF_WINDING);
+    *off = o + VSA_COFF_WINDING;
+    if (ci->winding > VSA_MAX_WINDING || ci->winding < -VSA_MAX_WINDING) return VSA_TABLE_ERR_WINDING;
+    *off = o + VSA_COFF_RESERVED;
+    if (vsa_le16(d + VSA_COFF_RESERVED) != 0u) return VSA_TABLE_ERR_RESERVED;
+    ci->lim_min = vsa_le32s(d + VSA_COFF_POS_MIN);
+    ci->lim_max = vsa_le32s(d + VSA_COFF_POS_MAX);
+    *off = o + VSA_COFF_POS_MIN;
+    if (ci->lim_min < -VSA_MAX_ABS_POS_COUNTS || ci->lim_min > VSA_MAX_ABS_POS_COUNTS) return VSA_TABLE_ERR_LIMITS;
+    *off = o + VSA_COFF_POS_MAX;
+    if (ci->lim_max < -VSA_MAX_ABS_POS_COUNTS || ci->lim_max > VSA_MAX_ABS_POS_COUNTS || ci->lim_max <= ci->lim_min)
+        return VSA_TABLE_ERR_LIMITS;
+    ci->max_slope = vsa_le32(d + VSA_COFF_MAX_SLOPE);
+    *off = o + VSA_COFF_MAX_SLOPE;
+    if (ci->max_slope > VSA_MAX_SLOPE_COUNTS) return VSA_TABLE_ERR_SPEED;
+    /* A winding channel must move: k turns per unit phase on average (mean value theorem). */
+    if ((uint64_t)ci->max_slope < (uint64_t)vsa_abs64(ci->winding) * (uint64_t)VSA_POS_PER_TURN)
+        return VSA_TABLE_ERR_SPEED;
+    ci->max_error = vsa_le_f32(d + VSA_COFF_MAX_ERROR);
+    *off = o + VSA_COFF_MAX_ERROR;
+    if (!f32_in(ci->max_error, 0, 1.0f)) return VSA_TABLE_ERR_SPEED;
+    return VSA_TABLE_OK;
+}
 
 vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vsa_table_diag *diag)
 {
@@ -150,7 +264,9 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
     for (unsigned i = 0; i < 8u; i++)
         if (b[i] != (uint8_t)magic[i]) FAIL(VSA_TABLE_ERR_MAGIC, VSA_TOFF_MAGIC);
     if (len < VSA_TOFF_VERSION + 2u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
-    if (vsa_le16(b + VSA_TOFF_VERSION) != VSA_TABLE_VERSION) FAIL(VSA_TABLE_ERR_VERSION, VSA_TOFF_VERSION);
+    const uint16_t version = vsa_le16(b + VSA_TOFF_VERSION);
+    if (version == 1u) FAIL(VSA_TABLE_ERR_OLD_VERSION, VSA_TOFF_VERSION);
+    if (version != VSA_TABLE_VERSION) FAIL(VSA_TABLE_ERR_VERSION, VSA_TOFF_VERSION);
     if (len < VSA_TOFF_HEADER_SIZE + 2u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
     if (vsa_le16(b + VSA_TOFF_HEADER_SIZE) != VSA_TABLE_HEADER_SIZE)
         FAIL(VSA_TABLE_ERR_HEADER_SIZE, VSA_TOFF_HEADER_SIZE);
@@ -161,127 +277,106 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
     if (vsa_le16(b + VSA_TOFF_INTERP) != (uint16_t)VSA_INTERP_HERMITE_C1_PERIODIC)
         FAIL(VSA_TABLE_ERR_INTERP_KIND, VSA_TOFF_INTERP);
     if (len < VSA_TOFF_KNOT_COUNT + 4u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
-    uint32_t n = vsa_le32(b + VSA_TOFF_KNOT_COUNT);
+    const uint32_t n = vsa_le32(b + VSA_TOFF_KNOT_COUNT);
     if (n < VSA_MIN_KNOTS || n > VSA_MAX_KNOTS) FAIL(VSA_TABLE_ERR_KNOT_COUNT, VSA_TOFF_KNOT_COUNT);
     if (len < VSA_TOFF_FILE_SIZE + 4u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
-    uint32_t file_size = vsa_le32(b + VSA_TOFF_FILE_SIZE);
+    const uint32_t file_size = vsa_le32(b + VSA_TOFF_FILE_SIZE);
     if (file_size != VSA_TABLE_FILE_SIZE(n)) FAIL(VSA_TABLE_ERR_FILE_SIZE, VSA_TOFF_FILE_SIZE);
     if (len < file_size) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
     if (len > file_size) FAIL(VSA_TABLE_ERR_TRAILING, file_size);
 
     /* Integrity of everything else. */
-    uint32_t body = file_size - VSA_TABLE_CRC_SIZE;
-    uint32_t crc = vsa_crc32(b, body);
+    const uint32_t body = file_size - VSA_TABLE_CRC_SIZE;
+    const uint32_t crc = vsa_crc32(b, body);
     if (crc != vsa_le32(b + body)) FAIL(VSA_TABLE_ERR_CRC, body);
 
-    /* Values. */
-    if (vsa_le32(b + VSA_TOFF_FLAGS) != 0u) FAIL(VSA_TABLE_ERR_RESERVED, VSA_TOFF_FLAGS);
-    if (vsa_le32(b + VSA_TOFF_RESERVED) != 0u) FAIL(VSA_TABLE_ERR_RESERVED, VSA_TOFF_RESERVED);
-    double cost = vsa_le_f64(b + VSA_TOFF_COST);
-    double tol = vsa_le_f64(b + VSA_TOFF_TOLERANCE);
-    double maxerr = vsa_le_f64(b + VSA_TOFF_MAX_ERROR);
-    if (!is_finite(cost) || fabs_(cost) > 1e300) FAIL(VSA_TABLE_ERR_HEADER_VALUE, VSA_TOFF_COST);
-    if (!is_finite(tol) || !(tol > 0.0) || tol > 1.0) FAIL(VSA_TABLE_ERR_HEADER_VALUE, VSA_TOFF_TOLERANCE);
-    if (!is_finite(maxerr) || !(maxerr >= 0.0) || maxerr > 1.0)
-        FAIL(VSA_TABLE_ERR_HEADER_VALUE, VSA_TOFF_MAX_ERROR);
+    /* Header values: range checks on bit patterns and binary32 only. */
+    const uint64_t cost_bits = vsa_le64(b + VSA_TOFF_COST);
+    if (!vsa_finite_f64_bits(cost_bits) || !vsa_f64_bits_abs_le(cost_bits, COST_LIMIT_BITS))
+        FAIL(VSA_TABLE_ERR_HEADER_VALUE, VSA_TOFF_COST);
+    const float tol = vsa_le_f32(b + VSA_TOFF_TOLERANCE), maxerr = vsa_le_f32(b + VSA_TOFF_MAX_ERROR);
+    if (!f32_in(tol, 1, 1.0f)) FAIL(VSA_TABLE_ERR_HEADER_VALUE, VSA_TOFF_TOLERANCE);
+    if (!f32_in(maxerr, 0, 1.0f)) FAIL(VSA_TABLE_ERR_HEADER_VALUE, VSA_TOFF_MAX_ERROR);
 
     vsa_table tmp;
     zero_table(&tmp);
     for (uint32_t c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const uint32_t o = VSA_TABLE_FILE_HEADER_SIZE + c * VSA_TABLE_CHANNEL_DESC_SIZE;
-        const uint8_t *d = b + o;
-        vsa_channel_info *ci = &tmp.ch[c];
-        /* name: exactly "phiN" then NUL padding */
-        for (unsigned i = 0; i < 8u; i++) {
-            char want = (i < 4u) ? channel_names[c][i] : '\0';
-            if (d[VSA_COFF_NAME + i] != (uint8_t)want) FAIL_CH(VSA_TABLE_ERR_CHANNEL_META, o + VSA_COFF_NAME + i, c);
-            ci->name[i] = want;
-        }
-        ci->name[8] = '\0';
-        ci->kind = d[VSA_COFF_KIND];
-        uint8_t want_kind = (c < VSA_NUM_JOINTS) ? (uint8_t)VSA_CHANNEL_PRIMARY_ANGLE : (uint8_t)VSA_CHANNEL_VSA_POSITION;
-        if (ci->kind != want_kind) FAIL_CH(VSA_TABLE_ERR_CHANNEL_META, o + VSA_COFF_KIND, c);
-        ci->unit = d[VSA_COFF_UNIT];
-        if (ci->unit != (uint8_t)VSA_UNIT_RAD) FAIL_CH(VSA_TABLE_ERR_CHANNEL_META, o + VSA_COFF_UNIT, c);
-        ci->joint = d[VSA_COFF_JOINT];
-        if (ci->joint != (uint8_t)(c % VSA_NUM_JOINTS + 1u)) FAIL_CH(VSA_TABLE_ERR_CHANNEL_META, o + VSA_COFF_JOINT, c);
-        if (d[VSA_COFF_RESERVED] != 0u) FAIL_CH(VSA_TABLE_ERR_RESERVED, o + VSA_COFF_RESERVED, c);
-        ci->winding = vsa_le32s(d + VSA_COFF_WINDING);
-        if (ci->winding > VSA_MAX_WINDING || ci->winding < -VSA_MAX_WINDING)
-            FAIL_CH(VSA_TABLE_ERR_WINDING, o + VSA_COFF_WINDING, c);
-        ci->pos_scale = vsa_le_f64(d + VSA_COFF_POS_SCALE);
-        if (!is_finite(ci->pos_scale) || !(ci->pos_scale > 1e-15) || ci->pos_scale > VSA_MAX_POS_SCALE)
-            FAIL_CH(VSA_TABLE_ERR_SCALE, o + VSA_COFF_POS_SCALE, c);
-        ci->slope_scale = vsa_le_f64(d + VSA_COFF_SLOPE_SCALE);
-        if (!is_finite(ci->slope_scale) || !(ci->slope_scale > 1e-15) || ci->slope_scale > 1e-3)
-            FAIL_CH(VSA_TABLE_ERR_SCALE, o + VSA_COFF_SLOPE_SCALE, c);
-        ci->pos_min = vsa_le_f64(d + VSA_COFF_POS_MIN);
-        ci->pos_max = vsa_le_f64(d + VSA_COFF_POS_MAX);
-        if (!is_finite(ci->pos_min) || fabs_(ci->pos_min) > VSA_MAX_ABS_POSITION)
-            FAIL_CH(VSA_TABLE_ERR_LIMITS, o + VSA_COFF_POS_MIN, c);
-        if (!is_finite(ci->pos_max) || fabs_(ci->pos_max) > VSA_MAX_ABS_POSITION || !(ci->pos_max > ci->pos_min))
-            FAIL_CH(VSA_TABLE_ERR_LIMITS, o + VSA_COFF_POS_MAX, c);
-        ci->max_abs_slope = vsa_le_f64(d + VSA_COFF_MAX_SLOPE);
-        if (!is_finite(ci->max_abs_slope) || !(ci->max_abs_slope >= 0.0) || ci->max_abs_slope > VSA_MAX_ABS_SLOPE)
-            FAIL_CH(VSA_TABLE_ERR_SPEED, o + VSA_COFF_MAX_SLOPE, c);
-        /* A winding channel must move: 2*pi*|k| <= max|dphi/du| (mean value theorem). */
-        if (ci->winding != 0 && ci->max_abs_slope < 6.283185307179586 * fabs_((double)ci->winding) * (1.0 - 1e-9))
-            FAIL_CH(VSA_TABLE_ERR_SPEED, o + VSA_COFF_MAX_SLOPE, c);
-        ci->max_error = vsa_le_f64(d + VSA_COFF_MAX_ERROR);
-        if (!is_finite(ci->max_error) || !(ci->max_error >= 0.0) || ci->max_error > 1.0)
-            FAIL_CH(VSA_TABLE_ERR_SPEED, o + VSA_COFF_MAX_ERROR, c);
+        uint32_t off = 0u;
+        const vsa_table_status s = read_channel(b, c, &tmp.ch[c], &off);
+        if (s != VSA_TABLE_OK) FAIL_CH(s, off, c);
     }
+    tmp.buf = b;
+    tmp.size = file_size;
+    tmp.knot_count = n;
+    tmp.phases = b + VSA_TABLE_PHASES_OFFSET;
+    tmp.checkpoints = b + VSA_TABLE_CHECKPOINTS_OFFSET(n);
+    tmp.knots = b + VSA_TABLE_KNOTS_OFFSET(n);
 
-    const uint8_t *ph = b + VSA_TABLE_HEADER_SIZE;
-    const uint8_t *kn = ph + 4u * n;
-    uint32_t prev = 0u;
     for (uint32_t i = 0; i < n; i++) {
-        uint32_t u = vsa_le32(ph + 4u * i);
-        if ((i == 0u && u != 0u) || (i > 0u && u <= prev))
-            FAIL_KN(VSA_TABLE_ERR_KNOT_PHASE, VSA_TABLE_HEADER_SIZE + 4u * i, -1, i);
-        prev = u;
+        const uint32_t u = phase16(&tmp, i);
+        if ((i == 0u && u != 0u) || (i > 0u && u <= phase16(&tmp, i - 1u)))
+            FAIL_KN(VSA_TABLE_ERR_KNOT_PHASE, VSA_TABLE_PHASES_OFFSET + VSA_TABLE_PHASE_SIZE * i, -1, i);
     }
-    for (uint32_t i = 0; i < n; i++) {
-        const uint8_t *r = kn + (size_t)i * VSA_TABLE_KNOT_RECORD_SIZE;
-        uint32_t ro = VSA_TABLE_HEADER_SIZE + 4u * n + i * VSA_TABLE_KNOT_RECORD_SIZE;
+    const uint32_t ko = VSA_TABLE_KNOTS_OFFSET(n);
+    for (uint32_t i = 0; i < n; i++)
         for (uint32_t c = 0; c < VSA_NUM_CHANNELS; c++) {
-            const vsa_channel_info *ci = &tmp.ch[c];
-            double p = (double)vsa_le32s(r + 4u * c) * ci->pos_scale;
-            if (!(p >= ci->pos_min && p <= ci->pos_max)) FAIL_KN(VSA_TABLE_ERR_KNOT_POSITION, ro + 4u * c, c, i);
-            double m = (double)vsa_le32s(r + 4u * (VSA_NUM_CHANNELS + c)) * ci->slope_scale;
-            if (fabs_(m) > ci->max_abs_slope * (1.0 + 1e-9) + ci->slope_scale)
-                FAIL_KN(VSA_TABLE_ERR_KNOT_SLOPE, ro + 4u * (VSA_NUM_CHANNELS + c), c, i);
+            const int64_t m = vsa_abs64(vsa_table_slope(&tmp, i, c));
+            if (m > (int64_t)tmp.ch[c].max_slope + ((int64_t)1 << tmp.ch[c].slope_shift))
+                FAIL_KN(VSA_TABLE_ERR_KNOT_SLOPE, ko + VSA_TABLE_KNOT_RECORD_SIZE * i + 2u * c, c, i);
         }
-    }
-    /* The closing knot p_0 + 2*pi*k must lie within the limits too. */
+    /* The position chain: from each checkpoint, every decoded P_i within the
+     * limits (in int64: unvalidated residuals cannot overflow), meeting the
+     * next checkpoint, and the last step closing onto P_0 + k turns. */
+    const uint32_t co = VSA_TABLE_CHECKPOINTS_OFFSET(n);
     for (uint32_t c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_channel_info *ci = &tmp.ch[c];
-        double p = (double)vsa_le32s(kn + 4u * c) * ci->pos_scale + 6.283185307179586 * (double)ci->winding;
-        if (!(p >= ci->pos_min && p <= ci->pos_max))
-            FAIL_KN(VSA_TABLE_ERR_KNOT_POSITION, VSA_TABLE_HEADER_SIZE + 4u * n + 4u * c, c, 0);
+        int64_t p = checkpoint(&tmp, 0u, c);
+        for (uint32_t i = 0; i < n; i++) {
+            if (i % VSA_TABLE_CHECKPOINT_KNOTS == 0u) {
+                const uint32_t k = i / VSA_TABLE_CHECKPOINT_KNOTS;
+                if (checkpoint(&tmp, k, c) != p)
+                    FAIL_KN(VSA_TABLE_ERR_KNOT_CHAIN, co + VSA_TABLE_CHECKPOINT_SIZE * k + 4u * c, c, i);
+            }
+            if (p < ci->lim_min || p > ci->lim_max) {
+                /* the field that produced P_i: its checkpoint, or the residual before it */
+                const uint32_t at = (i % VSA_TABLE_CHECKPOINT_KNOTS == 0u)
+                                        ? co + VSA_TABLE_CHECKPOINT_SIZE * (i / VSA_TABLE_CHECKPOINT_KNOTS) + 4u * c
+                                        : ko + VSA_TABLE_KNOT_RECORD_SIZE * (i - 1u) + 2u * (VSA_NUM_CHANNELS + c);
+                FAIL_KN(VSA_TABLE_ERR_KNOT_POSITION, at, c, i);
+            }
+            p = vsa_table_next_position(&tmp, i, c, p);
+        }
+        if (p != checkpoint(&tmp, 0u, c) + (int64_t)ci->winding * VSA_POS_PER_TURN)
+            FAIL_KN(VSA_TABLE_ERR_KNOT_CHAIN, ko + VSA_TABLE_KNOT_RECORD_SIZE * (n - 1u) + 2u * (VSA_NUM_CHANNELS + c),
+                    c, n - 1u);
+        /* the cycle's end, P_0 + k turns, is an in-cycle value too */
+        if (p < ci->lim_min || p > ci->lim_max) FAIL_KN(VSA_TABLE_ERR_KNOT_POSITION, co + 4u * c, c, 0);
     }
 
     /* Uniform-cell index for the segment search (see VSA_INDEX_BITS). */
     {
         uint32_t seg = 0u;
-        for (uint32_t c = 0; c <= (1u << VSA_INDEX_BITS); c++) {
-            uint64_t start = (uint64_t)c << (32 - VSA_INDEX_BITS);
-            while (seg + 1u < n && (uint64_t)vsa_le32(ph + 4u * (seg + 1u)) <= start) seg++;
-            tmp.index[c] = (uint16_t)(seg > 0xFFFFu ? 0xFFFFu : seg);
+        for (uint32_t cell = 0; cell <= (1u << VSA_INDEX_BITS); cell++) {
+            const uint32_t start = cell << (16 - VSA_INDEX_BITS);
+            while (seg + 1u < n && phase16(&tmp, seg + 1u) <= start) seg++;
+            tmp.index[cell] = (uint16_t)(seg > 0xFFFFu ? 0xFFFFu : seg);
         }
     }
-    tmp.buf = b;
-    tmp.size = file_size;
-    tmp.knot_count = n;
     tmp.version = VSA_TABLE_VERSION;
     tmp.interp = (uint16_t)VSA_INTERP_HERMITE_C1_PERIODIC;
     tmp.task_hash = vsa_le64(b + VSA_TOFF_TASK_HASH);
-    tmp.cost = cost;
+    tmp.cost = vsa_le_f64(b + VSA_TOFF_COST);
     tmp.tolerance = tol;
     tmp.max_error = maxerr;
     tmp.crc = crc;
-    tmp.phases = ph;
-    tmp.knots = kn;
+#if VSA_DOUBLE_VIEW
+    for (uint32_t c = 0; c < VSA_NUM_CHANNELS; c++) {
+        vsa_channel_info *ci = &tmp.ch[c];
+        ci->pos_min = (double)ci->lim_min * VSA_RAD_PER_COUNT;
+        ci->pos_max = (double)ci->lim_max * VSA_RAD_PER_COUNT;
+        ci->max_abs_slope = (double)ci->max_slope * VSA_RAD_PER_COUNT;
+    }
+#endif
     *t = tmp;
     if (diag != NULL) {
         diag->status = VSA_TABLE_OK;
@@ -290,22 +385,4 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
         diag->knot = -1;
     }
     return VSA_TABLE_OK;
-}
-
-uint32_t vsa_table_knot_phase(const vsa_table *t, uint32_t i)
-{
-    if (t == NULL || t->phases == NULL || i >= t->knot_count) return 0u;
-    return vsa_le32(t->phases + 4u * i);
-}
-
-void vsa_table_knot(const vsa_table *t, uint32_t i, uint32_t c, double *pos, double *slope)
-{
-    double p = 0.0, m = 0.0;
-    if (t != NULL && t->knots != NULL && i < t->knot_count && c < VSA_NUM_CHANNELS) {
-        const uint8_t *r = t->knots + (size_t)i * VSA_TABLE_KNOT_RECORD_SIZE;
-        p = (double)vsa_le32s(r + 4u * c) * t->ch[c].pos_scale;
-        m = (double)vsa_le32s(r + 4u * (VSA_NUM_CHANNELS + c)) * t->ch[c].slope_scale;
-    }
-    if (pos != NULL) *pos = p;
-    if (slope != NULL) *slope = m;
 }
