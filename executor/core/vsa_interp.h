@@ -44,6 +44,7 @@
 #include <stdint.h>
 
 #include "vsa_table.h"
+#include "vsa_units.h"
 
 #ifdef __cplusplus
 extern "C" {

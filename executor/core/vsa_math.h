@@ -73,13 +73,14 @@ static inline int64_t vsa_floor_shift64(int64_t x, unsigned s)
     return -(int64_t)(((uint64_t)(-(x + 1)) >> s)) - 1;
 }
 
-/* (a * b) >> 32 for a < 2^64, b <= 2^32 (b == 2^32 gives a): the fixed-point
- * product of a Q0.64-scale value and a Q0.32 fraction, exact (floor). */
+/* round(a * b / 2^32) for a < 2^63, b <= 2^32 (b == 2^32 gives a): the
+ * fixed-point product of a Q0.64-scale value and a Q0.32 fraction, rounded to
+ * nearest (halves up). */
 static inline uint64_t vsa_mul_q32(uint64_t a, uint64_t b)
 {
     if (b >= (UINT64_C(1) << 32)) return a;
     const uint64_t lo = (a & 0xFFFFFFFFu) * b, hi = (a >> 32) * b;
-    return hi + (lo >> 32);
+    return hi + ((lo + (UINT64_C(1) << 31)) >> 32); /* lo < 2^64 - 2^32: no overflow */
 }
 
 /* The 128-bit product a * b as two 64-bit halves. */
@@ -115,13 +116,15 @@ static inline uint64_t vsa_muldiv_u64(uint64_t a, uint64_t b, uint64_t d)
 }
 
 /* Smoothstep s(x) = 3x^2 - 2x^3 in Q0.32: x and the result in [0, 2^32]
- * (x >= 2^32 gives 2^32). Exact to one unit (floors). */
+ * (x >= 2^32 gives 2^32). Within one unit of 2^-32 (each product rounded to
+ * nearest). */
 static inline uint64_t vsa_smoothstep_q32(uint64_t x)
 {
     if (x >= (UINT64_C(1) << 32)) return UINT64_C(1) << 32;
-    const uint64_t x2 = (x * x) >> 32;  /* x < 2^32: no overflow */
-    const uint64_t x3 = (x2 * x) >> 32;
-    return 3u * x2 - 2u * x3; /* s(x) <= 1: fits */
+    const uint64_t half = UINT64_C(1) << 31;
+    const uint64_t x2 = (x * x + half) >> 32; /* x < 2^32: x^2 + 2^31 < 2^64 */
+    const uint64_t x3 = (x2 * x + half) >> 32;
+    return 3u * x2 - 2u * x3; /* s(x) <= 1 and x3 <= x2: no wrap */
 }
 
 #endif /* VSA_MATH_H */

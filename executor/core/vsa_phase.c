@@ -41,7 +41,8 @@ vsa_phase_status vsa_phase_init(vsa_phase *ph, uint32_t tick_ns)
     ph->inc = ph->inc_rem = ph->acc_rem = 0u;
     ph->f = ph->f_from = ph->f_to = 0u;
     ph->slew_len = ph->slew_pos = 0u;
-    ph->slew_dx = 0u;
+    ph->slew_x = ph->slew_dx = 0u;
+    ph->slew_xr = ph->slew_dr = 0u;
     ph->bump = 0u;
     ph->rate_scale = (1e9f / (float)tick_ns) * TWO_POW_M64_F;
     return VSA_PHASE_OK;
@@ -53,7 +54,10 @@ static void begin_slew(vsa_phase *ph, uint64_t f_to, uint32_t slew_ticks)
     ph->f_to = f_to;
     ph->slew_len = slew_ticks;
     ph->slew_pos = 0u;
+    ph->slew_x = 0u;
+    ph->slew_xr = 0u;
     ph->slew_dx = (slew_ticks == 0u) ? 0u : (UINT64_C(1) << 32) / slew_ticks;
+    ph->slew_dr = (slew_ticks == 0u) ? 0u : (UINT64_C(1) << 32) % slew_ticks;
     ph->acc_rem = 0u;
     ph->bump = 0u;
     if (slew_ticks == 0u) ph->f = f_to;
@@ -103,7 +107,14 @@ int vsa_phase_tick(vsa_phase *ph)
     if (ph->slew_pos < ph->slew_len) {
         /* the slew is transient; exactness is restored when it ends */
         ph->slew_pos++;
-        step = (ph->slew_pos >= ph->slew_len) ? ph->f_to : slew_increment(ph, ph->slew_pos * ph->slew_dx);
+        /* x += 1 / slew_len exactly: quotient and remainder (no division per tick) */
+        ph->slew_x += ph->slew_dx;
+        ph->slew_xr += ph->slew_dr;
+        if (ph->slew_xr >= ph->slew_len) {
+            ph->slew_xr -= ph->slew_len;
+            ph->slew_x++;
+        }
+        step = (ph->slew_pos >= ph->slew_len) ? ph->f_to : slew_increment(ph, ph->slew_x);
         ph->acc_rem = 0u;
     } else if (ph->period_ns != 0u) {
         step = ph->inc;

@@ -63,7 +63,10 @@ typedef struct {
     uint64_t f;          /* increment applied on the last tick (Q0.64 per tick) */
     uint64_t f_from, f_to;
     uint32_t slew_len, slew_pos; /* slewing while slew_pos < slew_len */
-    uint64_t slew_dx;    /* floor(2^32 / slew_len): the slew's x per tick, Q0.32 */
+    uint64_t slew_x;     /* x = slew_pos / slew_len in Q0.32, floor, kept exact by */
+    uint64_t slew_xr;    /*   its remainder (slew_pos 2^32 mod slew_len) */
+    uint64_t slew_dx;    /* floor(2^32 / slew_len) */
+    uint64_t slew_dr;    /* 2^32 mod slew_len */
     uint64_t bump;       /* amplitude (Q0.64 per tick) of the 4x(1-x) term that makes a stop land exactly */
     float rate_scale;    /* 2^-64 * 1e9 / tick_ns: Q0.64 per tick to cycles per second */
 } vsa_phase;

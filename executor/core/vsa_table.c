@@ -124,25 +124,30 @@ static const uint8_t *record(const vsa_table *t, uint32_t i)
     return t->knots + (size_t)i * VSA_TABLE_KNOT_RECORD_SIZE;
 }
 
+int64_t vsa_table_slope_counts(int32_t winding, int32_t stored, unsigned shift)
+{
+    return (int64_t)winding * VSA_POS_PER_TURN + (int64_t)stored * ((int64_t)1 << shift);
+}
+
+int64_t vsa_table_prediction(uint32_t h16, int64_t m0, int64_t m1)
+{
+    return vsa_floor_shift64((int64_t)h16 * (m0 + m1) + ((int64_t)1 << 16), 17u);
+}
+
 int32_t vsa_table_slope(const vsa_table *t, uint32_t i, unsigned c)
 {
     const vsa_channel_info *ci = &t->ch[c];
-    const int32_t s = vsa_le16s(record(t, i) + 2u * c);
-    /* |s 2^e| <= 2^31 and |k 2^20| <= 2^24: int64 before the reader's range check */
-    const int64_t m = (int64_t)ci->winding * VSA_POS_PER_TURN + (int64_t)s * ((int64_t)1 << ci->slope_shift);
+    /* |s 2^e| <= 2^31 and |k 2^20| <= 2^24: clamped only before the reader's range check */
+    const int64_t m = vsa_table_slope_counts(ci->winding, vsa_le16s(record(t, i) + 2u * c), ci->slope_shift);
     return (int32_t)(m > INT32_MAX ? INT32_MAX : (m < INT32_MIN ? INT32_MIN : m));
 }
 
 int64_t vsa_table_next_position(const vsa_table *t, uint32_t i, unsigned c, int64_t p)
 {
     const uint32_t n = t->knot_count, j = (i + 1u < n) ? i + 1u : 0u;
-    const int64_t h = (int64_t)(phase16(t, i + 1u) - phase16(t, i)); /* Q0.16, <= 2^16 */
-    const int64_t msum = (int64_t)vsa_table_slope(t, i, c) + (int64_t)vsa_table_slope(t, j, c);
-    /* h (M_i + M_{i+1}) / 2 with h in units of 2^-16: / 2^17, rounded half up.
-     * |h msum| < 2^16 2^32: no overflow. */
-    const int64_t pred = vsa_floor_shift64(h * msum + ((int64_t)1 << 16), 17u);
-    const int32_t r = vsa_le16s(record(t, i) + 2u * (VSA_NUM_CHANNELS + c));
-    return p + pred + r;
+    const int64_t pred = vsa_table_prediction(phase16(t, i + 1u) - phase16(t, i), vsa_table_slope(t, i, c),
+                                              vsa_table_slope(t, j, c));
+    return p + pred + vsa_le16s(record(t, i) + 2u * (VSA_NUM_CHANNELS + c));
 }
 
 static int64_t checkpoint(const vsa_table *t, uint32_t k, unsigned c)

@@ -230,6 +230,17 @@ uint32_t vsa_table_knot_phase(const vsa_table *table, uint32_t i);
  * Q0.32; always > 0 for a validated table. i >= knot_count gives 0. */
 uint32_t vsa_table_segment_length(const vsa_table *table, uint32_t i);
 
+/* The decoding rule's two formulas (TABLE_FORMAT.md "Knot values"), shared
+ * with the writer so that both sides compute the same integers:
+ * a stored slope s of a channel with winding k and slope shift e means
+ * k 2^20 + s 2^e counts per unit phase; the trapezoid prediction over a
+ * segment of h16 units of 2^-16 cycle is round(h (m0 + m1) / 2), halves up,
+ * i.e. floor((h16 (m0 + m1) + 2^16) / 2^17). Both exact in int64 for
+ * |s| < 2^15, e <= 16, |k| <= 2^15, h16 <= 2^16, |m0|, |m1| < 2^40.
+ * Constant time. */
+int64_t vsa_table_slope_counts(int32_t winding, int32_t stored, unsigned shift);
+int64_t vsa_table_prediction(uint32_t h16, int64_t m0, int64_t m1);
+
 /* Slope M_i of channel c at knot i, counts per unit phase: k 2^20 + s 2^e.
  * |M_i| <= max_slope + 2^e < 2^31 for a validated table. Requires
  * i < knot_count, c < VSA_NUM_CHANNELS (not checked: the cursor calls it per

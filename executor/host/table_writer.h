@@ -73,8 +73,13 @@ typedef struct {
     double max_error[VSA_NUM_CHANNELS];         /* achieved, max over dense grid and input rows, rad */
     double max_error_rows[VSA_NUM_CHANNELS];    /* at the input rows against the input, rad */
     double max_abs_slope[VSA_NUM_CHANNELS];     /* max |dphi/du| of the table's interpolant */
-    double pos_resolution[VSA_NUM_CHANNELS];    /* quantisation step, rad */
+    double pos_resolution[VSA_NUM_CHANNELS];    /* position quantisation step (one count), rad */
+    double slope_resolution[VSA_NUM_CHANNELS];  /* slope quantisation step, rad per unit phase */
+    double budget[VSA_NUM_CHANNELS];            /* bound on the error of quantisation, binary32
+                                                   evaluation and rounding (vsa_interp.c), rad */
     uint32_t dense_points;                      /* evaluation points of the error measurement */
+    uint32_t residual_splits;                   /* segments split because a position residual did
+                                                   not fit int16 (TABLE_FORMAT.md "Knot values") */
     char message[256];                          /* failure detail (names the row/channel) */
 } vsa_writer_report;
 

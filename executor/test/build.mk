@@ -3,10 +3,10 @@
 # `make executor-test` runs both (part of `make test`).
 
 EXTEST_SRC  := $(sort $(wildcard executor/test/*.cc))
-EXTEST_HDR  := $(wildcard executor/test/*.h) $(VSAHOST_HDR)
+EXTEST_HDR  := $(wildcard executor/test/*.h executor/test/data/*) $(VSAHOST_HDR)
 EXTEST_BIN  := $(BIN)/executor_tests
 EXTEST_ABIN := $(ASAN)/bin/executor_tests
-EXTEST_INC  := -Iexecutor/test -Iexecutor/host -Iexecutor/core
+EXTEST_INC  := -Iexecutor/test -Iexecutor/host -Iexecutor/core -DVSA_TEST_DATA='"$(abspath executor/test/data)"'
 
 $(EXTEST_BIN): $(EXTEST_SRC) $(EXTEST_HDR) $(VSAHOST_LIB) $(VSACORE_LIB)
 	@mkdir -p $(dir $@)

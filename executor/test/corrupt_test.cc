@@ -8,6 +8,7 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <cstdio>
 #include <string>
 
 #include "test_paths.h"
@@ -37,9 +38,10 @@ void fix_crc(std::vector<uint8_t> &t)
 
 bool is_structural(vsa_table_status s)
 {
-    return s == VSA_TABLE_ERR_MAGIC || s == VSA_TABLE_ERR_VERSION || s == VSA_TABLE_ERR_HEADER_SIZE ||
-           s == VSA_TABLE_ERR_CHANNEL_COUNT || s == VSA_TABLE_ERR_INTERP_KIND || s == VSA_TABLE_ERR_KNOT_COUNT ||
-           s == VSA_TABLE_ERR_FILE_SIZE || s == VSA_TABLE_ERR_TRUNCATED || s == VSA_TABLE_ERR_TRAILING;
+    return s == VSA_TABLE_ERR_MAGIC || s == VSA_TABLE_ERR_VERSION || s == VSA_TABLE_ERR_OLD_VERSION ||
+           s == VSA_TABLE_ERR_HEADER_SIZE || s == VSA_TABLE_ERR_CHANNEL_COUNT || s == VSA_TABLE_ERR_INTERP_KIND ||
+           s == VSA_TABLE_ERR_KNOT_COUNT || s == VSA_TABLE_ERR_FILE_SIZE || s == VSA_TABLE_ERR_TRUNCATED ||
+           s == VSA_TABLE_ERR_TRAILING;
 }
 
 }  // namespace
@@ -60,7 +62,7 @@ TEST(Corrupt, EverySingleBitFlipIsRefused)
                 t[byte] ^= uint8_t(1u << bit);
                 vsa_table_diag dg;
                 vsa_table_status s = open_(t, &dg);
-                if (byte < VSA_TOFF_FLAGS) {
+                if (byte < VSA_TOFF_TASK_HASH) {
                     // structural fields are checked before the CRC: a specific code
                     ASSERT_TRUE(is_structural(s)) << "byte " << byte << " bit " << bit << ": " << vsa_table_status_name(s);
                     structural++;
@@ -119,8 +121,11 @@ struct Mutation {
 
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 const double kInf = std::numeric_limits<double>::infinity();
+const float kNaNf = std::numeric_limits<float>::quiet_NaN();
+const float kInff = std::numeric_limits<float>::infinity();
 
 void f64(std::vector<uint8_t> &t, size_t off, double v) { vsa_put_le_f64(t.data() + off, v); }
+void f32(std::vector<uint8_t> &t, size_t off, float v) { vsa_put_le_f32(t.data() + off, v); }
 void u32(std::vector<uint8_t> &t, size_t off, uint32_t v) { vsa_put_le32(t.data() + off, v); }
 void u16(std::vector<uint8_t> &t, size_t off, uint16_t v) { vsa_put_le16(t.data() + off, v); }
 size_t ch(int c, size_t field) { return VSA_TABLE_FILE_HEADER_SIZE + c * VSA_TABLE_CHANNEL_DESC_SIZE + field; }
@@ -128,13 +133,16 @@ size_t ch(int c, size_t field) { return VSA_TABLE_FILE_HEADER_SIZE + c * VSA_TAB
 std::vector<Mutation> mutations(const std::vector<uint8_t> &t)
 {
     const uint32_t n = vsa_le32(t.data() + VSA_TOFF_KNOT_COUNT);
-    const size_t phases = VSA_TABLE_HEADER_SIZE, knots = phases + 4 * n;
+    const size_t phases = VSA_TABLE_PHASES_OFFSET, cps = VSA_TABLE_CHECKPOINTS_OFFSET(n),
+                 knots = VSA_TABLE_KNOTS_OFFSET(n);
     std::vector<Mutation> m = {
         {"magic", [](auto &b) { b[3] = 'X'; }, VSA_TABLE_ERR_MAGIC},
         {"version 0", [](auto &b) { u16(b, VSA_TOFF_VERSION, 0); }, VSA_TABLE_ERR_VERSION},
-        {"version 2", [](auto &b) { u16(b, VSA_TOFF_VERSION, 2); }, VSA_TABLE_ERR_VERSION},
+        {"version 1", [](auto &b) { u16(b, VSA_TOFF_VERSION, 1); }, VSA_TABLE_ERR_OLD_VERSION},
+        {"version 3", [](auto &b) { u16(b, VSA_TOFF_VERSION, 3); }, VSA_TABLE_ERR_VERSION},
         {"version 65535", [](auto &b) { u16(b, VSA_TOFF_VERSION, 65535); }, VSA_TABLE_ERR_VERSION},
         {"header_size 0", [](auto &b) { u16(b, VSA_TOFF_HEADER_SIZE, 0); }, VSA_TABLE_ERR_HEADER_SIZE},
+        {"header_size 448 (v1)", [](auto &b) { u16(b, VSA_TOFF_HEADER_SIZE, 448); }, VSA_TABLE_ERR_HEADER_SIZE},
         {"header_size 65535", [](auto &b) { u16(b, VSA_TOFF_HEADER_SIZE, 65535); }, VSA_TABLE_ERR_HEADER_SIZE},
         {"channel_count 0", [](auto &b) { u16(b, VSA_TOFF_CHANNEL_COUNT, 0); }, VSA_TABLE_ERR_CHANNEL_COUNT},
         {"channel_count 7", [](auto &b) { u16(b, VSA_TOFF_CHANNEL_COUNT, 7); }, VSA_TABLE_ERR_CHANNEL_COUNT},
@@ -150,21 +158,21 @@ std::vector<Mutation> mutations(const std::vector<uint8_t> &t)
         {"file_size 0", [](auto &b) { u32(b, VSA_TOFF_FILE_SIZE, 0); }, VSA_TABLE_ERR_FILE_SIZE},
         {"file_size +1", [](auto &b) { u32(b, VSA_TOFF_FILE_SIZE, uint32_t(b.size() + 1)); }, VSA_TABLE_ERR_FILE_SIZE},
         {"file_size 2^32-1", [](auto &b) { u32(b, VSA_TOFF_FILE_SIZE, 0xFFFFFFFFu); }, VSA_TABLE_ERR_FILE_SIZE},
-        {"flags", [](auto &b) { u32(b, VSA_TOFF_FLAGS, 1); }, VSA_TABLE_ERR_RESERVED},
-        {"reserved", [](auto &b) { u32(b, VSA_TOFF_RESERVED, 0x80000000u); }, VSA_TABLE_ERR_RESERVED},
         {"cost NaN", [](auto &b) { f64(b, VSA_TOFF_COST, kNaN); }, VSA_TABLE_ERR_HEADER_VALUE},
-        {"cost inf", [](auto &b) { f64(b, VSA_TOFF_COST, -kInf); }, VSA_TABLE_ERR_HEADER_VALUE},
-        {"tolerance 0", [](auto &b) { f64(b, VSA_TOFF_TOLERANCE, 0.0); }, VSA_TABLE_ERR_HEADER_VALUE},
-        {"tolerance -1", [](auto &b) { f64(b, VSA_TOFF_TOLERANCE, -1.0); }, VSA_TABLE_ERR_HEADER_VALUE},
-        {"tolerance 1e9", [](auto &b) { f64(b, VSA_TOFF_TOLERANCE, 1e9); }, VSA_TABLE_ERR_HEADER_VALUE},
-        {"tolerance NaN", [](auto &b) { f64(b, VSA_TOFF_TOLERANCE, kNaN); }, VSA_TABLE_ERR_HEADER_VALUE},
-        {"max_error NaN", [](auto &b) { f64(b, VSA_TOFF_MAX_ERROR, kNaN); }, VSA_TABLE_ERR_HEADER_VALUE},
-        {"max_error -1", [](auto &b) { f64(b, VSA_TOFF_MAX_ERROR, -1.0); }, VSA_TABLE_ERR_HEADER_VALUE},
-        {"knot phase 0 not zero", [phases](auto &b) { u32(b, phases, 1); }, VSA_TABLE_ERR_KNOT_PHASE},
-        {"knot phases equal", [phases](auto &b) { u32(b, phases + 8, vsa_le32(b.data() + phases + 4)); },
+        {"cost -inf", [](auto &b) { f64(b, VSA_TOFF_COST, -kInf); }, VSA_TABLE_ERR_HEADER_VALUE},
+        {"cost -1e301", [](auto &b) { f64(b, VSA_TOFF_COST, -1e301); }, VSA_TABLE_ERR_HEADER_VALUE},
+        {"tolerance 0", [](auto &b) { f32(b, VSA_TOFF_TOLERANCE, 0.0f); }, VSA_TABLE_ERR_HEADER_VALUE},
+        {"tolerance -1", [](auto &b) { f32(b, VSA_TOFF_TOLERANCE, -1.0f); }, VSA_TABLE_ERR_HEADER_VALUE},
+        {"tolerance 2", [](auto &b) { f32(b, VSA_TOFF_TOLERANCE, 2.0f); }, VSA_TABLE_ERR_HEADER_VALUE},
+        {"tolerance NaN", [](auto &b) { f32(b, VSA_TOFF_TOLERANCE, kNaNf); }, VSA_TABLE_ERR_HEADER_VALUE},
+        {"tolerance inf", [](auto &b) { f32(b, VSA_TOFF_TOLERANCE, kInff); }, VSA_TABLE_ERR_HEADER_VALUE},
+        {"max_error NaN", [](auto &b) { f32(b, VSA_TOFF_MAX_ERROR, kNaNf); }, VSA_TABLE_ERR_HEADER_VALUE},
+        {"max_error -1", [](auto &b) { f32(b, VSA_TOFF_MAX_ERROR, -1.0f); }, VSA_TABLE_ERR_HEADER_VALUE},
+        {"knot phase 0 not zero", [phases](auto &b) { u16(b, phases, 1); }, VSA_TABLE_ERR_KNOT_PHASE},
+        {"knot phases equal", [phases](auto &b) { u16(b, phases + 4, vsa_le16(b.data() + phases + 2)); },
          VSA_TABLE_ERR_KNOT_PHASE},
         {"knot phases decreasing",
-         [phases, n](auto &b) { u32(b, phases + 4 * (n - 1), vsa_le32(b.data() + phases + 4 * (n - 2)) - 1); },
+         [phases, n](auto &b) { u16(b, phases + 2 * (n - 1), uint16_t(vsa_le16(b.data() + phases + 2 * (n - 2)) - 1)); },
          VSA_TABLE_ERR_KNOT_PHASE},
     };
     for (int c = 0; c < 6; c++) {
@@ -173,47 +181,57 @@ std::vector<Mutation> mutations(const std::vector<uint8_t> &t)
         auto add = [&](const std::string &w, std::function<void(std::vector<uint8_t> &)> f, vsa_table_status e) {
             m.push_back({s + w, f, e});
         };
-        add("name", [C](auto &b) { b[C(VSA_COFF_NAME) + 1] = 'x'; }, VSA_TABLE_ERR_CHANNEL_META);
-        add("name padding", [C](auto &b) { b[C(VSA_COFF_NAME) + 7] = 'x'; }, VSA_TABLE_ERR_CHANNEL_META);
         add("kind 0", [C](auto &b) { b[C(VSA_COFF_KIND)] = 0; }, VSA_TABLE_ERR_CHANNEL_META);
         add("kind 255", [C](auto &b) { b[C(VSA_COFF_KIND)] = 255; }, VSA_TABLE_ERR_CHANNEL_META);
-        add("unit 2", [C](auto &b) { b[C(VSA_COFF_UNIT)] = 2; }, VSA_TABLE_ERR_CHANNEL_META);
+        add("unit 1 (rad, v1)", [C](auto &b) { b[C(VSA_COFF_UNIT)] = 1; }, VSA_TABLE_ERR_CHANNEL_META);
         add("joint 0", [C](auto &b) { b[C(VSA_COFF_JOINT)] = 0; }, VSA_TABLE_ERR_CHANNEL_META);
         add("joint 9", [C](auto &b) { b[C(VSA_COFF_JOINT)] = 9; }, VSA_TABLE_ERR_CHANNEL_META);
-        add("reserved byte", [C](auto &b) { b[C(VSA_COFF_RESERVED)] = 1; }, VSA_TABLE_ERR_RESERVED);
-        add("winding +1000", [C](auto &b) { u32(b, C(VSA_COFF_WINDING), 1000); }, VSA_TABLE_ERR_WINDING);
-        add("winding INT_MIN", [C](auto &b) { u32(b, C(VSA_COFF_WINDING), 0x80000000u); }, VSA_TABLE_ERR_WINDING);
-        add("pos_scale 0", [C](auto &b) { f64(b, C(VSA_COFF_POS_SCALE), 0.0); }, VSA_TABLE_ERR_SCALE);
-        add("pos_scale -1e-9", [C](auto &b) { f64(b, C(VSA_COFF_POS_SCALE), -1e-9); }, VSA_TABLE_ERR_SCALE);
-        add("pos_scale 1 rad", [C](auto &b) { f64(b, C(VSA_COFF_POS_SCALE), 1.0); }, VSA_TABLE_ERR_SCALE);
-        add("pos_scale NaN", [C](auto &b) { f64(b, C(VSA_COFF_POS_SCALE), kNaN); }, VSA_TABLE_ERR_SCALE);
-        add("slope_scale inf", [C](auto &b) { f64(b, C(VSA_COFF_SLOPE_SCALE), kInf); }, VSA_TABLE_ERR_SCALE);
-        add("slope_scale 0", [C](auto &b) { f64(b, C(VSA_COFF_SLOPE_SCALE), 0.0); }, VSA_TABLE_ERR_SCALE);
-        add("pos_min NaN", [C](auto &b) { f64(b, C(VSA_COFF_POS_MIN), kNaN); }, VSA_TABLE_ERR_LIMITS);
-        add("pos_min -1e300", [C](auto &b) { f64(b, C(VSA_COFF_POS_MIN), -1e300); }, VSA_TABLE_ERR_LIMITS);
-        add("pos_max inf", [C](auto &b) { f64(b, C(VSA_COFF_POS_MAX), kInf); }, VSA_TABLE_ERR_LIMITS);
-        add("pos_max < pos_min", [C](auto &b) { f64(b, C(VSA_COFF_POS_MAX), -5.0); }, VSA_TABLE_ERR_LIMITS);
-        add("max_slope NaN", [C](auto &b) { f64(b, C(VSA_COFF_MAX_SLOPE), kNaN); }, VSA_TABLE_ERR_SPEED);
-        add("max_slope -1", [C](auto &b) { f64(b, C(VSA_COFF_MAX_SLOPE), -1.0); }, VSA_TABLE_ERR_SPEED);
-        add("max_slope 1e300", [C](auto &b) { f64(b, C(VSA_COFF_MAX_SLOPE), 1e300); }, VSA_TABLE_ERR_SPEED);
-        add("max_error NaN", [C](auto &b) { f64(b, C(VSA_COFF_MAX_ERROR), kNaN); }, VSA_TABLE_ERR_SPEED);
+        add("slope shift 17", [C](auto &b) { b[C(VSA_COFF_SLOPE_SHIFT)] = 17; }, VSA_TABLE_ERR_SCALE);
+        add("slope shift 255", [C](auto &b) { b[C(VSA_COFF_SLOPE_SHIFT)] = 255; }, VSA_TABLE_ERR_SCALE);
+        add("reserved", [C](auto &b) { u16(b, C(VSA_COFF_RESERVED), 1); }, VSA_TABLE_ERR_RESERVED);
+        add("winding +1000", [C](auto &b) { u16(b, C(VSA_COFF_WINDING), 1000); }, VSA_TABLE_ERR_WINDING);
+        add("winding -32768", [C](auto &b) { u16(b, C(VSA_COFF_WINDING), 0x8000u); }, VSA_TABLE_ERR_WINDING);
+        add("pos_min INT32_MIN", [C](auto &b) { u32(b, C(VSA_COFF_POS_MIN), 0x80000000u); }, VSA_TABLE_ERR_LIMITS);
+        add("pos_min 2^30 + 1", [C](auto &b) { u32(b, C(VSA_COFF_POS_MIN), 0x40000001u); }, VSA_TABLE_ERR_LIMITS);
+        add("pos_max INT32_MAX", [C](auto &b) { u32(b, C(VSA_COFF_POS_MAX), 0x7FFFFFFFu); }, VSA_TABLE_ERR_LIMITS);
+        add("pos_max = pos_min",
+            [C](auto &b) { u32(b, C(VSA_COFF_POS_MAX), vsa_le32(b.data() + C(VSA_COFF_POS_MIN))); },
+            VSA_TABLE_ERR_LIMITS);
+        add("max_slope 2^30 + 1", [C](auto &b) { u32(b, C(VSA_COFF_MAX_SLOPE), 0x40000001u); }, VSA_TABLE_ERR_SPEED);
+        add("max_slope 2^32 - 1", [C](auto &b) { u32(b, C(VSA_COFF_MAX_SLOPE), 0xFFFFFFFFu); }, VSA_TABLE_ERR_SPEED);
+        add("max_error NaN", [C](auto &b) { f32(b, C(VSA_COFF_MAX_ERROR), kNaNf); }, VSA_TABLE_ERR_SPEED);
+        add("max_error 2", [C](auto &b) { f32(b, C(VSA_COFF_MAX_ERROR), 2.0f); }, VSA_TABLE_ERR_SPEED);
         add("max_slope below the knots'",
-            [C](auto &b) { f64(b, C(VSA_COFF_MAX_SLOPE), 0.9 * vsa_le_f64(b.data() + C(VSA_COFF_MAX_SLOPE))); },
+            [C](auto &b) {
+                u32(b, C(VSA_COFF_MAX_SLOPE), uint32_t(0.9 * vsa_le32(b.data() + C(VSA_COFF_MAX_SLOPE))));
+            },
+            VSA_TABLE_ERR_KNOT_SLOPE);
+        add("slope shift 16 (every slope far beyond max_slope)", [C](auto &b) { b[C(VSA_COFF_SLOPE_SHIFT)] = 16; },
             VSA_TABLE_ERR_KNOT_SLOPE);
         add("limits exclude the path",
-            [C](auto &b) { f64(b, C(VSA_COFF_POS_MAX), vsa_le_f64(b.data() + C(VSA_COFF_POS_MIN)) + 0.01); },
+            [C](auto &b) { u32(b, C(VSA_COFF_POS_MAX), vsa_le32(b.data() + C(VSA_COFF_POS_MIN)) + 100); },
             VSA_TABLE_ERR_KNOT_POSITION);
-        add("knot position absurd",
-            [knots, c, C](auto &b) {
-                // INT32_MAX, with the upper limit pulled just below it when the
-                // whole int32 range would fit inside the limits
-                double top = 0.999 * 2147483647.0 * vsa_le_f64(b.data() + C(VSA_COFF_POS_SCALE));
-                if (vsa_le_f64(b.data() + C(VSA_COFF_POS_MAX)) > top) f64(b, C(VSA_COFF_POS_MAX), top);
-                u32(b, knots + 4 * c, 0x7FFFFFFFu);
+        add("checkpoint 0 absurd", [cps, c](auto &b) { u32(b, cps + 4 * c, 0x7FFFFFFFu); },
+            VSA_TABLE_ERR_KNOT_POSITION);
+        add("residual of knot 1 off by one count",
+            [knots, c](auto &b) {
+                size_t o = knots + VSA_TABLE_KNOT_RECORD_SIZE + 2 * (6 + c);
+                u16(b, o, uint16_t(vsa_le16(b.data() + o) + 1));
             },
-            VSA_TABLE_ERR_KNOT_POSITION);
-        add("knot slope absurd", [knots, c](auto &b) { u32(b, knots + 4 * (6 + c), 0x80000000u); },
-            VSA_TABLE_ERR_KNOT_SLOPE);
+            VSA_TABLE_ERR_KNOT_CHAIN);
+        add("closing residual off by one count",
+            [knots, c, n](auto &b) {
+                size_t o = knots + VSA_TABLE_KNOT_RECORD_SIZE * (n - 1) + 2 * (6 + c);
+                u16(b, o, uint16_t(vsa_le16(b.data() + o) - 1));
+            },
+            VSA_TABLE_ERR_KNOT_CHAIN);
+        if (n > VSA_TABLE_CHECKPOINT_KNOTS)
+            add("checkpoint 1 off by one count",
+                [cps, c](auto &b) {
+                    size_t o = cps + VSA_TABLE_CHECKPOINT_SIZE + 4 * c;
+                    u32(b, o, vsa_le32(b.data() + o) + 1);
+                },
+                VSA_TABLE_ERR_KNOT_CHAIN);
     }
     return m;
 }
@@ -238,10 +256,31 @@ TEST(Corrupt, AbsurdFieldValuesGiveTheSpecificCode)
         }
         EXPECT_GT(checked, 150);
     }
-    // a winding joint must move at least 2 pi |k| per unit phase somewhere
+    // a winding joint must move at least k turns per unit phase somewhere
     std::vector<uint8_t> t = valid('B');
-    ASSERT_EQ(vsa_le32s(t.data() + ch(0, VSA_COFF_WINDING)), 1);
-    f64(t, ch(0, VSA_COFF_MAX_SLOPE), 6.0);
+    ASSERT_EQ(vsa_le16s(t.data() + ch(0, VSA_COFF_WINDING)), 1);
+    u32(t, ch(0, VSA_COFF_MAX_SLOPE), VSA_POS_PER_TURN - 1);
     fix_crc(t);
     EXPECT_EQ(open_(t), VSA_TABLE_ERR_SPEED);
+}
+
+TEST(Corrupt, VersionOneTableIsRefusedWithTheWayOut)
+{
+    // executor/test/data/table_v1.bin: a format version 1 table (path B, 13 knots,
+    // written by vsatable before format version 2). It must never be read as v2.
+    FILE *f = std::fopen(VSA_TEST_DATA "/table_v1.bin", "rb");
+    ASSERT_NE(f, nullptr) << VSA_TEST_DATA "/table_v1.bin";
+    std::vector<uint8_t> t(4096);
+    t.resize(std::fread(t.data(), 1, t.size(), f));
+    std::fclose(f);
+    ASSERT_EQ(t.size(), 1128u);
+    ASSERT_EQ(vsa_le16(t.data() + VSA_TOFF_VERSION), 1u);
+    vsa_table tab;
+    vsa_table_diag dg;
+    EXPECT_EQ(vsa_table_open(&tab, t.data(), t.size(), &dg), VSA_TABLE_ERR_OLD_VERSION);
+    EXPECT_EQ(dg.offset, VSA_TOFF_VERSION);
+    EXPECT_EQ(tab.knots, nullptr);
+    EXPECT_NE(std::strstr(vsa_table_strerror(VSA_TABLE_ERR_OLD_VERSION), "re-plan"), nullptr);
+    // even truncated to its first 10 bytes, it is the version that speaks
+    EXPECT_EQ(vsa_table_open(&tab, t.data(), 10, &dg), VSA_TABLE_ERR_OLD_VERSION);
 }

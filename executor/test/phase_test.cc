@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "vsa_phase.h"
@@ -130,6 +131,7 @@ TEST(Phase, StopAndRangeErrors)
 TEST(Phase, StopExactCoversTheDistance)
 {
     std::mt19937_64 rng(11);
+    double worst = 0;  // |covered - distance| / slack
     for (int trial = 0; trial < 200; trial++) {
         vsa_phase ph;
         vsa_phase_init(&ph, 1000000);
@@ -148,12 +150,15 @@ TEST(Phase, StopExactCoversTheDistance)
             prev = double(ph.f);
         }
         uint64_t covered = ph.q - q0;
-        // exact to the double rounding of the per-tick rate (~1e-16 relative)
-        // plus less than one unit per tick lost to the integer steps
-        double slack = double(dist) * 1e-15 + S + 2;
+        // exact to the fixed-point rounding of the per-tick rate (Q0.32 smoothstep:
+        // within f0 2^-32 per tick, either way) plus less than one unit per tick
+        // lost to the integer steps
+        double slack = S * (double(f0) / 4294967296.0 + 1.0) + 2;
         ASSERT_NEAR(double(covered), double(dist), slack) << trial;
+        worst = std::max(worst, std::fabs(double(covered) - double(dist)) / slack);
         ASSERT_LE(maxjump, 2.5 * double(f0) / S + 2) << trial;  // smooth deceleration
     }
+    std::printf("  stop_exact: worst |covered - distance| is %.3g of the bound\n", worst);
 }
 
 TEST(Profile, RampRespectsSpeedAndEndsAtRest)

@@ -1,6 +1,7 @@
-// table_test.cc -- writer -> reader round trip, interpolation properties (C1
-// across the wrap, exact at knots, bounded lookup), CRC. Spec: SYSTEM.md
-// "Lookup table"; issue 5 "Tests and robustness".
+// table_test.cc -- writer -> reader round trip (against the analytic path, as
+// the executor evaluates the table), interpolation properties (C1 across the
+// wrap, exact at knots, bounded lookup), sizes of format version 2, CRC.
+// Spec: SYSTEM.md "Lookup table"; executor/TABLE_FORMAT.md.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -27,7 +28,7 @@ class RoundTrip : public ::testing::TestWithParam<char> {};
 TEST_P(RoundTrip, ErrorBoundOnDenseGridAgainstTheTruePath)
 {
     const char which = GetParam();
-    for (double tol : {1e-3, 1e-4, 1e-5}) {
+    for (double tol : {1e-3, 1e-4, 2e-5}) {
         vsa_writer_report rep;
         std::vector<uint8_t> t = build_table(which, tol, &rep);
         ASSERT_FALSE(t.empty()) << rep.message;
@@ -37,22 +38,27 @@ TEST_P(RoundTrip, ErrorBoundOnDenseGridAgainstTheTruePath)
         EXPECT_EQ(rep.size_bytes, t.size());
         EXPECT_EQ(tab.knot_count, rep.knot_count);
         EXPECT_LT(rep.knot_count, 2000u) << "adaptive knots should be far fewer than the input rows";
-        EXPECT_DOUBLE_EQ(tab.tolerance, tol);
+        EXPECT_EQ(tab.tolerance, float(tol));
+        EXPECT_EQ(rep.size_bytes, VSA_TABLE_FILE_SIZE(rep.knot_count));
         for (int c = 0; c < 6; c++) {
             EXPECT_EQ(tab.ch[c].winding, path_winding(which, c));
             EXPECT_LE(rep.max_error[c], tol);
             EXPECT_LE(tab.ch[c].max_error, tol);
         }
         // Independent check against the analytic path on a grid that is neither
-        // the input rows nor the writer's measurement grid. The writer's
-        // reference is a spline through 2001 rows, itself ~1e-11 from the truth.
+        // the input rows nor the writer's measurement grid, of what the executor
+        // commands (the cursor, in counts). The writer's reference is a spline
+        // through 2001 rows, itself ~1e-11 from the truth.
         double worst[6] = {0};
         const int N = 200003;
+        vsa_interp_cursor cur;
+        ASSERT_EQ(vsa_interp_init(&cur, &tab, 0), VSA_INTERP_OK);
         for (int i = 0; i < N; i++) {
-            double u = (i + 0.318) / N, p[6], dp[6], q[6], dq[6];
-            vsa_table_eval(&tab, u, q, dq);
+            double u = (i + 0.318) / N, p[6], dp[6];
+            int32_t q[6];
+            vsa_interp_eval(&cur, vsa_ref_phase_from_double(u), q, nullptr);
             path_eval(which, u, p, dp);
-            for (int c = 0; c < 6; c++) worst[c] = std::max(worst[c], std::fabs(q[c] - p[c]));
+            for (int c = 0; c < 6; c++) worst[c] = std::max(worst[c], std::fabs(vsa_pos_to_rad(q[c]) - p[c]));
         }
         for (int c = 0; c < 6; c++) {
             EXPECT_LE(worst[c], tol * 1.001 + 1e-9) << "channel " << c << " tol " << tol;
@@ -106,7 +112,7 @@ TEST_P(RoundTrip, C1AcrossTheWrapAndExactAtKnots)
 
 TEST_P(RoundTrip, SegmentLookupMatchesLinearScanAndIsBounded)
 {
-    std::vector<uint8_t> t = build_table(GetParam(), 1e-7);  // ~150-250 knots: several per index cell
+    std::vector<uint8_t> t = build_table(GetParam() == 'A' ? 'C' : 'B', 1e-5);  // 'C': ~400 knots, several per cell
     ASSERT_FALSE(t.empty());
     vsa_table tab;
     ASSERT_EQ(vsa_table_open(&tab, t.data(), t.size(), nullptr), VSA_TABLE_OK);
@@ -117,7 +123,7 @@ TEST_P(RoundTrip, SegmentLookupMatchesLinearScanAndIsBounded)
         uint32_t lin = 0;
         for (uint32_t i = 0; i < tab.knot_count; i++)
             if (vsa_table_knot_phase(&tab, i) <= ph) lin = i;
-        ASSERT_EQ(vsa_table_segment(&tab, ph), lin);
+        ASSERT_EQ(vsa_interp_segment(&tab, ph), lin);
     }
 }
 
@@ -127,16 +133,27 @@ TEST_P(RoundTrip, MaxSlopeBoundsTheInterpolantAndHeaderFields)
     std::vector<uint8_t> t = build_table(which);
     vsa_table tab;
     ASSERT_EQ(vsa_table_open(&tab, t.data(), t.size(), nullptr), VSA_TABLE_OK);
-    double seen[6] = {0};
+    // max |dphi/du| in counts per unit phase bounds the exact interpolant and
+    // the cursor's binary32 slope, and is tight
+    double seen[6] = {0}, seen_f[6] = {0};
+    vsa_interp_cursor cur;
+    vsa_interp_init(&cur, &tab, 0);
     for (int i = 0; i < 100000; i++) {
         double p[6], d[6];
+        float m[6];
         vsa_table_eval(&tab, i / 100000.0, p, d);
-        for (int c = 0; c < 6; c++) seen[c] = std::max(seen[c], std::fabs(d[c]));
+        vsa_interp_eval(&cur, vsa_ref_phase_from_double(i / 100000.0), nullptr, m);
+        for (int c = 0; c < 6; c++) {
+            seen[c] = std::max(seen[c], std::fabs(d[c]) * VSA_COUNTS_PER_RAD);
+            seen_f[c] = std::max(seen_f[c], double(std::fabs(m[c])));
+        }
     }
     for (int c = 0; c < 6; c++) {
-        EXPECT_LE(seen[c], tab.ch[c].max_abs_slope);
-        EXPECT_GE(seen[c], tab.ch[c].max_abs_slope * 0.999);  // and it is tight
-        EXPECT_LE(tab.ch[c].pos_scale, 1e-8) << "resolution far below the tolerance";
+        EXPECT_LE(seen[c], tab.ch[c].max_slope);
+        EXPECT_LE(seen_f[c], tab.ch[c].max_slope * (1 + 1e-6));
+        EXPECT_GE(seen[c], tab.ch[c].max_slope * 0.999);  // and it is tight
+        EXPECT_NEAR(tab.ch[c].max_abs_slope, tab.ch[c].max_slope * VSA_RAD_PER_COUNT, 1e-12);  // the double view
+        EXPECT_LE(tab.ch[c].slope_shift, 8u) << "slopes of rad per unit phase fit int16 with a small shift";
     }
     EXPECT_EQ(tab.task_hash, which == 'A' ? 0x1111222233334444ull : 0x5555666677778888ull);
     EXPECT_DOUBLE_EQ(tab.cost, which == 'A' ? 1.25 : 2.5);
@@ -171,9 +188,13 @@ TEST(Writer, RefusesBadInput)
     vsa_writer_params_default(&p);
     // too few knots allowed
     p.max_knots = 4;
-    p.tolerance = 1e-8;
     EXPECT_EQ(vsa_table_build(s.u.data(), s.phi.data(), s.n, &p, &buf, &len, &rep), VSA_WRITER_ERR_TOLERANCE);
     EXPECT_EQ(buf, nullptr);
+    // a tolerance below one count: no table in counts can meet it
+    vsa_writer_params_default(&p);
+    p.tolerance = 1e-8;
+    EXPECT_EQ(vsa_table_build(s.u.data(), s.phi.data(), s.n, &p, &buf, &len, &rep), VSA_WRITER_ERR_ARG);
+    EXPECT_NE(std::strstr(rep.message, "one count"), nullptr) << rep.message;
     // too few rows
     vsa_writer_params_default(&p);
     EXPECT_EQ(vsa_table_build(s.u.data(), s.phi.data(), 5, &p, &buf, &len, &rep), VSA_WRITER_ERR_ARG);
@@ -220,12 +241,67 @@ TEST(Writer, PathRestingOnALimitIsWrittenInsideIt)
     EXPECT_EQ(vsa_table_build(u.data(), phi.data(), n, &p, &buf, &len, &rep), VSA_WRITER_ERR_LIMITS);
 }
 
+TEST(Writer, CrankLikeTableFitsOneKibibyteWithItsBudget)
+{
+    // path B turns two joints like the crank tasks: its table is the size the
+    // reference tables have (24-26 knots); format v2 stores 26 bytes per knot
+    vsa_writer_report rep;
+    std::vector<uint8_t> t = build_table('B', 1e-4, &rep);
+    ASSERT_FALSE(t.empty()) << rep.message;
+    EXPECT_LE(t.size(), 1024u);
+    EXPECT_EQ(t.size(), 196u + 26u * rep.knot_count + 24u * ((rep.knot_count + 31u) / 32u));
+    for (int c = 0; c < 6; c++) {
+        // quantisation, binary32 evaluation and rounding (vsa_interp.c): at least
+        // the two half counts, and a small part of the tolerance
+        EXPECT_GE(rep.budget[c], VSA_RAD_PER_COUNT);
+        EXPECT_LE(rep.budget[c], 0.15e-4) << c;
+        EXPECT_EQ(rep.pos_resolution[c], VSA_RAD_PER_COUNT);
+    }
+    std::printf("  path B: %zu bytes, %u knots, budget %.3g rad\n", t.size(), rep.knot_count, rep.budget[0]);
+}
+
+TEST(Writer, ResidualBeyondInt16SplitsTheSegment)
+{
+    // A fast channel (0.8 rad amplitude at 7 cycles per cycle) at a loose
+    // tolerance: long segments whose position departs from the trapezoid
+    // prediction by more than 32767 counts. The writer splits them; the table
+    // still meets the tolerance as the executor evaluates it.
+    const size_t n = 2001;
+    std::vector<double> u(n), phi(n * 6);
+    for (size_t r = 0; r < n; r++) {
+        u[r] = double(r) / (n - 1);
+        double p[6], d[6];
+        path_eval('A', u[r], p, d);
+        for (int c = 0; c < 6; c++) phi[r * 6 + c] = p[c];
+        phi[r * 6 + 1] = 0.8 * std::sin(2 * M_PI * 7 * u[r]);
+    }
+    vsa_writer_params p;
+    vsa_writer_params_default(&p);
+    p.tolerance = 0.05;
+    uint8_t *buf = nullptr;
+    size_t len = 0;
+    vsa_writer_report rep;
+    ASSERT_EQ(vsa_table_build(u.data(), phi.data(), n, &p, &buf, &len, &rep), VSA_WRITER_OK) << rep.message;
+    EXPECT_GT(rep.residual_splits, 0u);
+    vsa_table t;
+    ASSERT_EQ(vsa_table_open(&t, buf, len, nullptr), VSA_TABLE_OK);
+    double worst = 0;
+    for (int i = 0; i < 20000; i++) {
+        double uu = (i + 0.5) / 20000;
+        int32_t q[6];
+        vsa_interp_eval_at(&t, vsa_ref_phase_from_double(uu), q, nullptr);
+        worst = std::max(worst, std::fabs(vsa_pos_to_rad(q[1]) - 0.8 * std::sin(2 * M_PI * 7 * uu)));
+    }
+    EXPECT_LE(worst, p.tolerance);
+    vsa_writer_free(buf);
+}
+
 TEST(Writer, FewerKnotsForLooserTolerance)
 {
     vsa_writer_report r3, r4, r5;
     ASSERT_FALSE(build_table('B', 1e-3, &r3).empty());
     ASSERT_FALSE(build_table('B', 1e-4, &r4).empty());
-    ASSERT_FALSE(build_table('B', 1e-5, &r5).empty());
+    ASSERT_FALSE(build_table('B', 2e-5, &r5).empty());
     EXPECT_LT(r3.knot_count, r4.knot_count);
     EXPECT_LT(r4.knot_count, r5.knot_count);
 }

@@ -1,7 +1,9 @@
 // test_paths.h -- synthetic periodic paths of the planner's character, for tests
 // and benches: phi1..3 in about [-pi, pi] moving 1-3 rad per cycle, phi4..6 in
 // [0, ~1.57]. Path "A" has no winding; path "B" turns joint 1 once forward and
-// joint 3 once backward per cycle (k = +1, -1), like a crank.
+// joint 3 once backward per cycle (k = +1, -1), like a crank; path "C" is "A"
+// with a ripple of 16 periods per cycle on every channel (tables of hundreds of
+// knots, several per index cell).
 #pragma once
 
 #include <cmath>
@@ -19,8 +21,11 @@ constexpr double kTwoPi = 2.0 * kPi;
 
 // Analytic path: value and derivative dphi/du of channel c at u (any real u;
 // winding channels keep growing by 2*pi*k per unit phase).
+inline void path_eval_c(double u, double p[6], double dp[6]);
+
 inline void path_eval(char which, double u, double p[6], double dp[6])
 {
+    if (which == 'C') return path_eval_c(u, p, dp);
     const double w = kTwoPi;
     if (which == 'A') {
         p[0] = 0.9 * std::sin(w * u) + 0.35 * std::cos(2 * w * u) + 0.2;
@@ -44,9 +49,19 @@ inline void path_eval(char which, double u, double p[6], double dp[6])
     }
 }
 
+inline void path_eval_c(double u, double p[6], double dp[6])
+{
+    path_eval('A', u, p, dp);
+    const double w = 16 * kTwoPi;
+    for (int c = 0; c < 6; c++) {
+        p[c] += 0.08 * std::sin(w * u + c);
+        dp[c] += 0.08 * w * std::cos(w * u + c);
+    }
+}
+
 inline int path_winding(char which, int c)
 {
-    if (which == 'A') return 0;
+    if (which != 'B') return 0;
     return c == 0 ? 1 : (c == 2 ? -1 : 0);
 }
 

@@ -4,6 +4,9 @@
  * Spec: SYSTEM.md "Lookup table" (a tool that validates, prints and plots a
  * table, and compares two tables); format: executor/TABLE_FORMAT.md.
  *
+ * Every sample the tool prints is what the executor commands: the cursor of
+ * executor/core/vsa_interp.h (counts, binary32), converted to rad for people.
+ *
  * Exit status: 0 success (validate: the table is valid; diff: within --tolerance
  * when given), 1 invalid table / tables differ / build failed, 2 usage error,
  * 3 I/O error.
@@ -47,7 +50,7 @@ static void usage(FILE *f)
             "  dump --csv [--samples N] TABLE\n"
             "                               CSV u,phi1..phi6,dphi1..dphi6 on a uniform grid of N phases in\n"
             "                               [0,1) (default 1000); dphi is dphi/du in rad per unit phase\n"
-            "  dump --knots TABLE           the stored knots (phase, position and slope per channel)\n"
+            "  dump --knots TABLE           the knots (phase, position and slope per channel, decoded)\n"
             "  diff A B [--tolerance T]     max |A - B| per channel (positions and slopes) on a dense grid;\n"
             "                               with --tolerance exit 1 when any position differs by more\n"
             "  plot TABLE [--out PNG] [--samples N]\n"
@@ -130,6 +133,19 @@ static int parse_count(const char *s, unsigned long lo, unsigned long hi, unsign
     return 0;
 }
 
+/* The executor's command at phase u, in rad and rad per unit phase: the
+ * cursor follows u (constant time for increasing u). */
+static void sample(vsa_interp_cursor *cur, double u, double p[VSA_NUM_CHANNELS], double d[VSA_NUM_CHANNELS])
+{
+    int32_t pos[VSA_NUM_CHANNELS];
+    float slope[VSA_NUM_CHANNELS];
+    vsa_interp_eval(cur, vsa_ref_phase_from_double(u), pos, slope);
+    for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
+        p[c] = vsa_pos_to_rad(pos[c]);
+        d[c] = (double)slope[c] * VSA_RAD_PER_COUNT;
+    }
+}
+
 /* ---- validate ---------------------------------------------------------- */
 static int cmd_validate(int argc, char **argv)
 {
@@ -178,8 +194,7 @@ static int cmd_info(int argc, char **argv)
     const vsa_table *t = &L.t;
     uint32_t minsp = UINT32_MAX, maxsp = 0;
     for (uint32_t i = 0; i < t->knot_count; i++) {
-        uint64_t a = vsa_table_knot_phase(t, i), b = (i + 1 < t->knot_count) ? vsa_table_knot_phase(t, i + 1) : (1ull << 32);
-        uint32_t d = (uint32_t)(b - a);
+        uint32_t d = vsa_table_segment_length(t, i);
         if (d < minsp) minsp = d;
         if (d > maxsp) maxsp = d;
     }
@@ -187,20 +202,22 @@ static int cmd_info(int argc, char **argv)
     printf("  format version %u, %u bytes, CRC-32 0x%08x\n", t->version, t->size, t->crc);
     printf("  interpolation  periodic C1 cubic Hermite, %u knots (spacing %.3g .. %.3g of a cycle)\n", t->knot_count,
            minsp / 4294967296.0, maxsp / 4294967296.0);
-    printf("  tolerance      %.3g rad, achieved max error %.3g rad\n", t->tolerance, t->max_error);
+    printf("  tolerance      %.3g rad, achieved max error %.3g rad (as the executor evaluates it)\n", t->tolerance,
+           t->max_error);
     printf("  planner cost   %.17g\n", t->cost);
     printf("  task hash      0x%016llx (FNV-1a 64)\n", (unsigned long long)t->task_hash);
     printf("  %-5s %-16s %5s %7s %21s %10s %12s %10s\n", "chan", "meaning", "joint", "winding", "limits [rad]",
-           "resolution", "max|dphi/du|", "max error");
+           "slope step", "max|dphi/du|", "max error");
     for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_channel_info *ci = &t->ch[c];
         char lim[64];
-        snprintf(lim, sizeof lim, "[%.4g, %.4g]", ci->pos_min, ci->pos_max);
-        printf("  %-5s %-16s %5u %7d %21s %10.3g %12.5g %10.3g\n", ci->name,
+        snprintf(lim, sizeof lim, "[%.4g, %.4g]", vsa_pos_to_rad(ci->lim_min), vsa_pos_to_rad(ci->lim_max));
+        printf("  %-5s %-16s %5u %7d %21s %10.3g %12.5g %10.3g\n", vsa_table_channel_name((unsigned)c),
                ci->kind == VSA_CHANNEL_PRIMARY_ANGLE ? "primary angle" : "VSA actuator", ci->joint, ci->winding, lim,
-               ci->pos_scale, ci->max_abs_slope, ci->max_error);
+               ldexp(1.0, ci->slope_shift) * VSA_RAD_PER_COUNT, ci->max_slope * VSA_RAD_PER_COUNT, ci->max_error);
     }
-    printf("  units: positions in rad; slopes dphi/du in rad per unit phase (divide by the period for rad/s)\n");
+    printf("  units: positions in rad (stored as counts of 2^-20 turn); slopes dphi/du in rad per unit phase\n"
+           "         (divide by the period for rad/s)\n");
     if (vmax > 0) {
         double v[VSA_NUM_CHANNELS];
         for (int c = 0; c < VSA_NUM_CHANNELS; c++) v[c] = vmax;
@@ -238,11 +255,13 @@ static int cmd_dump(int argc, char **argv)
     loaded L;
     int rc = load(path, &L, 0);
     if (rc) return rc;
+    vsa_interp_cursor cur;
+    vsa_interp_init(&cur, &L.t, 0u);
     if (csv) {
         printf("u,phi1,phi2,phi3,phi4,phi5,phi6,dphi1,dphi2,dphi3,dphi4,dphi5,dphi6\n");
         for (unsigned long i = 0; i < samples; i++) {
             double u = (double)i / (double)samples, p[6], d[6];
-            vsa_table_eval(&L.t, u, p, d);
+            sample(&cur, u, p, d);
             printf("%.9f", u);
             for (int c = 0; c < 6; c++) printf(",%.10g", p[c]);
             for (int c = 0; c < 6; c++) printf(",%.10g", d[c]);
@@ -253,7 +272,7 @@ static int cmd_dump(int argc, char **argv)
         for (uint32_t i = 0; i < L.t.knot_count; i++) {
             printf("%u,%.10f", i, vsa_table_knot_phase(&L.t, i) / 4294967296.0);
             double p[6], m[6];
-            for (int c = 0; c < 6; c++) vsa_table_knot(&L.t, i, (uint32_t)c, &p[c], &m[c]);
+            for (int c = 0; c < 6; c++) vsa_ref_knot(&L.t, i, (uint32_t)c, &p[c], &m[c]);
             for (int c = 0; c < 6; c++) printf(",%.10g", p[c]);
             for (int c = 0; c < 6; c++) printf(",%.10g", m[c]);
             printf("\n");
@@ -299,10 +318,13 @@ static int cmd_diff(int argc, char **argv)
     }
     double dp[6] = {0}, dm[6] = {0}, at[6] = {0};
     const unsigned N = 100000;
+    vsa_interp_cursor ca, cb;
+    vsa_interp_init(&ca, &A.t, 0u);
+    vsa_interp_init(&cb, &B.t, 0u);
     for (unsigned i = 0; i < N; i++) {
         double u = (double)i / N, a[6], b[6], ma[6], mb[6];
-        vsa_table_eval(&A.t, u, a, ma);
-        vsa_table_eval(&B.t, u, b, mb);
+        sample(&ca, u, a, ma);
+        sample(&cb, u, b, mb);
         for (int c = 0; c < 6; c++) {
             if (fabs(a[c] - b[c]) > dp[c]) {
                 dp[c] = fabs(a[c] - b[c]);
@@ -367,9 +389,11 @@ static int cmd_plot(int argc, char **argv)
     }
     FILE *f = fdopen(fd, "w");
     fprintf(f, "u,phi1,phi2,phi3,phi4,phi5,phi6,dphi1,dphi2,dphi3,dphi4,dphi5,dphi6\n");
+    vsa_interp_cursor cur;
+    vsa_interp_init(&cur, &L.t, 0u);
     for (unsigned long i = 0; i <= samples; i++) {
         double u = (double)i / (double)samples, p[6], d[6];
-        vsa_table_eval(&L.t, i == samples ? 0.0 : u, p, d);
+        sample(&cur, i == samples ? 0.0 : u, p, d);
         fprintf(f, "%.9f", u);
         for (int c = 0; c < 6; c++) fprintf(f, ",%.10g", p[c] + (i == samples ? VSA_TWO_PI * L.t.ch[c].winding : 0.0));
         for (int c = 0; c < 6; c++) fprintf(f, ",%.10g", d[c]);
@@ -383,7 +407,7 @@ static int cmd_plot(int argc, char **argv)
         FILE *kf = fdopen(kfd, "w");
         for (uint32_t i = 0; i < L.t.knot_count; i++) {
             double p[6];
-            for (int c = 0; c < 6; c++) vsa_table_knot(&L.t, i, (uint32_t)c, &p[c], NULL);
+            for (int c = 0; c < 6; c++) vsa_ref_knot(&L.t, i, (uint32_t)c, &p[c], NULL);
             fprintf(kf, "%.10f", vsa_table_knot_phase(&L.t, i) / 4294967296.0);
             for (int c = 0; c < 6; c++) fprintf(kf, ",%.10g", p[c]);
             fprintf(kf, "\n");
