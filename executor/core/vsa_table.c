@@ -64,8 +64,8 @@ static const char *const status_msg[VSA_TABLE_STATUS_COUNT] = {
     [VSA_TABLE_ERR_KNOT_POSITION] = "knot position outside the channel's limits",
     [VSA_TABLE_ERR_KNOT_SLOPE] = "knot slope beyond the channel's max |dphi/du|",
     [VSA_TABLE_ERR_KNOT_CHAIN] = "knot positions do not meet a checkpoint or do not close the cycle",
-    [VSA_TABLE_ERR_OLD_VERSION] = "table format version 1 is no longer read: re-plan it (vsaplan plan) or rebuild "
-                                  "it from its path.csv (vsatable build)",
+    [VSA_TABLE_ERR_OLD_VERSION] = ("table format version 1 is no longer read: re-plan it (vsaplan plan) or "
+                                   "rebuild it from its path.csv (vsatable build)"),
 };
 
 static const char *const status_id[VSA_TABLE_STATUS_COUNT] = {

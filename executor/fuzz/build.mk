@@ -4,7 +4,8 @@
 # the state machine for EXEC_FUZZ_SECONDS (15, fuzz-exec-smoke) and the control
 # checks for CONTROL_FUZZ_SECONDS (15, fuzz-control-smoke); `make fuzz` runs each
 # for FUZZ_SECONDS (600). All print libFuzzer's execution count. Seeds: tables of
-# the two synthetic reference paths, written by vsatable into build/fuzz/table/seeds;
+# the two synthetic reference paths, written by vsatable into build/fuzz/table/seeds,
+# and a format version 1 table (executor/test/data/table_v1.bin);
 # encoded control messages, written by control_seeds.c into build/fuzz/control/seeds.
 
 FUZZ_CC            ?= clang
@@ -24,13 +25,14 @@ $(TABLE_FUZZ): executor/fuzz/table_fuzz.c $(TABLE_FUZZ_CORE) $(wildcard executor
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(TABLE_FUZZ_FLAGS) -Iexecutor/core -o $@ executor/fuzz/table_fuzz.c $(TABLE_FUZZ_CORE)
 
-$(TABLE_FUZZ_SEEDS)/.stamp: $(BIN)/vsatable executor/tools/synth_path.py
+$(TABLE_FUZZ_SEEDS)/.stamp: $(BIN)/vsatable executor/tools/synth_path.py executor/test/data/table_v1.bin
 	@mkdir -p $(dir $@)
 	for w in A B; do \
 	  python3 executor/tools/synth_path.py $$w $(TABLE_FUZZ_SEEDS)/path$$w.csv 401 && \
 	  $(BIN)/vsatable build --csv $(TABLE_FUZZ_SEEDS)/path$$w.csv --out $(TABLE_FUZZ_SEEDS)/table$$w.bin >/dev/null && \
 	  rm $(TABLE_FUZZ_SEEDS)/path$$w.csv || exit 1; \
 	done
+	cp executor/test/data/table_v1.bin $(TABLE_FUZZ_SEEDS)/table_v1.bin
 	touch $@
 
 

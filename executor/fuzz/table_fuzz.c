@@ -2,12 +2,15 @@
  * table_fuzz.c -- libFuzzer target for the table reader (and what runs on a
  * table it accepts: evaluation and the executor step).
  *
- * Spec: issue 5 "Tests and robustness" (a libFuzzer target for the reader, run
- * with ASan/UBSan). Each input is tried twice: as given (almost always refused
- * by the CRC) and with the CRC fixed, so the fuzzer reaches every field check.
- * Properties checked beyond "no crash, no UB": a refused table leaves the view
- * zeroed; an accepted one evaluates to finite values within its limits' reach,
- * and the executor runs a start-up on it without faults from the core itself.
+ * Spec: SYSTEM.md "Lookup table" (bad tables are refused, nothing runs); the
+ * reader of executor/TABLE_FORMAT.md, run with ASan/UBSan. Each input is tried
+ * twice: as given (almost always refused by the CRC) and with the CRC fixed, so
+ * the fuzzer reaches every field check. Properties checked beyond "no crash, no
+ * UB": a refused table leaves the view zeroed; on an accepted one the cursor
+ * (vsa_interp.h) walking a cycle gives the same bits as random access, is exact
+ * at the knots, and stays within the error budget of vsa_interp.c of the double
+ * reference; the double reference is finite; and the executor runs a start-up
+ * on it without faults from the core itself.
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -15,6 +18,7 @@
 #include <string.h>
 
 #include "vsa_crc32.h"
+#include "vsa_ref.h"
 #include "vsa_exec.h"
 #include "vsa_interp.h"
 #include "vsa_table.h"
@@ -42,10 +46,34 @@ static void exercise(const uint8_t *buf, size_t len)
     for (uint32_t i = 0; i < t.knot_count && i < 64u; i++) {
         uint64_t q = (uint64_t)vsa_table_knot_phase(&t, i) << 32;
         vsa_table_eval_q64(&t, q, p, dp);
+        int32_t pc[VSA_NUM_CHANNELS], kc[VSA_NUM_CHANNELS];
+        vsa_interp_eval_at(&t, q, pc, NULL);
+        vsa_table_positions(&t, i, kc);
         for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
             double kp;
             vsa_table_knot(&t, i, (uint32_t)c, &kp, NULL);
-            if (p[c] != kp) abort(); /* exact at knots */
+            if (p[c] != kp) abort();     /* exact at knots: the reference */
+            if (pc[c] != kc[c]) abort(); /* and the cursor */
+        }
+    }
+    /* the cursor over one cycle in 97 steps (a knot passed per step at most
+     * sometimes, seeks otherwise) against random access and the reference */
+    vsa_interp_cursor cur;
+    if (vsa_interp_init(&cur, &t, 0u) != VSA_INTERP_OK) abort();
+    for (uint64_t k = 0; k < 97u; k++) {
+        const uint64_t q = k * (UINT64_MAX / 97u);
+        int32_t a[VSA_NUM_CHANNELS], b[VSA_NUM_CHANNELS];
+        float ma[VSA_NUM_CHANNELS], mb[VSA_NUM_CHANNELS];
+        vsa_interp_eval(&cur, q, a, ma);
+        vsa_interp_eval_at(&t, q, b, mb);
+        if (memcmp(a, b, sizeof a) != 0 || memcmp(ma, mb, sizeof ma) != 0) abort();
+        vsa_ref_eval_q64(&t, q, p, dp);
+        for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
+            const double exact = p[c] * VSA_COUNTS_PER_RAD, rel = exact - (double)cur.p0[c];
+            if (rel > 1.0e9 || rel < -1.0e9) continue; /* beyond the clamp of absurd segments */
+            const double e = exact - (double)a[c], bound = vsa_ref_float_bound(&t, cur.seg, (unsigned)c) + 0.5 +
+                                                              (rel < 0 ? -rel : rel) * 6e-8;
+            if (e > bound || e < -bound) abort();
         }
     }
     /* a short run of the state machine on the accepted table */

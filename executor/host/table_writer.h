@@ -25,7 +25,18 @@
  * its error measured on a different grid (32 points per input interval, offset
  * by half a step) against the reference and at every input row against the
  * input itself; if any channel exceeds the tolerance the limit (initially 0.95
- * of the tolerance) is tightened by 0.8 and the search repeated.
+ * of the tolerance, less the quantisation budget) is tightened and the search
+ * repeated.
+ *
+ * Format version 2 (executor/TABLE_FORMAT.md): knot phases on the Q0.16 grid,
+ * positions rounded to counts of 2^-20 turn and stored as int16 residuals of
+ * the trapezoid prediction (a segment whose residual does not fit is split),
+ * slopes as int16 with the smallest per-channel shift that fits. The error is
+ * measured on the table as the executor evaluates it (the cursor of
+ * executor/core/vsa_interp.h, int32 counts), so it includes the quantisation,
+ * the binary32 evaluation and the rounding of the command; the selection limit
+ * is 0.95 tolerance minus their budget (vsa_interp.c; report.budget), first
+ * estimated at 1.5 counts.
  */
 #ifndef VSA_TABLE_WRITER_H
 #define VSA_TABLE_WRITER_H

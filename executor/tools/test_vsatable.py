@@ -1,7 +1,8 @@
 """Tests of build/bin/vsatable on synthetic paths (executor/tools/synth_path.py):
 build, validate, info, dump, diff, plot, deploy, and refusals with exit codes.
 Spec: SYSTEM.md "Lookup table" (a tool that validates, prints and plots a table,
-and compares two tables); issue 5."""
+and compares two tables); the format is read independently of the C reader
+(TABLE_FORMAT.md, format version 2)."""
 import csv
 import math
 import os
@@ -48,21 +49,83 @@ def fnv1a64(data):
     return h
 
 
+def read_table(data):
+    """An independent reader of format version 2 (TABLE_FORMAT.md): header,
+    channels, and every knot decoded with the documented integer rule."""
+    assert data[:8] == b"VSATABLE"
+    version, hsize, nch, interp, n, size = struct.unpack_from("<HHHHII", data, 8)
+    task_hash, cost, tol, maxerr = struct.unpack_from("<Qdff", data, 24)
+    chans = []
+    for c in range(6):
+        kind, unit, joint, shift, winding, res, lo, hi, mslope, err = struct.unpack_from("<BBBBhHiiIf", data, 48 + 24 * c)
+        chans.append(dict(kind=kind, unit=unit, joint=joint, shift=shift, winding=winding, reserved=res,
+                          lo=lo, hi=hi, max_slope=mslope, max_error=err))
+    phases = list(struct.unpack_from("<%dH" % n, data, 192))
+    ncp = (n + 31) // 32
+    cps = [struct.unpack_from("<6i", data, 192 + 2 * n + 24 * k) for k in range(ncp)]
+    rec0 = 192 + 2 * n + 24 * ncp
+    recs = [struct.unpack_from("<12h", data, rec0 + 24 * i) for i in range(n)]
+    slopes = [[chans[c]["winding"] * 2**20 + recs[i][c] * 2**chans[c]["shift"] for c in range(6)] for i in range(n)]
+    pos = [list(cps[0])]
+    for i in range(n):
+        h = (phases[i + 1] if i + 1 < n else 65536) - phases[i]
+        nxt = []
+        for c in range(6):
+            pred = (h * (slopes[i][c] + slopes[(i + 1) % n][c]) + 2**16) // 2**17  # floor: halves up
+            nxt.append(pos[i][c] + pred + recs[i][6 + c])
+        pos.append(nxt)
+    return dict(version=version, hsize=hsize, nch=nch, interp=interp, n=n, size=size, task_hash=task_hash,
+                cost=cost, tol=tol, maxerr=maxerr, chans=chans, phases=phases, cps=cps, pos=pos, slopes=slopes,
+                crc=struct.unpack_from("<I", data, size - 4)[0])
+
+
 def test_build_reports_and_header_is_independent_readable(tables):
     for which, (t, _, task, out) in tables.items():
         data = t.read_bytes()
-        # an independent reader of the documented layout (TABLE_FORMAT.md)
-        assert data[:8] == b"VSATABLE"
-        version, hsize, nch, interp, n, size = struct.unpack_from("<HHHHII", data, 8)
-        assert (version, hsize, nch, interp) == (1, 448, 6, 1)
-        assert size == len(data) == 448 + 52 * n + 4
-        assert struct.unpack_from("<I", data, size - 4)[0] == zlib.crc32(data[:-4])
-        task_hash, cost, tol, maxerr = struct.unpack_from("<Qddd", data, 32)
-        assert task_hash == fnv1a64(task.read_bytes())
-        assert cost == 3.5 and tol == 1e-4 and 0 < maxerr <= 1e-4
-        winding = [struct.unpack_from("<i", data, 64 + 64 * c + 12)[0] for c in range(6)]
+        r = read_table(data)
+        assert (r["version"], r["hsize"], r["nch"], r["interp"]) == (2, 192, 6, 1)
+        n = r["n"]
+        assert r["size"] == len(data) == 192 + 2 * n + 24 * ((n + 31) // 32) + 24 * n + 4
+        assert r["crc"] == zlib.crc32(data[:-4])
+        assert r["task_hash"] == fnv1a64(task.read_bytes())
+        assert r["cost"] == 3.5 and abs(r["tol"] - 1e-4) < 1e-11 and 0 < r["maxerr"] <= r["tol"]
+        winding = [ch["winding"] for ch in r["chans"]]
         assert winding == ([0] * 6 if which == "A" else [1, 0, -1, 0, 0, 0])
+        assert [ch["unit"] for ch in r["chans"]] == [2] * 6 and [ch["joint"] for ch in r["chans"]] == [1, 2, 3] * 2
+        # the decoded chain meets every checkpoint and closes the cycle onto P_0 + k turns
+        for k, cp in enumerate(r["cps"]):
+            assert list(cp) == r["pos"][32 * k]
+        assert r["pos"][n] == [r["pos"][0][c] + winding[c] * 2**20 for c in range(6)]
+        for c, ch in enumerate(r["chans"]):
+            assert all(ch["lo"] <= r["pos"][i][c] <= ch["hi"] for i in range(n + 1))
+            assert all(abs(r["slopes"][i][c]) <= ch["max_slope"] + 2**ch["shift"] for i in range(n))
         assert f"{len(data)} bytes" in out
+
+
+def test_knots_dump_is_the_decoded_chain(tables):
+    t = tables["B"][0]
+    r = read_table(t.read_bytes())
+    rows = list(csv.DictReader(run("dump", "--knots", str(t), check=0).stdout.splitlines()))
+    assert len(rows) == r["n"]
+    rad = 2 * math.pi / 2**20
+    for i, row in enumerate(rows):
+        assert abs(float(row["u"]) - r["phases"][i] / 65536) < 1e-9
+        for c in range(6):
+            assert abs(float(row[f"phi{c + 1}"]) - r["pos"][i][c] * rad) < 1e-9
+            assert abs(float(row[f"dphi{c + 1}"]) - r["slopes"][i][c] * rad) < 1e-8
+
+
+def test_version_one_table_is_refused_with_the_way_out(tmp_path):
+    """A format version 1 table (written before version 2) is never misread."""
+    v1 = os.path.join(HERE, "..", "test", "data", "table_v1.bin")
+    p = run("validate", v1, check=1)
+    assert "ERR_OLD_VERSION" in p.stderr and "re-plan" in p.stderr
+    run("info", v1, check=1)
+    run("dump", "--csv", v1, check=1)
+    d = tmp_path / "deploy"
+    d.mkdir()
+    run("deploy", v1, str(d), check=1)
+    assert os.listdir(d) == []
 
 
 def test_validate_info(tables):
@@ -122,7 +185,7 @@ def test_plot_writes_a_png(tables, tmp_path):
 def test_refusals(tables, tmp_path):
     good = tables["A"][0].read_bytes()
     bad = bytearray(good)
-    bad[1000] ^= 0x10
+    bad[len(bad) // 2] ^= 0x10
     p_bad = tmp_path / "bad.bin"
     p_bad.write_bytes(bad)
     p = run("validate", str(p_bad), check=1)
