@@ -96,18 +96,18 @@ uint32_t vsa_interp_segment(const vsa_table *t, uint32_t phase32)
 static void enter(vsa_interp_cursor *cur, uint32_t seg)
 {
     const vsa_table *t = cur->table;
-    const uint32_t n = t->knot_count, j = (seg + 1u < n) ? seg + 1u : 0u;
+    int32_t m0[VSA_NUM_CHANNELS], m1[VSA_NUM_CHANNELS];
     cur->seg = seg;
     cur->u0 = vsa_table_knot_phase(t, seg);
     cur->len = vsa_table_segment_length(t, seg);
+    vsa_table_segment_decode(t, seg, cur->p0, m0, m1, cur->p1);
     const float len = (float)cur->len; /* a multiple of 2^16 below 2^32: exact */
     cur->inv_len = 1.0f / len;
     const float h = len * TWO_POW_M32_F, inv_h = cur->inv_len * TWO_POW_32_F;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        cur->p1[c] = (int32_t)vsa_table_next_position(t, seg, c, cur->p0[c]);
         const float d = (float)(cur->p1[c] - cur->p0[c]);
-        const float a0 = h * (float)vsa_table_slope(t, seg, c);
-        const float a1 = h * (float)vsa_table_slope(t, j, c);
+        const float a0 = h * (float)m0[c];
+        const float a1 = h * (float)m1[c];
         const float c1 = a0, c2 = (3.0f * d - 2.0f * a0) - a1, c3 = (a0 + a1) - 2.0f * d;
         cur->c1[c] = c1;
         cur->c2[c] = c2;

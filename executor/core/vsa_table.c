@@ -155,6 +155,21 @@ static int64_t checkpoint(const vsa_table *t, uint32_t k, unsigned c)
     return vsa_le32s(t->checkpoints + (size_t)k * VSA_TABLE_CHECKPOINT_SIZE + 4u * c);
 }
 
+void vsa_table_segment_decode(const vsa_table *t, uint32_t i, const int32_t p[VSA_NUM_CHANNELS],
+                              int32_t m0[VSA_NUM_CHANNELS], int32_t m1[VSA_NUM_CHANNELS],
+                              int32_t p1[VSA_NUM_CHANNELS])
+{
+    const uint32_t n = t->knot_count, j = (i + 1u < n) ? i + 1u : 0u;
+    const uint32_t h16 = phase16(t, i + 1u) - phase16(t, i);
+    const uint8_t *ri = record(t, i), *rj = record(t, j);
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        const vsa_channel_info *ci = &t->ch[c];
+        m0[c] = (int32_t)vsa_table_slope_counts(ci->winding, vsa_le16s(ri + 2u * c), ci->slope_shift);
+        m1[c] = (int32_t)vsa_table_slope_counts(ci->winding, vsa_le16s(rj + 2u * c), ci->slope_shift);
+        p1[c] = p[c] + (int32_t)vsa_table_prediction(h16, m0[c], m1[c]) + vsa_le16s(ri + 2u * (VSA_NUM_CHANNELS + c));
+    }
+}
+
 void vsa_table_positions(const vsa_table *t, uint32_t i, int32_t p[VSA_NUM_CHANNELS])
 {
     if (t == NULL || t->knots == NULL || i > t->knot_count) {
@@ -163,10 +178,10 @@ void vsa_table_positions(const vsa_table *t, uint32_t i, int32_t p[VSA_NUM_CHANN
     }
     /* the closing position is decoded from the last checkpoint like any other */
     const uint32_t k = (i == t->knot_count ? i - 1u : i) / VSA_TABLE_CHECKPOINT_KNOTS;
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        int64_t v = checkpoint(t, k, c);
-        for (uint32_t j = k * VSA_TABLE_CHECKPOINT_KNOTS; j < i; j++) v = vsa_table_next_position(t, j, c, v);
-        p[c] = (int32_t)v; /* validated: within the limits */
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) p[c] = (int32_t)checkpoint(t, k, c);
+    for (uint32_t j = k * VSA_TABLE_CHECKPOINT_KNOTS; j < i; j++) {
+        int32_t m0[VSA_NUM_CHANNELS], m1[VSA_NUM_CHANNELS];
+        vsa_table_segment_decode(t, j, p, m0, m1, p); /* validated: within the limits */
     }
 }
 

@@ -255,6 +255,16 @@ int32_t vsa_table_slope(const vsa_table *table, uint32_t i, unsigned c);
  * c < VSA_NUM_CHANNELS. Constant time. */
 int64_t vsa_table_next_position(const vsa_table *table, uint32_t i, unsigned c, int64_t p);
 
+/* Segment i of a validated table, all channels at once: from the positions p
+ * at knot i, the slopes m0 at knot i, m1 at knot i + 1 (M_n = M_0) and the
+ * positions p1 at knot i + 1 (for the last segment the closing positions
+ * P_0 + k turns), by the rule of vsa_table_next_position in int32 (a validated
+ * table keeps every value far inside). Requires i < knot_count. The cursor
+ * calls it once per segment it enters. Constant time. */
+void vsa_table_segment_decode(const vsa_table *table, uint32_t i, const int32_t p[VSA_NUM_CHANNELS],
+                              int32_t m0[VSA_NUM_CHANNELS], int32_t m1[VSA_NUM_CHANNELS],
+                              int32_t p1[VSA_NUM_CHANNELS]);
+
 /* Positions of all channels at knot i (counts, in-cycle), decoded from the
  * checkpoint at or before i: at most VSA_TABLE_CHECKPOINT_KNOTS - 1 steps.
  * i == knot_count gives the closing positions P_0 + k turns. Requires a

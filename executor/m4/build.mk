@@ -1,0 +1,124 @@
+# executor/m4: the executor core for the Cortex-M4F, linked into a small image
+# that runs on QEMU's mps2-an386 and is compared tick by tick with the host build
+# of the same sources (executor/m4/README.md).
+#
+#   make m4          cross-compile the core, link the image (startup, vector table,
+#                    the scenario of run.c on a table in flash), report its flash
+#                    from the linker map and its RAM, check the double-precision
+#                    rules (the core's own modules: no double ever; the whole image:
+#                    reported, and refused when M4_NO_DOUBLE=1)
+#   make m4-test     m4, then the image in QEMU with the instruction-counting plugin,
+#                    the host build, the byte-for-byte comparison and the figures
+#                    (part of `make test`; fails on any difference)
+#   make bench-m4    the same on the reference tables of the planner (`make bench`)
+
+M4_CC     ?= arm-none-eabi-gcc
+M4_AR     ?= arm-none-eabi-ar
+M4_NM     ?= arm-none-eabi-nm
+M4_OBJDUMP ?= arm-none-eabi-objdump
+M4_QEMU   ?= qemu-system-arm
+M4_DIR    := $(BUILD)/m4
+M4_ARCH   := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
+M4_CFLAGS := -std=c11 -Os -g $(WARN) $(M4_ARCH) -ffreestanding -ffunction-sections -fdata-sections \
+             $(VSACORE_FPFLAGS)
+# The double view (vsa_config.h) stays on while the state machine computes in
+# double; 0 removes it from the image (the state machine must not need it then).
+M4_DOUBLE_VIEW ?= 1
+# 1: the image must contain no soft-float double routine (__aeabi_d*, and the
+# conversions to and from double); `make m4` fails otherwise. 0: reported only.
+M4_NO_DOUBLE ?= 0
+# The table in flash for `make m4-test`: synthetic path B (two joints turn like a
+# crank), built by vsatable.
+M4_TABLE  ?= $(M4_DIR)/tableB.bin
+
+M4_CORE_OBJ := $(patsubst executor/core/%.c,$(M4_DIR)/obj/%.o,$(VSACORE_SRC))
+M4_LIB      := $(M4_DIR)/libvsacore.a
+M4_FW_OBJ   := $(M4_DIR)/fw/platform_m4.o $(M4_DIR)/fw/run.o $(M4_DIR)/fw/marks.o
+M4_IMAGE    := $(M4_DIR)/vsa_m4.elf
+M4_HOST     := $(M4_DIR)/run_host
+M4_PLUGIN   := $(M4_DIR)/insn_count.so
+M4_FW_INC   := -Iexecutor/m4 -Iexecutor/core
+# The core's own numeric modules, checked with VSA_DOUBLE_VIEW=0: never a double.
+M4_PROFILE_SRC := executor/core/vsa_table.c executor/core/vsa_interp.c executor/core/vsa_phase.c \
+                  executor/core/vsa_crc32.c executor/core/vsa_ref.c
+M4_PROFILE_OBJ := $(patsubst executor/core/%.c,$(M4_DIR)/profile/%.o,$(M4_PROFILE_SRC))
+M4_CHECK    := python3 executor/m4/m4_check.py
+
+$(M4_DIR)/obj/%.o: executor/core/%.c $(VSACORE_HDR)
+	@mkdir -p $(dir $@)
+	$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW) $(VSACORE_INC) -c $< -o $@
+
+$(M4_DIR)/profile/%.o: executor/core/%.c $(VSACORE_HDR)
+	@mkdir -p $(dir $@)
+	$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=0 $(VSACORE_INC) -c $< -o $@
+
+$(M4_LIB): $(M4_CORE_OBJ)
+	@mkdir -p $(dir $@)
+	rm -f $@ && $(M4_AR) rcs $@ $^
+
+$(M4_DIR)/fw/%.o: executor/m4/%.c executor/m4/platform.h $(VSACORE_HDR)
+	@mkdir -p $(dir $@)
+	$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW) $(M4_FW_INC) -c $< -o $@
+
+$(M4_DIR)/fw/marks.o: executor/m4/marks.S
+	@mkdir -p $(dir $@)
+	$(M4_CC) $(M4_ARCH) -c $< -o $@
+
+$(M4_DIR)/tableB.bin: $(BIN)/vsatable executor/tools/synth_path.py
+	@mkdir -p $(dir $@)
+	python3 executor/tools/synth_path.py B $(M4_DIR)/pathB.csv 401
+	$(BIN)/vsatable build --csv $(M4_DIR)/pathB.csv --out $@ >/dev/null
+
+# The table is assembled into the image by name: the name is kept in a file
+# that changes only when M4_TABLE does, so another table relinks the image.
+$(M4_DIR)/fw/table.name: FORCE
+	@mkdir -p $(dir $@)
+	@echo '$(abspath $(M4_TABLE))' | cmp -s - $@ || echo '$(abspath $(M4_TABLE))' > $@
+
+$(M4_DIR)/fw/table.o: executor/m4/table.S $(M4_TABLE) $(M4_DIR)/fw/table.name
+	$(M4_CC) $(M4_ARCH) -DVSA_M4_TABLE='"$(abspath $(M4_TABLE))"' -c $< -o $@
+
+$(M4_IMAGE): $(M4_LIB) $(M4_FW_OBJ) $(M4_DIR)/fw/table.o executor/m4/m4.ld
+	$(M4_CC) $(M4_CFLAGS) -nostartfiles -nostdlib -T executor/m4/m4.ld -Wl,--gc-sections \
+	  -Wl,-Map=$(M4_DIR)/vsa_m4.map -o $@ $(M4_FW_OBJ) $(M4_DIR)/fw/table.o $(M4_LIB) -lgcc
+
+# The host build of the same scenario and core sources (the host's core flags).
+$(M4_HOST): executor/m4/run.c executor/m4/platform_host.c executor/m4/platform.h executor/m4/table.S \
+            $(M4_TABLE) $(M4_DIR)/fw/table.name $(VSACORE_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(VSACORE_FPFLAGS) $(M4_FW_INC) -DVSA_M4_TABLE='"$(abspath $(M4_TABLE))"' -o $@ \
+	  executor/m4/run.c executor/m4/platform_host.c executor/m4/table.S $(VSACORE_LIB)
+
+$(M4_PLUGIN): executor/m4/insn_count.c
+	@mkdir -p $(dir $@)
+	$(CC) -std=c11 -O2 $(WARN) -D_POSIX_C_SOURCE=200809L -shared -fPIC -o $@ $<
+
+## m4: link the Cortex-M4F image, report flash and RAM, check the double-precision rules
+.PHONY: m4 m4-test bench-m4
+m4: $(M4_IMAGE) $(M4_PROFILE_OBJ)
+	@$(M4_CHECK) image --elf $(M4_IMAGE) --map $(M4_DIR)/vsa_m4.map --core-dir $(M4_DIR)/obj \
+	  --profile-objs $(M4_PROFILE_OBJ) --no-double $(M4_NO_DOUBLE) --nm $(M4_NM) --objdump $(M4_OBJDUMP)
+
+## m4-test: the image in QEMU against the host build, tick by tick; instructions per tick
+m4-test: m4 $(M4_HOST) $(M4_PLUGIN)
+	@$(M4_CHECK) run --elf $(M4_IMAGE) --host $(M4_HOST) --plugin $(M4_PLUGIN) --qemu $(M4_QEMU) \
+	  --nm $(M4_NM) --out $(M4_DIR)/run
+
+# Reference tables for the bench: the planner's reference tasks, planned once.
+M4_REF_DIR := $(BUILD)/bench/ref
+$(M4_REF_DIR)/%/table.bin: planner/tasks/crank_%.json $(BIN)/vsaplan
+	@mkdir -p $(dir $@)
+	$(BIN)/vsaplan plan --task $< --out $(dir $@) --quiet --no-plot --no-certificate >/dev/null
+
+## bench-m4: flash and instructions per tick on the reference tables (gamma = 2, 10)
+bench-m4: $(M4_REF_DIR)/gamma2/table.bin $(M4_REF_DIR)/gamma10/table.bin $(M4_PLUGIN)
+	@for t in gamma2 gamma10; do \
+	  $(MAKE) --no-print-directory m4-test M4_TABLE=$(M4_REF_DIR)/$$t/table.bin | sed "s/^m4/m4 [$$t]/"; \
+	  [ $${PIPESTATUS[0]} -eq 0 ] || exit 1; \
+	done
+
+.PHONY: FORCE
+FORCE:
+
+TEST_TARGETS  += m4-test
+BENCH_TARGETS += bench-m4

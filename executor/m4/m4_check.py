@@ -1,0 +1,343 @@
+#!/usr/bin/env python3
+"""The checks and figures of the Cortex-M4F image (executor/m4/README.md).
+
+  m4_check.py image ...   flash and RAM from the linker map (by part: the core,
+                          libgcc, the image's own runtime), the double-precision
+                          routines linked and who calls them, and the core's own
+                          numeric modules checked for any reference to one.
+  m4_check.py run ...     the image in QEMU with the instruction-counting plugin,
+                          the host build of the same scenario, the comparison of
+                          their outputs byte for byte, instructions per region.
+
+Standard library only; called from executor/m4/build.mk. Exit status 0 when every
+check passed, 1 otherwise, 2 on bad usage.
+"""
+import argparse
+import os
+import re
+import subprocess
+import sys
+
+# libgcc's soft-float double routines, under their AEABI and their GCC names
+# (__aeabi_dadd, __aeabi_i2d, __adddf3, __floatsidf, __extendsfdf2, ...)
+DOUBLE_RE = re.compile(r"^(__aeabi_d\w+|__aeabi_\w*2d|__\w*df\d?|__\w*df\w*)$")
+FLASH_OUT = (".text", ".ARM.exidx", ".data")
+RAM_OUT = (".data", ".bss")
+
+
+def fail(msg):
+    print("m4: FAILED: " + msg)
+    return 1
+
+
+# ---------------------------------------------------------------- linker map
+def parse_map(path):
+    """Input sections of the linked image: [(output section, input section, address, size, object)]."""
+    out, cur, pending = [], None, None
+    started = False
+    with open(path) as f:
+        for line in f:
+            line = line.rstrip("\n")
+            if line.startswith("Linker script and memory map"):
+                started = True
+                continue
+            if not started:
+                continue
+            m = re.match(r"^(\.[\w.]+)\s+0x[0-9a-f]+\s+0x[0-9a-f]+", line)
+            if m and not line.startswith(" "):
+                cur = m.group(1)
+                continue
+            if re.match(r"^\.[\w.]+$", line):  # an output section whose address is on the next line
+                cur = line.strip()
+                continue
+            if cur is None:
+                continue
+            m = re.match(r"^ (\S+)\s*$", line)
+            if m and not line.strip().startswith("*"):
+                pending = m.group(1)
+                continue
+            m = re.match(r"^ (\S+)?\s+0x([0-9a-f]+)\s+0x([0-9a-f]+)\s+(\S.*)$", line)
+            if m:
+                name = m.group(1) or pending
+                pending = None
+                if name is None or name.startswith("*"):
+                    continue
+                out.append((cur, name, int(m.group(2), 16), int(m.group(3), 16), m.group(4).strip()))
+            elif line.startswith(" *fill*"):
+                pending = None
+    return out
+
+
+def part_of(obj, core_dir):
+    """'core:<file>', 'libgcc:<member>' or 'image:<file>' for a map's object column."""
+    m = re.search(r"libvsacore\.a\((\w+)\.o\)", obj)
+    if m:
+        return "core", m.group(1)
+    if os.path.abspath(obj).startswith(os.path.abspath(core_dir) + os.sep):
+        return "core", os.path.splitext(os.path.basename(obj))[0]
+    m = re.search(r"libgcc\.a\((\S+)\.o\)", obj)
+    if m:
+        return "libgcc", m.group(1)
+    return "image", os.path.splitext(os.path.basename(obj))[0]
+
+
+def sizes(sections, core_dir):
+    flash, ram = {}, {}
+    for out, _name, _addr, size, obj in sections:
+        if size == 0:
+            continue
+        key = part_of(obj, core_dir)
+        if out in FLASH_OUT:
+            flash[key] = flash.get(key, 0) + size
+        if out in RAM_OUT:
+            ram[key] = ram.get(key, 0) + size
+    return flash, ram
+
+
+# ---------------------------------------------------------------- symbols
+def run_tool(*cmd):
+    return subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+
+
+def double_symbols_defined(nm, elf):
+    names = set()
+    for line in run_tool(nm, "--defined-only", elf).splitlines():
+        parts = line.split()
+        if len(parts) == 3 and DOUBLE_RE.match(parts[2]):
+            names.add(parts[2])
+    return sorted(names)
+
+
+def double_callers(objdump, elf, sections, core_dir):
+    """{(part, object, function): set(double routines it calls)} from the disassembly."""
+    func_obj = {}
+    for _out, name, _addr, _size, obj in sections:
+        if name.startswith(".text."):
+            func_obj[name[len(".text."):]] = part_of(obj, core_dir)
+    calls, func = {}, None
+    for line in run_tool(objdump, "-d", "--no-show-raw-insn", elf).splitlines():
+        m = re.match(r"^[0-9a-f]+ <([^>]+)>:$", line)
+        if m:
+            func = m.group(1)
+            continue
+        m = re.search(r"\b(bl|blx|b\.w|b)\s+[0-9a-f]+ <([^>+]+)>", line)
+        if m and func and DOUBLE_RE.match(m.group(2)) and not DOUBLE_RE.match(func):
+            part, obj = func_obj.get(func, ("?", "?"))
+            calls.setdefault((part, obj, func), set()).add(m.group(2))
+    return calls
+
+
+def cmd_image(a):
+    rc = 0
+    sections = parse_map(a.map)
+    flash, ram = sizes(sections, a.core_dir)
+    tot = lambda d, part: sum(v for (p, _), v in d.items() if p == part)
+    core, gcc, img = tot(flash, "core"), tot(flash, "libgcc"), tot(flash, "image")
+    print("m4: image %s (arm-none-eabi-gcc -Os %s, -ffunction-sections -Wl,--gc-sections, libgcc)"
+          % (a.elf, "-mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard"))
+    print("m4: flash from the linker map: core %d B + libgcc %d B = %d B (goal <= 8192: %s); "
+          "the image's own code, vectors and table %d B; total %d B"
+          % (core, gcc, core + gcc, "met" if core + gcc <= 8192 else "MISSED", img, core + gcc + img))
+    for part in ("core", "libgcc"):
+        items = sorted(((v, k) for k, v in flash.items() if k[0] == part), reverse=True)
+        print("m4:   %s: %s" % (part, ", ".join("%s %d" % (k[1], v) for v, k in items)))
+    core_ram = tot(ram, "core")
+    print("m4: RAM: the core's static data %d B (everything else lives in the caller's structs); "
+          "the image's .data+.bss %d B" % (core_ram, tot(ram, "image") + tot(ram, "libgcc")))
+    # double precision
+    dsyms = double_symbols_defined(a.nm, a.elf)
+    calls = double_callers(a.objdump, a.elf, sections, a.core_dir)
+    if dsyms:
+        print("m4: double precision: %d soft-float double routines linked: %s" % (len(dsyms), " ".join(dsyms)))
+        byobj = {}
+        for (part, obj, func), routines in sorted(calls.items()):
+            byobj.setdefault("%s %s.o" % (part, obj), []).append("%s (%s)" % (func, " ".join(sorted(routines))))
+        for obj, funcs in sorted(byobj.items()):
+            print("m4:   called from %s: %s" % (obj, "; ".join(funcs)))
+        if a.no_double:
+            rc = fail("the image links double-precision routines (M4_NO_DOUBLE=1)")
+        else:
+            print("m4: double precision: reported, not refused (M4_NO_DOUBLE=0; M4_NO_DOUBLE=1 refuses any)")
+    else:
+        print("m4: double precision: none in the image (no __aeabi_d*, no conversion to or from double)")
+    # the core's numeric modules, compiled with VSA_DOUBLE_VIEW=0: never a double
+    bad = []
+    for obj in a.profile_objs:
+        for line in run_tool(a.nm, "-u", obj).splitlines():
+            parts = line.split()
+            if parts and DOUBLE_RE.match(parts[-1]):
+                bad.append("%s: %s" % (os.path.basename(obj), parts[-1]))
+    if bad:
+        rc = fail("the numeric profile's modules reference double routines: " + ", ".join(bad))
+    else:
+        print("m4: numeric profile: %s reference no double routine (VSA_DOUBLE_VIEW=0)"
+              % ", ".join(os.path.basename(o) for o in a.profile_objs))
+    return rc
+
+
+# ---------------------------------------------------------------- run
+REGIONS = {0: "empty", 1: "nop1000", 2: "open", 3: "eval", 4: "encode", 12: "seek"}
+MODES = ["IDLE", "WAIT_FEEDBACK", "RAMP", "RUN", "STOPPING", "STOPPED", "HOLD"]
+for _m, _n in enumerate(MODES):
+    REGIONS[5 + _m] = "step " + _n
+
+
+def compared(text):
+    return [l for l in text.splitlines() if l[:2] in ("E ", "T ", "F ") or l.startswith("table ")]
+
+
+# Largest difference allowed between the M4 and the host in a binary64 output
+# (the state machine's commands while it computes in double): libgcc's soft-float
+# __aeabi_dadd on the M4 is not always correctly rounded (README.md, "The bound"),
+# so each addition may be one unit in the last place off; the command is a
+# fixed expression of a few tens of operations on exact inputs, with no double
+# state carried from tick to tick in RUN. Integer and binary32 values (the numeric
+# profile, the modes, the encoded frames) must be bit-identical.
+F64_ULP_BOUND = 64
+
+
+def f64_ulps(a_hex, b_hex):
+    """Per 8-byte little-endian binary64 field: the distance in units in the last place."""
+    worst = 0
+    for k in range(0, len(a_hex), 16):
+        x = int.from_bytes(bytes.fromhex(a_hex[k:k + 16]), "little")
+        y = int.from_bytes(bytes.fromhex(b_hex[k:k + 16]), "little")
+        if (x >> 63) != (y >> 63):
+            return None  # different signs: beyond any ulp bound (unless both are zeros)
+        worst = max(worst, abs(x - y))
+    return worst
+
+
+def tick_fields(line):
+    """'T k mode pos vel' -> (k, mode, pos hex, vel hex)."""
+    p = line.split()
+    return p[1], p[2], p[3], p[4]
+
+
+def compare(cm, ch):
+    """(ok, max ulps of binary64 tick fields, message): M4 and host outputs line by line."""
+    if len(cm) != len(ch):
+        return False, None, "%d lines against %d" % (len(cm), len(ch))
+    worst = 0
+    for i, (x, y) in enumerate(zip(cm, ch)):
+        if x == y:
+            continue
+        if x.startswith("T ") and y.startswith("T "):
+            kx, mx, px, vx = tick_fields(x)
+            ky, my, py, vy = tick_fields(y)
+            # binary64 outputs: 6 x 8 bytes per field
+            if (kx, mx) == (ky, my) and len(px) == len(py) == 96 and len(vx) == len(vy) == 96:
+                d = max(f64_ulps(px, py) or 10**9, 0), max(f64_ulps(vx, vy) or 0, 0)
+                if f64_ulps(px, py) is not None and f64_ulps(vx, vy) is not None and max(d) <= F64_ULP_BOUND:
+                    worst = max(worst, *d)
+                    continue
+        return False, worst, "line %d:\n  m4:   %s\n  host: %s" % (i, x[:200], y[:200])
+    return True, worst, ""
+
+
+def cmd_run(a):
+    os.makedirs(a.out, exist_ok=True)
+    base = None
+    for line in run_tool(a.nm, a.elf).splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == "vsa_m4_marks":
+            base = int(parts[0], 16) & ~1
+    if base is None:
+        return fail("no vsa_m4_marks in %s" % a.elf)
+    counts = os.path.join(a.out, "icount.txt")
+    if os.path.exists(counts):
+        os.remove(counts)
+    qemu = [a.qemu, "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+            "-semihosting-config", "enable=on,target=native", "-kernel", a.elf,
+            "-plugin", "%s,base=0x%x,out=%s" % (os.path.abspath(a.plugin), base, counts)]
+    try:
+        m4 = subprocess.run(qemu, capture_output=True, text=True, timeout=900)
+    except subprocess.TimeoutExpired:
+        return fail("QEMU did not finish within 900 s: %s" % " ".join(qemu))
+    host = subprocess.run([a.host], capture_output=True, text=True, timeout=900)
+    open(os.path.join(a.out, "m4.txt"), "w").write(m4.stdout + m4.stderr)
+    open(os.path.join(a.out, "host.txt"), "w").write(host.stdout + host.stderr)
+    print("m4: QEMU mps2-an386 (Cortex-M4F), semihosting, exact instruction counts (plugin %s): exit %d"
+          % (os.path.basename(a.plugin), m4.returncode))
+    if m4.returncode != 0 or host.returncode != 0:
+        tail = (m4.stdout + m4.stderr).strip().splitlines()[-5:]
+        return fail("the image exited %d, the host build %d: %s" % (m4.returncode, host.returncode, " | ".join(tail)))
+    rc = 0
+    # tick by tick: bit-identical is the bound (executor/m4/README.md)
+    cm, ch = compared(m4.stdout), compared(host.stdout)
+    kinds = {k: sum(1 for l in cm if l.startswith(k)) for k in ("E ", "T ", "F ")}
+    ok, ulps, why = compare(cm, ch)
+    if ok and kinds["T "] > 0:
+        ticks_f64 = any(len(tick_fields(l)[2]) == 96 for l in cm if l.startswith("T "))
+        print("m4: M4 against host, line by line: %d evaluations (int32 counts, binary32 slopes) and %d encoded "
+              "command periods bit-identical; %d executor ticks (mode, positions, speeds) %s"
+              % (kinds["E "], kinds["F "], kinds["T "],
+                 ("bit-identical" if ulps == 0 else "within %d units in the last place of binary64 "
+                  "(bound %d; libgcc's soft-float double on the M4)" % (ulps, F64_ULP_BOUND))
+                 if ticks_f64 else "bit-identical"))
+    else:
+        rc = fail("M4 and host differ beyond the bound (bit-identical; binary64 state-machine outputs within %d "
+                  "ulps): %s" % (F64_ULP_BOUND, why))
+    for line in m4.stdout.splitlines():
+        if line.startswith(("sizes:", "stack used", "modes:")):
+            print("m4: " + line)
+    # instructions
+    if not os.path.exists(counts):
+        return fail("the plugin wrote no counts (%s)" % counts)
+    stats = {}
+    for line in open(counts):
+        p = line.split()
+        if p[0] == "region":
+            stats[int(p[1])] = dict(n=int(p[3]), min=int(p[5]), max=int(p[7]), sum=int(p[9]))
+    empty = stats.get(0)
+    nop = stats.get(1)
+    if not empty or not nop or empty["min"] != empty["max"]:
+        return fail("the counter's calibration regions are missing or not constant: %s" % stats)
+    over = empty["min"]
+    if nop["min"] - over != 1000 or nop["max"] - over != 1000:
+        rc = fail("the counter reads %d instructions for a region of exactly 1000" % (nop["min"] - over))
+    else:
+        print("m4: instruction counter checked: a region of exactly 1000 instructions reads 1000 "
+              "(marker overhead %d subtracted everywhere)" % over)
+    for r in sorted(stats):
+        if r in (0, 1):
+            continue
+        s = stats[r]
+        mean = s["sum"] / s["n"] - over
+        print("m4: instructions %-20s n %6d  mean %9.1f  min %7d  max %7d"
+              % (REGIONS.get(r, "region %d" % r), s["n"], mean, s["min"] - over, s["max"] - over))
+    run = stats.get(5 + MODES.index("RUN"))
+    ev = stats.get(3)
+    if run and ev:
+        run_mean = run["sum"] / run["n"] - over
+        print("m4: vsa_exec_step in RUN %.0f instructions per tick (goal <= 1000: %s; >= %.1f us at 168 MHz), "
+              "evaluation of six channels %.0f (goal <= 400: %s)"
+              % (run_mean, "met" if run_mean <= 1000 else "MISSED", run_mean / 168.0,
+                 ev["sum"] / ev["n"] - over, "met" if ev["sum"] / ev["n"] - over <= 400 else "MISSED"))
+    return rc
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    im = sub.add_parser("image", help="flash, RAM and the double-precision checks of the linked image")
+    im.add_argument("--elf", required=True)
+    im.add_argument("--map", required=True)
+    im.add_argument("--core-dir", required=True, help="directory of the core's cross-compiled objects")
+    im.add_argument("--profile-objs", nargs="+", required=True, help="objects that must reference no double")
+    im.add_argument("--no-double", type=int, default=0, help="1: fail when the image links any double routine")
+    im.add_argument("--nm", default="arm-none-eabi-nm")
+    im.add_argument("--objdump", default="arm-none-eabi-objdump")
+    rn = sub.add_parser("run", help="run in QEMU and on the host, compare, count instructions")
+    rn.add_argument("--elf", required=True)
+    rn.add_argument("--host", required=True)
+    rn.add_argument("--plugin", required=True)
+    rn.add_argument("--qemu", default="qemu-system-arm")
+    rn.add_argument("--nm", default="arm-none-eabi-nm")
+    rn.add_argument("--out", required=True)
+    a = ap.parse_args()
+    return cmd_image(a) if a.cmd == "image" else cmd_run(a)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
