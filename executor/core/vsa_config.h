@@ -54,6 +54,19 @@
 #define VSA_MAX_SLOPE_COUNTS (UINT32_C(1) << 30)
 #endif
 
+/* Lanes of the cursor's per-channel arrays (vsa_interp.h): the channels
+ * rounded up to whole SIMD vectors where the target has them, so that the
+ * six Horner evaluations vectorise; the extra lanes hold zeros and are never
+ * output, and every lane computes the same operations, so the results do not
+ * depend on the lane count. */
+#ifndef VSA_EVAL_LANES
+#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__ALTIVEC__)
+#define VSA_EVAL_LANES 8
+#else
+#define VSA_EVAL_LANES VSA_NUM_CHANNELS
+#endif
+#endif
+
 /* The double view of a table and of the phase: limits and max |dphi/du| in rad
  * in vsa_channel_info, vsa_phase_u()/vsa_phase_rate() in double, and the double
  * reference evaluation of vsa_ref.h. For host tools and tests, and for a state
@@ -90,6 +103,9 @@
 #endif
 #if (VSA_MAX_SLOPE_COUNTS < 1u) || (VSA_MAX_SLOPE_COUNTS > (UINT32_C(1) << 30))
 #error "VSA_MAX_SLOPE_COUNTS must be within [1, 2^30]"
+#endif
+#if (VSA_EVAL_LANES < VSA_NUM_CHANNELS) || (VSA_EVAL_LANES > 64)
+#error "VSA_EVAL_LANES must be within [VSA_NUM_CHANNELS, 64]"
 #endif
 #if (VSA_DOUBLE_VIEW != 0) && (VSA_DOUBLE_VIEW != 1)
 #error "VSA_DOUBLE_VIEW must be 0 or 1"

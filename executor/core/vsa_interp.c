@@ -39,7 +39,8 @@
  *      For a segment moving 0.5 rad (83,000 counts) that is about 0.1 count;
  *      measured on the reference tables it is below 0.03 (executor tests).
  *  (4) rounding the command to a count: <= 0.5 (+ u |x| from the half added
- *      before truncation).
+ *      before truncation; |x| < 2^29 because the reader bounds every segment,
+ *      vsa_table.h VSA_TABLE_ERR_SEGMENT).
  * (2)-(4) together stay below 1 + h 2^(e-3) + (3) + u |x| counts, about 1.5
  * counts = 9e-6 rad on the reference tables, against the tolerance 1e-4 rad:
  * the writer selects knots for (1) <= 0.95 tolerance - that bound, then
@@ -65,9 +66,6 @@
 /* 2^32 and 2^-32 as binary32 (exact). */
 #define TWO_POW_32_F 4294967296.0f
 #define TWO_POW_M32_F 2.3283064365386963e-10f
-/* |x| clamp before the conversion to int32 (absurd segments only: a validated
- * table moves less than 2^31 counts per segment). */
-#define X_LIMIT 1073741824.0f
 
 uint32_t vsa_interp_segment(const vsa_table *t, uint32_t phase32)
 {
@@ -162,15 +160,21 @@ void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHA
         off = q32 - cur->u0;
     }
     const float tt = (float)off * cur->inv_len;
+    /* Every lane the same straight-line code, so the loops vectorise on the host.
+     * The reader bounds each segment (|D| <= 2^28, |h M| <= 2^29 counts), so
+     * |x| < 2^29 and the conversion to int32 is exact after rounding; halves
+     * round away from zero (copysign is a sign-bit operation, no libm). */
+    int32_t p[VSA_EVAL_LANES];
+    float m[VSA_EVAL_LANES];
+    for (unsigned c = 0; c < VSA_EVAL_LANES; c++) {
+        const float x = ((cur->c3[c] * tt + cur->c2[c]) * tt + cur->c1[c]) * tt;
+        p[c] = vsa_pos_add(cur->p0[c], (int32_t)(x + __builtin_copysignf(0.5f, x)));
+        m[c] = (cur->d3[c] * tt + cur->d2[c]) * tt + cur->d1[c];
+    }
     if (pos != NULL)
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-            float x = ((cur->c3[c] * tt + cur->c2[c]) * tt + cur->c1[c]) * tt;
-            x = x > X_LIMIT ? X_LIMIT : (x < -X_LIMIT ? -X_LIMIT : x);
-            const int32_t r = (int32_t)(x + (x >= 0.0f ? 0.5f : -0.5f));
-            pos[c] = vsa_pos_add(cur->p0[c], r);
-        }
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) pos[c] = p[c];
     if (slope != NULL)
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) slope[c] = (cur->d3[c] * tt + cur->d2[c]) * tt + cur->d1[c];
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) slope[c] = m[c];
 }
 
 void vsa_interp_eval_at(const vsa_table *table, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])

@@ -59,14 +59,15 @@ typedef struct {
     uint32_t u0;                    /* segment start, Q0.32 */
     uint32_t len;                   /* segment length, Q0.32, > 0 */
     float inv_len;                  /* 1 / len */
-    int32_t p0[VSA_NUM_CHANNELS];   /* P_i, counts */
-    int32_t p1[VSA_NUM_CHANNELS];   /* P_{i+1} (the closing segment: P_0 + k turns), counts */
-    float c1[VSA_NUM_CHANNELS];     /* phi(t) - P_i = ((c3 t + c2) t + c1) t, counts */
-    float c2[VSA_NUM_CHANNELS];
-    float c3[VSA_NUM_CHANNELS];
-    float d1[VSA_NUM_CHANNELS];     /* dphi/du = (d3 t + d2) t + d1, counts per unit phase */
-    float d2[VSA_NUM_CHANNELS];
-    float d3[VSA_NUM_CHANNELS];
+    /* per channel, VSA_EVAL_LANES lanes (vsa_config.h; lanes past the channels are 0) */
+    int32_t p0[VSA_EVAL_LANES];     /* P_i, counts */
+    int32_t p1[VSA_EVAL_LANES];     /* P_{i+1} (the closing segment: P_0 + k turns), counts */
+    float c1[VSA_EVAL_LANES];       /* phi(t) - P_i = ((c3 t + c2) t + c1) t, counts */
+    float c2[VSA_EVAL_LANES];
+    float c3[VSA_EVAL_LANES];
+    float d1[VSA_EVAL_LANES];       /* dphi/du = (d3 t + d2) t + d1, counts per unit phase */
+    float d2[VSA_EVAL_LANES];
+    float d3[VSA_EVAL_LANES];
     /* counters that only go up: how the cursor moved */
     uint32_t advances;              /* entered the next segment (one knot decoded) */
     uint32_t seeks;                 /* searched the index and decoded from a checkpoint */

@@ -66,6 +66,7 @@ static const char *const status_msg[VSA_TABLE_STATUS_COUNT] = {
     [VSA_TABLE_ERR_KNOT_CHAIN] = "knot positions do not meet a checkpoint or do not close the cycle",
     [VSA_TABLE_ERR_OLD_VERSION] = ("table format version 1 is no longer read: re-plan it (vsaplan plan) or "
                                    "rebuild it from its path.csv (vsatable build)"),
+    [VSA_TABLE_ERR_SEGMENT] = "a segment moves more than 256 turns (beyond the evaluation's range)",
 };
 
 static const char *const status_id[VSA_TABLE_STATUS_COUNT] = {
@@ -93,6 +94,7 @@ static const char *const status_id[VSA_TABLE_STATUS_COUNT] = {
     [VSA_TABLE_ERR_KNOT_SLOPE] = "ERR_KNOT_SLOPE",
     [VSA_TABLE_ERR_KNOT_CHAIN] = "ERR_KNOT_CHAIN",
     [VSA_TABLE_ERR_OLD_VERSION] = "ERR_OLD_VERSION",
+    [VSA_TABLE_ERR_SEGMENT] = "ERR_SEGMENT",
 };
 
 const char *vsa_table_strerror(vsa_table_status status)
@@ -364,7 +366,15 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
                                         : ko + VSA_TABLE_KNOT_RECORD_SIZE * (i - 1u) + 2u * (VSA_NUM_CHANNELS + c);
                 FAIL_KN(VSA_TABLE_ERR_KNOT_POSITION, at, c, i);
             }
-            p = vsa_table_next_position(&tmp, i, c, p);
+            const int64_t next = vsa_table_next_position(&tmp, i, c, p);
+            /* the range of the cursor's evaluation: |x| < 2^29 (vsa_interp.c) */
+            const int64_t h16 = (int64_t)(phase16(&tmp, i + 1u) - phase16(&tmp, i));
+            const int64_t m0 = vsa_abs64(vsa_table_slope(&tmp, i, c)),
+                          m1 = vsa_abs64(vsa_table_slope(&tmp, (i + 1u < n) ? i + 1u : 0u, c));
+            if (vsa_abs64(next - p) > ((int64_t)1 << 28) || h16 * m0 > ((int64_t)1 << 45) ||
+                h16 * m1 > ((int64_t)1 << 45))
+                FAIL_KN(VSA_TABLE_ERR_SEGMENT, ko + VSA_TABLE_KNOT_RECORD_SIZE * i + 2u * (VSA_NUM_CHANNELS + c), c, i);
+            p = next;
         }
         if (p != checkpoint(&tmp, 0u, c) + (int64_t)ci->winding * VSA_POS_PER_TURN)
             FAIL_KN(VSA_TABLE_ERR_KNOT_CHAIN, ko + VSA_TABLE_KNOT_RECORD_SIZE * (n - 1u) + 2u * (VSA_NUM_CHANNELS + c),

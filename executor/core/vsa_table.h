@@ -130,6 +130,7 @@ typedef enum {
     VSA_TABLE_ERR_KNOT_SLOPE,    /* a knot slope beyond the channel's max |dphi/du| */
     VSA_TABLE_ERR_KNOT_CHAIN,    /* decoded positions miss a checkpoint or do not close the cycle */
     VSA_TABLE_ERR_OLD_VERSION,   /* format version 1: not read any more, re-plan or rebuild the table */
+    VSA_TABLE_ERR_SEGMENT,       /* a segment moves more than 2^28 counts (256 turns), or h |M| > 2^29 */
     VSA_TABLE_STATUS_COUNT
 } vsa_table_status;
 
@@ -196,7 +197,9 @@ typedef struct {
  * phases, the slopes, and the position chain: every P_i decoded from the
  * checkpoints and residuals lies within the limits, each decoded chain meets
  * the next checkpoint, and the last residual closes the cycle onto P_0 + k turns
- * (KNOT_CHAIN). Because the structural fields are checked before the CRC, a
+ * (KNOT_CHAIN), and no segment moves more than 2^28 counts or has a slope
+ * times its length beyond 2^29 counts (SEGMENT: the range in which the
+ * cursor's binary32 evaluation converts exactly, vsa_interp.c). Because the structural fields are checked before the CRC, a
  * corrupt length field gives a specific code rather than a misplaced CRC read;
  * any other single-bit corruption gives VSA_TABLE_ERR_CRC.
  *

@@ -104,11 +104,8 @@ m4-test: m4 $(M4_HOST) $(M4_PLUGIN)
 	@$(M4_CHECK) run --elf $(M4_IMAGE) --host $(M4_HOST) --plugin $(M4_PLUGIN) --qemu $(M4_QEMU) \
 	  --nm $(M4_NM) --out $(M4_DIR)/run
 
-# Reference tables for the bench: the planner's reference tasks, planned once.
-M4_REF_DIR := $(BUILD)/bench/ref
-$(M4_REF_DIR)/%/table.bin: planner/tasks/crank_%.json $(BIN)/vsaplan
-	@mkdir -p $(dir $@)
-	$(BIN)/vsaplan plan --task $< --out $(dir $@) --quiet --no-plot --no-certificate >/dev/null
+# The planner's reference tables (executor/bench/build.mk plans them).
+M4_REF_DIR := $(BENCH_REF_DIR)
 
 ## bench-m4: flash and instructions per tick on the reference tables (gamma = 2, 10)
 bench-m4: $(M4_REF_DIR)/gamma2/table.bin $(M4_REF_DIR)/gamma10/table.bin $(M4_PLUGIN)

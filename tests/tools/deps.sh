@@ -11,7 +11,7 @@ cd "$(dirname "$0")/../.."
 PKGS=(build-essential pkg-config libeigen3-dev libnlopt-dev libnlopt-cxx-dev
       nlohmann-json3-dev libgtest-dev liblcm-dev liblcm-bin liblcm-java
       libjchart2d-java libglib2.0-dev openjdk-17-jdk-headless can-utils rt-tests graphviz
-      qemu-system-x86 busybox-static cpio xvfb xauth gcc-arm-none-eabi libnewlib-arm-none-eabi
+      qemu-system-x86 qemu-system-arm busybox-static cpio xvfb xauth gcc-arm-none-eabi libnewlib-arm-none-eabi
       clang libclang-rt-14-dev python3 python3-venv iproute2 kmod util-linux strace)
 PYMODS=(pytest cantools matplotlib numpy)
 
