@@ -353,6 +353,7 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
     for (uint32_t c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_channel_info *ci = &tmp.ch[c];
         int64_t p = checkpoint(&tmp, 0u, c);
+        int64_t m_next = vsa_table_slope(&tmp, 0u, c); /* M_i, carried to the next segment */
         for (uint32_t i = 0; i < n; i++) {
             if (i % VSA_TABLE_CHECKPOINT_KNOTS == 0u) {
                 const uint32_t k = i / VSA_TABLE_CHECKPOINT_KNOTS;
@@ -366,13 +367,15 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
                                         : ko + VSA_TABLE_KNOT_RECORD_SIZE * (i - 1u) + 2u * (VSA_NUM_CHANNELS + c);
                 FAIL_KN(VSA_TABLE_ERR_KNOT_POSITION, at, c, i);
             }
-            const int64_t next = vsa_table_next_position(&tmp, i, c, p);
-            /* the range of the cursor's evaluation: |x| < 2^29 (vsa_interp.c) */
+            /* vsa_table_next_position's rule, with the slopes read once each */
             const int64_t h16 = (int64_t)(phase16(&tmp, i + 1u) - phase16(&tmp, i));
-            const int64_t m0 = vsa_abs64(vsa_table_slope(&tmp, i, c)),
-                          m1 = vsa_abs64(vsa_table_slope(&tmp, (i + 1u < n) ? i + 1u : 0u, c));
-            if (vsa_abs64(next - p) > ((int64_t)1 << 28) || h16 * m0 > ((int64_t)1 << 45) ||
-                h16 * m1 > ((int64_t)1 << 45))
+            const int64_t m0 = m_next;
+            m_next = vsa_table_slope(&tmp, (i + 1u < n) ? i + 1u : 0u, c);
+            const int64_t next = p + vsa_table_prediction((uint32_t)h16, m0, m_next) +
+                                 vsa_le16s(record(&tmp, i) + 2u * (VSA_NUM_CHANNELS + c));
+            /* the range of the cursor's evaluation: |x| < 2^29 (vsa_interp.c) */
+            if (vsa_abs64(next - p) > ((int64_t)1 << 28) || h16 * vsa_abs64(m0) > ((int64_t)1 << 45) ||
+                h16 * vsa_abs64(m_next) > ((int64_t)1 << 45))
                 FAIL_KN(VSA_TABLE_ERR_SEGMENT, ko + VSA_TABLE_KNOT_RECORD_SIZE * i + 2u * (VSA_NUM_CHANNELS + c), c, i);
             p = next;
         }

@@ -109,7 +109,9 @@ def double_symbols_defined(nm, elf):
 
 
 def double_callers(objdump, elf, sections, core_dir):
-    """{(part, object, function): set(double routines it calls)} from the disassembly."""
+    """{(part, object, function): set(double routines it reaches)} for the functions
+    outside libgcc's double routines that call one, directly or through another
+    libgcc routine built on them (__aeabi_f2ulz converts through double, say)."""
     func_obj = {}
     for _out, name, _addr, _size, obj in sections:
         if name.startswith(".text."):
@@ -119,12 +121,35 @@ def double_callers(objdump, elf, sections, core_dir):
         m = re.match(r"^[0-9a-f]+ <([^>]+)>:$", line)
         if m:
             func = m.group(1)
+            calls.setdefault(func, set())
             continue
         m = re.search(r"\b(bl|blx|b\.w|b)\s+[0-9a-f]+ <([^>+]+)>", line)
-        if m and func and DOUBLE_RE.match(m.group(2)) and not DOUBLE_RE.match(func):
-            part, obj = func_obj.get(func, ("?", "?"))
-            calls.setdefault((part, obj, func), set()).add(m.group(2))
-    return calls
+        if m and func and m.group(2) != func:
+            calls[func].add(m.group(2))
+    # the functions that reach a double routine: the routines, then a fixpoint
+    reaches = {f: {f} for f in calls if DOUBLE_RE.match(f)}
+    changed = True
+    while changed:
+        changed = False
+        for f, callees in calls.items():
+            got = set().union(*(reaches.get(g, set()) for g in callees)) if callees else set()
+            if got - reaches.get(f, set()):
+                reaches.setdefault(f, set()).update(got)
+                changed = True
+    def where(f):
+        return func_obj.get(f, ("libgcc", "?") if f.startswith("__") else ("?", "?"))
+
+    out = {}
+    for f in reaches:
+        if DOUBLE_RE.match(f) or where(f)[0] == "libgcc":
+            continue
+        # only where our code enters libgcc's double code: a routine, or a libgcc
+        # helper that reaches one
+        direct = {g for g in calls.get(f, ()) if g in reaches and (DOUBLE_RE.match(g) or where(g)[0] == "libgcc")}
+        if direct:
+            part, obj = where(f)
+            out[(part, obj, f)] = {g if DOUBLE_RE.match(g) else "%s, through double" % g for g in direct}
+    return out
 
 
 def cmd_image(a):
@@ -176,10 +201,6 @@ def cmd_image(a):
 
 
 # ---------------------------------------------------------------- run
-REGIONS = {0: "empty", 1: "nop1000", 2: "open", 3: "eval", 4: "encode", 12: "seek"}
-MODES = ["IDLE", "WAIT_FEEDBACK", "RAMP", "RUN", "STOPPING", "STOPPED", "HOLD"]
-for _m, _n in enumerate(MODES):
-    REGIONS[5 + _m] = "step " + _n
 
 
 def compared(text):
@@ -284,6 +305,12 @@ def cmd_run(a):
     # instructions
     if not os.path.exists(counts):
         return fail("the plugin wrote no counts (%s)" % counts)
+    # the firmware names its regions ("region R NAME"); 0 and 1 calibrate the counter
+    names = {}
+    for line in m4.stdout.splitlines():
+        p = line.split(None, 2)
+        if len(p) == 3 and p[0] == "region":
+            names[int(p[1])] = p[2]
     stats = {}
     for line in open(counts):
         p = line.split()
@@ -291,7 +318,7 @@ def cmd_run(a):
             stats[int(p[1])] = dict(n=int(p[3]), min=int(p[5]), max=int(p[7]), sum=int(p[9]))
     empty = stats.get(0)
     nop = stats.get(1)
-    if not empty or not nop or empty["min"] != empty["max"]:
+    if not empty or not nop or empty["min"] != empty["max"] or names.get(0) != "empty" or names.get(1) != "nop1000":
         return fail("the counter's calibration regions are missing or not constant: %s" % stats)
     over = empty["min"]
     if nop["min"] - over != 1000 or nop["max"] - over != 1000:
@@ -304,10 +331,11 @@ def cmd_run(a):
             continue
         s = stats[r]
         mean = s["sum"] / s["n"] - over
-        print("m4: instructions %-20s n %6d  mean %9.1f  min %7d  max %7d"
-              % (REGIONS.get(r, "region %d" % r), s["n"], mean, s["min"] - over, s["max"] - over))
-    run = stats.get(5 + MODES.index("RUN"))
-    ev = stats.get(3)
+        print("m4: instructions %-22s n %6d  mean %9.1f  min %7d  max %7d"
+              % (names.get(r, "region %d" % r), s["n"], mean, s["min"] - over, s["max"] - over))
+    byname = {n: r for r, n in names.items()}
+    run = stats.get(byname.get("step RUN", -1))
+    ev = stats.get(byname.get("vsa_interp_eval", -1))
     if run and ev:
         run_mean = run["sum"] / run["n"] - over
         print("m4: vsa_exec_step in RUN %.0f instructions per tick (goal <= 1000: %s; >= %.1f us at 168 MHz), "

@@ -73,6 +73,17 @@ static void put_hex(const void *p, size_t n)
     }
 }
 
+/* "region R NAME": what the instruction counter's region R measures. */
+static void put_region(unsigned r, const char *name, const char *suffix)
+{
+    put("region ");
+    put_u32(r);
+    put(" ");
+    put(name);
+    put(suffix);
+    put("\n");
+}
+
 static void begin(unsigned r) { plat_mark(2u * r); }
 static void end(unsigned r) { plat_mark(2u * r + 1u); }
 
@@ -94,6 +105,13 @@ static void encode_period(const vsa_exec_output *out, uint8_t seq, vsa_proto_fra
 
 int main(void)
 {
+    put_region(R_EMPTY, "empty", "");
+    put_region(R_NOP1000, "nop1000", "");
+    put_region(R_OPEN, "vsa_table_open", "");
+    put_region(R_EVAL, "vsa_interp_eval", "");
+    put_region(R_ENCODE, "encode period", "");
+    for (unsigned m = 0; m < VSA_MODE_COUNT; m++) put_region(R_STEP + m, "step ", vsa_mode_name(m));
+    put_region(R_SEEK, "vsa_interp_seek", "");
     for (int i = 0; i < 8; i++) {
         begin(R_EMPTY);
         end(R_EMPTY);

@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstdio>
 #include <random>
 
 #include "vsa_phase.h"
@@ -131,7 +130,6 @@ TEST(Phase, StopAndRangeErrors)
 TEST(Phase, StopExactCoversTheDistance)
 {
     std::mt19937_64 rng(11);
-    double worst = 0;  // |covered - distance| / slack
     for (int trial = 0; trial < 200; trial++) {
         vsa_phase ph;
         vsa_phase_init(&ph, 1000000);
@@ -155,10 +153,8 @@ TEST(Phase, StopExactCoversTheDistance)
         // lost to the integer steps
         double slack = S * (double(f0) / 4294967296.0 + 1.0) + 2;
         ASSERT_NEAR(double(covered), double(dist), slack) << trial;
-        worst = std::max(worst, std::fabs(double(covered) - double(dist)) / slack);
         ASSERT_LE(maxjump, 2.5 * double(f0) / S + 2) << trial;  // smooth deceleration
     }
-    std::printf("  stop_exact: worst |covered - distance| is %.3g of the bound\n", worst);
 }
 
 TEST(Profile, RampRespectsSpeedAndEndsAtRest)
