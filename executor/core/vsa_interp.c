@@ -36,13 +36,16 @@
  *      Sum, the bound vsa_ref_float_bound() computes for each segment:
  *        u (20.5|D| + 14.4|A_0| + 8.2|A_1| + 8.1|c1| + 11.1|c2| + 14.1|c3|)
  *          + 2^-32 max_slope.
- *      For a segment moving 0.5 rad (83,000 counts) that is about 0.1 count;
- *      measured on the reference tables it is below 0.03 (executor tests).
+ *      On the reference tables (gamma = 2, 10) that bound is at most 0.10 and
+ *      0.22 counts (`make bench`); measured on the synthetic paths, the cursor
+ *      departs from the exact interpolant by at most 0.009 counts beyond the
+ *      half count of item (4) (executor/test/interp_test.cc).
  *  (4) rounding the command to a count: <= 0.5 (+ u |x| from the half added
  *      before truncation; |x| < 2^29 because the reader bounds every segment,
  *      vsa_table.h VSA_TABLE_ERR_SEGMENT).
- * (2)-(4) together stay below 1 + h 2^(e-3) + (3) + u |x| counts, about 1.5
- * counts = 9e-6 rad on the reference tables, against the tolerance 1e-4 rad:
+ * (2)-(4) together stay below 1 + h 2^(e-3) + (3) + u |x| counts: 1.39 and
+ * 1.56 counts = 8.3e-6 and 9.4e-6 rad on the reference tables, against the
+ * tolerance 1e-4 rad:
  * the writer selects knots for (1) <= 0.95 tolerance - that bound, then
  * evaluates the finished table with this code at 32 points per input interval
  * and at every input row and refuses it (tightening the selection) unless the

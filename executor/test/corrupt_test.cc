@@ -1,9 +1,10 @@
 // corrupt_test.cc -- the reader refuses every single-bit flip, every truncation
 // and every header field set to an absurd value, each with the right code.
 // Spec: SYSTEM.md "Lookup table" (bad tables are refused, nothing runs);
-// issue 5 "Tests and robustness".
+// the codes of executor/TABLE_FORMAT.md "Order of checks".
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -283,4 +284,125 @@ TEST(Corrupt, VersionOneTableIsRefusedWithTheWayOut)
     EXPECT_NE(std::strstr(vsa_table_strerror(VSA_TABLE_ERR_OLD_VERSION), "re-plan"), nullptr);
     // even truncated to its first 10 bytes, it is the version that speaks
     EXPECT_EQ(vsa_table_open(&tab, t.data(), 10, &dg), VSA_TABLE_ERR_OLD_VERSION);
+}
+
+namespace {
+
+// An independent writer of format version 2 from integer knot data, following
+// TABLE_FORMAT.md (not the planner's writer), for tables the planner would
+// never write. Residuals come from the documented rule; each must fit int16.
+struct Craft {
+    std::vector<uint16_t> u;                  // knot phases, Q0.16
+    std::vector<std::array<int32_t, 6>> P;    // positions, counts
+    std::vector<std::array<int16_t, 6>> s;    // stored slopes
+    int shift[6] = {0}, k[6] = {0};
+    int32_t lo[6], hi[6];
+    uint32_t max_slope[6];
+};
+
+int64_t slope_of(const Craft &t, size_t i, int c) { return int64_t(t.k[c]) * 1048576 + int64_t(t.s[i][c]) * (int64_t(1) << t.shift[c]); }
+
+std::vector<uint8_t> craft(const Craft &t)
+{
+    const uint32_t n = uint32_t(t.u.size()), ncp = (n + 31) / 32;
+    const uint32_t size = 192 + 2 * n + 24 * ncp + 24 * n + 4;
+    std::vector<uint8_t> b(size, 0);
+    std::memcpy(b.data(), "VSATABLE", 8);
+    u16(b, 8, 2), u16(b, 10, 192), u16(b, 12, 6), u16(b, 14, 1);
+    u32(b, 16, n), u32(b, 20, size);
+    f64(b, 32, 1.0), f32(b, 40, 1e-4f), f32(b, 44, 0.0f);
+    for (int c = 0; c < 6; c++) {
+        const size_t d = 48 + 24 * c;
+        b[d] = c < 3 ? 1 : 2, b[d + 1] = 2, b[d + 2] = uint8_t(c % 3 + 1), b[d + 3] = uint8_t(t.shift[c]);
+        u16(b, d + 4, uint16_t(int16_t(t.k[c])));
+        u32(b, d + 8, uint32_t(t.lo[c])), u32(b, d + 12, uint32_t(t.hi[c])), u32(b, d + 16, t.max_slope[c]);
+    }
+    for (uint32_t i = 0; i < n; i++) u16(b, 192 + 2 * i, t.u[i]);
+    for (uint32_t j = 0; j < ncp; j++)
+        for (int c = 0; c < 6; c++) u32(b, 192 + 2 * n + 24 * j + 4 * c, uint32_t(t.P[32 * j][c]));
+    const size_t rec = 192 + 2 * n + 24 * ncp;
+    for (uint32_t i = 0; i < n; i++)
+        for (int c = 0; c < 6; c++) {
+            const int64_t h = int64_t(i + 1 < n ? t.u[i + 1] : 65536) - t.u[i];
+            const int64_t m = slope_of(t, i, c) + slope_of(t, (i + 1) % n, c);
+            const int64_t num = h * m + 65536, pred = num >= 0 ? num / 131072 : -((-num + 131071) / 131072);
+            const int64_t next = (i + 1 < n) ? t.P[i + 1][c] : int64_t(t.P[0][c]) + int64_t(t.k[c]) * 1048576;
+            const int64_t r = next - t.P[i][c] - pred;
+            EXPECT_TRUE(r >= -32768 && r <= 32767) << "residual of knot " << i << " channel " << c << ": " << r;
+            u16(b, rec + 24 * i + 2 * c, uint16_t(t.s[i][c]));
+            u16(b, rec + 24 * i + 2 * (6 + c), uint16_t(int16_t(r)));
+        }
+    fix_crc(b);
+    return b;
+}
+
+// Four knots a quarter cycle apart; channel 0 climbs by about 2^28 counts in
+// the first quarter (slopes 2^30 counts per unit phase), stands, comes back.
+Craft steep(int32_t r0)
+{
+    Craft t;
+    t.u = {0, 16384, 32768, 49152};
+    const int32_t P0 = -(1 << 29), P1 = P0 + (1 << 28) + r0;
+    t.P = {{{P0, 0, 0, 0, 0, 0}}, {{P1, 0, 0, 0, 0, 0}}, {{P1, 0, 0, 0, 0, 0}}, {{P0 + r0 + 100, 0, 0, 0, 0, 0}}};
+    t.s = {{{16384, 0, 0, 0, 0, 0}}, {{16384, 0, 0, 0, 0, 0}}, {{-16384, 0, 0, 0, 0, 0}}, {{-16384, 0, 0, 0, 0, 0}}};
+    for (int c = 0; c < 6; c++) t.lo[c] = -(1 << 30), t.hi[c] = 1 << 30, t.max_slope[c] = 1u << 30;
+    t.shift[0] = 16;
+    return t;
+}
+
+}  // namespace
+
+TEST(Corrupt, AnIndependentWriterOfTheDocumentedFormatIsRead)
+{
+    // eight knots of a sine in two channels, one of them winding: the layout and
+    // the decoding rule of TABLE_FORMAT.md, written here from scratch
+    Craft t;
+    for (int i = 0; i < 40; i++) {  // 40 knots: two checkpoints
+        t.u.push_back(uint16_t(i * 65536 / 40));
+        std::array<int32_t, 6> p{};
+        std::array<int16_t, 6> s{};
+        const double w = 2 * M_PI * i / 40.0;
+        p[1] = int32_t(std::lround(150000 * std::sin(w)));
+        s[1] = int16_t(std::lround(150000 * 2 * M_PI * std::cos(w) / 32));  // shift 5
+        p[0] = int32_t(std::lround(1048576.0 * i / 40 + 30000 * std::sin(w))) - 400000;
+        s[0] = int16_t(std::lround(30000 * 2 * M_PI * std::cos(w) / 16));    // shift 4, winding 1
+        t.P.push_back(p);
+        t.s.push_back(s);
+    }
+    for (int c = 0; c < 6; c++) t.lo[c] = -2000000, t.hi[c] = 2000000, t.max_slope[c] = 1500000;
+    t.shift[1] = 5, t.shift[0] = 4, t.k[0] = 1;
+    std::vector<uint8_t> b = craft(t);
+    vsa_table tab;
+    vsa_table_diag dg;
+    ASSERT_EQ(vsa_table_open(&tab, b.data(), b.size(), &dg), VSA_TABLE_OK) << vsa_table_status_name(dg.status);
+    for (uint32_t i = 0; i < 40; i++) {
+        int32_t P[6];
+        vsa_table_positions(&tab, i, P);
+        for (int c = 0; c < 6; c++) ASSERT_EQ(P[c], t.P[i][c]) << "knot " << i;
+        EXPECT_EQ(vsa_table_slope(&tab, i, 0), slope_of(t, i, 0));
+    }
+}
+
+TEST(Corrupt, ASegmentBeyondTheEvaluationsRangeIsRefused)
+{
+    // 2^28 - 100 counts in a segment: valid, and the cursor evaluates it within
+    // its error budget; 2^28 + 100: ERR_SEGMENT
+    std::vector<uint8_t> ok = craft(steep(-100)), bad = craft(steep(100));
+    vsa_table t;
+    vsa_table_diag dg;
+    ASSERT_EQ(vsa_table_open(&t, ok.data(), ok.size(), &dg), VSA_TABLE_OK) << vsa_table_status_name(dg.status);
+    vsa_interp_cursor cur;
+    ASSERT_EQ(vsa_interp_init(&cur, &t, 0), VSA_INTERP_OK);
+    for (int k = 0; k < 4000; k++) {
+        const uint64_t q = uint64_t(k) * (UINT64_MAX / 4000);
+        int32_t p[6];
+        double r[6];
+        vsa_interp_eval(&cur, q, p, nullptr);
+        vsa_ref_eval_q64(&t, q, r, nullptr);
+        const double exact = r[0] * VSA_COUNTS_PER_RAD;
+        ASSERT_LE(std::fabs(p[0] - exact), vsa_ref_float_bound(&t, cur.seg, 0) + 0.5 + std::fabs(exact) * 1e-7) << k;
+    }
+    EXPECT_EQ(vsa_table_open(&t, bad.data(), bad.size(), &dg), VSA_TABLE_ERR_SEGMENT);
+    EXPECT_EQ(dg.channel, 0);
+    EXPECT_EQ(dg.knot, 0);
 }
