@@ -12,8 +12,8 @@ missing, a read-only and a non-directory DIR give a clear error.
 Kill points: (1) under strace, SIGKILL injected on entry to each system call the
 deploy makes, one run per call (the call itself is not executed), so every step
 of the install is a kill point; (2) random moments: a plain deploy of the
-largest table `vsatable build` makes here (about 200 KiB, close to the
-4096-knot maximum) killed after a random number of microseconds, and a deploy
+largest table `vsatable build` makes here (about 104 KiB, close to the
+4096-knot maximum of 107 KiB) killed after a random number of microseconds, and a deploy
 slowed down by strace (a delay on entry to each openat, write, fsync and
 rename) killed at a random moment of its run. Each kill is classified by what it
 left on disk: before the temporary file exists / during the write (temporary
@@ -65,6 +65,8 @@ SLOWED = ("-e", "trace=write,fsync,rename,renameat,renameat2",
           "-e", "inject=write:delay_enter=5000",
           "-e", "inject=fsync,rename,renameat,renameat2:delay_enter=3000")
 RANDOM_KILLS = 200
+# The largest table format version 2 allows (4096 knots: TABLE_FORMAT.md "Size").
+VSA_TABLE_MAX_FILE_SIZE = 196 + 26 * 4096 + 24 * 128
 
 
 def vsatable(*args, **kw):
@@ -74,7 +76,7 @@ def vsatable(*args, **kw):
 @pytest.fixture(scope="module")
 def tables(tmp_path_factory):
     """OLD: the small synthetic table A; NEW: a table near the largest size
-    (path A with a ripple of 450 periods per cycle: about 3900 knots)."""
+    (path A with a ripple of 450 periods per cycle at 2.5e-5 rad: about 3980 knots)."""
     d = tmp_path_factory.mktemp("deploykill")
     old_csv, new_csv = d / "old.csv", d / "new.csv"
     synth_path.main(["synth", "A", str(old_csv)])
@@ -89,9 +91,9 @@ def tables(tmp_path_factory):
         synth_path.main(["synth", "A", str(new_csv), "6001"])
     old, new = d / "old.bin", d / "new.bin"
     assert vsatable("build", "--csv", str(old_csv), "--out", str(old)).returncode == 0
-    p = vsatable("build", "--csv", str(new_csv), "--out", str(new), "--tolerance", "1.5e-5")
+    p = vsatable("build", "--csv", str(new_csv), "--out", str(new), "--tolerance", "2.5e-5")
     assert p.returncode == 0, p.stderr
-    assert os.path.getsize(new) > 150000
+    assert os.path.getsize(new) > 0.9 * VSA_TABLE_MAX_FILE_SIZE
     return old, new
 
 
