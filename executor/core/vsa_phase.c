@@ -162,11 +162,13 @@ int vsa_phase_stopped(const vsa_phase *ph) { return !vsa_phase_slewing(ph) && ph
 uint64_t vsa_phase_stop_distance(const vsa_phase *ph, uint32_t slew_ticks)
 {
     if (slew_ticks <= 1u) return 0u;
-    /* f (S - 1) / 2 in 128 bits, saturated */
+    /* f (S - 1) / 2 in 128 bits; saturated as soon as adding the current
+     * increment f would wrap, so callers may compare remaining <= d + f */
     uint64_t hi, lo;
     vsa_mul_64x64(ph->f, (uint64_t)(slew_ticks - 1u), &hi, &lo);
     if (hi >= 2u) return UINT64_MAX;
-    return (hi << 63) | (lo >> 1);
+    const uint64_t d = (hi << 63) | (lo >> 1);
+    return (d >= UINT64_MAX - ph->f) ? UINT64_MAX : d;
 }
 
 uint32_t vsa_phase_stop_exact(vsa_phase *ph, uint64_t distance)

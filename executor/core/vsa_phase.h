@@ -122,8 +122,10 @@ int vsa_phase_slewing(const vsa_phase *ph);
 /* 1 when standing still: no slew and f == 0. */
 int vsa_phase_stopped(const vsa_phase *ph);
 
-/* Phase covered (Q0.64 units, saturating) by vsa_phase_stop(ph, slew_ticks)
- * from the current rate: f * (slew_ticks - 1) / 2. */
+/* Phase covered (Q0.64 units) by vsa_phase_stop(ph, slew_ticks) from the
+ * current rate: f * (slew_ticks - 1) / 2, exact (128-bit product), and
+ * UINT64_MAX as soon as that plus the current increment f would not fit in 64
+ * bits (a stop of about a cycle or more), so d + f never wraps. */
 uint64_t vsa_phase_stop_distance(const vsa_phase *ph, uint32_t slew_ticks);
 
 /* floor(2^64 * tick_ns / period_ns) and the remainder, for tick_ns < period_ns

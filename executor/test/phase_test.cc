@@ -127,6 +127,28 @@ TEST(Phase, StopAndRangeErrors)
     EXPECT_EQ(vsa_phase_rate(&ph), 0.0);
 }
 
+TEST(Phase, StopDistanceIsExactAndSaturatesBeforeAddingAStepWraps)
+{
+    vsa_phase ph;
+    vsa_phase_init(&ph, 1000000);
+    vsa_phase_set_period(&ph, 2000000000ull, 0);  // 2000 ticks per cycle
+    vsa_phase_tick(&ph);
+    // 999 / 2 steps of f = 2^64 / 2000: a quarter of a cycle, exactly
+    const u128 want = (u128)ph.f * 999u / 2u;
+    EXPECT_EQ(vsa_phase_stop_distance(&ph, 1000), (uint64_t)want);
+    // a period shorter than the slew (500 ticks, a slew of 1000): about a cycle,
+    // and d + f would wrap, so it saturates (the executor compares remaining <= d + f)
+    vsa_phase_set_period(&ph, 500000000ull, 0);
+    vsa_phase_tick(&ph);
+    EXPECT_EQ(vsa_phase_stop_distance(&ph, 1000), UINT64_MAX);
+    for (uint32_t S = 2; S < 2000; S++) {
+        const uint64_t d = vsa_phase_stop_distance(&ph, S);
+        const u128 exact = (u128)ph.f * (S - 1) / 2;
+        if (exact + ph.f < ((u128)1 << 64)) ASSERT_EQ(d, (uint64_t)exact) << S;
+        else ASSERT_EQ(d, UINT64_MAX) << S;
+    }
+}
+
 TEST(Phase, StopExactCoversTheDistance)
 {
     std::mt19937_64 rng(11);
