@@ -7,3 +7,7 @@ vsa_m4_table:
     .incbin VSA_M4_TABLE
     .global vsa_m4_table_end
 vsa_m4_table_end:
+#if defined(__linux__) && defined(__ELF__)
+    /* the host build: the table needs no executable stack */
+    .section .note.GNU-stack, "", %progbits
+#endif
