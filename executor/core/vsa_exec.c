@@ -14,49 +14,39 @@
 /* Faults whose condition is a level the monitor sees on every call. */
 #define LEVEL_FAULTS (VSA_FAULT_WATCHDOG | VSA_FAULT_JOINT | VSA_FAULT_FOLLOWING | VSA_FAULT_MEAS_RANGE)
 
-/* ====================================================================== *
- * Table adapter: the only double arithmetic in the executor step.        *
- * It evaluates the table through the double API (vsa_table_eval_q64,     *
- * vsa_channel_info, vsa_table_compatible) and converts to counts. The    *
- * float32 table cursor replaces these bodies: in-cycle position in int32 *
- * counts and dphi/du in counts per unit phase as float, limits converted *
- * once when a table is taken.                                            *
- * ====================================================================== */
+/* ---- the table, through the float32 cursor (vsa_interp.h) -------------- */
 
-/* Per-channel limits, max |dphi/du| and winding of table t, in counts. */
+/* Per-channel limits, max |dphi/du| and winding of table t, in counts, as the
+ * reader converted them when it opened the table. */
 static void table_channels(const vsa_table *t, vsa_exec_channel ch[VSA_NUM_CHANNELS])
 {
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        ch[c].pos_min = vsa_pos_from_rad(t->ch[c].pos_min);
-        ch[c].pos_max = vsa_pos_from_rad(t->ch[c].pos_max);
-        ch[c].max_slope = (float)(t->ch[c].max_abs_slope * VSA_COUNTS_PER_RAD);
+        ch[c].pos_min = t->ch[c].lim_min;
+        ch[c].pos_max = t->ch[c].lim_max;
+        ch[c].max_slope = (float)t->ch[c].max_slope;
         ch[c].winding = t->ch[c].winding;
     }
 }
 
 /* In-cycle position phi(u) (counts) and, when slope != NULL, dphi/du (counts
- * per unit phase) of every channel at phase q (Q0.64). */
-static void table_at(const vsa_table *t, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+ * per unit phase) of every channel at phase q (Q0.64), through the executor's
+ * cursor on the running table (amortised O(1) as the phase moves forward). */
+static void table_at(vsa_exec *ex, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
 {
-    double p[VSA_NUM_CHANNELS], d[VSA_NUM_CHANNELS];
-    vsa_table_eval_q64(t, q, p, (slope != NULL) ? d : NULL);
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        pos[c] = vsa_pos_from_rad(p[c]);
-        if (slope != NULL) slope[c] = (float)(d[c] * VSA_COUNTS_PER_RAD);
+    if (ex->cursor_table != ex->table) {
+        (void)vsa_interp_init(&ex->cursor, ex->table, q);
+        ex->cursor_table = ex->table;
     }
+    vsa_interp_eval(&ex->cursor, q, pos, slope);
 }
 
-/* 1 when table b may replace a at a cycle boundary (vsa_table_compatible),
- * with the tolerances in counts and counts per unit phase. */
+/* 1 when table b may replace a at a cycle boundary, with the tolerances in
+ * counts and counts per unit phase. */
 static int table_compatible(const vsa_table *a, const vsa_table *b, int32_t pos_tol, float slope_tol)
 {
-    return vsa_table_compatible(a, b, (double)pos_tol * VSA_RAD_PER_COUNT, (double)slope_tol * VSA_RAD_PER_COUNT,
-                                NULL);
+    return vsa_interp_compatible(a, b, (uint32_t)pos_tol, slope_tol, NULL);
 }
 
-/* ====================================================================== *
- * End of the table adapter; integers and float32 from here on.           *
- * ====================================================================== */
 
 static int finite_f(float x) { return x == x && x < 3.0e38f && x > -3.0e38f; }
 static int64_t abs64(int64_t v) { return (v < 0) ? -v : v; }
@@ -243,11 +233,11 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
 /* ---- set-points ----------------------------------------------------------- */
 
 /* Command on the path at the current phase: phi(u) + the channel's turns. */
-static void path_setpoint(const vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
+static void path_setpoint(vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
     int32_t p[VSA_NUM_CHANNELS];
     float s[VSA_NUM_CHANNELS];
-    table_at(ex->table, ex->phase.q, p, s);
+    table_at(ex, ex->phase.q, p, s);
     const float rate = per_tick(&ex->phase) / ex->tick_s;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         pos[c] = vsa_pos_add(p[c], ex->turn[c]);
@@ -280,7 +270,7 @@ static int32_t nearest_turn(int32_t d)
 static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int from_meas)
 {
     int32_t phi[VSA_NUM_CHANNELS], turn[VSA_NUM_CHANNELS], from[VSA_NUM_CHANNELS], dist[VSA_NUM_CHANNELS];
-    table_at(ex->table, ex->phase.q, phi, NULL);
+    table_at(ex, ex->phase.q, phi, NULL);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_exec_channel *ch = &ex->ch[c];
         if (from_meas) {

@@ -11,8 +11,8 @@
  *
  * Protocol-agnostic: the runtime decodes feedback into a vsa_exec_input, calls
  * vsa_exec_step() once per wake-up, and sends vsa_exec_output as the targets.
- * No allocation, no OS calls, no double arithmetic outside the one marked table
- * adapter in vsa_exec.c; all state in the caller's vsa_exec.
+ * No allocation, no OS calls, no double arithmetic; all state in the caller's
+ * vsa_exec.
  *
  * ---- Units (vsa_units.h) --------------------------------------------------
  * Positions are int32 counts of 2^-20 turn, absolute and multi-turn, the
@@ -223,6 +223,7 @@
 
 #include "vsa_config.h"
 #include "vsa_follow.h"
+#include "vsa_interp.h"
 #include "vsa_phase.h"
 #include "vsa_table.h"
 #include "vsa_units.h"
@@ -392,7 +393,7 @@ typedef struct {
 } vsa_exec_diag;
 
 /* A table's per-channel figures in counts, converted once when the table is
- * taken (the table adapter in vsa_exec.c). */
+ * taken (from the reader's own conversion, vsa_table.h). */
 typedef struct {
     int32_t pos_min, pos_max; /* in-cycle limits, counts */
     float max_slope;          /* max |dphi/du|, counts per unit phase */
@@ -404,6 +405,8 @@ typedef struct {
     vsa_exec_config cfg;
     const vsa_table *table;
     const vsa_table *pending_table;
+    vsa_interp_cursor cursor;    /* evaluates the running table */
+    const vsa_table *cursor_table; /* the table the cursor is bound to (re-bound when it changes) */
     vsa_exec_channel ch[VSA_NUM_CHANNELS];
     vsa_exec_channel pending_ch[VSA_NUM_CHANNELS];
     uint8_t mode;                /* vsa_mode */

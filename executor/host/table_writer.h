@@ -25,7 +25,18 @@
  * its error measured on a different grid (32 points per input interval, offset
  * by half a step) against the reference and at every input row against the
  * input itself; if any channel exceeds the tolerance the limit (initially 0.95
- * of the tolerance) is tightened by 0.8 and the search repeated.
+ * of the tolerance, less the quantisation budget) is tightened and the search
+ * repeated.
+ *
+ * Format version 2 (executor/TABLE_FORMAT.md): knot phases on the Q0.16 grid,
+ * positions rounded to counts of 2^-20 turn and stored as int16 residuals of
+ * the trapezoid prediction (a segment whose residual does not fit is split),
+ * slopes as int16 with the smallest per-channel shift that fits. The error is
+ * measured on the table as the executor evaluates it (the cursor of
+ * executor/core/vsa_interp.h, int32 counts), so it includes the quantisation,
+ * the binary32 evaluation and the rounding of the command; the selection limit
+ * is 0.95 tolerance minus their budget (vsa_interp.c; report.budget), first
+ * estimated at 1.5 counts.
  */
 #ifndef VSA_TABLE_WRITER_H
 #define VSA_TABLE_WRITER_H
@@ -73,8 +84,13 @@ typedef struct {
     double max_error[VSA_NUM_CHANNELS];         /* achieved, max over dense grid and input rows, rad */
     double max_error_rows[VSA_NUM_CHANNELS];    /* at the input rows against the input, rad */
     double max_abs_slope[VSA_NUM_CHANNELS];     /* max |dphi/du| of the table's interpolant */
-    double pos_resolution[VSA_NUM_CHANNELS];    /* quantisation step, rad */
+    double pos_resolution[VSA_NUM_CHANNELS];    /* position quantisation step (one count), rad */
+    double slope_resolution[VSA_NUM_CHANNELS];  /* slope quantisation step, rad per unit phase */
+    double budget[VSA_NUM_CHANNELS];            /* bound on the error of quantisation, binary32
+                                                   evaluation and rounding (vsa_interp.c), rad */
     uint32_t dense_points;                      /* evaluation points of the error measurement */
+    uint32_t residual_splits;                   /* segments split because a position residual did
+                                                   not fit int16 (TABLE_FORMAT.md "Knot values") */
     char message[256];                          /* failure detail (names the row/channel) */
 } vsa_writer_report;
 

@@ -149,9 +149,9 @@ struct Rig {
     // Table position (counts) of channel c at phase q, plus the channel's turns.
     int32_t path_at(uint64_t q, int c) const
     {
-        double p[6];
-        vsa_table_eval_q64(ex.table, q, p, nullptr);
-        return vsa_pos_add(C(p[c]), ex.turn[c]);
+        int32_t p[6];
+        vsa_interp_eval_at(ex.table, q, p, nullptr);
+        return vsa_pos_add(p[c], ex.turn[c]);
     }
     double tick_s() const { return cfg.tick_ns * 1e-9; }
 };

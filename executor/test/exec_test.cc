@@ -30,7 +30,9 @@ TEST(Exec, NominalStartRampRunFollowsTheTable)
     }
     ASSERT_EQ(r.out.mode, VSA_MODE_RUN);
     r.max_dvel = 0;  // the ramp itself accelerates; measure from here
-    // Three cycles; after the start slew the command is exactly the table.
+    // Three cycles; after the start slew the command is the table as the float32
+    // cursor evaluates it: within one count of the double reference (the
+    // evaluation's error budget, vsa_interp.c), the speed likewise.
     int wraps = 0;
     int64_t worst = 0;
     double worst_vel = 0;
@@ -50,7 +52,7 @@ TEST(Exec, NominalStartRampRunFollowsTheTable)
             }
         }
     }
-    EXPECT_EQ(worst, 0);
+    EXPECT_LE(worst, 1);
     EXPECT_LE(worst_vel, 0.5);
     EXPECT_EQ(wraps, 3);
     EXPECT_EQ(r.ex.diag.cycles, 3u);
