@@ -13,7 +13,7 @@ PKGS=(build-essential pkg-config libeigen3-dev libnlopt-dev libnlopt-cxx-dev
       libjchart2d-java libglib2.0-dev openjdk-17-jdk-headless can-utils rt-tests graphviz
       qemu-system-x86 busybox-static cpio xvfb xauth gcc-arm-none-eabi libnewlib-arm-none-eabi
       clang libclang-rt-14-dev python3 python3-venv iproute2 kmod util-linux strace)
-PYMODS=(pytest cantools matplotlib numpy)
+PYMODS=(pytest cantools matplotlib numpy python-can canopen)
 
 SUDO=
 if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
@@ -39,7 +39,7 @@ if [ ! -x "$VENV/bin/python" ]; then
   mkdir -p build
   python3 -m venv "$VENV"
 fi
-if ! "$VENV/bin/python" -c "import pytest, cantools, matplotlib, numpy" 2>/dev/null; then
+if ! "$VENV/bin/python" -c "import pytest, cantools, matplotlib, numpy, can, canopen" 2>/dev/null; then
   echo "deps: installing ${PYMODS[*]} into $VENV"
   "$VENV/bin/pip" install -q --disable-pip-version-check "${PYMODS[@]}"
 fi
