@@ -1,14 +1,19 @@
-# firmware_sim: build/bin/vsafw, simulated joint controllers (see firmware_sim/README.md).
-# Links only libc (plus the CAN transports and protocol objects of executor/linux/build.mk).
+# firmware_sim: build/bin/vsafw, the simulated joint drives (see firmware_sim/README.md).
+# Portable device logic (drive.c, actuator.c) on the CANopen library
+# (executor/canopen), a thin Linux shell (vsafw.c) on the CAN transports
+# (executor/can). Links only libc, statically, so it runs in a bare VM.
 
-VSAFW := $(BIN)/vsafw
+VSAFW     := $(BIN)/vsafw
+FW_SRC    := firmware_sim/vsafw.c firmware_sim/drive.c firmware_sim/actuator.c
+FW_HDRS   := firmware_sim/drive.h firmware_sim/actuator.h
+FW_OBJ    := $(patsubst firmware_sim/%.c,$(OBJ)/fw/%.o,$(FW_SRC))
 
-$(OBJ)/fw/vsafw.o: firmware_sim/vsafw.c $(RT_CAN_HDRS)
+$(OBJ)/fw/%.o: firmware_sim/%.c $(FW_HDRS) $(RT_CAN_HDRS) $(CANOPEN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(CAN_INC) -pthread -c $< -o $@
+	$(CC) $(CFLAGS) -Wshadow $(CAN_INC) -pthread -c $< -o $@
 
-$(VSAFW): $(OBJ)/fw/vsafw.o $(RT_CAN_LIB)
+$(VSAFW): $(FW_OBJ) $(CANOPEN_LIB) $(RT_CAN_LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -pthread -static -o $@ $^
+	$(CC) $(CFLAGS) -pthread -static -o $@ $(FW_OBJ) $(CANOPEN_LIB) $(RT_CAN_LIB)
 
 ALL_TARGETS += $(VSAFW)

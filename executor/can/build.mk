@@ -5,7 +5,7 @@
 
 CAN_DIR     := executor/can
 CAN_SRC     := executor/core/protocol.c $(CAN_DIR)/can_transport.c $(CAN_DIR)/can_socketcan.c $(CAN_DIR)/can_loop.c
-CAN_HDRS    := executor/core/protocol.h $(CAN_DIR)/can_transport.h $(CAN_DIR)/frame_conv.h
+CAN_HDRS    := executor/core/protocol.h executor/canopen/co_frame.h executor/canopen/co_config.h $(CAN_DIR)/can_transport.h $(CAN_DIR)/frame_conv.h
 CAN_INC     := -I$(CAN_DIR)
 CAN_OBJ_DIR := $(OBJ)/can
 CAN_OBJ     := $(patsubst %.c,$(CAN_OBJ_DIR)/%.o,$(notdir $(CAN_SRC)))
