@@ -119,7 +119,7 @@ uint16_t co402_master_cw(co402_state state, co402_want want, int fault_reset, ui
     case CO402_FAULT:
     case CO402_FAULT_REACTION_ACTIVE:
         if (fault_reset && state == CO402_FAULT)
-            return (prev_cw & CO402_CW_FAULT_RESET) ? prev_cw : CO402_CW_FAULT_RESET;
+            return (prev_cw & CO402_CW_FAULT_RESET) ? CO402_CW_DISABLE_VOLTAGE : CO402_CW_FAULT_RESET;
         return CO402_CW_DISABLE_VOLTAGE;
     case CO402_NOT_READY:
     case CO402_UNKNOWN:
