@@ -25,3 +25,9 @@ fuzz-canopen: $(CANOPEN_FUZZ)
 	$(call run-libfuzzer,$(CANOPEN_FUZZ),$(BUILD)/fuzz/canopen,CANopen decoders,$(or $(FUZZ_SECONDS),600),1024)
 TEST_TARGETS += fuzz-canopen-smoke
 FUZZ_TARGETS += fuzz-canopen
+
+CANOPEN_BUSLOAD_TOOL := $(OBJ)/canopen_tests/busload_tool
+$(CANOPEN_BUSLOAD_TOOL): tests/canopen/busload_tool.c executor/canopen/co_busload.c executor/canopen/co_busload.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(SANFLAGS) -o $@ tests/canopen/busload_tool.c executor/canopen/co_busload.c
+test-canopen: $(CANOPEN_BUSLOAD_TOOL)
