@@ -4,8 +4,34 @@
 # VSA_CAN_BUS=vcan0 runs the same checks on SocketCAN (tests/hil's VM).
 
 .PHONY: test-canopen
-test-canopen: $(BIN)/vsafw
+test-canopen: $(BIN)/vsafw canopen-master-test
 	$(PY) -m pytest -q tests/canopen
+
+# GoogleTest of the master (co_master) against the simulated drives (drive.c)
+# over an in-memory bus, plain and under ASan+UBSan: `make canopen-master-test`.
+CO_MASTER_TEST   := $(BIN)/co_master_tests
+CO_MASTER_ATEST  := $(ASAN)/bin/co_master_tests
+CO_MASTER_TEST_C := $(CANOPEN_SRC) firmware_sim/drive.c firmware_sim/actuator.c
+CO_MASTER_AOBJ   := $(patsubst %.c,$(ASAN)/obj/comaster/%.o,$(CO_MASTER_TEST_C))
+
+$(ASAN)/obj/comaster/%.o: %.c $(CANOPEN_HDRS) $(FW_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(SANFLAGS) -c $< -o $@
+
+$(CO_MASTER_TEST): tests/canopen/co_master_test.cc $(CANOPEN_LIB) $(OBJ)/fw/drive.o $(OBJ)/fw/actuator.o
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) -o $@ $< $(OBJ)/fw/drive.o $(OBJ)/fw/actuator.o $(CANOPEN_LIB) $(GTEST_LIBS)
+
+$(CO_MASTER_ATEST): tests/canopen/co_master_test.cc $(CO_MASTER_AOBJ)
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) $(SANFLAGS) -o $@ $< $(CO_MASTER_AOBJ) $(GTEST_LIBS)
+
+.PHONY: canopen-master-test
+canopen-master-test: $(CO_MASTER_TEST) $(CO_MASTER_ATEST)
+	$(CO_MASTER_TEST)
+	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 $(CO_MASTER_ATEST)
+
+ALL_TARGETS += $(CO_MASTER_TEST)
 
 TEST_TARGETS += test-canopen
 

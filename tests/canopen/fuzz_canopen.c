@@ -3,11 +3,16 @@
  * (executor/canopen): the input is a sequence of Linux struct can_frame
  * records as a bus delivers them (frame_conv.h), fed to every decoder, to an
  * SDO server over a small dictionary, to an SDO client in the middle of a
- * transfer, to a device (co_device) and to the PDO codec with a map taken from
- * the input, and the same bytes to the EDS reader. Properties: no crash or UB (ASan+UBSan); decoded fields in range;
- * encode(decode(x)) reproduces valid NMT, heartbeat, EMCY and SDO frames;
- * every frame the state machines queue is a well-formed frame of their own
- * identifiers (8-byte SDO on 0x580+n / 0x600+n, heartbeat, EMCY, TPDO).
+ * transfer, to a device (co_device), to the master (co_master: each frame as
+ * received and re-addressed to one of its nodes, as its own echo or another
+ * node's, with time jumps, SYNCs, targets, wanted states, fault resets and a
+ * shutdown between), to the PDO codec with a map taken from the input, and the
+ * same bytes to the EDS reader. Properties: no crash or UB (ASan+UBSan);
+ * decoded fields in range; encode(decode(x)) reproduces valid NMT, heartbeat,
+ * EMCY and SDO frames; every frame the state machines queue is a well-formed
+ * frame of their own identifiers (8-byte SDO on 0x580+n / 0x600+n, heartbeat,
+ * EMCY, TPDO; the master: NMT to its nodes, SYNC, SDO requests and RPDOs of its
+ * nodes, its own heartbeat, nothing else).
  */
 #include <stdint.h>
 #include <stdlib.h>
@@ -18,6 +23,7 @@
 #include "../../executor/canopen/co_device.h"
 #include "../../executor/canopen/co_eds.h"
 #include "../../executor/canopen/co_frame.h"
+#include "../../executor/canopen/co_master.h"
 #include "../../executor/canopen/co_names.h"
 #include "../../executor/canopen/co_pdo.h"
 #include "../../executor/canopen/co_sdo.h"
@@ -35,6 +41,43 @@ static void check_queue(co_txq *q, uint8_t node)
         else if (k == CO_KIND_HB) CHECK(f.dlc == 1 && n == node);
         else if (k == CO_KIND_EMCY) CHECK(f.dlc == 8 && n == node);
         else CHECK(k == CO_KIND_TPDO);
+    }
+}
+
+/* Every frame the master queues is one of its own kinds, well formed, for one of its nodes. */
+static void check_master_queue(co_txq *q, const co_master *m)
+{
+    co_frame f;
+    while (co_txq_pop(q, &f)) {
+        uint8_t n = 0, p = 0;
+        co_kind k = co_classify(f.id, &n, &p);
+        int ours = 0;
+        for (unsigned i = 0; i < m->cfg.n_nodes; ++i) ours |= m->node[i].id == n;
+        switch (k) {
+        case CO_KIND_NMT: {
+            uint8_t cs, node;
+            CHECK(co_nmt_decode(&f, &cs, &node) == CO_OK);
+            int to_ours = 0;
+            for (unsigned i = 0; i < m->cfg.n_nodes; ++i) to_ours |= m->node[i].id == node;
+            CHECK(to_ours);
+            break;
+        }
+        case CO_KIND_SYNC: CHECK(f.dlc == 0); break;
+        case CO_KIND_SDO_RX: {
+            co_sdo_msg msg;
+            CHECK(ours && co_sdo_decode(&f, 1, &msg) == CO_OK);
+            break;
+        }
+        case CO_KIND_RPDO:
+            CHECK(ours && p <= 2 && f.dlc == (p == 1 ? 2u : 4u) * m->cfg.axes);
+            break;
+        case CO_KIND_HB: {
+            uint8_t node, st;
+            CHECK(co_hb_decode(&f, &node, &st) == CO_OK && node == m->cfg.master_id);
+            break;
+        }
+        default: CHECK(0);
+        }
     }
 }
 
@@ -105,6 +148,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     uint64_t t = 0;
     co402_device fsa;
     co402_device_init(&fsa);
+    static co_master mst;
+    co_master_config mc;
+    co_master_config_default(&mc);
+    mc.velocity_offset = (uint8_t)((size >> 1) & 1u);
+    mc.axes = (uint8_t)(1u + ((size >> 2) & 1u));
+    CHECK(co_master_init(&mst, &mc) == 0);
+    co_master_start(&mst, 0, &q);
+    check_master_queue(&q, &mst);
+    unsigned nframe = 0;
     for (size_t off = 0; off + sizeof(struct can_frame) <= size; off += sizeof(struct can_frame)) {
         struct can_frame cf;
         memcpy(&cf, data + off, sizeof cf);
@@ -159,6 +211,41 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         (void)co_device_poll(&dev, t, &q);
         co_device_sync_tpdos(&dev, t, &q);
         check_queue(&q, 5);
+        /* the master: the frame as it came and re-addressed to one of its nodes */
+        for (int pass = 0; pass < 2; ++pass) {
+            co_frame r2 = f;
+            if (pass) r2.id = (f.id & 0x780u) | mst.node[f.data[0] % mst.cfg.n_nodes].id;
+            unsigned k = 99;
+            (void)co_master_on_frame(&mst, &r2, (f.data[1] & 0x81u) == 0x81u, t, &q, &k);
+            CHECK(k < mst.cfg.n_nodes);
+            check_master_queue(&q, &mst);
+        }
+        t += 1000u * (f.data[2] & 0x3Fu);   /* time also jumps: deadlines and timeouts expire */
+        co_master_poll(&mst, t, &q);
+        check_master_queue(&q, &mst);
+        if ((++nframe & 3u) == 0) {
+            co_frame sy;
+            co_master_sync_frame(&sy);
+            CHECK(sy.id == CO_ID_SYNC && sy.dlc == 0);
+            co_master_sync_sent(&mst, f.data[3] & 1);
+            for (unsigned k = 0; k < mst.cfg.n_nodes; ++k) {
+                int32_t pv[2] = {(int32_t)co_get_u32(f.data), (int32_t)co_get_u32(&f.data[4])};
+                co_master_want(&mst, k, f.data[3] & 1u, (co402_want)(f.data[4] % 3u));
+                co_master_targets(&mst, k, pv, pv, &q);
+            }
+            if ((f.data[5] & 0x0Fu) == 0) co_master_fault_reset(&mst, f.data[6] % mst.cfg.n_nodes, t, &q);
+            if ((f.data[5] & 0xF0u) == 0) co_master_shutdown(&mst, &q);
+            check_master_queue(&q, &mst);
+            for (unsigned k = 0; k < mst.cfg.n_nodes; ++k) {
+                (void)co_master_take_events(&mst, k);
+                (void)co_master_enabled(&mst, k);
+                const co_master_node *d = &mst.node[k];
+                CHECK(d->phase <= CO_MN_FAILED && d->fail <= CO_MFAIL_NO_START);
+            }
+            unsigned fk = 99;
+            int st = co_master_started(&mst, &fk);
+            CHECK(st >= -1 && st <= 1 && (st != -1 || fk < mst.cfg.n_nodes));
+        }
         uint16_t cw = (uint16_t)(f.data[0] | f.data[1] << 8);
         co402_state s = co402_device_step(&fsa, cw, f.data[2] & 1, f.data[3] & 7, f.data[4] & 1);
         CHECK((unsigned)s <= CO402_FAULT);
