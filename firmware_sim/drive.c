@@ -151,8 +151,23 @@ static void step_fsa(drive *d, double t, co_txq *q)
     }
 }
 
+/* The interpolation time period 0x60C2 of axis offset o, s (value x 10^index); the
+ * communication cycle period when it is not set. */
+static double interp_period(const drive *d, uint16_t o)
+{
+    double v = (double)co_od_get(&d->od, (uint16_t)(0x60C2u + o), 1);
+    int idx = (int)co_od_get(&d->od, (uint16_t)(0x60C2u + o), 2);
+    double p = v;
+    for (; idx < 0; ++idx) p *= 0.1;
+    for (; idx > 0; --idx) p *= 10.0;
+    return p > 0 ? p : d->period;
+}
+
 static void on_sync(drive *d, double t, co_txq *q)
 {
+    /* feed-forward: the velocity offset 0x60B1 where the master sends it (RPDO3 valid),
+     * else the drive's own, the target's change over the interpolation time period */
+    int offset_sent = !((uint32_t)co_od_get(&d->od, 0x1402, 1) & 0x80000000u);
     d->syncs++;
     d->last_sync = t;
     if (!d->fresh_target) d->stale_syncs++;
@@ -163,9 +178,11 @@ static void on_sync(drive *d, double t, co_txq *q)
             co_od_get(&d->od, (uint16_t)(0x6061u + o), 0) == CO402_MODE_CSP) {
             if (d->fresh_target) {
                 int32_t tc = (int32_t)co_od_get(&d->od, (uint16_t)(0x607Au + o), 0);
-                d->target[a] += (double)vsa_pos_diff(tc, d->target_counts[a]) * VSA_RAD_PER_COUNT;
+                double step = (double)vsa_pos_diff(tc, d->target_counts[a]) * VSA_RAD_PER_COUNT;
+                d->target[a] += step;
                 d->target_counts[a] = tc;
-                d->ff[a] = (double)(int32_t)co_od_get(&d->od, (uint16_t)(0x60B1u + o), 0) * VSA_RAD_PER_COUNT;
+                d->ff[a] = offset_sent ? (double)(int32_t)co_od_get(&d->od, (uint16_t)(0x60B1u + o), 0) * VSA_RAD_PER_COUNT
+                                       : step / interp_period(d, o);
             } else {
                 d->warn[a] = 1;   /* a SYNC without a new target: the old one is kept */
                 d->ff[a] = 0;

@@ -8,9 +8,11 @@
  *
  * CSP (CiA 402-2 "cyclic synchronous position"): at each SYNC the target
  * position 0x607A received before it (RPDO1, synchronous) becomes the axis'
- * target, the velocity offset 0x60B1 its feed-forward (extrapolated at most
- * 1.5 communication periods), and the position actual value 0x6064 sampled
- * at that SYNC leaves in TPDO1 right after it.
+ * target; its feed-forward speed is the velocity offset 0x60B1 where the
+ * master sends it (RPDO3), else the target's change over the interpolation
+ * time period 0x60C2 (a drive's own velocity feed-forward); the goal is
+ * extrapolated with it for at most 1.5 communication periods; the position
+ * actual value 0x6064 sampled at that SYNC leaves in TPDO1 right after it.
  *
  * Portable C11: no allocation, no OS calls; the Linux shell vsafw.c owns the
  * clock, the CAN transport and the delay/drop of frames.

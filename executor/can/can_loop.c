@@ -12,6 +12,10 @@
  * applied on receive, with CAN_RAW's semantics. Abstract sockets belong to the
  * network namespace: all nodes of a bus must run in the same one.
  * Error frames can be injected by any node (`vsacan send loop:NAME 20000004#...`).
+ * With VSA_CAN_OWN_ECHO a sent frame that passes the sender's filters also goes
+ * to the sender's own slot, first (so it precedes anything a peer sends in
+ * reaction), and is told apart on receive by its source address; when the
+ * sender's own queue is full the echo is lost and counted (tx_echo_lost).
  */
 #include "can_transport.h"
 
@@ -88,6 +92,12 @@ static int loop_open(vsa_can *c, const char *name, char *err, size_t errlen)
 
 static int loop_send(vsa_can *c, const struct can_frame *f)
 {
+    if (c->own_echo && vsa_can_filter_pass(c, f)) {
+        struct sockaddr_un a;
+        socklen_t al = slot_addr(c->loop_name, c->slot, &a);
+        if (sendto(c->fd, f, sizeof *f, MSG_DONTWAIT | MSG_NOSIGNAL, (struct sockaddr *)&a, al) != (ssize_t)sizeof *f)
+            c->tx_echo_lost++;
+    }
     int64_t t = now_ns();
     uint32_t try_mask = c->peers_alive;
     if (t - c->last_probe_ns >= PROBE_NS) { try_mask = ~0u; c->last_probe_ns = t; }
@@ -107,7 +117,9 @@ static int loop_send(vsa_can *c, const struct can_frame *f)
 static int loop_recv(vsa_can *c, struct can_frame *f)
 {
     for (;;) {
-        ssize_t n = recv(c->fd, f, sizeof *f, MSG_DONTWAIT | MSG_TRUNC);
+        struct sockaddr_un from;
+        socklen_t fl = sizeof from;
+        ssize_t n = recvfrom(c->fd, f, sizeof *f, MSG_DONTWAIT | MSG_TRUNC, (struct sockaddr *)&from, &fl);
         if (n < 0) {
             if (errno == EAGAIN || errno == EWOULDBLOCK) return 0;
             if (errno == EINTR) continue;
@@ -115,6 +127,11 @@ static int loop_recv(vsa_can *c, struct can_frame *f)
         }
         if (n != (ssize_t)sizeof *f || f->can_dlc > 8) { c->rx_bad++; continue; }
         if (!vsa_can_filter_pass(c, f)) { c->rx_filtered++; continue; }
+        if (c->own_echo) {
+            struct sockaddr_un me;
+            socklen_t ml = slot_addr(c->loop_name, c->slot, &me);
+            if (fl == ml && !memcmp(&from, &me, ml)) return 2;
+        }
         return 1;
     }
 }

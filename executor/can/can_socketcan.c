@@ -2,7 +2,8 @@
  * can_socketcan.c -- SocketCAN transport: PF_CAN, SOCK_RAW, CAN_RAW on an
  * interface by name (spec SYSTEM.md "CAN"). Non-blocking; kernel-side ID filters
  * (CAN_RAW_FILTER); error frames enabled (CAN_RAW_ERR_FILTER = CAN_ERR_MASK) when
- * asked. Own frames are not received (CAN_RAW_RECV_OWN_MSGS stays 0).
+ * asked. Own frames are received only with VSA_CAN_OWN_ECHO
+ * (CAN_RAW_RECV_OWN_MSGS = 1), told apart by recvmsg's MSG_DONTROUTE flag.
  */
 #include "can_transport.h"
 
@@ -60,6 +61,13 @@ static int sc_open(vsa_can *c, const char *ifname, char *err, size_t errlen)
         close(fd);
         return -e;
     }
+    int own = c->own_echo;
+    if (own && setsockopt(fd, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, &own, sizeof own) < 0) {
+        int e = errno;
+        snprintf(err, errlen, "setsockopt(CAN_RAW_RECV_OWN_MSGS): %s", strerror(e));
+        close(fd);
+        return -e;
+    }
     struct sockaddr_can addr;
     memset(&addr, 0, sizeof addr);
     addr.can_family = AF_CAN;
@@ -85,8 +93,13 @@ static int sc_send(vsa_can *c, const struct can_frame *f)
 static int sc_recv(vsa_can *c, struct can_frame *f)
 {
     for (;;) {
-        ssize_t n = read(c->fd, f, sizeof *f);
-        if (n == (ssize_t)sizeof *f) return 1;
+        struct iovec iov = {f, sizeof *f};
+        struct msghdr mh;
+        memset(&mh, 0, sizeof mh);
+        mh.msg_iov = &iov;
+        mh.msg_iovlen = 1;
+        ssize_t n = recvmsg(c->fd, &mh, MSG_DONTWAIT);
+        if (n == (ssize_t)sizeof *f) return (mh.msg_flags & MSG_DONTROUTE) ? 2 : 1;
         if (n < 0) {
             if (errno == EAGAIN || errno == EWOULDBLOCK) return 0;
             if (errno == EINTR) continue;

@@ -17,7 +17,7 @@ int vsa_can_filter_pass(const vsa_can *c, const struct can_frame *f)
 }
 
 int vsa_can_open(vsa_can *c, const char *spec, const vsa_can_filter *filters, size_t nfilters,
-                 int err_frames, char *err, size_t errlen)
+                 int flags, char *err, size_t errlen)
 {
     memset(c, 0, sizeof *c);
     c->fd = -1;
@@ -33,7 +33,8 @@ int vsa_can_open(vsa_can *c, const char *spec, const vsa_can_filter *filters, si
     strcpy(c->spec, spec);
     if (nfilters) memcpy(c->filters, filters, nfilters * sizeof *filters);
     c->nfilters = nfilters;
-    c->want_err_frames = err_frames;
+    c->want_err_frames = (flags & VSA_CAN_ERR_FRAMES) != 0;
+    c->own_echo = (flags & VSA_CAN_OWN_ECHO) != 0;
     const char *arg = spec;
     if (!strncmp(spec, "loop:", 5)) { c->ops = &vsa_can_loop_ops; arg = spec + 5; }
     else c->ops = &vsa_can_socketcan_ops;

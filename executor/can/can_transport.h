@@ -10,6 +10,12 @@
  *                                  namespace, same frame format (struct can_frame)
  * Both deliver a frame to every other node on the bus and not to the sender
  * (CAN_RAW's default), apply the same ID/mask filters, and are non-blocking.
+ * Opened with VSA_CAN_OWN_ECHO, the sender also receives its own frames that
+ * pass its filters, flagged as its own (recv returns 2), in the order of the
+ * bus: after every frame that reached it before, before anything another node
+ * sends in reaction (CAN_RAW_RECV_OWN_MSGS; the loop bus delivers the echo to
+ * the sender first). The CANopen master numbers its feedback by it
+ * (executor/canopen/co_master.h).
  *
  * Thread safety: a vsa_can belongs to one thread at a time; send and recv may be
  * called from different threads only for socketcan (the loop transport's peer
@@ -41,7 +47,8 @@ typedef struct {
     /* Send one frame without blocking. 0 on success, -EAGAIN/-ENOBUFS when the TX
      * queue is full (frame dropped), other -errno on failure. */
     int (*send)(vsa_can *c, const struct can_frame *f);
-    /* Receive one frame without blocking: 1 and *f filled, 0 when none is waiting,
+    /* Receive one frame without blocking: 1 and *f filled (another node's frame),
+     * 2 (our own frame echoed, VSA_CAN_OWN_ECHO only), 0 when none is waiting,
      * -errno on error. Error frames (can_id & CAN_ERR_FLAG) are delivered as frames. */
     int (*recv)(vsa_can *c, struct can_frame *f);
     void (*close)(vsa_can *c);
@@ -54,6 +61,7 @@ struct vsa_can {
     vsa_can_filter filters[VSA_CAN_MAX_FILTERS];
     size_t nfilters;
     int want_err_frames;
+    int own_echo;                   /* VSA_CAN_OWN_ECHO was given */
     /* loop transport */
     int slot;
     uint32_t peers_alive;           /* bit per slot */
@@ -63,15 +71,20 @@ struct vsa_can {
     uint64_t rx_filtered;           /* frames received but dropped by the user-space filter */
     uint64_t rx_bad;                /* datagrams that are not one can_frame */
     uint64_t tx_peer_full;          /* loop: a peer's queue was full, frame lost for it */
+    uint64_t tx_echo_lost;          /* loop: our own queue was full, the echo of a sent frame lost */
 };
 
+/* vsa_can_open flags. */
+#define VSA_CAN_ERR_FRAMES 1        /* deliver error frames (socketcan: CAN_RAW_ERR_FILTER = CAN_ERR_MASK) */
+#define VSA_CAN_OWN_ECHO 2          /* deliver our own frames back, flagged (recv returns 2) */
+
 /* Open a transport from a spec: "loop:NAME" or an interface name ("vcan0").
- * filters: accept only these IDs (nfilters == 0: accept all); err_frames: also
- * deliver error frames (socketcan: CAN_RAW_ERR_FILTER = CAN_ERR_MASK).
+ * filters: accept only these IDs (nfilters == 0: accept all); flags:
+ * VSA_CAN_ERR_FRAMES, VSA_CAN_OWN_ECHO.
  * Returns 0, or -errno with a message in err (e.g. EAFNOSUPPORT on a kernel
  * without CAN, ENODEV for an unknown interface). */
 int vsa_can_open(vsa_can *c, const char *spec, const vsa_can_filter *filters, size_t nfilters,
-                 int err_frames, char *err, size_t errlen);
+                 int flags, char *err, size_t errlen);
 static inline int vsa_can_send(vsa_can *c, const struct can_frame *f) { return c->ops->send(c, f); }
 static inline int vsa_can_recv(vsa_can *c, struct can_frame *f) { return c->ops->recv(c, f); }
 void vsa_can_close(vsa_can *c);

@@ -15,6 +15,9 @@
  * between the two only after its second boot-up, and that answer must not be
  * taken for one of the new configuration. */
 #define BOOT_SETTLE_US 10000u
+/* SDO answers beyond one per request that mean a duplicated node (one can be a
+ * late answer to a request that timed out and was sent again) */
+#define SDO_EXTRA_DUPLICATE 3u
 
 #define AX(a) CO402_AXIS_OFFSET(a)
 
@@ -221,6 +224,7 @@ static void begin_config(co_master *m, co_master_node *d, uint64_t now, uint64_t
     d->reading = 0;
     d->attempt = 0;
     d->configs++;
+    d->sdo_extra = 0;
     co_sdoc_init(&d->sdo, d->id, m->cfg.sdo_timeout_us);
 }
 
@@ -536,6 +540,22 @@ static co_mrx on_status(co_master *m, co_master_node *d, const co_frame *f, uint
     return CO_MRX_NONE;
 }
 
+/* An SDO answer that cannot belong to the outstanding expedited request (another
+ * object, or a write's confirmation while we read) is dropped instead of ending
+ * the transfer: a late answer to an earlier request, or the second answer of a
+ * duplicated node, which the running master then detects by its PDOs. */
+static int sdo_answers_request(const co_sdo_client *c, const co_frame *f)
+{
+    co_sdo_msg msg;
+    if (c->state != CO_SDOC_BUSY || co_sdo_decode(f, 0, &msg) != CO_OK) return 1;   /* the client judges it */
+    switch (msg.cmd) {
+    case CO_SDO_RSP_UPLOAD_INIT: return c->upload && msg.index == c->index && msg.sub == c->sub;
+    case CO_SDO_RSP_DOWNLOAD_INIT: return !c->upload && msg.index == c->index && msg.sub == c->sub;
+    case CO_SDO_ABORT: return msg.index == c->index && msg.sub == c->sub;
+    default: return 1;
+    }
+}
+
 co_mrx co_master_on_frame(co_master *m, const co_frame *f, int own, uint64_t now_us, co_txq *q, unsigned *k)
 {
     uint8_t n = 0, p = 0;
@@ -575,6 +595,12 @@ co_mrx co_master_on_frame(co_master *m, const co_frame *f, int own, uint64_t now
             return CO_MRX_BAD;
         }
         if (d->phase == CO_MN_CONFIG && now_us < d->since_us) return CO_MRX_NONE;   /* stale (BOOT_SETTLE_US) */
+        if (d->sdo.state != CO_SDOC_BUSY || !sdo_answers_request(&d->sdo, f)) {
+            m->sdo_unrelated++;
+            if (d->phase == CO_MN_CONFIG && ++d->sdo_extra >= SDO_EXTRA_DUPLICATE)
+                fail(d, CO_MFAIL_DUPLICATE, d->sdo.index, d->sdo.sub, 0, d->sdo_extra, 1);
+            return CO_MRX_NONE;
+        }
         co_sdoc_on_frame(&d->sdo, f, now_us, q);
         return CO_MRX_NONE;
     case CO_KIND_TPDO:

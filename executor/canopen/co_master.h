@@ -43,8 +43,10 @@
  * PDO of the node (PDOs exist only in OPERATIONAL). A refused write (SDO
  * abort), a wrong read-back, a missing answer (two attempts of
  * cfg.sdo_timeout_us) or a missing confirmation fails the node (phase FAILED,
- * fail_* name the object, the value and the abort code). Nodes are configured
- * in parallel, each on its own SDO channel.
+ * fail_* name the object, the value and the abort code). So does a third SDO
+ * answer that belongs to no request: two devices answer as this node (the
+ * first steps only read, so that is seen before anything is written). Nodes
+ * are configured in parallel, each on its own SDO channel.
  *
  * Feedback numbering: SYNC carries no counter (DLC 0). The master counts the
  * SYNCs it sent; a drive's TPDO1 belongs to the last SYNC before it on the bus.
@@ -133,7 +135,8 @@ typedef enum {
     CO_MFAIL_PROTOCOL,    /* an SDO answer that does not fit the request: fail_code our abort code */
     CO_MFAIL_READBACK,    /* read back fail_value after writing fail_expected */
     CO_MFAIL_CHECK,       /* read fail_value where (value & mask) must be fail_expected (device type, CSP) */
-    CO_MFAIL_NO_START     /* NMT start not confirmed */
+    CO_MFAIL_NO_START,    /* NMT start not confirmed */
+    CO_MFAIL_DUPLICATE    /* SDO requests answered twice: two devices with this node id */
 } co_mfail;
 
 /* Events (co_master_node.events, OR-ed until co_master_take_events). */
@@ -183,6 +186,7 @@ typedef struct {
     uint64_t hb_us;                 /* last heartbeat */
     uint64_t cw_us;                 /* last RPDO2 */
     co_sdo_client sdo;
+    uint8_t  sdo_extra;             /* SDO answers beyond one per request in this configuration */
     uint8_t  fail;                  /* co_mfail */
     uint16_t fail_index;
     uint8_t  fail_sub;
@@ -206,6 +210,7 @@ typedef struct {
     co_master_node node[CO_MASTER_MAX_NODES];
     /* counters (only go up) */
     uint32_t hbs_sent, frames_in, other_master, stale, duplicate, bad;
+    uint32_t sdo_unrelated;         /* SDO answers that did not fit the outstanding request (dropped) */
 } co_master;
 
 /* What a received frame was (co_master_on_frame). */

@@ -123,3 +123,29 @@ const char *co_abort_name(uint32_t code)
         if (aborts[i].code == code) return aborts[i].name;
     return "unknown abort code";
 }
+
+static const struct { uint16_t index; const char *name; } objects[] = {
+    {0x1000, "device type"}, {0x1001, "error register"}, {0x1006, "communication cycle period"},
+    {0x1008, "device name"}, {0x1015, "EMCY inhibit time"}, {0x1016, "consumer heartbeat time"},
+    {0x1017, "producer heartbeat time"}, {0x1018, "identity"},
+    {0x1400, "RPDO1 communication"}, {0x1401, "RPDO2 communication"}, {0x1402, "RPDO3 communication"},
+    {0x1403, "RPDO4 communication"}, {0x1600, "RPDO1 mapping"}, {0x1601, "RPDO2 mapping"},
+    {0x1602, "RPDO3 mapping"}, {0x1603, "RPDO4 mapping"}, {0x1800, "TPDO1 communication"},
+    {0x1801, "TPDO2 communication"}, {0x1802, "TPDO3 communication"}, {0x1803, "TPDO4 communication"},
+    {0x1A00, "TPDO1 mapping"}, {0x1A01, "TPDO2 mapping"}, {0x1A02, "TPDO3 mapping"}, {0x1A03, "TPDO4 mapping"},
+    {0x6007, "abort connection option code"}, {0x603F, "error code"}, {0x6040, "controlword"},
+    {0x6041, "statusword"}, {0x605A, "quick stop option code"}, {0x605E, "fault reaction option code"},
+    {0x6060, "modes of operation"}, {0x6061, "modes of operation display"}, {0x6064, "position actual value"},
+    {0x6065, "following error window"}, {0x6066, "following error time out"}, {0x607A, "target position"},
+    {0x6085, "quick stop deceleration"}, {0x608F, "position encoder resolution"}, {0x6091, "gear ratio"},
+    {0x6092, "feed constant"}, {0x60B1, "velocity offset"}, {0x60C2, "interpolation time period"},
+    {0x6502, "supported drive modes"},
+};
+
+const char *co_object_name(uint16_t index)
+{
+    uint16_t i = (index >= 0x6800u && index < 0x7000u) ? (uint16_t)(index - 0x800u) : index;
+    for (unsigned k = 0; k < sizeof objects / sizeof objects[0]; ++k)
+        if (objects[k].index == i) return objects[k].name;
+    return "object";
+}

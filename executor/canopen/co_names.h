@@ -1,7 +1,8 @@
 /*
  * co_names.h -- names for what the bus carries, for logs and the LCM state:
  * NMT states, EMCY error codes (CiA 301 table 21, CiA 402-2 annex: the value of
- * 0x603F), the error register 0x1001 bits, SDO abort codes (CiA 301 table 22).
+ * 0x603F), the error register 0x1001 bits, SDO abort codes (CiA 301 table 22),
+ * the objects the executor configures.
  * Static strings, never NULL; constant time (a fixed table scan).
  */
 #ifndef CO_NAMES_H
@@ -25,6 +26,10 @@ const char *co_errreg_names(uint8_t reg, char *buf, unsigned n);
 /* The abort code's meaning, e.g. 0x06090030 "value range of parameter exceeded";
  * "unknown abort code" otherwise. */
 const char *co_abort_name(uint32_t code);
+/* The name of a communication or CiA 402 object the executor uses, e.g. 0x6065
+ * "following error window" (axis 2's objects at +0x800 named as axis 1's);
+ * "object" otherwise. */
+const char *co_object_name(uint16_t index);
 
 #ifdef __cplusplus
 }

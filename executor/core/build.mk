@@ -1,5 +1,5 @@
 # executor/core: the portable C11 executor core (table reader, CRC, interpolation,
-# phase, profiles, state machine, and the CAN protocol encoder in protocol.c).
+# phase, profiles, state machine, units).
 # Host library: build/lib/libvsacore.a; sanitizer build: build/asan/lib/libvsacore.a;
 # Cortex-M4F cross build: `make m4` -> build/m4/libvsacore.a (also part of `make test`).
 

@@ -7,7 +7,7 @@
  *
  * Protocol-agnostic: the runtime decodes feedback frames into a vsa_exec_input,
  * calls vsa_exec_step() once per tick, and encodes vsa_exec_output into command
- * frames (executor/core/protocol.h). No allocation, no OS calls; all state in
+ * frames (the CANopen master, executor/linux/can_io.c). No allocation, no OS calls; all state in
  * the caller's vsa_exec.
  *
  * Modes and transitions (requests are bits in vsa_exec_input.requests):

@@ -24,7 +24,7 @@ RT_LCMTYPES_LIB := $(BUILD)/lib/libvsalcm.a
 RT_EXEC_SRC  := executor/linux/vsaexec.c executor/linux/options.c executor/linux/loop.c executor/linux/can_io.c \
                 executor/linux/stats.c executor/linux/events.c executor/linux/rt_setup.c executor/linux/lcm_bridge.c \
                 executor/linux/control_msg.c executor/linux/table_store.c $(CLI_DIR)/cli_args.c
-RT_EXEC_HDRS := $(RT_CAN_HDRS) $(CLI_HDRS) $(wildcard executor/linux/*.h) \
+RT_EXEC_HDRS := $(RT_CAN_HDRS) $(CLI_HDRS) $(CANOPEN_HDRS) $(wildcard executor/linux/*.h) \
                 $(wildcard executor/core/vsa_*.h)
 RT_EXEC_OBJ  := $(patsubst %.c,$(RT_OBJ)/exec/%.o,$(notdir $(RT_EXEC_SRC)))
 
@@ -36,9 +36,10 @@ $(RT_OBJ)/exec/cli_args.o: $(CLI_DIR)/cli_args.c $(CLI_HDRS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -c $< -o $@
 
-$(VSAEXEC): $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(VSACORE_LIB) $(RT_LCMTYPES_LIB)
+$(VSAEXEC): $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(CANOPEN_LIB) $(VSACORE_LIB) $(RT_LCMTYPES_LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -pthread -rdynamic -o $@ $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(VSACORE_LIB) $(RT_LCMTYPES_LIB) $(LCM_LIBS)
+	$(CC) $(CFLAGS) -pthread -rdynamic -o $@ $(RT_EXEC_OBJ) $(RT_CAN_LIB) $(CANOPEN_LIB) $(VSACORE_LIB) \
+	  $(RT_LCMTYPES_LIB) $(LCM_LIBS) -lm
 
 ALL_TARGETS += $(VSAEXEC)
 

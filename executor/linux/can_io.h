@@ -1,69 +1,129 @@
 /*
- * can_io.h -- vsaexec's side of the bus (executor/protocol/PROTOCOL.md): opens
- * the transport, drains and decodes the joints' frames each tick, sends the
- * command period's frames, and watches the bus itself: send failures (a full TX
- * queue), error frames and bus-off, and a duplicated node (a joint answering
- * twice per SYNC, or SYNC/CMD frames of another executor).
+ * can_io.h -- vsaexec's side of the bus: the CANopen master of the three joint
+ * drives (executor/canopen/co_master.h, executor/protocol/PROTOCOL.md) on a CAN
+ * transport, and the watch on the bus itself: send failures (a full TX queue),
+ * error frames and bus-off, a duplicated node (a drive answering twice per SYNC,
+ * or SYNC/NMT/RPDO frames of another master).
+ *
+ * The API the loop calls, in this order (executor/linux/loop.c):
+ *
+ *   before the loop   vx_can_io_open, then vx_can_io_bring_up: every node booted,
+ *                     configured by SDO with every value read back, started;
+ *   every tick        vx_can_io_send_sync first thing after waking, in the
+ *                     ticks that end a command period (vx_can_io_sync_due);
+ *                     vx_can_io_receive (drain, decode, the master's timers);
+ *                     the core's step;
+ *                     vx_can_io_send_targets in the ticks that end a command
+ *                     period: RPDO1 for the next SYNC;
+ *   at exit           vx_can_io_send_disable, vx_can_io_close.
+ *
+ * Timing: the targets sent after SYNC n take effect at SYNC n + 1 (CSP), one
+ * command period of latency whatever the order of frames on the wire. A TPDO1
+ * belongs to the last SYNC on the bus before it: the transport echoes our own
+ * SYNC into the receive stream in bus order (VSA_CAN_OWN_ECHO), so the SYNC
+ * number of each joint's feedback (fb_sync) is exact whenever the loop reads;
+ * a drive must send its TPDO1 within the command period it belongs to.
+ *
+ * Units: the bus carries int32 counts of 2^-20 turn (absolute, multi-turn,
+ * modulo 2^32; executor/core/vsa_units.h); the core takes radians today. The
+ * conversion happens in can_io.c's "units" section and nowhere else.
  *
  * One thread (the loop) owns a vx_can_io. No allocation after vx_can_io_open,
- * no blocking calls (the transport is non-blocking).
+ * no blocking calls in the loop (the transport is non-blocking).
  */
 #ifndef VSAEXEC_CAN_IO_H
 #define VSAEXEC_CAN_IO_H
 
 #include <stdint.h>
 
+#include "../canopen/co_busload.h"
+#include "../canopen/co_master.h"
 #include "../core/vsa_exec.h"
 #include "can_transport.h"
 #include "events.h"
-
-/* Feedback is fresh while SYNC seq - seq_echo (mod 256) is at most this many command periods. */
-#define VX_FRESH_MAX_AGE 2u
+#include "options.h"
 
 typedef struct {
     vsa_can can;
     vx_events *ev;               /* where events go */
     unsigned ticks_per_cmd;      /* loop ticks per command period */
-    /* feedback */
-    double meas[6];              /* unwrapped measured positions, rad */
+    co_master m;                 /* node k drives joint k (channels k and k + 3) */
+    co_txq q;                    /* frames the master queued, sent at once */
+    int64_t t0_ns;               /* CLOCK_MONOTONIC origin of the master's microseconds */
+    /* feedback, in the core's units */
+    double meas[6];              /* measured positions, rad, absolute multi-turn */
     int meas_init[6];
-    uint8_t joint_state[3], joint_faults[3], fb_seq[3];
+    int32_t meas_counts[6];      /* the last position actual values, counts */
+    double fb_pos[6];            /* the last positions as received, rad (counts x 2 pi / 2^20) */
+    uint32_t fb_sync[3];         /* the SYNC number each joint's feedback belongs to */
     int have_fb[3];
     uint64_t fb_tick[3];
-    double fb_pos[6];            /* as received (wrapped) */
     uint64_t last_stale_tick;
+    uint8_t gate;                /* core in IDLE/WAIT_FEEDBACK: feedback counts as fresh only from enabled drives */
+    uint8_t follow[6];           /* the axis is Operation enabled and takes the core's command (else: where it is) */
+    int reset_prev;              /* the RESUME's fault reset was asked for in the last command period */
     /* bus */
-    uint8_t seq;                 /* the last SYNC's sequence number */
-    uint64_t cmd_tick;           /* tick of the last command period sent (0: none yet) */
-    uint8_t req_bits;            /* the last SYNC's requests, 2 bits per joint */
-    double sent_pos[6], sent_vel[6];
+    uint64_t cmd_tick;           /* tick of the last targets sent (0: none yet) */
+    uint8_t req_bits;            /* the last period's requests, 2 bits per joint: 0 disable, 1 enable, 2 fault reset */
+    double sent_pos[6], sent_vel[6]; /* the last targets, rad (after quantisation to counts) */
     uint32_t tx_fail_run;        /* consecutive failed sends */
     uint64_t tx_fail_since;      /* tick of the first failure of the current run */
     int tx_last_err;
-    /* A duplicated node, per kind (0: a joint answered twice, 1: SYNC/CMD of another
-     * node): bit k of dup_hist seen k command periods ago, dup_now bit kind in the current one */
+    /* A duplicated node, per kind (0: a drive answered twice per SYNC, 1: frames of
+     * another master): bit k of dup_hist seen k command periods ago, dup_now bit kind in the current one */
     uint16_t dup_hist[2];
     unsigned dup_now;
     uint32_t err_classes_seen;   /* CAN error classes already reported */
     /* counters (only go up) */
-    uint64_t tx, tx_fail, rx, rx_stale, rx_bad, rx_foreign, err_frames, rx_duplicate;
+    uint64_t tx, tx_fail, rx, rx_stale, rx_bad, rx_foreign, err_frames, rx_duplicate, rx_other_master;
 } vx_can_io;
 
-/* Open the transport named by spec with the protocol's receive filters.
- * Returns 0, or -1 with a message in err. */
-int vx_can_io_open(vx_can_io *io, const char *spec, unsigned ticks_per_cmd, vx_events *ev, char *err, size_t errlen);
+/* The PDO plan of the options (PROTOCOL.md "PDO plan"): three two-axis drives
+ * at --cmd-rate; the velocity offset (RPDO3) every SYNC where the worst-case
+ * load stays within 60 % of 1 Mbit/s with it, else off. */
+void vx_can_io_bus_plan(const vx_options *o, co_bus_plan *p);
+
+/* The master's configuration from the options (node ids, command period,
+ * heartbeat and drive timeouts, following error window, quick stop
+ * deceleration from --vmax, velocity offset where the bus load allows).
+ * Returns NULL or a message naming what cannot be sent. */
+const char *vx_can_io_config(const vx_options *o, co_master_config *cfg);
+
+/* Open the transport named by spec with the master's receive filters and the
+ * own echo, and initialise the master. Returns 0, or -1 with a message in err. */
+int vx_can_io_open(vx_can_io *io, const char *spec, const co_master_config *cfg, unsigned ticks_per_cmd,
+                   vx_events *ev, char *err, size_t errlen);
 void vx_can_io_close(vx_can_io *io);
 
-/* Drain up to a bounded number of received frames at loop tick `tick`: updates
- * the feedback, sets in->fresh_mask for joints with fresh feedback, *busoff when
+/* Boot, configure and start every node (co_master.h "Start sequence"), waiting
+ * on the bus in 1 ms steps; stop() (may be NULL) interrupts. Returns 0 (every
+ * node OPERATIONAL; *took_ms the time it took), or -1 with a message naming the
+ * node, the object, the value and the abort code in err. */
+int vx_can_io_bring_up(vx_can_io *io, int (*stop)(void), double *took_ms, char *err, size_t errlen);
+
+/* 1 if the tick about to be stepped (the loop's tick count plus the ticks it
+ * catches up) ends a command period: its SYNC goes first. */
+static inline int vx_can_io_sync_due(const vx_can_io *io, uint64_t tick) { return (tick + 1u) % io->ticks_per_cmd == 0; }
+
+/* SYNC n, first thing after waking (the drives sample their positions at it). */
+void vx_can_io_send_sync(vx_can_io *io, uint64_t tick);
+
+/* Drain up to a bounded number of received frames at loop tick `tick`, then run
+ * the master's timers: updates the feedback, sets in->fresh_mask for joints
+ * with new positions (in IDLE and WAIT_FEEDBACK only from enabled drives, so a
+ * START ramps from where the enabled drives stand), *busoff when
  * a bus-off error frame arrived. */
 void vx_can_io_receive(vx_can_io *io, uint64_t tick, vsa_exec_input *in, int *busoff);
 
-/* Send one command period for the core's output: 3 CMD (once every joint has
- * reported) and SYNC with per-joint requests (reset_faulted: RESET joints in FAULT). */
-void vx_can_io_send_commands(vx_can_io *io, uint64_t tick, const vsa_exec_output *out, int reset_faulted);
+/* The targets for the next SYNC (RPDO1 per node), and what each axis should
+ * be: enabled while the core is active or waiting for feedback; while it holds,
+ * an axis stays as it is, unless a RESUME is pending (reset_faulted): then
+ * faulted drives get their fault reset (once per RESUME) and every axis is
+ * enabled, holding where it is. An axis that is not Operation enabled, or was
+ * enabled during a HOLD, gets its own position as target (no jump). */
+void vx_can_io_send_targets(vx_can_io *io, uint64_t tick, const vsa_exec_output *out, int reset_faulted);
 
-/* Send a SYNC that disables every joint (at exit). */
+/* At exit: controlword Disable voltage to every axis, NMT PRE-OPERATIONAL. */
 void vx_can_io_send_disable(vx_can_io *io, uint64_t tick);
 
 /* Command periods with a duplicated node among the last 16 (and the current one). */
@@ -71,8 +131,17 @@ unsigned vx_can_io_dup_periods(const vx_can_io *io);
 /* A description of what the duplicate detection saw, for the event log. */
 const char *vx_can_io_dup_kind(const vx_can_io *io);
 
-/* 1 if some joint reports FAULT. */
+/* The master's active fault causes for joint j's drive (CO_MF_*), 0 if none. */
+static inline uint32_t vx_can_io_node_faults(const vx_can_io *io, unsigned j) { return io->m.node[j].faults; }
+/* 1 if both axes of joint j's drive are Operation enabled. */
+static inline int vx_can_io_joint_enabled(const vx_can_io *io, unsigned j) { return co_master_enabled(&io->m, j); }
+/* 1 if some drive has an active fault. */
 int vx_can_io_any_joint_faulted(const vx_can_io *io);
+/* 1 if every drive is fault-free and enabled: a RESUME can ramp at once. */
+int vx_can_io_ready(const vx_can_io *io);
+/* The old protocol's joint state (0 BOOT, 1 DISABLED, 2 ENABLED, 3 FAULT) of
+ * joint j, for the LCM fields that keep it (lcmtypes/exec_state_t.lcm). */
+int8_t vx_can_io_joint_summary(const vx_can_io *io, unsigned j);
 
 /* Received frames that were malformed, including the transport's own count. */
 static inline uint64_t vx_can_io_rx_bad(const vx_can_io *io) { return io->rx_bad + io->can.rx_bad; }

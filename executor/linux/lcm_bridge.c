@@ -9,6 +9,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "../canopen/co_names.h"
 #include "control_msg.h"
 #include "vsa_can_command_t.h"
 #include "vsa_can_feedback_t.h"
@@ -143,6 +144,17 @@ static void publish(lcm_bridge *b)
     m.table_crc = (int32_t)s->table_crc;
     m.table_swaps = (int64_t)s->table_swaps;
     m.table_swaps_refused = (int64_t)(s->table_swaps_refused + atomic_load(&b->swaps_refused));
+    for (int j = 0; j < 3; ++j) {
+        m.node_id[j] = s->node_id[j];
+        m.nmt_state[j] = s->nmt_state[j];
+        m.emcy_code[j] = s->emcy_code[j];
+        m.emcy_register[j] = s->emcy_register[j];
+        m.emcy_name[j] = (char *)co_emcy_name((uint16_t)s->emcy_code[j]);
+    }
+    memcpy(m.axis_state, s->axis_state, sizeof m.axis_state);
+    memcpy(m.statusword, s->statusword, sizeof m.statusword);
+    m.can_rx_other_master = (int64_t)s->can_rx_other_master;
+    m.can_rx_duplicate = (int64_t)s->can_rx_duplicate;
     vsa_exec_state_t_publish((lcm_t *)b->lcm, b->ch_state, &m);
 
     vsa_can_command_t c;

@@ -8,7 +8,6 @@
 #include <string.h>
 #include <time.h>
 
-#include "../core/protocol.h"
 #include "../core/vsa_interp.h"
 #include "lcm_bridge.h"
 
@@ -28,6 +27,8 @@
 volatile int vsa_rt_in_loop;
 static volatile sig_atomic_t g_signals;
 static void on_signal(int s) { (void)s; g_signals++; }
+
+int vx_loop_signalled(void) { return g_signals != 0; }
 
 void vx_install_signals(void)
 {
@@ -89,19 +90,34 @@ static void answer(vsaexec *x, const rt_request *rq, int ok, const char *why)
     (void)rt_res_ring_push(&x->res, &r);
 }
 
-/* The joints' fault and enable state into the core's input (fault_mask). */
+/* The runtime fault bits (RT_FAULT_*) of the master's fault causes of a drive
+ * (co_master.h CO_MF_*); an axis in Fault is the core's JOINT fault. */
+static uint32_t rt_bits_of_node(uint32_t nf)
+{
+    return ((nf & CO_MF_NMT) ? RT_FAULT_NMT_STATE : 0u) | ((nf & CO_MF_HEARTBEAT) ? RT_FAULT_HEARTBEAT : 0u) |
+           ((nf & CO_MF_EMCY) ? RT_FAULT_EMCY : 0u) | ((nf & (CO_MF_CONFIG | CO_MF_BOOT)) ? RT_FAULT_SDO_CONFIG : 0u);
+}
+
+/* The drives' faults and enable state into the core's input (fault_mask): any
+ * fault cause of a drive is a joint fault (hold), its cause latched in rt_faults. */
 static void supervise_joints(vsaexec *x, int do_io, vsa_exec_input *in)
 {
     uint8_t core_mode = x->ex.mode;
     int enable_expected = core_mode == VSA_MODE_RAMP || core_mode == VSA_MODE_RUN ||
                           core_mode == VSA_MODE_STOPPING || core_mode == VSA_MODE_STOPPED;
     for (unsigned j = 0; j < 3; ++j) {
+        uint32_t nf = vx_can_io_node_faults(&x->io, j);
+        if (nf) {
+            in->fault_mask |= (uint8_t)(1u << j);
+            x->rt_faults |= rt_bits_of_node(nf);
+        }
         if (!x->io.have_fb[j]) continue;
-        if (x->io.joint_state[j] == VSA_PROTO_JS_FAULT) in->fault_mask |= (uint8_t)(1u << j);
         if (do_io && (in->fresh_mask & (1u << j))) {
-            if (enable_expected && x->io.joint_state[j] != VSA_PROTO_JS_ENABLED) {
+            if (enable_expected && !vx_can_io_joint_enabled(&x->io, j)) {
                 if (++x->not_enabled[j] == ENABLE_TIMEOUT_PERIODS)
-                    vx_event(&x->ev, "joint %u does not enable (state %u)", j + 1, x->io.joint_state[j]);
+                    vx_event(&x->ev, "joint %u does not enable (%s / %s)", j + 1,
+                             co402_state_name((co402_state)x->io.m.node[j].state[0]),
+                             co402_state_name((co402_state)x->io.m.node[j].state[1]));
             } else {
                 x->not_enabled[j] = 0;
             }
@@ -138,12 +154,13 @@ static void supervise_bus(vsaexec *x, int busoff, vsa_exec_input *in)
         in->requests |= VSA_REQ_HOLD;
 }
 
-/* At most one control request per tick; a RESUME with joints in FAULT first
- * RESETs them (the next command periods) and is passed on once they have left FAULT. */
+/* At most one control request per tick; a RESUME with drives faulted or not
+ * enabled first resets their faults (vx_can_io_send_targets) and enables them,
+ * and is passed on once every drive is fault-free and enabled. */
 static int take_request(vsaexec *x, int do_io, rt_request *rq)
 {
     if (x->resume_pending) {
-        if (!vx_can_io_any_joint_faulted(&x->io)) {
+        if (vx_can_io_ready(&x->io)) {
             *rq = x->resume_req;
             x->resume_pending = 0;
             for (unsigned j = 0; j < 3; ++j) x->not_enabled[j] = 0;
@@ -151,13 +168,13 @@ static int take_request(vsaexec *x, int do_io, rt_request *rq)
         }
         if (++x->resume_wait > RESUME_TIMEOUT_PERIODS * x->io.ticks_per_cmd) {
             x->resume_pending = 0;
-            answer(x, &x->resume_req, 0, "a joint controller stays in FAULT after RESET");
+            answer(x, &x->resume_req, 0, "a drive stays faulted or does not enable after the fault reset");
         }
         return 0;
     }
     if (!do_io || !rt_req_ring_pop(&x->req, rq)) return 0;
-    if (rq->command == RT_CMD_RESUME && vx_can_io_any_joint_faulted(&x->io) && x->ex.mode == VSA_MODE_HOLD) {
-        x->resume_pending = 1; /* RESET the controllers first (vx_can_io_send_commands) */
+    if (rq->command == RT_CMD_RESUME && !vx_can_io_ready(&x->io) && x->ex.mode == VSA_MODE_HOLD) {
+        x->resume_pending = 1; /* reset and enable the drives first (vx_can_io_send_targets) */
         x->resume_req = *rq;
         x->resume_wait = 0;
         return 0;
@@ -207,8 +224,7 @@ static void report_step(vsaexec *x, uint8_t core_mode)
     if ((o->faults & VSA_FAULT_WATCHDOG) && !(x->rt_faults & RT_FAULT_STALE) && x->io.last_stale_tick &&
         x->tick - x->io.last_stale_tick <= 2u * x->cfg.watchdog_ticks) {
         x->rt_faults |= RT_FAULT_STALE;
-        vx_event(&x->ev, "feedback arrives but is stale (older than %u command periods): delayed frames",
-                 VX_FRESH_MAX_AGE);
+        vx_event(&x->ev, "feedback arrives but cannot be matched to a SYNC (stale): lost or delayed frames");
     }
     if (o->table_swapped) {
         reconcile_tables(x);
@@ -220,7 +236,9 @@ static void report_step(vsaexec *x, uint8_t core_mode)
         uint32_t core_f = x->operator_hold ? o->faults : (o->faults & ~VSA_FAULT_HOLD_REQUEST);
         vsa_fault_names(core_f, fb, sizeof fb);
         static const struct { uint32_t bit; const char *name; } rtn[] = {
-            {RT_FAULT_CAN_BUS, "CAN_BUS"}, {RT_FAULT_STALE, "STALE"}, {RT_FAULT_DUPLICATE_NODE, "DUPLICATE_NODE"}};
+            {RT_FAULT_CAN_BUS, "CAN_BUS"}, {RT_FAULT_STALE, "STALE"}, {RT_FAULT_DUPLICATE_NODE, "DUPLICATE_NODE"},
+            {RT_FAULT_NMT_STATE, "NMT_STATE"}, {RT_FAULT_HEARTBEAT, "HEARTBEAT"}, {RT_FAULT_EMCY, "EMCY"},
+            {RT_FAULT_SDO_CONFIG, "SDO_CONFIG"}};
         for (unsigned k = 0; k < sizeof rtn / sizeof rtn[0]; ++k)
             if (x->rt_faults & rtn[k].bit)
                 snprintf(fb + strlen(fb), sizeof fb - strlen(fb), "%s%s", fb[0] ? "|" : "", rtn[k].name);
@@ -264,7 +282,7 @@ static void tick(vsaexec *x, int do_io, uint32_t extra_req)
 
     if (have_rq) conclude_request(x, &rq, &in);
     report_step(x, core_mode);
-    if (do_io && (x->tick % x->io.ticks_per_cmd) == 0) vx_can_io_send_commands(&x->io, x->tick, &x->out, x->resume_pending);
+    if (do_io && (x->tick % x->io.ticks_per_cmd) == 0) vx_can_io_send_targets(&x->io, x->tick, &x->out, x->resume_pending);
     vx_snapshot(x);
 }
 
@@ -300,10 +318,13 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
         clock_gettime(CLOCK_MONOTONIC, &now_ts);
         int64_t now = ts_ns(&now_ts);
         int64_t late = now - deadline;
+        uint64_t missed = late > 0 ? (uint64_t)(late / tick_ns) : 0;
+        /* SYNC first thing after waking, when the I/O tick below ends a command period
+         * (the catch-up ticks have no I/O): the drives sample at it (PROTOCOL.md "Timing") */
+        if (vx_can_io_sync_due(&x->io, x->tick + (missed > 1000 ? 0 : missed))) vx_can_io_send_sync(&x->io, x->tick);
         vx_hist_add(st->late_hist, &st->late_n, &st->late_max_ns, late);
         if (prev_wake) vx_hist_add(st->perr_hist, &st->perr_n, &st->perr_max_ns, (now - prev_wake) - tick_ns);
         prev_wake = now;
-        uint64_t missed = late > 0 ? (uint64_t)(late / tick_ns) : 0;
         if (missed > 1000) {
             st->overruns += missed;
             st->rebases++;

@@ -1,8 +1,10 @@
 /*
  * loop.h -- vsaexec's fixed-step loop (spec SYSTEM.md "Executor"): wakes on
- * CLOCK_MONOTONIC with clock_nanosleep(TIMER_ABSTIME); per tick it drains CAN,
- * takes at most one control request, steps the core (vsa_exec_step), sends a
- * command period every ticks_per_cmd ticks and publishes a snapshot. No
+ * CLOCK_MONOTONIC with clock_nanosleep(TIMER_ABSTIME); in a tick that ends a
+ * command period it sends SYNC first thing after waking; per tick it drains CAN,
+ * takes at most one control request, steps the core (vsa_exec_step); at the end
+ * of a command period it sends the targets for the next SYNC
+ * (executor/linux/can_io.h); it publishes a snapshot every tick. No
  * allocation, no locks, no blocking calls but the sleep and non-blocking I/O.
  *
  * Overrun policy (executor/linux/README.md "Timing"): a wake-up later than one
@@ -23,6 +25,8 @@ extern volatile int vsa_rt_in_loop;
 
 /* Install the SIGINT/SIGTERM handlers the loop reacts to (a controlled stop). */
 void vx_install_signals(void);
+/* 1 once SIGINT or SIGTERM arrived (the drives' start-up stops on it). */
+int vx_loop_signalled(void);
 
 /* Run the loop until the run ends; returns the exit code (EXIT_* of vsaexec.c's
  * usage text) and sets *end_reason to a static string naming why it ended. */

@@ -4,19 +4,26 @@
 #include <getopt.h>
 #include <string.h>
 
-#include "../core/protocol.h"
 #include "cli_args.h"
 
 void vx_options_usage(FILE *o)
 {
     fprintf(o,
 "usage: vsaexec --table FILE --can SPEC [options]\n"
-"Plays a lookup table (executor/TABLE_FORMAT.md) over CAN to the three joint\n"
-"controllers (executor/protocol/PROTOCOL.md), monitored and controlled over LCM.\n"
+"Plays a lookup table (executor/TABLE_FORMAT.md) over CANopen to the three joint\n"
+"drives (CiA 402, cyclic synchronous position; executor/protocol/PROTOCOL.md) as\n"
+"their NMT master and SYNC producer, monitored and controlled over LCM.\n"
 "  --table FILE        the table to run (validated first; nothing runs if it is bad)\n"
 "  --can SPEC          SocketCAN interface (can0, vcan0) or user-space loopback loop:NAME\n"
+"  --nodes A,B,C       node ids of the drives of joints 1..3 (default 1,2,3; 1..126)\n"
 "  --rate HZ           loop rate (default 1000)\n"
-"  --cmd-rate HZ       CAN command/feedback rate, divides --rate (default 500)\n"
+"  --cmd-rate HZ       SYNC and target rate, divides --rate (default 500)\n"
+"  --follow-window E   following error window the drives watch, rad (0x6065; default 0.3)\n"
+"  --follow-timeout MS following error time out, ms (0x6066; default 10)\n"
+"  --drive-timeout-ms MS  a drive faults when our targets stop for MS ms (RPDO deadline\n"
+"                      0x1400:05; default 50); heartbeats are watched both ways for\n"
+"                      3 heartbeat periods (300 ms) or MS, whichever is longer\n"
+"  --boot-timeout S    wait for each drive's boot-up at start, s (default 2)\n"
 "  --period S          cycle period in seconds (default 2)\n"
 "  --vmax V[,V..]      actuator speed limits, rad/s, one or six values (default 10)\n"
 "  --watchdog-ms MS    feedback age that leads to a hold (default 50)\n"
@@ -33,7 +40,7 @@ void vx_options_usage(FILE *o)
 "                      latency); without --no-rt a failure of any of them is fatal\n"
 "  --prio N            SCHED_FIFO priority (default 80)\n"
 "  --cpu N             pin the loop thread to CPU N (default: not pinned)\n"
-"  --bus-load          print the protocol's worst-case bus load and exit\n"
+"  --bus-load          print the PDO plan's worst-case bus load and exit\n"
 "  --quiet             no event messages on stderr\n"
 "examples:\n"
 "  vsaexec --table table.bin --can vcan0 --period 1.5\n"
@@ -41,14 +48,16 @@ void vx_options_usage(FILE *o)
 "  vsaexec --table t.bin --can vcan0 --name left --lcm 'udpm://239.255.76.67:7667?ttl=0'\n"
 "On exit prints one line 'vsaexec: summary key=value ...' on stdout (README.md).\n"
 "exit status: 0 ok; 1 runtime error (CAN/LCM); 2 usage; 3 table refused;\n"
-"             4 start refused (period too short, position outside limits); 5 ended in HOLD/fault\n");
+"             4 start refused (a drive did not boot, refused or read back its\n"
+"               configuration; period too short; position outside limits);\n"
+"             5 ended in HOLD/fault\n");
 }
 
 static void defaults(vx_options *o)
 {
     memset(o, 0, sizeof *o);
     o->rate_hz = 1000;
-    o->cmd_hz = VSA_PROTO_DEFAULT_CMD_HZ;
+    o->cmd_hz = 500;
     o->period_s = 2.0;
     o->state_rate = 50;
     o->lcm_url = "udpm://239.255.76.67:7667?ttl=0";
@@ -61,20 +70,40 @@ static void defaults(vx_options *o)
     o->meas_margin = 0.05;
     o->cpu = -1;
     for (int c = 0; c < 6; ++c) o->vmax[c] = 10.0;
+    for (unsigned j = 0; j < 3; ++j) o->nodes[j] = j + 1;
+    o->follow_window = 0.3;
+    o->follow_timeout_ms = 10;
+    o->drive_timeout_ms = 50;
+    o->boot_timeout_s = 2;
+}
+
+/* "A,B,C": three distinct node ids 1..126 (127 is the master's). */
+static int parse_nodes(const char *s, unsigned nodes[3])
+{
+    double v[3];
+    if (cli_double_list(s, v, 3) != 3) return -1;
+    for (int j = 0; j < 3; ++j) {
+        if (!(v[j] >= 1 && v[j] <= 126) || v[j] != (double)(unsigned)v[j]) return -1;
+        nodes[j] = (unsigned)v[j];
+    }
+    return nodes[0] == nodes[1] || nodes[0] == nodes[2] || nodes[1] == nodes[2] ? -1 : 0;
 }
 
 int vx_options_parse(vx_options *o, int argc, char **argv)
 {
     defaults(o);
     enum { O_TABLE = 1, O_CAN, O_RATE, O_CMDRATE, O_PERIOD, O_VMAX, O_WD, O_TRACK, O_LCM, O_NAME, O_SRATE,
-           O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_MARGIN, O_CPU, O_HELP };
+           O_WAIT, O_CYCLES, O_DUR, O_NORT, O_PRIO, O_BUS, O_QUIET, O_MARGIN, O_CPU, O_NODES, O_FWIN, O_FTMO, O_DTMO,
+           O_BOOT, O_HELP };
     static const struct option lo[] = {
         {"table", 1, 0, O_TABLE}, {"can", 1, 0, O_CAN}, {"rate", 1, 0, O_RATE}, {"cmd-rate", 1, 0, O_CMDRATE},
         {"period", 1, 0, O_PERIOD}, {"vmax", 1, 0, O_VMAX}, {"watchdog-ms", 1, 0, O_WD},
         {"tracking-limit", 1, 0, O_TRACK}, {"lcm", 1, 0, O_LCM}, {"name", 1, 0, O_NAME},
         {"state-rate", 1, 0, O_SRATE}, {"wait-start", 0, 0, O_WAIT}, {"cycles", 1, 0, O_CYCLES},
         {"duration", 1, 0, O_DUR}, {"no-rt", 0, 0, O_NORT}, {"prio", 1, 0, O_PRIO}, {"bus-load", 0, 0, O_BUS},
-        {"quiet", 0, 0, O_QUIET}, {"meas-margin", 1, 0, O_MARGIN}, {"cpu", 1, 0, O_CPU}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
+        {"quiet", 0, 0, O_QUIET}, {"meas-margin", 1, 0, O_MARGIN}, {"cpu", 1, 0, O_CPU},
+        {"nodes", 1, 0, O_NODES}, {"follow-window", 1, 0, O_FWIN}, {"follow-timeout", 1, 0, O_FTMO},
+        {"drive-timeout-ms", 1, 0, O_DTMO}, {"boot-timeout", 1, 0, O_BOOT}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
     int opt;
     optind = 1;
     while ((opt = getopt_long(argc, argv, "h", lo, NULL)) != -1) {
@@ -107,6 +136,11 @@ int vx_options_parse(vx_options *o, int argc, char **argv)
         case O_PRIO: if (cli_ulong(optarg, 1, 99, &u)) goto bad; o->prio = (int)u; break;
         case O_CPU: if (cli_ulong(optarg, 0, 1023, &u)) goto bad; o->cpu = (int)u; break;
         case O_BUS: o->bus_load_only = 1; break;
+        case O_NODES: if (parse_nodes(optarg, o->nodes)) goto bad; break;
+        case O_FWIN: if (cli_double_in(optarg, 1e-5, 1000, &o->follow_window)) goto bad; break;
+        case O_FTMO: if (cli_double_in(optarg, 0, 65535, &o->follow_timeout_ms) || o->follow_timeout_ms != (double)(unsigned)o->follow_timeout_ms) goto bad; break;
+        case O_DTMO: if (cli_double_in(optarg, 1, 60000, &o->drive_timeout_ms)) goto bad; break;
+        case O_BOOT: if (cli_double_in(optarg, 0.01, 60, &o->boot_timeout_s)) goto bad; break;
         case O_QUIET: o->quiet = 1; break;
         case O_HELP: case 'h': vx_options_usage(stdout); return VX_OPTIONS_EXIT_OK;
         default: goto bad;

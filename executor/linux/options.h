@@ -13,6 +13,12 @@ typedef struct {
     long cycles;                 /* -1: unbounded */
     int wait_start, rt, prio, bus_load_only, quiet;
     int cpu;                     /* CPU the loop thread is pinned to; -1: not pinned */
+    /* CANopen (executor/protocol/PROTOCOL.md "Start-up") */
+    unsigned nodes[3];           /* node ids of the drives of joints 1..3 */
+    double follow_window;        /* following error window 0x6065, rad */
+    double follow_timeout_ms;    /* following error time out 0x6066 */
+    double drive_timeout_ms;     /* RPDO deadline 0x1400:05; floor of the heartbeat consumer times */
+    double boot_timeout_s;       /* boot-up wait per node at start */
 } vx_options;
 
 /* Outcome of vx_options_parse. */

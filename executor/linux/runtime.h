@@ -26,7 +26,8 @@ enum {
     RT_FAULT_FEEDBACK_TIMEOUT = 1, RT_FAULT_JOINT_FAULT = 2, RT_FAULT_TRACKING = 4, RT_FAULT_LIMIT = 8,
     RT_FAULT_CAN_BUS = 16, RT_FAULT_STALE = 32, RT_FAULT_TABLE = 64, RT_FAULT_OVERRUN = 128,
     RT_FAULT_CORE = 256, RT_FAULT_HOLD_REQUEST = 512, RT_FAULT_BAD_FEEDBACK = 1024,
-    RT_FAULT_FEEDBACK_RANGE = 2048, RT_FAULT_DUPLICATE_NODE = 4096
+    RT_FAULT_FEEDBACK_RANGE = 2048, RT_FAULT_DUPLICATE_NODE = 4096, RT_FAULT_NMT_STATE = 8192,
+    RT_FAULT_HEARTBEAT = 16384, RT_FAULT_EMCY = 32768, RT_FAULT_SDO_CONFIG = 65536
 };
 /* Control commands (lcmtypes/control_t.lcm CMD_*). */
 enum { RT_CMD_START = 1, RT_CMD_STOP = 2, RT_CMD_HOLD = 3, RT_CMD_RESUME = 4, RT_CMD_PERIOD = 5,
@@ -46,8 +47,16 @@ typedef struct {
     uint64_t overruns;
     int32_t max_late_us;
     int32_t fault_bits;
-    int8_t joint_state[3];
-    int16_t joint_faults[3];
+    int8_t joint_state[3];       /* 0 BOOT (not OPERATIONAL), 1 DISABLED, 2 ENABLED, 3 FAULT */
+    int16_t joint_faults[3];     /* the master's fault causes of joint j's drive (co_master.h CO_MF_*) */
+    /* CANopen per drive (node) and per channel (axis a of node j = channel j + 3a) */
+    int8_t node_id[3];
+    int8_t nmt_state[3];         /* of the last heartbeat; -1 none yet */
+    int8_t axis_state[6];        /* co402_state */
+    int32_t statusword[6];
+    int32_t emcy_code[3];        /* the last EMCY's error code (0: none, or its reset) */
+    int32_t emcy_register[3];
+    uint64_t can_rx_other_master, can_rx_duplicate;
     uint64_t can_tx, can_tx_fail, can_rx, can_rx_stale, can_rx_bad, can_rx_foreign, can_err_frames;
     uint64_t ctrl_accepted, ctrl_rejected;  /* loop-side decisions; the bridge adds its own */
     char last_event[RT_EVENT_MAX];
@@ -57,11 +66,11 @@ typedef struct {
     /* last command period on the bus */
     uint64_t cmd_tick;
     uint8_t seq;
-    uint8_t req_bits;            /* 2 bits per joint, as in SYNC */
+    uint8_t req_bits;            /* 2 bits per joint: 0 disable, 1 enable, 2 fault reset */
     double sent_pos[6], sent_vel[6];
     /* last feedback per joint */
     uint64_t fb_tick[3];
-    uint8_t fb_seq[3];
+    uint8_t fb_seq[3];           /* the SYNC number (mod 256) it belongs to */
     double fb_pos[6];
 } rt_snapshot;
 

@@ -4,7 +4,8 @@
 #include <string.h>
 #include <time.h>
 
-#include "../core/protocol.h"
+#include "../canopen/co_busload.h"
+#include "../canopen/co_names.h"
 #include "vsaexec_ctx.h"
 
 void vx_hist_add(uint32_t *h, uint64_t *n, int64_t *mx, int64_t v_ns)
@@ -79,12 +80,23 @@ void vx_snapshot(vsaexec *x)
     s->overruns = x->st.overruns;
     s->max_late_us = (int32_t)(x->st.late_max_ns / 1000);
     s->fault_bits = pub_faults(x, o->faults);
-    for (int j = 0; j < 3; ++j) {
-        s->joint_state[j] = (int8_t)io->joint_state[j];
-        s->joint_faults[j] = io->joint_faults[j];
+    for (unsigned j = 0; j < 3; ++j) {
+        const co_master_node *d = &io->m.node[j];
+        s->joint_state[j] = vx_can_io_joint_summary(io, j);
+        s->joint_faults[j] = (int16_t)d->faults;
+        s->node_id[j] = (int8_t)d->id;
+        s->nmt_state[j] = d->nmt == CO_MASTER_NMT_UNKNOWN ? (int8_t)-1 : (int8_t)d->nmt;
+        s->emcy_code[j] = d->emcy.code;
+        s->emcy_register[j] = d->emcy.reg;
+        for (unsigned a = 0; a < 2; ++a) {
+            s->axis_state[j + 3 * a] = (int8_t)d->state[a];
+            s->statusword[j + 3 * a] = d->statusword[a];
+        }
         s->fb_tick[j] = io->fb_tick[j];
-        s->fb_seq[j] = io->fb_seq[j];
+        s->fb_seq[j] = (uint8_t)io->fb_sync[j];
     }
+    s->can_rx_other_master = io->rx_other_master;
+    s->can_rx_duplicate = io->rx_duplicate;
     memcpy(s->fb_pos, io->fb_pos, sizeof s->fb_pos);
     s->can_tx = io->tx;
     s->can_tx_fail = io->tx_fail;
@@ -101,7 +113,7 @@ void vx_snapshot(vsaexec *x)
     s->table_swaps = x->ex.diag.table_swaps;
     s->table_swaps_refused = x->swaps_refused;
     s->cmd_tick = io->cmd_tick;
-    s->seq = io->seq;
+    s->seq = (uint8_t)io->m.sync_sent;
     s->req_bits = io->req_bits;
     memcpy(s->sent_pos, io->sent_pos, sizeof s->sent_pos);
     memcpy(s->sent_vel, io->sent_vel, sizeof s->sent_vel);
@@ -113,16 +125,26 @@ void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_
 {
     const vx_stats *st = &x->st;
     const vx_can_io *io = &x->io;
-    char fnames[160];
+    char fnames[160], nodes[160] = "";
     int32_t pf = pub_faults(x, x->out.faults);
     vsa_fault_names(x->out.faults, fnames, sizeof fnames);
+    /* per drive: NMT state, the last EMCY code, the master's fault causes */
+    size_t w = 0;
+    for (unsigned j = 0; j < 3 && w < sizeof nodes; ++j) {
+        const co_master_node *d = &io->m.node[j];
+        w += (size_t)snprintf(nodes + w, sizeof nodes - w, "%s%u:%s:0x%04x:0x%x", j ? "," : "", d->id,
+                              d->nmt == CO_MASTER_NMT_UNKNOWN ? "NONE" : co_nmt_state_name(d->nmt), d->emcy.code,
+                              d->faults);
+    }
+    co_bus_plan plan;
+    vx_can_io_bus_plan(&x->o, &plan);
     fprintf(f,
             "vsaexec: summary exit=%d end=%s mode=%s ticks=%llu cycles=%llu phase=%.6f overruns=%llu rebases=%llu "
             "late_p50_us=%.0f late_p99_us=%.0f late_max_us=%.0f period_err_p50_us=%.0f period_err_p99_us=%.0f "
             "period_err_max_us=%.0f cycles_equiv=%.4f max_track_err=%.6g faults=0x%x core_faults=%s can_tx=%llu "
             "can_tx_fail=%llu can_rx=%llu rx_stale=%llu rx_bad=%llu rx_foreign=%llu rx_filtered=%llu rx_duplicate=%llu "
             "err_frames=%llu ctrl_accepted=%llu ctrl_rejected=%llu swaps=%llu swaps_refused=%llu bus_load=%.4f "
-            "run_id=%lld\n",
+            "syncs=%u rx_other_master=%llu echo_lost=%llu nodes=%s run_id=%lld\n",
             exit_code, end_reason, vsa_mode_name(x->out.mode), (unsigned long long)x->tick,
             (unsigned long long)x->out.cycles, x->out.phase, (unsigned long long)st->overruns,
             (unsigned long long)st->rebases, vx_hist_pct(st->late_hist, st->late_n, 0.5),
@@ -137,7 +159,7 @@ void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_
             (unsigned long long)(x->ctrl_rejected + (use_lcm ? bridge_rejected : 0)),
             (unsigned long long)x->ex.diag.table_swaps,
             (unsigned long long)(x->swaps_refused + (use_lcm ? bridge_swaps_refused : 0)),
-            vsa_proto_bus_load(x->o.cmd_hz, VSA_PROTO_DEFAULT_HB_HZ, VSA_PROTO_DEFAULT_BITRATE),
-            (long long)x->run_id);
+            co_bus_load(&plan, 1000000u, NULL), io->m.sync_sent, (unsigned long long)io->rx_other_master,
+            (unsigned long long)io->can.tx_echo_lost, nodes, (long long)x->run_id);
     fflush(f);
 }

@@ -1,6 +1,8 @@
 /*
  * vsaexec -- the Linux runtime of the executor (spec SYSTEM.md "Executor", "CAN",
- * "LCM"): plays a lookup table over CAN to the three joint controllers.
+ * "LCM"): plays a lookup table over CANopen to the three joint drives (CiA 402,
+ * cyclic synchronous position; executor/protocol/PROTOCOL.md), as their NMT
+ * master and SYNC producer.
  *
  *   main thread (SCHED_FIFO when permitted): the fixed-step loop (loop.c) that
  *     drives the portable core (executor/core/vsa_exec.h) and the bus (can_io.c).
@@ -8,8 +10,8 @@
  *   log thread (events.c): prints the loop's events to stderr.
  *
  * This file only sets up and tears down: options (options.c), the table, the
- * core's configuration, the run id, CAN, LCM; then the loop; then the summary
- * (stats.c). All state is one vsaexec context (vsaexec_ctx.h) passed to each part.
+ * core's configuration, the run id, CAN, LCM, the drives' start (can_io.c);
+ * then the loop; then the summary (stats.c). All state is one vsaexec context (vsaexec_ctx.h) passed to each part.
  */
 #define _GNU_SOURCE
 #include <stdio.h>
@@ -19,21 +21,31 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "../core/protocol.h"
+#include "../canopen/co_busload.h"
 #include "lcm_bridge.h"
 #include "loop.h"
 #include "vsaexec_ctx.h"
 
 static vsaexec X;
 
+/* --bus-load: the worst-case load of the PDO plan (co_busload; the DBC gives the
+ * same figure, tests/canopen/test_dbc.py), part by part. */
 static int print_bus_load(const vx_options *o)
 {
-    double load = vsa_proto_bus_load(o->cmd_hz, VSA_PROTO_DEFAULT_HB_HZ, VSA_PROTO_DEFAULT_BITRATE);
-    printf("bus load (worst case 55+10n bits per frame, 1 Mbit/s): SYNC %u bit + 3 x CMD %u bit + 3 x FB %u bit "
-           "at %u Hz, 3 x HB %u bit at %u Hz = %.0f bit/s = %.2f %%\n",
-           vsa_proto_frame_bits(VSA_PROTO_DLC_SYNC), vsa_proto_frame_bits(VSA_PROTO_DLC_CMD),
-           vsa_proto_frame_bits(VSA_PROTO_DLC_FB), o->cmd_hz, vsa_proto_frame_bits(VSA_PROTO_DLC_HB),
-           VSA_PROTO_DEFAULT_HB_HZ, load * VSA_PROTO_DEFAULT_BITRATE, 100 * load);
+    co_bus_plan p;
+    co_bus_parts x;
+    vx_can_io_bus_plan(o, &p);
+    double load = co_bus_load(&p, 1000000u, &x);
+    printf("bus load (worst case 55+10n bits per frame, 1 Mbit/s; executor/protocol/PROTOCOL.md \"Bus load\"), "
+           "%u drives of %u axes, SYNC at %u Hz:\n", p.nodes, p.axes, p.sync_hz);
+    printf("  SYNC %.0f, RPDO1 targets %.0f, RPDO3 velocity offsets %.0f (%s), TPDO1 positions %.0f,\n"
+           "  TPDO2 statuswords %.0f (on change, inhibit %u ms), RPDO2 controlwords %.0f (at most every %u ms),\n"
+           "  EMCY %.0f (inhibit %u ms), heartbeats %.0f (every %u ms) bit/s\n",
+           x.sync, x.rpdo_target, x.rpdo_velocity, p.velocity_offset ? "on" : "off: over 60 % with it", x.tpdo_position,
+           x.tpdo_status, p.status_inhibit_ms, x.rpdo_control, p.control_inhibit_ms, x.emcy, p.emcy_inhibit_ms,
+           x.heartbeat, p.hb_ms);
+    printf("  total %.0f bit/s = %.2f %%; highest command rate at 60 %%: %u Hz\n", x.total, 100 * load,
+           co_bus_max_rate(&p, 1000000u, 0.6));
     return VX_EXIT_OK;
 }
 
@@ -102,7 +114,9 @@ int main(int argc, char **argv)
         fprintf(stderr, "vsaexec: --name must have 1..%d characters\n", RT_NAME_MAX - 1);
         return VX_EXIT_USAGE;
     }
-    double load = vsa_proto_bus_load(o->cmd_hz, VSA_PROTO_DEFAULT_HB_HZ, VSA_PROTO_DEFAULT_BITRATE);
+    co_bus_plan plan;
+    vx_can_io_bus_plan(o, &plan);
+    double load = co_bus_load(&plan, 1000000u, NULL);
     if (load > 0.6)
         fprintf(stderr, "vsaexec: WARNING: --cmd-rate %u gives a worst-case bus load of %.1f %% at 1 Mbit/s\n",
                 o->cmd_hz, 100 * load);
@@ -121,8 +135,14 @@ int main(int argc, char **argv)
     if (rc != VX_EXIT_OK) return rc;
     x->run_id = make_run_id();
 
+    co_master_config mcfg;
+    const char *merr = vx_can_io_config(o, &mcfg);
+    if (merr) {
+        fprintf(stderr, "vsaexec: %s\n", merr);
+        return VX_EXIT_USAGE;
+    }
     vx_events_init(&x->ev, o->quiet);
-    if (vx_can_io_open(&x->io, o->can, o->rate_hz / o->cmd_hz, &x->ev, err, sizeof err) < 0) {
+    if (vx_can_io_open(&x->io, o->can, &mcfg, o->rate_hz / o->cmd_hz, &x->ev, err, sizeof err) < 0) {
         fprintf(stderr, "vsaexec: %s\n", err);
         return VX_EXIT_RUNTIME;
     }
@@ -152,10 +172,10 @@ int main(int argc, char **argv)
     }
     vx_install_signals();
 
-    fprintf(stderr, "vsaexec: %s: table %s (%u knots, CRC 0x%08x), period %.6g s, loop %u Hz, CAN %s at %u Hz "
-                    "(bus load %.1f %%), LCM %s, run_id %lld\n",
-            o->name, o->table, tab->knot_count, tab->crc, o->period_s, o->rate_hz, o->can, o->cmd_hz, 100 * load,
-            use_lcm ? o->lcm_url : "off", (long long)x->run_id);
+    fprintf(stderr, "vsaexec: %s: table %s (%u knots, CRC 0x%08x), period %.6g s, loop %u Hz, CANopen on %s, "
+                    "nodes %u,%u,%u, SYNC at %u Hz (bus load %.1f %%), LCM %s, run_id %lld\n",
+            o->name, o->table, tab->knot_count, tab->crc, o->period_s, o->rate_hz, o->can, o->nodes[0], o->nodes[1],
+            o->nodes[2], o->cmd_hz, 100 * load, use_lcm ? o->lcm_url : "off", (long long)x->run_id);
     /* last, on the loop thread itself: the LCM and log threads keep the default scheduling and CPUs */
     if (vx_rt_setup(&x->rt, o, err, sizeof err)) {
         fprintf(stderr, "vsaexec: real-time set-up failed: %s; nothing runs\n", err);
@@ -166,8 +186,19 @@ int main(int argc, char **argv)
     }
     fprintf(stderr, "vsaexec: %s\n", x->rt.summary);
 
+    /* the drives: booted, configured (every value read back), started; then the core's START */
     const char *end_reason = "running";
-    int exit_code = vx_loop_run(x, &end_reason);
+    int exit_code;
+    double took_ms = 0;
+    if (vx_can_io_bring_up(&x->io, vx_loop_signalled, &took_ms, err, sizeof err)) {
+        fprintf(stderr, "vsaexec: refusing to start: %s; nothing runs\n", err);
+        end_reason = "start_refused";
+        exit_code = VX_EXIT_START;
+    } else {
+        fprintf(stderr, "vsaexec: CANopen: %u drives configured (%u objects each, written and read back) and "
+                        "OPERATIONAL in %.0f ms\n", mcfg.n_nodes, x->io.m.n_steps, took_ms);
+        exit_code = vx_loop_run(x, &end_reason);
+    }
 
     vx_can_io_send_disable(&x->io, x->tick);
     vx_rt_release(&x->rt);

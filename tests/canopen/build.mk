@@ -43,7 +43,7 @@ CANOPEN_FUZZ_SMOKE_SECONDS ?= 20
 $(CANOPEN_FUZZ): tests/canopen/fuzz_canopen.c $(CANOPEN_SRC) $(CANOPEN_HDRS) executor/can/frame_conv.h
 	@mkdir -p $(dir $@)
 	clang -std=c11 -g -O1 -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
-	  -o $@ tests/canopen/fuzz_canopen.c $(CANOPEN_SRC) executor/core/protocol.c
+	  -o $@ tests/canopen/fuzz_canopen.c $(CANOPEN_SRC)
 .PHONY: fuzz-canopen-smoke fuzz-canopen
 fuzz-canopen-smoke: $(CANOPEN_FUZZ)
 	$(call run-libfuzzer,$(CANOPEN_FUZZ),$(BUILD)/fuzz/canopen,CANopen decoders,$(CANOPEN_FUZZ_SMOKE_SECONDS),1024)

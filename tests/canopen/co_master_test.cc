@@ -378,6 +378,23 @@ TEST(CoMaster, ANodeThatNeverBootsFailsAfterTheBootTimeout)
     EXPECT_EQ(resets, 4) << "reset communication at 0, 0.5, 1.0, 1.5 s";
 }
 
+TEST(CoMaster, TwoDevicesWithOneNodeIdFailTheStartBeforeAnythingIsWritten)
+{
+    Bus b(false);
+    static const std::string eds = read_eds();
+    char err[256];
+    double init[2] = {0, 0};
+    ASSERT_EQ(drive_init(&b.d[2], 1, eds.data(), eds.size(), init, 10.0, 0.005, err, sizeof err), 0);   // a second node 1
+    co_master_start(&b.m, b.t_us, &b.mq);
+    unsigned k = 99;
+    ASSERT_TRUE(b.run_until([&] { return co_master_started(&b.m, &k) == -1; }, 3000000));
+    EXPECT_EQ(k, 0u);
+    EXPECT_EQ(b.m.node[0].fail, CO_MFAIL_DUPLICATE);
+    EXPECT_LT(b.t_us, 100000u);
+    int writes = b.count([](const Sent &s) { return is_sdo_req(s, 1) && (s.f.data[0] & 0xE0) == 0x20; });
+    EXPECT_EQ(writes, 0) << "the first steps only read";
+}
+
 TEST(CoMaster, AnUnansweredSdoIsTriedTwiceThenFails)
 {
     Bus b;

@@ -240,7 +240,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 (void)co_master_take_events(&mst, k);
                 (void)co_master_enabled(&mst, k);
                 const co_master_node *d = &mst.node[k];
-                CHECK(d->phase <= CO_MN_FAILED && d->fail <= CO_MFAIL_NO_START);
+                CHECK(d->phase <= CO_MN_FAILED && d->fail <= CO_MFAIL_DUPLICATE);
             }
             unsigned fk = 99;
             int st = co_master_started(&mst, &fk);

@@ -1,12 +1,19 @@
-# tests/runtime: host tests of the CAN protocol, the transports, the firmware
-# simulator and the executor runtime over the user-space loopback transport.
-# `make test-runtime` (part of `make test`).
+# tests/runtime: host tests of the CANopen frames the executor sends and reads,
+# the transports, the firmware simulator and the executor runtime over the
+# user-space loopback transport. `make test-runtime` (part of `make test`).
 
 RT_TEST_OBJ := $(OBJ)/runtime_tests
 
-$(RT_TEST_OBJ)/proto_tool: tests/runtime/proto_tool.c executor/core/protocol.c executor/core/protocol.h
+# The master's encoders and decoders on the command line (ASan+UBSan), for
+# test_protocol_dbc.py.
+$(RT_TEST_OBJ)/co_tool: tests/runtime/co_tool.c $(CANOPEN_SRC) $(CANOPEN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(SANFLAGS) -o $@ tests/runtime/proto_tool.c executor/core/protocol.c
+	$(CC) $(CFLAGS) $(SANFLAGS) -o $@ tests/runtime/co_tool.c $(CANOPEN_SRC)
+
+# The transports' own echo on the command line, for test_transport.py.
+$(RT_TEST_OBJ)/echo_tool: tests/runtime/echo_tool.c $(CAN_SRC) $(CAN_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(SANFLAGS) -o $@ tests/runtime/echo_tool.c $(CAN_SRC)
 
 # Table maker on the project's writer (executor/host); only when that library's rules exist.
 ifneq ($(VSAHOST_LIB),)
@@ -25,11 +32,11 @@ RT_TEST_DEPS += $(RT_TEST_OBJ)/rtctl $(RT_TEST_OBJ)/alloc_count.so $(BIN)/vsafw 
 
 # Sanitizer builds of the runtime for the tests: ASan+UBSan (build/asan/bin) and
 # ThreadSanitizer (build/tsan/bin), from the same sources (core included).
-RT_SAN_C     := $(RT_EXEC_SRC) $(filter-out executor/core/%,$(CAN_SRC)) $(sort $(wildcard executor/core/*.c))
-RT_SAN_FW    := firmware_sim/vsafw.c $(CAN_SRC)
+RT_SAN_C     := $(RT_EXEC_SRC) $(CAN_SRC) $(CANOPEN_SRC) $(sort $(wildcard executor/core/*.c))
+RT_SAN_FW    := firmware_sim/vsafw.c firmware_sim/drive.c firmware_sim/actuator.c $(CAN_SRC) $(CANOPEN_SRC)
 RT_TSANFLAGS := -fsanitize=thread -fno-omit-frame-pointer -O1 -g
 RT_LCMGEN_C  := $(patsubst lcmtypes/%.lcm,$(BUILD)/lcmgen/c/vsa_%.c,$(sort $(wildcard lcmtypes/*.lcm)))
-RT_SAN_HDRS  := $(RT_EXEC_HDRS) $(wildcard executor/core/*.h)
+RT_SAN_HDRS  := $(RT_EXEC_HDRS) $(wildcard executor/core/*.h) $(FW_HDRS)
 
 # one compiler call per binary; generated LCM code is not -Wextra clean, so it is
 # compiled without -Werror in the same call via a separate object step
@@ -41,23 +48,23 @@ $(BUILD)/%/obj/rt_lcmgen.o: $(RT_LCMGEN_STAMP)
 $(ASAN)/bin/vsaexec: $(RT_SAN_C) $(RT_SAN_HDRS) $(ASAN)/obj/rt_lcmgen.o
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(CAN_INC) $(CLI_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
-	  $(ASAN)/obj/rt_lcmgen.o $(LCM_LIBS)
+	  $(ASAN)/obj/rt_lcmgen.o $(LCM_LIBS) -lm
 $(BUILD)/tsan/bin/vsaexec: $(RT_SAN_C) $(RT_SAN_HDRS) $(BUILD)/tsan/obj/rt_lcmgen.o
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(RT_TSANFLAGS) -pthread $(CAN_INC) $(CLI_INC) $(LCM_CFLAGS) -I$(RT_LCMGEN_DIR) -Iexecutor/core -o $@ $(RT_SAN_C) \
-	  $(BUILD)/tsan/obj/rt_lcmgen.o $(LCM_LIBS)
+	  $(BUILD)/tsan/obj/rt_lcmgen.o $(LCM_LIBS) -lm
 $(ASAN)/bin/vsafw: $(RT_SAN_FW) $(RT_SAN_HDRS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(CAN_INC) -o $@ $(RT_SAN_FW)
-$(ASAN)/bin/vsacan: executor/linux/vsacan.c $(RT_SAN_FW) $(RT_SAN_HDRS)
+$(ASAN)/bin/vsacan: executor/linux/vsacan.c $(CAN_SRC) $(RT_SAN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(SANFLAGS) $(CAN_INC) -o $@ executor/linux/vsacan.c $(filter-out firmware_sim/vsafw.c,$(RT_SAN_FW))
+	$(CC) $(CFLAGS) $(SANFLAGS) $(CAN_INC) -o $@ executor/linux/vsacan.c $(CAN_SRC)
 ifneq ($(VSACORE_LIB),)
 RT_TEST_DEPS += $(ASAN)/bin/vsaexec $(ASAN)/bin/vsafw $(ASAN)/bin/vsacan $(BUILD)/tsan/bin/vsaexec
 endif
 
 .PHONY: test-runtime
-test-runtime: $(RT_TEST_OBJ)/proto_tool $(RT_TEST_DEPS)
+test-runtime: $(RT_TEST_OBJ)/co_tool $(RT_TEST_OBJ)/echo_tool $(RT_TEST_DEPS)
 	$(PY) -m pytest -q tests/runtime
 
 TEST_TARGETS += test-runtime
@@ -68,18 +75,4 @@ bench-runtime: $(RT_TEST_DEPS)
 	$(PY) tests/runtime/bench_loop.py
 BENCH_TARGETS += bench-runtime
 
-# libFuzzer target for the CAN decoders (ASan+UBSan): a short run in `make test`
-# (RT_FUZZ_SMOKE_SECONDS, default 20), a long one in `make fuzz` (FUZZ_SECONDS, default 600).
-RT_FUZZ      := $(BUILD)/fuzz/protocol/fuzz_protocol
-RT_FUZZ_SMOKE_SECONDS ?= 20
-$(RT_FUZZ): tests/runtime/fuzz_protocol.c executor/core/protocol.c executor/core/protocol.h executor/can/frame_conv.h
-	@mkdir -p $(dir $@)
-	clang -std=c11 -g -O1 -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
-	  -o $@ tests/runtime/fuzz_protocol.c executor/core/protocol.c
-.PHONY: fuzz-protocol-smoke fuzz-protocol
-fuzz-protocol-smoke: $(RT_FUZZ)
-	$(call run-libfuzzer,$(RT_FUZZ),$(BUILD)/fuzz/protocol,CAN decoders,$(RT_FUZZ_SMOKE_SECONDS),1024)
-fuzz-protocol: $(RT_FUZZ)
-	$(call run-libfuzzer,$(RT_FUZZ),$(BUILD)/fuzz/protocol,CAN decoders,$(or $(FUZZ_SECONDS),600),1024)
-TEST_TARGETS += fuzz-protocol-smoke
-FUZZ_TARGETS += fuzz-protocol
+# The CANopen decoders are fuzzed by tests/canopen/fuzz_canopen.c (fuzz-canopen-smoke, fuzz-canopen).

@@ -10,7 +10,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 BUILD = ROOT / "build"
 BIN = BUILD / "bin"
 DBC = ROOT / "executor" / "protocol" / "vsa.dbc"
-PROTO_TOOL = BUILD / "obj" / "runtime_tests" / "proto_tool"
 
 
 @pytest.fixture(scope="session")
@@ -19,30 +18,40 @@ def dbc():
     return cantools.database.load_file(str(DBC))
 
 
-def run_proto_tool(lines):
-    """Feed commands to proto_tool, return its answer lines (one per command)."""
-    out = subprocess.run([str(PROTO_TOOL)], input="\n".join(lines) + "\n",
-                         capture_output=True, text=True, check=True, timeout=60).stdout
-    res = out.splitlines()
-    assert len(res) == len(lines)
-    return res
-
-
-def parse_frame(line):
-    ident, dlc, hexdata, rc = line.split()
-    data = b"" if hexdata == "-" else bytes.fromhex(hexdata)
-    assert len(data) == int(dlc)
-    return int(ident, 16), data, int(rc)
+SYNC_ID = 0x080
+RPDO1_IDS = (0x201, 0x202, 0x203)   # targets of drives 1..3 (PROTOCOL.md "PDO plan")
+TPDO1_IDS = (0x181, 0x182, 0x183)   # positions
+TPDO2_IDS = (0x281, 0x282, 0x283)   # statuswords
+OPERATION_ENABLED = (0x6F, 0x27)    # statusword mask, value (CiA 402)
 
 
 def command_periods(db, frames):
-    """[(seq, pos[6], vel[6], req)] of a bus log [(t, id, data)], numpy arrays, for
-    each SYNC preceded by its 3 CMD frames (tests/hil/hilcheck.py does the grouping)."""
-    import hilcheck
+    """The targets in force at each SYNC of a bus log [(t, id, data)], decoded with
+    the DBC: [(n, pos[6], enabled, complete)] for every SYNC n (counted from the
+    first one in the log) once every drive has had a target: a target received
+    before SYNC n takes effect at it (CSP) and stays in force until the next one.
+    pos in rad (channel order phi1..phi6: axis 1 of drives 1..3, then axis 2);
+    enabled: every axis' last statusword (TPDO2) is Operation enabled; complete:
+    all three drives got a new target since SYNC n - 1. numpy arrays."""
     import numpy as np
-    cmd = [f for f in frames if f[1] in hilcheck.ID_CMD or f[1] == hilcheck.ID_SYNC]
-    return [(seq, np.array(pos), np.array(vel), req)
-            for _t, seq, pos, vel, req in hilcheck.command_periods(hilcheck.decode_frames(db, cmd))]
+    out, cur, new, n, sw = [], {}, set(), -1, {}
+    for _t, fid, data in frames:
+        if fid in RPDO1_IDS:
+            d = db.decode_message(fid, data)
+            cur[RPDO1_IDS.index(fid)] = (d["target_position_1"], d["target_position_2"])
+            new.add(fid)
+        elif fid in TPDO2_IDS:
+            d = db.decode_message(fid, data)
+            j = TPDO2_IDS.index(fid)
+            sw[j], sw[j + 3] = d["statusword_1"], d["statusword_2"]
+        elif fid == SYNC_ID:
+            n += 1
+            if len(cur) == 3:
+                pos = [cur[j][0] for j in range(3)] + [cur[j][1] for j in range(3)]
+                enabled = len(sw) == 6 and all((w & OPERATION_ENABLED[0]) == OPERATION_ENABLED[1] for w in sw.values())
+                out.append((n, np.array(pos), enabled, len(new) == 3))
+            new = set()
+    return out
 
 
 # ---------------------------------------------------------------- loopback bus node

@@ -1,9 +1,12 @@
-"""The firmware simulator vsafw against a test executor written here in Python on
-the loopback bus, frames encoded and decoded with cantools and the DBC: the
-enable state machine, feedback at each SYNC, dynamics (lag, speed limit),
-watchdog, and each fault injection. Spec: SYSTEM.md "firmware_sim";
-executor/protocol/PROTOCOL.md."""
+"""The drive simulator vsafw against a minimal CANopen master written here in
+Python on the loopback bus (frames built by hand and decoded with cantools and
+the DBC): configuration by SDO, the CiA 402 state machine through the
+controlword, feedback at each SYNC, dynamics (lag, speed limit), multi-turn
+positions, the RPDO deadline, and each fault injection. Spec: SYSTEM.md
+"firmware_sim"; executor/protocol/PROTOCOL.md; firmware_sim/README.md.
+(tests/canopen drives vsafw with python-canopen, an independent stack.)"""
 import math
+import struct
 import subprocess
 import time
 
@@ -11,54 +14,110 @@ import pytest
 
 from conftest import VSAFW, LoopNode, new_bus, parse_summary
 
-JS = {"BOOT": 0, "DISABLED": 1, "ENABLED": 2, "FAULT": 3}
-REQ = {"DISABLE": 0, "ENABLE": 1, "RESET": 2, "NONE": 3}
+CPR = 2 ** 20 / (2 * math.pi)   # counts per rad
+SOD, RTSO, SO, OE, QSA, FRA, FAULT = "SOD", "RTSO", "SO", "OE", "QSA", "FRA", "FAULT"
+CW = {"shutdown": 0x06, "switch_on": 0x07, "enable": 0x0F, "disable": 0x00, "quick_stop": 0x02, "reset": 0x80}
 
 
-def wrap(x):
-    return (x + math.pi) % (2 * math.pi) - math.pi
+def state_of(sw):
+    for mask, val, name in ((0x4F, 0x40, SOD), (0x6F, 0x21, RTSO), (0x6F, 0x23, SO), (0x6F, 0x27, OE),
+                            (0x6F, 0x07, QSA), (0x4F, 0x0F, FRA), (0x4F, 0x08, FAULT)):
+        if sw & mask == val:
+            return name
+    return "?"
 
 
-class Exec:
-    """Minimal executor: CMD x3 + SYNC per period, collects FB."""
+class Master:
+    """SDO writes, NMT, SYNC, RPDO1 targets, RPDO2 controlwords; records TPDO1
+    positions, TPDO2 statuswords, EMCY and heartbeats of nodes 1..3."""
 
     def __init__(self, dbc, bus):
-        self.db, self.node, self.seq = dbc, LoopNode(bus), 0
-        self.fb = {}       # joint -> last decoded FB
-        self.fb_log = []   # (t, joint, decoded)
-        self.hb = []
-        self.sync_t = {}
+        self.db, self.node = dbc, LoopNode(bus)
+        self.pos = {}          # node -> (counts axis 1, counts axis 2), last TPDO1
+        self.pos_log = []      # (t, node, counts)
+        self.sw = {}           # node -> (sw1, sw2)
+        self.sw_log = []
+        self.emcy = []         # (t, node, code, register, axis)
+        self.hb = []           # (t, node, state)
+        self.sdo = {}          # node -> last SDO answer
+        self.sync_t = []
 
-    def period(self, pos=None, vel=None, req=("NONE",) * 3, send_cmd=True, wait=0.002):
-        if send_cmd:
-            pos = pos or [0.0] * 6
-            vel = vel or [0.0] * 6
-            for j in range(3):
-                data = self.db.get_message_by_name("CMD_J%d" % (j + 1)).encode(
-                    {"pos_primary": wrap(pos[j]), "pos_vsa": wrap(pos[j + 3]),
-                     "vel_primary": vel[j], "vel_vsa": vel[j + 3]})
-                self.node.send(0x101 + j, data)
-        self.seq = (self.seq + 1) % 256
-        sync = self.db.get_message_by_name("SYNC").encode(
-            {"seq": self.seq, "req_j1": REQ[req[0]], "req_j2": REQ[req[1]], "req_j3": REQ[req[2]]})
-        self.sync_t[self.seq] = time.monotonic()
-        self.node.send(0x080, sync)
-        self.collect(wait)
+    def take(self, frames):
+        for t, fid, data in frames:
+            n = fid & 0x7F
+            if 0x181 <= fid <= 0x183:
+                p = struct.unpack("<ii", data)
+                self.pos[n] = p
+                self.pos_log.append((t, n, p))
+            elif 0x281 <= fid <= 0x283:
+                w = struct.unpack("<HH", data)
+                self.sw[n] = w
+                self.sw_log.append((t, n, w))
+            elif 0x081 <= fid <= 0x083:
+                d = self.db.decode_message(fid, data, decode_choices=False)
+                self.emcy.append((t, n, d["error_code"], d["error_register"], d["axis"]))
+            elif 0x701 <= fid <= 0x703:
+                self.hb.append((t, n, data[0]))
+            elif 0x581 <= fid <= 0x583:
+                self.sdo[n] = data
 
     def collect(self, duration):
-        for t, fid, data in self.node.drain(duration):
-            if 0x181 <= fid <= 0x183:
-                d = self.db.decode_message(fid, data, decode_choices=False)
-                self.fb[fid - 0x181] = d
-                self.fb_log.append((t, fid - 0x181, d))
-            elif 0x701 <= fid <= 0x703:
-                self.hb.append((t, fid - 0x701, self.db.decode_message(fid, data, decode_choices=False)))
+        self.take(self.node.drain(duration))
+
+    def sdo_write(self, n, index, sub, value, size):
+        """Expedited download; returns 0 or the abort code."""
+        cmd = {1: 0x2F, 2: 0x2B, 4: 0x23}[size]
+        self.sdo.pop(n, None)
+        self.node.send(0x600 + n, bytes([cmd, index & 0xFF, index >> 8, sub]) +
+                       (value & (2 ** (8 * size) - 1)).to_bytes(size, "little").ljust(4, b"\0"))
+        end = time.monotonic() + 2
+        while n not in self.sdo and time.monotonic() < end:
+            self.collect(0.005)
+        a = self.sdo[n]
+        return 0 if a[0] == 0x60 else struct.unpack("<I", a[4:8])[0]
+
+    def nmt(self, cs, n=0):
+        self.node.send(0x000, bytes([cs, n]))
+
+    def configure(self, deadline_ms=200):
+        """What the executor's master would write, in short: heartbeat 100 ms, the
+        RPDO1 deadline, CSP on both axes; then NMT start of all nodes."""
+        for n in (1, 2, 3):
+            assert self.sdo_write(n, 0x1017, 0, 100, 2) == 0
+            assert self.sdo_write(n, 0x1400, 5, deadline_ms, 2) == 0
+            assert self.sdo_write(n, 0x6060, 0, 8, 1) == 0
+            assert self.sdo_write(n, 0x6860, 0, 8, 1) == 0
+        self.nmt(1)
+        self.collect(0.05)
+
+    def targets(self, pos):
+        for j in range(3):
+            self.node.send(0x201 + j, struct.pack("<ii", round(pos[j] * CPR), round(pos[j + 3] * CPR)))
+
+    def controlword(self, cw, nodes=(1, 2, 3)):
+        for n in nodes:
+            self.node.send(0x300 + n, struct.pack("<HH", cw, cw))
+
+    def period(self, pos=None, wait=0.002):
+        if pos is not None:
+            self.targets(pos)
+        self.sync_t.append(time.monotonic())
+        self.node.send(0x080, b"")
+        self.collect(wait)
+
+    def states(self, n):
+        w = self.sw.get(n)
+        return (state_of(w[0]), state_of(w[1])) if w else None
 
     def meas(self):
-        return [self.fb[j]["pos_primary"] for j in range(3)] + [self.fb[j]["pos_vsa"] for j in range(3)]
+        return [self.pos[n][0] / CPR for n in (1, 2, 3)] + [self.pos[n][1] / CPR for n in (1, 2, 3)]
 
-    def states(self):
-        return [self.fb[j]["state"] for j in range(3)]
+    def enable(self, pos):
+        """Shutdown, Switch on, Enable operation (one legal transition each), targets at pos."""
+        for c in ("shutdown", "switch_on", "enable"):
+            self.controlword(CW[c])
+            for _ in range(8):
+                self.period(pos)
 
     def close(self):
         self.node.close()
@@ -66,176 +125,210 @@ class Exec:
 
 @pytest.fixture
 def fw(dbc):
-    procs, execs = [], []
+    procs, masters = [], []
 
-    def start(*args, duration=20):
+    def start(*args, duration=20, configure=True, deadline_ms=200):
         bus = new_bus()
-        e = Exec(dbc, bus)
-        # --cmd-rate 50: a 200 ms SYNC timeout, so a Python pause on a busy machine is no fault
-        p = subprocess.Popen([str(VSAFW), "--can", "loop:" + bus, "--duration", str(duration),
-                              "--cmd-rate", "50", *args],
+        m = Master(dbc, bus)
+        p = subprocess.Popen([str(VSAFW), "--can", "loop:" + bus, "--duration", str(duration), *args],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         procs.append(p)
-        execs.append(e)
-        # BOOT -> DISABLED (50 ms), socket bound; read what came meanwhile (heartbeats):
-        # a loop-bus node's queue holds only 10 frames (net.unix.max_dgram_qlen)
-        for _ in range(4):
-            time.sleep(0.05)
-            e.collect(0.0)
-        return e, p
+        masters.append(m)
+        m.collect(0.3)   # the boot-up messages
+        if configure:
+            m.configure(deadline_ms)
+        return m, p
 
     yield start
     for p in procs:
         if p.poll() is None:
             p.terminate()
         p.communicate(timeout=10)
-    for e in execs:
-        e.close()
+    for m in masters:
+        m.close()
 
 
-def enable(e, pos, periods=20):
-    for _ in range(periods):
-        e.period(pos, req=("ENABLE",) * 3)
-
-
-def test_feedback_at_sync_and_state_machine(fw):
-    init = [0.1, -0.2, 0.3, 0.4, 0.5, -0.6]
-    e, p = fw("--init", ",".join(map(str, init)))
-    e.period(send_cmd=False, req=("DISABLE",) * 3, wait=0.05)
-    assert sorted(e.fb) == [0, 1, 2]
-    assert e.states() == [JS["DISABLED"]] * 3
-    assert all(abs(a - b) < 2e-6 for a, b in zip(e.meas(), init))
-    assert all(fb["seq_echo"] == e.seq for fb in e.fb.values())
-    # ENABLE without a fresh CMD in the window: stays DISABLED
-    e.period(send_cmd=False, req=("ENABLE",) * 3, wait=0.05)
-    assert e.states() == [JS["DISABLED"]] * 3
-    enable(e, init)
-    assert e.states() == [JS["ENABLED"]] * 3
-    # DISABLE one joint
-    e.period(init, req=("DISABLE", "NONE", "NONE"), wait=0.05)
-    assert e.states() == [JS["DISABLED"], JS["ENABLED"], JS["ENABLED"]]
-    # heartbeats came meanwhile, with the state
-    assert {j for _t, j, _d in e.hb} == {0, 1, 2}
+def test_feedback_at_sync_and_the_state_machine(fw):
+    init = [0.1, -0.2, 3.6, 0.4, 0.5, -7.1]
+    m, p = fw("--init", ",".join(map(str, init)))
+    assert {n for _t, n, st in m.hb if st == 0} == {1, 2, 3}, "boot-up messages"
+    m.period(wait=0.05)
+    assert sorted(m.pos) == [1, 2, 3]
+    assert all(abs(a - b) < 1e-5 for a, b in zip(m.meas(), init)), "absolute multi-turn positions"
+    assert [m.states(n) for n in (1, 2, 3)] == [(SOD, SOD)] * 3
+    # Enable operation straight from Switch on disabled is no legal transition: it stays
+    m.controlword(CW["enable"])
+    for _ in range(10):
+        m.period(init)
+    assert [m.states(n) for n in (1, 2, 3)] == [(SOD, SOD)] * 3
+    m.enable(init)
+    assert [m.states(n) for n in (1, 2, 3)] == [(OE, OE)] * 3
+    seen = [state_of(w[0]) for _t, n, w in m.sw_log if n == 1]
+    assert [s for i, s in enumerate(seen) if i == 0 or seen[i - 1] != s][-4:] == [SOD, RTSO, SO, OE]
+    # disable one drive (Disable voltage)
+    m.controlword(CW["disable"], nodes=(1,))
+    m.collect(0.05)
+    assert [m.states(n) for n in (1, 2, 3)] == [(SOD, SOD), (OE, OE), (OE, OE)]
+    # one TPDO1 per node and SYNC, right after it
+    m.pos_log.clear()
+    for _ in range(50):
+        m.period(init)
+    m.collect(0.02)
+    assert {n: sum(1 for _t, k, _p in m.pos_log if k == n) for n in (1, 2, 3)} == {1: 50, 2: 50, 3: 50}
 
 
 def test_following_the_target_with_lag_and_speed_limit(fw):
-    e, p = fw("--speed-limit", "2.0", "--lag", "0.01", "--follow-limit", "2")
-    enable(e, [0.0] * 6)
+    m, p = fw("--speed-limit", "2.0", "--lag", "0.01")
+    assert m.sdo_write(1, 0x6065, 0, round(2.0 * CPR), 4) == 0   # a window the 1 rad step stays within
+    m.period(wait=0.02)
+    x0 = m.meas()
+    m.enable(x0)
     # a step of 1 rad on phi1: the actuator moves at no more than 2 rad/s
-    target = [1.0, 0, 0, 0, 0, 0]
-    log = []
-    deadline = time.monotonic() + 5
-    while time.monotonic() < deadline and not (log and abs(log[-1] - 1.0) < 1e-3):
-        e.period(target, req=("ENABLE",) * 3)
-        log.append(e.fb[0]["pos_primary"])
-    assert log[-1] == pytest.approx(1.0, abs=0.01)
-    assert any(0.1 < x < 0.9 for x in log), "moves gradually, not in one step"
-    sp = [fb for _t, j, fb in e.fb_log if j == 0 and fb["fault_speed_limit"]]
-    assert sp, "speed limiting is reported"
+    target = [x0[0] + 1.0] + x0[1:]
+    log, t_start = [], time.monotonic()
+    deadline = t_start + 5
+    while time.monotonic() < deadline and not (log and abs(log[-1] - target[0]) < 1e-3):
+        m.period(target)
+        log.append(m.pos[1][0] / CPR)
+    t_end = time.monotonic()
+    assert log[-1] == pytest.approx(target[0], abs=0.01)
+    assert any(0.1 < x - x0[0] < 0.9 for x in log), "moves gradually, not in one step"
+    assert t_end - t_start >= 1.0 / 2.0 * 0.95, "no faster than the speed limit"
+    assert any(w[0] & 0x0800 for _t, n, w in m.sw_log if n == 1), "internal limit active (statusword bit 11)"
 
 
-def test_wrapped_command_is_unwrapped_near_the_target(fw):
-    e, p = fw("--speed-limit", "50")
-    enable(e, [0.0] * 6)
-    # turn phi1 through +pi and beyond: 0 -> 4 rad in small steps
+def test_positions_are_absolute_and_multi_turn(fw):
+    m, p = fw("--speed-limit", "50")
+    m.period(wait=0.02)
+    m.enable([0.0] * 6)
     x = 0.0
-    for _ in range(400):
-        x += 0.01
-        e.period([x, 0, 0, 0, 0, 0], vel=[5, 0, 0, 0, 0, 0], req=("ENABLE",) * 3, wait=0.001)
+    for _ in range(400):   # turn phi1 through +pi and beyond: 0 -> 8 rad
+        x += 0.02
+        m.period([x, 0, 0, 0, 0, 0], wait=0.001)
     for _ in range(50):
-        e.period([x, 0, 0, 0, 0, 0], req=("ENABLE",) * 3, wait=0.001)
-    assert abs(wrap(e.fb[0]["pos_primary"] - x)) < 0.01
-    assert e.states() == [JS["ENABLED"]] * 3
+        m.period([x, 0, 0, 0, 0, 0], wait=0.001)
+    assert m.pos[1][0] / CPR == pytest.approx(x, abs=0.01)
+    assert m.states(1) == (OE, OE)
     p.terminate()
     s = parse_summary(p.communicate(timeout=10)[0], "vsafw")
-    assert float(s["pos"].split(",")[0]) == pytest.approx(x, abs=0.01)   # multi-turn inside
+    assert float(s["pos"].split(",")[0]) == pytest.approx(x, abs=0.01)
 
 
-def test_sync_timeout_latches_fault_and_reset_clears_it(fw):
-    e, p = fw()
-    enable(e, [0.0] * 6)
-    e.collect(0.4)   # no SYNC for 400 ms > 10 periods of --cmd-rate 50
-    e.period([0.0] * 6, req=("ENABLE",) * 3, wait=0.05)
-    assert e.states() == [JS["FAULT"]] * 3
-    assert all(fb["fault_cmd_timeout"] == 1 for fb in e.fb.values())
-    e.period([0.0] * 6, req=("ENABLE",) * 3, wait=0.02)
-    assert e.states() == [JS["FAULT"]] * 3, "latched: ENABLE does not leave FAULT"
-    e.period([0.0] * 6, req=("RESET",) * 3, wait=0.02)
-    assert e.states() == [JS["DISABLED"]] * 3
-    enable(e, [0.0] * 6)
-    assert e.states() == [JS["ENABLED"]] * 3
+def test_rpdo_deadline_faults_and_only_a_reset_clears_it(fw):
+    m, p = fw(deadline_ms=100)
+    m.period(wait=0.02)
+    x0 = m.meas()
+    m.enable(x0)
+    m.collect(0.3)   # no targets for 300 ms > the 100 ms deadline 0x1400:05
+    m.period(x0, wait=0.05)
+    assert [m.states(n) for n in (1, 2, 3)] == [(FAULT, FAULT)] * 3
+    assert {(n, c) for _t, n, c, _r, _a in m.emcy} >= {(1, 0x8250), (2, 0x8250), (3, 0x8250)}
+    m.controlword(CW["enable"])
+    m.period(x0, wait=0.05)
+    assert [m.states(n) for n in (1, 2, 3)] == [(FAULT, FAULT)] * 3, "enable does not leave Fault"
+    m.controlword(CW["reset"])
+    m.period(x0, wait=0.05)
+    assert [m.states(n) for n in (1, 2, 3)] == [(SOD, SOD)] * 3
+    assert any(c == 0 for _t, _n, c, _r, _a in m.emcy), "error reset EMCY"
+    m.controlword(CW["disable"])
+    m.enable(x0)
+    assert [m.states(n) for n in (1, 2, 3)] == [(OE, OE)] * 3
 
 
-def test_fault_flag_injection(fw):
-    e, p = fw("--fault-flag", "2:0.4")
-    enable(e, [0.0] * 6)
-    assert e.states() == [JS["ENABLED"]] * 3
+def test_fault_flag_and_emcy_injection(fw):
+    m, p = fw("--fault-flag", "2:0.8", "--emcy", "3:0.8:0x4210")
+    m.period(wait=0.02)
+    x0 = m.meas()
+    m.enable(x0)
+    assert [m.states(n) for n in (1, 2, 3)] == [(OE, OE)] * 3
     deadline = time.monotonic() + 5
-    while time.monotonic() < deadline and e.states()[1] != JS["FAULT"]:
-        e.period([0.0] * 6, req=("ENABLE",) * 3)
-    assert e.states() == [JS["ENABLED"], JS["FAULT"], JS["ENABLED"]]
-    assert e.fb[1]["fault_flag"] == 1
-    e.period([0.0] * 6, req=("RESET",) * 3, wait=0.02)
-    assert e.states()[1] == JS["FAULT"], "the cause persists: RESET refused"
+    while time.monotonic() < deadline and not (m.states(2) == (FAULT, FAULT) and m.states(3) == (FAULT, FAULT)):
+        m.period(x0)
+    assert [m.states(n) for n in (1, 2, 3)] == [(OE, OE), (FAULT, FAULT), (FAULT, FAULT)]
+    codes = {(n, c) for _t, n, c, _r, _a in m.emcy}
+    assert (2, 0x5000) in codes and (3, 0x4210) in codes
+    assert all(r & 0x01 for _t, n, c, r, _a in m.emcy if c), "generic error bit"
+    assert any(r & 0x08 for _t, n, c, r, _a in m.emcy if c == 0x4210), "temperature bit"
+    m.controlword(CW["disable"], nodes=(2,))
+    m.controlword(CW["reset"], nodes=(2,))
+    m.period(x0, wait=0.05)
+    assert m.states(2) == (FAULT, FAULT), "the cause persists: the reset does not clear it"
 
 
-def test_stuck_actuator_gives_following_error_fault(fw):
-    e, p = fw("--stuck", "4", "--follow-limit", "0.1")
-    enable(e, [0.0] * 6)
+def test_stuck_actuator_gives_a_following_error_fault(fw):
+    m, p = fw("--stuck", "4")
+    m.period(wait=0.02)
+    x0 = m.meas()
+    for n in (1, 2, 3):
+        assert m.sdo_write(n, 0x6865, 0, round(0.1 * CPR), 4) == 0   # following error window of axis 2: 0.1 rad
+    m.enable(x0)
     x = 0.0
     for _ in range(300):
         x = min(x + 0.004, 0.5)
-        e.period([0, 0, 0, x, 0, 0], req=("ENABLE",) * 3)
-        if e.states()[0] == JS["FAULT"]:
+        m.period([x0[0], x0[1], x0[2], x0[3] + x, x0[4], x0[5]])
+        if m.states(1) and m.states(1)[1] == FAULT:
             break
-    assert e.states()[0] == JS["FAULT"] and e.fb[0]["fault_following"] == 1
-    assert abs(e.fb[0]["pos_vsa"]) < 1e-5, "the stuck actuator did not move"
-    assert e.states()[1:] == [JS["ENABLED"]] * 2
+    assert m.states(1) == (OE, FAULT)
+    assert (1, 0x8611, 1) in {(n, c, a) for _t, n, c, _r, a in m.emcy}, "FOLLOWING_ERROR of axis 2"
+    assert abs(m.pos[1][1] / CPR - x0[3]) < 1e-5, "the stuck actuator did not move"
+    assert m.states(2) == (OE, OE) and m.states(3) == (OE, OE)
 
 
 def test_silence_after_a_time(fw):
-    e, p = fw("--silence-after", "0.5@3")
-    enable(e, [0.0] * 6)
-    n_before = len(e.fb_log)
-    time.sleep(0.6)
-    e.fb_log.clear()
+    m, p = fw("--silence-after", "1.0@3")
+    m.period(wait=0.02)
+    x0 = m.meas()
+    m.enable(x0)
+    n_before = len(m.pos_log)
+    time.sleep(1.0)
+    m.collect(0.0)
+    m.pos_log.clear()
     for _ in range(30):
-        e.period([0.0] * 6, req=("ENABLE",) * 3)
-    joints = {j for _t, j, _d in e.fb_log}
-    assert n_before > 0 and joints == {0, 1}, "joint 3 went silent, the others did not"
+        m.period(x0)
+    assert n_before > 0 and {n for _t, n, _p in m.pos_log} == {1, 2}, "drive 3 went silent, the others did not"
 
 
 def test_dropped_feedback_at_a_rate(fw):
-    e, p = fw("--drop", "0.3@1", "--seed", "7")
-    enable(e, [0.0] * 6, periods=5)
-    e.fb_log.clear()
+    m, p = fw("--drop", "0.3@1", "--seed", "7")
+    for _ in range(10):
+        m.period(wait=0.005)
+    x0 = m.meas()
+    m.enable(x0)
+    m.pos_log.clear()
     n = 400
     for _ in range(n):
-        e.period([0.0] * 6, req=("ENABLE",) * 3, wait=0.001)
-    e.collect(0.1)
-    got = {j: sum(1 for _t, jj, _d in e.fb_log if jj == j) for j in range(3)}
-    assert got[1] == n and got[2] == n
-    assert 0.5 * n < got[0] < 0.9 * n, got   # about 70 % arrive
+        m.period(x0, wait=0.001)
+    m.collect(0.1)
+    got = {k: sum(1 for _t, j, _p in m.pos_log if j == k) for k in (1, 2, 3)}
+    assert got[2] == n and got[3] == n
+    assert 0.5 * n < got[1] < 0.9 * n, got   # about 70 % arrive
 
 
 def test_delayed_feedback(fw):
-    e, p = fw("--delay", "30@2")
-    enable(e, [0.0] * 6, periods=5)
-    e.fb_log.clear()
+    m, p = fw("--delay", "30@2")
+    m.period(wait=0.05)
+    x0 = m.meas()
+    m.enable(x0)
+    m.collect(0.1)   # what the delay still holds back arrives
+    m.pos_log.clear()
+    m.sync_t.clear()
     for _ in range(50):
-        e.period([0.0] * 6, req=("ENABLE",) * 3)
-    e.collect(0.1)
-    lags = {0: [], 1: []}
-    for t, j, d in e.fb_log:
-        if j in lags and d["seq_echo"] in e.sync_t:
-            lags[j].append(t - e.sync_t[d["seq_echo"]])
-    assert lags[1] and min(lags[1]) >= 0.030, "joint 2's feedback leaves no earlier than 30 ms after its SYNC"
-    assert lags[0] and min(lags[0]) < 0.030
+        m.period(x0, wait=0.004)
+    m.collect(0.1)
+    # with the SYNCs 4 ms apart a TPDO1 of drive 2 arrives 30 ms after its SYNC: the k-th of them
+    # is not before the k-th SYNC + 30 ms; drive 1's come right after their SYNC
+    lag = {}
+    for k in (1, 2):
+        ts = [t for t, n, _p in m.pos_log if n == k]
+        lag[k] = min(t - s for t, s in zip(ts, m.sync_t))
+    assert lag[2] >= 0.030, lag
+    assert lag[1] < 0.030, lag
 
 
 def test_bad_options_exit_2():
     for args in (["--can", "loop:x", "--drop", "1.5"], ["--can", "loop:x", "--stuck", "7"], ["--init", "1,2"],
-                 ["--can", "loop:x", "--silence-after", "1@4"]):
+                 ["--can", "loop:x", "--silence-after", "1@4"], ["--can", "loop:x", "--nodes", "1,1,2"],
+                 ["--can", "loop:x", "--sdo-refuse", "2:0x6065:0"], ["--can", "loop:x", "--emcy", "4:1:0x5000"]):
         r = subprocess.run([str(VSAFW), *args], capture_output=True, text=True, timeout=10)
         assert r.returncode == 2, (args, r.stderr)
     r = subprocess.run([str(VSAFW), "--help"], capture_output=True, text=True)

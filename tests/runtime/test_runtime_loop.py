@@ -1,8 +1,11 @@
-"""vsaexec against vsafw on the user-space loopback bus (no LCM): bounded runs,
-the bus recorded with vsacan and decoded with cantools against the DBC and
-compared with the path the table was made from; start-up, refusals, faults,
-foreign and error frames. Spec: SYSTEM.md "Executor", "CAN"; issue 6.
-(The same scenarios on real SocketCAN/vcan run in tests/hil.)"""
+"""vsaexec, the CANopen master, against vsafw's CiA 402 drives on the user-space
+loopback bus (no LCM): bounded runs, the bus recorded with vsacan and decoded
+with cantools against the DBC and compared with the path the table was made
+from; the drives' start (configuration refused, a drive that never boots);
+refusals, faults (silent, stuck, EMCY, delayed, NMT and heartbeat loss),
+foreign and error frames, another master, a duplicated node. Spec: SYSTEM.md
+"Executor", "CAN"; executor/protocol/PROTOCOL.md. (The same scenarios on real
+SocketCAN/vcan run in tests/hil.)"""
 import math
 import re
 import subprocess
@@ -16,27 +19,26 @@ import hilcheck
 import paths
 from conftest import BUILD, CAN_ERR_FLAG, VSACAN, VSAEXEC, VSAFW, LoopNode, command_periods, new_bus, parse_summary
 
-TRACK_BOUND = 0.05   # rad: 5 ms lag at <= 7.5 rad/s plus one feedback period of age
-
-
-def wrap(x):
-    return (x + np.pi) % (2 * np.pi) - np.pi
+# rad: |measured - commanded| compares the newest command with a position sampled
+# at the SYNC before it, two command periods older (4 ms at <= 7.5 rad/s: 0.03),
+# plus what the drive's 5 ms lag leaves with its own feed-forward
+TRACK_BOUND = 0.05
 
 
 class Run:
     # This machine is a shared VM whose processes stall now and then for tens of ms
     # even under SCHED_FIFO (steal time, measured up to 120 ms in the bench). Runs
     # that test something else than the watchdogs widen them (margins=True): the
-    # executor's feedback watchdog to 400 ms, the simulator's SYNC timeout to 400 ms,
-    # and its following-error limit to 1 rad (after a stall the loop catches up the
-    # missed ticks, and a fast channel such as the crank's jumps by speed x stall).
-    # Tests about the following error pass their own --follow-limit (the last wins).
+    # executor's feedback watchdog to 400 ms, the drives' RPDO deadline and the
+    # heartbeat consumer times to 400 ms (--drive-timeout-ms), and the drives'
+    # following error window to 1 rad (after a stall the loop catches up the missed
+    # ticks, and a fast channel such as the crank's jumps by speed x stall). Tests
+    # about the following error pass their own --follow-window (the last wins).
     def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60, bus=None, env=None,
                  margins=True):
         bus = bus or new_bus()
         if margins:
-            exec_args = ["--watchdog-ms", "400", *exec_args]
-            fw_args = ["--cmd-rate", "25", "--follow-limit", "1.0", *fw_args]
+            exec_args = ["--watchdog-ms", "400", "--drive-timeout-ms", "400", "--follow-window", "1.0", *exec_args]
         self.dump_p = None
         procs = []
         try:
@@ -77,7 +79,7 @@ class Run:
         self.summary = parse_summary(self.out, "vsaexec") if "summary" in self.out else None
 
     def command_periods(self, db):
-        """[(seq, pos[6], vel[6], req)] for each SYNC preceded by its 3 CMD frames."""
+        """[(n, pos[6], enabled, complete)] per SYNC n: the targets in force at it (conftest.py)."""
         return command_periods(db, self.frames)
 
 
@@ -87,7 +89,7 @@ class PathGrid:
         self.phi = np.array([paths.phi_at(u, variant) for u in self.u])
 
     def nearest(self, pos):
-        d = np.abs(wrap(self.phi - pos[None, :])).max(axis=1)
+        d = np.abs((self.phi - pos[None, :] + np.pi) % (2 * np.pi) - np.pi).max(axis=1)
         i = int(np.argmin(d))
         # refine between grid neighbours with the table tolerance in mind
         return self.u[i], d[i]
@@ -106,29 +108,37 @@ def test_nominal_run_completes_cycles_and_stops_at_the_boundary(nominal_run):
     assert s["end"] == "cycles_done" and s["mode"] == "STOPPED" and s["faults"] == "0x0"
     assert abs(float(s["cycles_equiv"]) - 3.0) < 0.01
     assert float(s["max_track_err"]) < TRACK_BOUND
-    assert int(s["can_tx_fail"]) == 0 and int(s["rx_bad"]) == 0
-    assert r.fw["states"] == "DISABLED,DISABLED,DISABLED", "the executor disables the joints on exit"
+    assert int(s["can_tx_fail"]) == 0 and int(s["rx_bad"]) == 0 and int(s["rx_stale"]) == 0
+    # (rx_duplicate may count a few: a simulator that stalls for a command period answers
+    # two SYNCs at once, and CANopen cannot tell that from a second node with its id)
+    assert int(s["rx_other_master"]) == 0
+    assert r.fw["states"] == "SWITCH_ON_DISABLED,SWITCH_ON_DISABLED,SWITCH_ON_DISABLED", \
+        "the executor disables the drives on exit"
+    assert r.fw["nmt"] == "PRE-OPERATIONAL,PRE-OPERATIONAL,PRE-OPERATIONAL"
+    assert r.fw["errors"] == "0x0000,0x0000,0x0000"
+    assert s["nodes"].count(":OPERATIONAL:0x0000:0x0") == 3, s["nodes"]
+    assert "3 drives configured (68 objects each, written and read back) and OPERATIONAL" in r.err
 
 
 def test_nominal_bus_decodes_with_the_dbc_and_lies_on_the_path(nominal_run, dbc):
     r = nominal_run
     per = r.command_periods(dbc)
-    # commands start once every joint has reported; from then on 3 CMD before every SYNC
-    first_cmd = next(i for i, f in enumerate(r.frames) if 0x101 <= f[1] <= 0x103)
-    n_sync = sum(1 for f in r.frames[first_cmd:] if f[1] == 0x080)
-    assert len(per) >= 0.99 * n_sync - 2, "3 CMD frames before every SYNC"
-    seqs = [p[0] for p in per]
-    gaps = sum(1 for a, b in zip(seqs, seqs[1:]) if (b - a) % 256 != 1)
-    # the SYNC counter increments by one per command period; a gap is a frame the
-    # (non-real-time) dump process lost when its 10-frame queue overflowed
-    assert gaps <= 0.01 * len(seqs), gaps
+    # targets start once a drive has reported its position; from then on the three
+    # RPDO1 between every two SYNCs
+    first = next(i for i, f in enumerate(r.frames) if f[1] == 0x201)
+    n_sync = sum(1 for f in r.frames[first:] if f[1] == 0x080)
+    assert sum(1 for p in per if p[3]) >= 0.99 * n_sync - 2, "three RPDO1 before every SYNC"
+    # every SYNC vsaexec sent reached the drives (counted by them in OPERATIONAL; the
+    # dump is not real-time and loses frames when its 10-frame queue overflows)
+    assert 0.99 * int(r.summary["syncs"]) <= int(r.fw["syncs"]) <= int(r.summary["syncs"])
+    assert all(len(d) == 0 for _t, fid, d in r.frames if fid == 0x080), "SYNC without counter (DLC 0)"
     grid = PathGrid("nominal")
-    fits = [(seq, *grid.nearest(pos)) for seq, pos, _v, req in per if req == (1, 1, 1)]
-    on = [(seq, u) for seq, u, d in fits if d < 2e-4]
+    fits = [(n, *grid.nearest(pos)) for n, pos, enabled, _c in per if enabled]
+    on = [(n, u) for n, u, d in fits if d < 2e-4]
     print("command periods %d, enabled %d, on the path (2e-4 rad) %d" % (len(per), len(fits), len(on)))
     assert len(on) > 0.6 * len(fits)
     # in steady RUN the phase advances by 2 ticks / (1000 Hz * 0.5 s) per SYNC
-    du = [((u1 - u0) % 1.0) for (s0, u0), (s1, u1) in zip(on, on[1:]) if (s1 - s0) % 256 == 1]
+    du = [((u1 - u0) % 1.0) for (s0, u0), (s1, u1) in zip(on, on[1:]) if s1 - s0 == 1]
     expected = 2 / (1000 * 0.5)
     steady = [x for x in du if abs(x - expected) < 1e-5]
     print("phase steps at the set period: %d of %d (the rest: start/stop slews)" % (len(steady), len(du)))
@@ -137,7 +147,7 @@ def test_nominal_bus_decodes_with_the_dbc_and_lies_on_the_path(nominal_run, dbc)
     # faster steps only where the loop caught up missed ticks (overrun policy)
     assert fast <= int(r.summary["overruns"]), (fast, r.summary["overruns"])
     # (bus load over the recording, for the report)
-    t0 = next(t for t, fid, _d in r.frames if fid == 0x080)
+    t0 = next(t for t, fid, _d in r.frames if fid == 0x201)
     t1 = [t for t, fid, _d in r.frames if fid == 0x080][-1]
     bits = sum(55 + 10 * len(d) for t, _fid, d in r.frames if t0 <= t <= t1)
     load = bits / (t1 - t0) / 1e6
@@ -153,10 +163,12 @@ def test_crank_channel_turns_continuously(tables, dbc):
     pos1 = float(r.fw["pos"].split(",")[0])
     assert pos1 == pytest.approx(paths.phi_at(0.0, "crank")[0] + 2 * 2 * math.pi, abs=0.05)
     per = r.command_periods(dbc)
-    steps = [np.abs(wrap(b[1] - a[1])).max() for a, b in zip(per, per[1:]) if (b[0] - a[0]) % 256 == 1]
+    # the targets are absolute and multi-turn on the bus: phi1 ends two turns past the table's start
+    assert per[-1][1][0] == pytest.approx(paths.phi_at(0.0, "crank")[0] + 2 * 2 * math.pi, abs=1e-4)
+    steps = [np.abs(b[1] - a[1]).max() for a, b in zip(per, per[1:]) if b[0] - a[0] == 1 and a[3] and b[3]]
     big = sum(1 for x in steps if x > 10.0 * 0.002 * 1.001)
-    # no jump across the wrap at +-pi or the cycle boundary; a longer step only where
-    # the loop caught up missed ticks (overrun policy: more ticks in one command period)
+    # no jump at the cycle boundary; a longer step only where the loop caught up
+    # missed ticks (overrun policy: more ticks in one command period)
     assert big <= int(r.summary["overruns"]), (big, r.summary["overruns"], max(steps))
 
 
@@ -165,11 +177,11 @@ def test_start_from_an_arbitrary_position_is_speed_limited(tables, dbc):
     r = Run(tables["nominal"], ["--period", "1.0", "--cycles", "1", "--vmax", "4"], ["--init", init])
     assert r.rc == 0, r.err + r.out
     per = r.command_periods(dbc)
-    first = per[0][1]   # commands mirror the measurement before the ramp ...
+    first = per[0][1]   # targets are the drives' own positions before they are enabled ...
     assert np.allclose(first, [float(x) for x in init.split(",")], atol=1e-3)
-    first_enabled = next(p for p in per if p[3] == (1, 1, 1))[1]   # ... and the ramp starts there
+    first_enabled = next(p for p in per if p[2])[1]   # ... and the ramp starts there
     assert np.allclose(first_enabled, [float(x) for x in init.split(",")], atol=0.01)
-    steps = [np.abs(wrap(b[1] - a[1])).max() for a, b in zip(per, per[1:]) if (b[0] - a[0]) % 256 == 1]
+    steps = [np.abs(b[1] - a[1]).max() for a, b in zip(per, per[1:]) if b[0] - a[0] == 1 and a[3] and b[3]]
     big = sum(1 for x in steps if x > 4.0 * 0.002 * 1.001)
     print("max command step %.4g rad per 2 ms (vmax 4 rad/s -> %.4g); longer steps %d, overruns %s"
           % (max(steps), 4 * 0.002, big, r.summary["overruns"]))
@@ -189,66 +201,100 @@ def test_refused_tables_and_periods_send_nothing(tables, which):
         assert "crc" in msg or "checksum" in msg
     if which == "too_fast":
         assert "shortest period" in msg
-    assert not [f for f in r.frames if f[1] == 0x080 or 0x101 <= f[1] <= 0x103]
-    assert [f for f in r.frames if 0x701 <= f[1] <= 0x703], "the firmware was on the bus"
+    assert not [f for f in r.frames if f[1] in (0x000, 0x080) or 0x201 <= f[1] <= 0x203 or 0x601 <= f[1] <= 0x603]
+    assert [f for f in r.frames if 0x701 <= f[1] <= 0x703], "the drives were on the bus"
 
 
-FAULTS = {  # name: (vsafw options, exec_state_t fault bit expected)
-    "silent": (["--silence-after", "1.0@2"], 1),
-    "stuck": (["--stuck", "1:1.0", "--follow-limit", "0.3"], 2),
-    "flag": (["--fault-flag", "3:1.0"], 2),
-    "delayed": (["--delay", "80@1", "--faults-after", "1.0"], 1 | 32),   # FEEDBACK_TIMEOUT | STALE
+FAULTS = {  # name: (vsafw options, vsaexec options, exec_state_t fault bits expected, joint that faults)
+    "silent": (["--silence-after", "1.0@2"], [], 1, 2),                                  # FEEDBACK_TIMEOUT
+    "stuck": (["--stuck", "1:1.0"], ["--follow-window", "0.3"], 2 | 32768, 1),           # JOINT_FAULT | EMCY
+    "flag": (["--fault-flag", "3:1.0"], [], 2 | 32768, 3),
+    "delayed": (["--delay", "80@1", "--faults-after", "1.0"], [], 1, 1),
+    "nmt_loss": (["--nmt-loss", "2:1.0"], [], 2 | 8192, 2),                               # | NMT_STATE
+    "hb_loss": (["--hb-loss", "3:1.0"], [], 2 | 16384, 3),                                # | HEARTBEAT
 }
+
+
+def first_sync_after(frames, pred):
+    """The number (counted from the first SYNC of the log) of the last SYNC before
+    the first frame that satisfies pred(id, data), or None."""
+    n = -1
+    for _t, fid, data in frames:
+        if fid == 0x080:
+            n += 1
+        elif pred(fid, data):
+            return n
+    return None
 
 
 @pytest.mark.parametrize("fault", sorted(FAULTS))
 def test_injected_fault_ends_in_hold(tables, dbc, fault):
-    fw_args, bit = FAULTS[fault]
+    fw_args, exec_args, bit, joint = FAULTS[fault]
     # the watchdog cases run with the default 50 ms watchdog (their bound is about it)
-    r = Run(tables["nominal"], ["--period", "0.5", "--duration", "2.5"], fw_args,
-            margins=fault in ("stuck", "flag"))
+    r = Run(tables["nominal"], ["--period", "0.5", "--duration", "2.5", *exec_args], fw_args,
+            margins=fault not in ("silent", "delayed"))
     assert r.rc == 5, r.out + r.err
     s = r.summary
     assert s["mode"] == "HOLD" and int(s["faults"], 16) & bit == bit, s
     per = r.command_periods(dbc)
-    # once held the command is frozen with zero speed until the end
-    last = per[-1]
-    assert np.all(last[2] == 0)
+    # once held the targets of the drives that still follow are frozen until the end
+    # (a faulted drive's targets are its own position: it stops by its fault reaction)
+    keep = [c for c in range(6) if c % 3 != joint - 1]
+    last = per[-1][1][keep]
     frozen = 0
     for p in reversed(per):
-        if np.abs(p[1] - last[1]).max() > 1e-9:
+        if np.abs(p[1][keep] - last).max() > 1e-9:
             break
         frozen += 1
     assert frozen >= 10
+    hold_n = per[len(per) - frozen][0]
     if fault in ("stuck", "flag"):
-        # bound: a joint reporting FAULT leads to HOLD on the next tick; counted on the
-        # bus from the first FB with state FAULT to the first frozen command period
-        cur_seq, fault_seq = None, None
-        for _t, fid, data in r.frames:
+        # bound: the drive's EMCY leads to HOLD on the next tick: counted on the bus from the
+        # EMCY to the first frozen target period
+        emcy_n = first_sync_after(r.frames, lambda fid, d: fid == 0x080 + joint and d[:2] != b"\0\0")
+        code = {"stuck": 0x8611, "flag": 0x5000}[fault]
+        assert "EMCY 0x%04X" % code in r.err
+        print("%s: HOLD %d command periods after the EMCY (bound 2)" % (fault, hold_n - emcy_n))
+        assert hold_n - emcy_n <= 2
+    if fault in ("silent", "delayed"):
+        # bound: a silent joint leads to HOLD within watchdog (50 ticks) + 1 tick, i.e. 26
+        # command periods; counted on the bus from the joint's last timely TPDO1: its last
+        # one (silent), the one before the gap its 80 ms delay opens (delayed)
+        ns, n = [], -1
+        for _t, fid, _d in r.frames:
             if fid == 0x080:
-                cur_seq = data[0]
-            elif 0x181 <= fid <= 0x183 and fault_seq is None and (data[6] >> 4) == 3:
-                fault_seq = cur_seq
-        hold_seq = per[len(per) - frozen][0]
-        periods = (hold_seq - fault_seq) % 256
-        print("%s: HOLD %d command periods after the first FAULT feedback (bound 2)" % (fault, periods))
-        assert periods <= 2
-    if fault == "silent":
-        # bound: a silent joint leads to HOLD within watchdog (50 ticks) + 1 tick,
-        # i.e. 26 command periods; counted on the bus from joint 2's last feedback
-        seq_of = []
-        cur_seq = None
-        last_fb_seq = None
-        for _t, fid, data in r.frames:
-            if fid == 0x080:
-                cur_seq = data[0]
-            elif fid == 0x182:
-                last_fb_seq = cur_seq
-        hold_index = len(per) - frozen
-        hold_seq = per[hold_index][0]
-        periods = (hold_seq - last_fb_seq) % 256
-        print("silent joint: HOLD %d command periods after its last feedback (bound 27)" % periods)
+                n += 1
+            elif fid == 0x180 + joint:
+                ns.append(n)
+        last_n = ns[-1] if fault == "silent" else max((b - a, a) for a, b in zip(ns, ns[1:]))[1]
+        periods = hold_n - last_n
+        print("%s joint: HOLD %d command periods after its last timely feedback (bound 27)" % (fault, periods))
         assert periods <= 27
+    if fault == "nmt_loss":
+        assert "node 2 (joint 2): NMT state PRE-OPERATIONAL: left OPERATIONAL" in r.err
+        assert "EMCY 0x8100 COMMUNICATION" in r.err, "the drive's own reaction (0x6007 = 1)"
+    if fault == "hb_loss":
+        assert "node 3 (joint 3): heartbeat lost" in r.err
+        assert [f for f in r.frames if f[1] == 0x183][-1][0] > r.frames[-1][0] - 0.5, "its PDOs went on"
+
+
+def test_a_drive_refusing_its_configuration_refuses_the_start(tables):
+    r = Run(tables["nominal"], ["--period", "0.5", "--cycles", "1"], ["--sdo-refuse", "2:0x6065:0:0x06090030"])
+    assert r.rc == 4, r.out + r.err
+    want = ("refusing to start: node 2 refused the write of 0x6065:00 (following error window) = 0x%X: "
+            "SDO abort 0x06090030 (value range of parameter exceeded); nothing runs" % round(1.0 * 2 ** 20 / (2 * math.pi)))
+    assert want in r.err, r.err
+    assert r.summary["end"] == "start_refused"
+    assert not [f for f in r.frames if f[1] == 0x080 or 0x201 <= f[1] <= 0x203], "no SYNC, no target"
+    assert "SWITCH_ON_DISABLED" in r.fw["states"] and "OPERATION_ENABLED" not in r.fw["states"]
+
+
+def test_a_drive_that_never_boots_refuses_the_start(tables):
+    r = Run(tables["nominal"], ["--period", "0.5", "--cycles", "1", "--boot-timeout", "0.5"], ["--joints", "1,2"])
+    assert r.rc == 4, r.out + r.err
+    assert "refusing to start: node 3 sent no boot-up message within the boot timeout" in r.err
+    resets = [f for f in r.frames if f[1] == 0 and f[2] == b"\x82\x03"]
+    assert len(resets) >= 1, "NMT reset communication of node 3"
 
 
 def test_foreign_and_error_frames_are_counted_not_fatal(tables):
@@ -256,10 +302,10 @@ def test_foreign_and_error_frames_are_counted_not_fatal(tables):
         time.sleep(1.0)
         for _ in range(5):
             node.send(0x555, b"\x01")                 # not ours: dropped by the filter
-        node.send(0x180, b"\x01")                     # passes the filter, not ours
-        node.send(0x700, b"")
+        node.send(0x185, bytes(8))                    # a TPDO1 of node 5, which we do not drive
+        node.send(0x705, b"\x05")                     # its heartbeat
         node.send(CAN_ERR_FLAG | 0x04, bytes(8))      # controller problem: counted
-        node.send(0x181, b"\x00\x00")                  # our FB ID with a wrong DLC
+        node.send(0x181, b"\x00\x00")                  # our drive 1's TPDO1 with a wrong DLC
     r = Run(tables["nominal"], ["--period", "0.5", "--cycles", "2"], inject=inject)
     assert r.rc == 0, r.err
     s = r.summary
@@ -276,45 +322,52 @@ def test_bus_off_error_frame_holds(tables):
     assert r.rc == 5 and int(r.summary["faults"], 16) & 16, r.out
 
 
-def test_a_second_executor_on_the_bus_is_detected(tables):
-    """One stray SYNC/CMD pair: counted and reported, the run completes (CAN can
-    deliver a frame twice)."""
+def test_another_master_on_the_bus_is_detected(tables):
+    """One stray SYNC and NMT command of another master: counted and reported, the
+    run completes (CAN can deliver a frame twice)."""
     def inject(node):
         time.sleep(1.0)
-        node.send(0x080, b"\x00\x00")
-        node.send(0x101, bytes(8))
+        node.send(0x080, b"")
+        node.send(0x000, b"\x01\x00")      # start all nodes: they are, nothing changes
     r = Run(tables["nominal"], ["--period", "0.5", "--cycles", "1"], inject=inject)
     assert r.rc == 0, r.err
-    assert int(r.summary["rx_foreign"]) >= 2
-    assert "another node sends SYNC/CMD" in r.err
+    assert int(r.summary["rx_other_master"]) >= 2
+    assert "another master sends on this bus" in r.err
 
 
-def test_a_second_executor_commanding_the_bus_holds(tables):
-    """Another executor's SYNC every 2 ms for 0.2 s (in 3 of 16 command periods at
+def test_another_master_commanding_the_bus_holds(tables):
+    """Another master's SYNC every 2 ms for 0.2 s (in 3 of 16 command periods at
     least): HOLD with DUPLICATE_NODE (4096), exit status 5."""
     def inject(node):
         time.sleep(1.0)
-        for k in range(100):
-            node.send(0x080, bytes([k & 0xFF, 0x3F]))
+        for _ in range(100):
+            node.send(0x080, b"")
             time.sleep(0.002)
     r = Run(tables["nominal"], ["--period", "0.5", "--duration", "2.5"], inject=inject)
     assert r.rc == 5, r.err
     assert int(r.summary["faults"], 16) & 4096, r.summary
-    assert "duplicated node: SYNC/CMD frames of another executor" in r.err
+    assert "duplicated node: " in r.err and "another master" in r.err
 
 
 def test_cli(tables):
     h = subprocess.run([str(VSAEXEC), "--help"], capture_output=True, text=True)
-    assert h.returncode == 0 and "examples:" in h.stdout and "loop:NAME" in h.stdout
+    assert h.returncode == 0 and "examples:" in h.stdout and "loop:NAME" in h.stdout and "--nodes" in h.stdout
     b = subprocess.run([str(VSAEXEC), "--bus-load"], capture_output=True, text=True)
-    assert b.returncode == 0 and "444750 bit/s = 44.4" in b.stdout
+    assert b.returncode == 0 and "total 532600 bit/s = 53.26 %" in b.stdout, b.stdout
+    b = subprocess.run([str(VSAEXEC), "--bus-load", "--cmd-rate", "250"], capture_output=True, text=True)
+    assert "RPDO3 velocity offsets 101250 (on)" in b.stdout and "= 41.76 %" in b.stdout, b.stdout
     for args in (["--table"], ["--can", "x"], ["--table", "t", "--can", "x", "--rate", "0"],
                  ["--table", str(tables["nominal"]), "--can", "loop:x", "--cmd-rate", "300"],
-                 ["--table", str(tables["nominal"]), "--can", "loop:x", "--vmax", "1,2"]):
+                 ["--table", str(tables["nominal"]), "--can", "loop:x", "--vmax", "1,2"],
+                 ["--table", str(tables["nominal"]), "--can", "loop:x", "--nodes", "1,1,2"],
+                 ["--table", str(tables["nominal"]), "--can", "loop:x", "--nodes", "1,2"],
+                 ["--table", str(tables["nominal"]), "--can", "loop:x", "--nodes", "1,2,127"],
+                 ["--table", str(tables["nominal"]), "--can", "loop:x", "--rate", "3000", "--cmd-rate", "3000"]):
         r = subprocess.run([str(VSAEXEC), *args], capture_output=True, text=True, timeout=10)
         assert r.returncode == 2, (args, r.stderr)
     w = subprocess.run([str(VSAEXEC), "--table", str(tables["nominal"]), "--can", "loop:" + new_bus(),
-                        "--lcm", "none", "--cmd-rate", "1000", "--duration", "0.2"], capture_output=True, text=True)
+                        "--lcm", "none", "--cmd-rate", "1000", "--duration", "0.2", "--boot-timeout", "0.1"],
+                       capture_output=True, text=True)
     assert "WARNING" in w.stderr and "bus load" in w.stderr
 
 
@@ -325,8 +378,11 @@ def test_socketcan_failure_is_reported(tables):
     assert "socket(PF_CAN" in r.stderr or "SIOCGIFINDEX" in r.stderr, r.stderr
 
 
-def test_a_duplicated_joint_controller_is_detected(tables):
-    """Two simulators answer every SYNC with the same IDs: counted and reported."""
+def test_a_duplicated_drive_refuses_the_start(tables):
+    """Two simulators answer as the same nodes: every SDO request of the start is
+    answered twice; the start is refused naming the node before anything is written.
+    (A duplicate that appears while running is seen by two TPDO1 per SYNC:
+    test_another_master_commanding_the_bus_holds, tests/canopen/co_master_test.cc.)"""
     bus = new_bus()
     extra = subprocess.Popen([str(VSAFW), "--can", "loop:" + bus, "--duration", "30"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -335,9 +391,10 @@ def test_a_duplicated_joint_controller_is_detected(tables):
     finally:
         extra.kill()
         extra.wait()
-    assert int(r.summary["rx_duplicate"]) > 10, r.summary
-    assert "duplicated node: a joint answered twice per SYNC" in r.err
-    assert r.rc == 5 and int(r.summary["faults"], 16) & 4096, r.summary
+    assert r.rc == 4, r.out + r.err
+    assert re.search(r"refusing to start: node \d answered SDO requests twice \(\d+ answers too many\): two devices "
+                     r"with node id \d on the bus; nothing runs", r.err), r.err
+    assert int(r.fw["sdo_requests"]) < 30, "refused after the first reads"
 
 
 def test_no_allocation_in_the_loop(tables):
@@ -349,7 +406,7 @@ def test_no_allocation_in_the_loop(tables):
 
     def inject(node):
         time.sleep(1.0)
-        node.send(0x180, b"\x01")
+        node.send(0x185, bytes(8))
         node.send(CAN_ERR_FLAG | 0x04, bytes(8))
     import os as _os
     env = dict(_os.environ, LD_PRELOAD=so)
