@@ -505,14 +505,22 @@ static co_mrx on_positions(co_master *m, co_master_node *d, const co_frame *f, u
         m->stale++;
         return CO_MRX_STALE;
     }
+    co_mrx r = CO_MRX_POSITION;
     if (d->pos_seen && d->pos_sync == m->sync_echoed) {
-        m->duplicate++;
-        return CO_MRX_DUPLICATE;
+        if (!d->pos_after_gap) {
+            m->duplicate++;
+            return CO_MRX_DUPLICATE;
+        }
+        m->late++;                   /* the first was the answer to the SYNC the drive had missed */
+        d->pos_after_gap = 0;
+        r = CO_MRX_LATE;
+    } else {
+        d->pos_after_gap = d->pos_seen && m->sync_echoed - d->pos_sync > 1u;
     }
     for (unsigned a = 0; a < m->cfg.axes; ++a) d->pos[a] = (int32_t)co_get_u32(&f->data[4u * a]);
     d->pos_sync = m->sync_echoed;
     d->pos_seen = 1;
-    return CO_MRX_POSITION;
+    return r;
 }
 
 static co_mrx on_status(co_master *m, co_master_node *d, const co_frame *f, uint64_t now)

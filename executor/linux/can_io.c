@@ -263,6 +263,10 @@ static void on_frame(vx_can_io *io, uint64_t tick, const struct can_frame *cf, i
     case CO_MRX_NONE:
         io->rx++;
         break;
+    case CO_MRX_LATE:
+        io->rx_stale++;              /* the interval's first TPDO1 answered the SYNC before */
+        io->last_stale_tick = tick;
+        __attribute__((fallthrough));   /* the second is this SYNC's */
     case CO_MRX_POSITION: {
         io->rx++;
         const co_master_node *d = &io->m.node[k];

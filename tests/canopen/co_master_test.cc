@@ -609,6 +609,20 @@ TEST(CoMaster, FeedbackBelongsToTheSyncBeforeItOnTheBus)
     ASSERT_NE(last, nullptr);
     EXPECT_EQ(co_master_on_frame(&b.m, &last->f, 0, b.t_us, &b.mq, &k), CO_MRX_DUPLICATE);
     EXPECT_EQ(k, 0u);
+    // a drive that misses a SYNC's interval and answers it late, just before its answer to
+    // the next: the two in one interval are a late answer, not a second node
+    b.drop = [](int j, const co_frame &f) { return j == 1 && f.id == CO_ID_TPDO(0, 2); };
+    b.period();
+    b.drop = nullptr;
+    co_frame late = b.log.back().f;
+    for (const Sent &s : b.log)
+        if (s.from == 1 && s.f.id == CO_ID_TPDO(0, 2)) late = s.f;
+    b.period();
+    EXPECT_EQ(co_master_on_frame(&b.m, &late, 0, b.t_us, &b.mq, &k), CO_MRX_LATE);
+    EXPECT_EQ(k, 1u);
+    EXPECT_EQ(b.m.node[1].pos_sync, 7u);
+    b.period();
+    EXPECT_EQ(b.m.node[1].pos_sync, 8u);
     // an echo that will not come: the TPDO1s after it are stale until the next echo
     co_frame s;
     co_master_sync_frame(&s);
@@ -619,8 +633,8 @@ TEST(CoMaster, FeedbackBelongsToTheSyncBeforeItOnTheBus)
     ASSERT_EQ(b.rx.size() - rx0, 3u);
     for (size_t i = rx0; i < b.rx.size(); ++i) EXPECT_EQ(b.rx[i], CO_MRX_STALE);
     b.period();
-    EXPECT_EQ(b.m.sync_echoed, 7u);
-    EXPECT_EQ(b.m.node[2].pos_sync, 7u);
+    EXPECT_EQ(b.m.sync_echoed, 10u);
+    EXPECT_EQ(b.m.node[2].pos_sync, 10u);
 }
 
 TEST(CoMaster, FramesOfAnotherMasterAndMalformedFramesAreNamed)

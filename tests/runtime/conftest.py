@@ -32,14 +32,15 @@ def command_periods(db, frames):
     before SYNC n takes effect at it (CSP) and stays in force until the next one.
     pos in rad (channel order phi1..phi6: axis 1 of drives 1..3, then axis 2);
     enabled: every axis' last statusword (TPDO2) is Operation enabled; complete:
-    all three drives got a new target since SYNC n - 1. numpy arrays."""
+    each drive got exactly one new target since SYNC n - 1 (two mean the log lost
+    a SYNC: the recording process is not real-time). numpy arrays."""
     import numpy as np
-    out, cur, new, n, sw = [], {}, set(), -1, {}
+    out, cur, new, n, sw = [], {}, [], -1, {}
     for _t, fid, data in frames:
         if fid in RPDO1_IDS:
             d = db.decode_message(fid, data)
             cur[RPDO1_IDS.index(fid)] = (d["target_position_1"], d["target_position_2"])
-            new.add(fid)
+            new.append(fid)
         elif fid in TPDO2_IDS:
             d = db.decode_message(fid, data)
             j = TPDO2_IDS.index(fid)
@@ -49,8 +50,8 @@ def command_periods(db, frames):
             if len(cur) == 3:
                 pos = [cur[j][0] for j in range(3)] + [cur[j][1] for j in range(3)]
                 enabled = len(sw) == 6 and all((w & OPERATION_ENABLED[0]) == OPERATION_ENABLED[1] for w in sw.values())
-                out.append((n, np.array(pos), enabled, len(new) == 3))
-            new = set()
+                out.append((n, np.array(pos), enabled, sorted(new) == list(RPDO1_IDS)))
+            new = []
     return out
 
 
@@ -134,6 +135,17 @@ class LoopNode:
 
     def close(self):
         self.sock.close()
+
+
+def dump_command(bus):
+    """vsacan dump of loop:NAME, at SCHED_FIFO 60 where permitted: a loop-bus node's
+    queue holds 10 frames, and a recorder that falls behind loses frames that the
+    tests would take for gaps on the bus (SYNC has no counter to show them)."""
+    import shutil
+    cmd = [str(VSACAN), "dump", "loop:" + bus]
+    if shutil.which("chrt") and subprocess.run(["chrt", "-f", "60", "true"], capture_output=True).returncode == 0:
+        cmd = ["chrt", "-f", "60"] + cmd
+    return cmd
 
 
 _bus_counter = [0]

@@ -14,24 +14,27 @@ step() {  # step NAME CMD...
     echo "${n}_rc=$?" >> "$OUT/steps.env"
 }
 C="$RTCTL --lcm $LCM --name rt1 --timeout 15"
-# the joints' margins against this shared machine's stalls, as in test_runtime_loop.py:
-# SYNC timeout 400 ms (10 periods at 25 Hz), following-error limit 1 rad (default 0.3;
-# a stalled loop catches up its ticks and the command jumps ahead: CI once saw
-# joints 1 and 3 fault on it just before scenario B's fault flag)
-FW_MARGINS="--cmd-rate 25 --follow-limit 1.0"
+# the drives' margins against this shared machine's stalls, as in test_runtime_loop.py:
+# RPDO deadline and heartbeat consumer times 400 ms, following error window 1 rad
+# (default 0.3; a stalled loop catches up its ticks and the command jumps ahead: CI
+# once saw joints 1 and 3 fault on it just before scenario B's fault flag); the
+# executor's watchdog 400 ms. The master writes them into the drives at start.
+MARGINS="--watchdog-ms 400 --drive-timeout-ms 400 --follow-window 1.0"
 lcm-logger -q -f --lcm-url="$LCM" "$OUT/lcm.log" > "$OUT/logger.txt" 2>&1 &
 LOGGER=$!
 sleep 0.3
 
-# A: control messages, accepted and rejected; hot swap; hold and resume
-"$BIN/vsacan" dump loop:lcmA > "$OUT/busA.log" &
+# A: control messages, accepted and rejected; hot swap; hold and resume. The recorder at
+# SCHED_FIFO 60 where permitted (a loop-bus node's queue holds 10 frames; SYNC carries
+# no counter that would show what a slow recorder lost)
+RT=""
+chrt -f 60 true 2>/dev/null && RT="chrt -f 60"
+$RT "$BIN/vsacan" dump loop:lcmA > "$OUT/busA.log" &
 DUMP=$!
-# margins against this shared VM's stalls (see test_runtime_loop.py): SYNC timeout 400 ms,
-# executor watchdog 400 ms
-"$BIN/vsafw" $FW_MARGINS --can loop:lcmA --duration 60 > "$OUT/fwA.txt" 2>&1 &
+"$BIN/vsafw" --can loop:lcmA --duration 60 > "$OUT/fwA.txt" 2>&1 &
 FW=$!
 sleep 0.2
-"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmA --lcm "$LCM" --name rt1 --watchdog-ms 400 --period 0.5 > "$OUT/execA.txt" 2> "$OUT/execA.err" &
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmA --lcm "$LCM" --name rt1 $MARGINS --period 0.5 > "$OUT/execA.txt" 2> "$OUT/execA.err" &
 EX=$!
 step run $C wait --mode RUN --cycle-ge 1
 step before $C state
@@ -56,11 +59,11 @@ kill -TERM $EX; wait $EX; echo "execA_exit=$?" >> "$OUT/steps.env"
 kill -TERM $FW; wait $FW
 kill -TERM $DUMP; wait $DUMP
 
-# B: a joint fault (flag for 1 s) -> HOLD; resume resets the controller and runs again
-"$BIN/vsafw" $FW_MARGINS --can loop:lcmB --duration 60 --fault-flag 2:2.5:1 > "$OUT/fwB.txt" 2>&1 &
+# B: a drive's error (EMCY 0x5000 for 1 s) -> HOLD; resume resets the drive's fault and runs again
+"$BIN/vsafw" --can loop:lcmB --duration 60 --fault-flag 2:2.5:1 > "$OUT/fwB.txt" 2>&1 &
 FW=$!
 sleep 0.2
-"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmB --lcm "$LCM" --name rt1 --watchdog-ms 400 --period 0.5 > "$OUT/execB.txt" 2> "$OUT/execB.err" &
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmB --lcm "$LCM" --name rt1 $MARGINS --period 0.5 > "$OUT/execB.txt" 2> "$OUT/execB.err" &
 EX=$!
 step b_hold $C wait --mode HOLD
 step b_resume_early $C send resume
@@ -71,10 +74,10 @@ kill -TERM $EX; wait $EX; echo "execB_exit=$?" >> "$OUT/steps.env"
 kill -TERM $FW; wait $FW
 
 # D: --wait-start: READY until an LCM start arrives
-"$BIN/vsafw" $FW_MARGINS --can loop:lcmD --duration 60 > "$OUT/fwD.txt" 2>&1 &
+"$BIN/vsafw" --can loop:lcmD --duration 60 > "$OUT/fwD.txt" 2>&1 &
 FW=$!
 sleep 0.2
-"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmD --lcm "$LCM" --name rt1 --watchdog-ms 400 --period 0.5 --wait-start \
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmD --lcm "$LCM" --name rt1 $MARGINS --period 0.5 --wait-start \
     > "$OUT/execD.txt" 2> "$OUT/execD.err" &
 EX=$!
 step d_ready $C wait --mode READY
@@ -88,7 +91,7 @@ kill -TERM $FW; wait $FW
 
 # C: a URL that raises the TTL is warned about
 "$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmC --lcm 'udpm://239.255.76.67:7667?ttl=1' --name rtc \
-    --duration 0.3 > "$OUT/execC.txt" 2>&1
+    --duration 0.3 --boot-timeout 0.1 > "$OUT/execC.txt" 2>&1
 sleep 0.5
 kill -INT $LOGGER; wait $LOGGER
 echo done >> "$OUT/steps.env"

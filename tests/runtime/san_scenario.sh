@@ -11,10 +11,11 @@ mkdir -p "$OUT"
 : > "$OUT/steps.env"
 step() { n=$1; shift; "$@" > "$OUT/$n.txt" 2>&1; echo "${n}_rc=$?" >> "$OUT/steps.env"; }
 C="$RTCTL --lcm $LCM --name san --timeout 30"
-"$FW" --no-rt --cmd-rate 50 --can loop:san --duration 120 > "$OUT/fw.txt" 2> "$OUT/fw.err" &
+"$FW" --no-rt --can loop:san --duration 120 > "$OUT/fw.txt" 2> "$OUT/fw.err" &
 FWP=$!
 sleep 0.3
-"$EXEC" --no-rt --watchdog-ms 1000 --table "$NOMINAL" --can loop:san --lcm "$LCM" --name san --period 1 \
+"$EXEC" --no-rt --watchdog-ms 1000 --drive-timeout-ms 1000 --follow-window 1.0 --table "$NOMINAL" --can loop:san \
+    --lcm "$LCM" --name san --period 1 \
     > "$OUT/exec.txt" 2> "$OUT/exec.err" &
 EX=$!
 step run $C wait --mode RUN --cycle-ge 1

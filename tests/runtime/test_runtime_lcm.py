@@ -1,8 +1,9 @@
 """vsaexec over LCM, in a private network namespace with only loopback
 (ENVIRONMENT.md): state publishing, control messages accepted and rejected
 (malformed, unknown, out of range, wrong target, stale run id), hot swap, hold
-and resume (also after a joint fault), recorded with lcm-logger and the log
-decoded with the project's types. Spec: SYSTEM.md "LCM"; issue 6; issue 7
+and resume (also after a drive's EMCY: the fault reset, then the ramp), the
+drives' NMT and CiA 402 states and the EMCY by name in the state, recorded with
+lcm-logger and the log decoded with the project's types. Spec: SYSTEM.md "LCM"; issue 6; issue 7
 (run id, --name, TTL 0)."""
 import os
 import shutil
@@ -110,6 +111,10 @@ def test_log_decodes_and_shows_the_run(out):
     assert held and all(m.fault_bits & 512 for m in held), "an operator hold is reported as HOLD_REQUEST"
     run = [m for m in a if m.mode == MODE["RUN"] and m.cycle >= 1]
     assert max(max(abs(e) for e in m.track_err) for m in run) < 0.05
+    # the drives while running: OPERATIONAL, every axis Operation enabled, no EMCY
+    assert all(list(m.nmt_state) == [5, 5, 5] and list(m.axis_state) == [4] * 6 for m in run)
+    assert all(list(m.node_id) == [1, 2, 3] and list(m.emcy_name) == ["NO_ERROR"] * 3 for m in run)
+    assert all((m.statusword[0] & 0x6F) == 0x27 for m in run)
     assert all(m.name == "rt1" for m in a)
     replies = [m for _t, m in msgs["rt1.control_reply"] if m.run_id == states[0].run_id]
     assert sum(1 for r in replies if not r.accepted) == 7
@@ -118,13 +123,33 @@ def test_log_decodes_and_shows_the_run(out):
     assert any(m.enable == 0b010101 for m in cmds), "ENABLE requested for all joints"
 
 
-def test_resume_after_a_joint_fault_resets_the_controller(out):
+def test_resume_after_a_drive_fault_resets_it(out):
     st = steps(out)
     assert st["b_hold_rc"] == 0, text(out, "b_hold")
-    assert "fault_bits=0x2" in text(out, "b_hold")
+    assert "fault_bits=0x8002" in text(out, "b_hold"), "JOINT_FAULT | EMCY"
     assert st["b_resume_early_rc"] == 1, "resume refused while the joint's fault persists: " + text(out, "b_resume_early")
     assert st["b_resume_rc"] == 0, text(out, "b_resume")
     assert st["b_rerun_rc"] == 0 and "fault_bits=0x0" in text(out, "b_rerun")
+    err = (out / "execB.err").read_text()
+    assert "node 2 (joint 2): EMCY 0x5000 DEVICE_HARDWARE" in err and "EMCY 0x0000 NO_ERROR" in err
+
+
+def test_the_state_names_the_emcy_and_the_drive_states(out):
+    """Scenario B in the log: while held, joint 2's drive is named with its EMCY code and
+    name and its axes in Fault; after the resume its error is reset."""
+    msgs, _ = decoded(out)
+    states = [m for _t, m in msgs["rt1.state"]]
+    b_id = next(m.run_id for m in states if m.fault_bits & 32768)
+    b = [m for m in states if m.run_id == b_id]
+    held = [m for m in b if m.mode == MODE["HOLD"] and m.fault_bits & 32768]
+    assert held, "EMCY (32768) published while held"
+    m = held[-1]
+    assert m.emcy_code[1] == 0x5000 and m.emcy_name[1] == "DEVICE_HARDWARE" and m.emcy_register[1] & 1
+    assert m.joint_faults[1] & 16 and m.joint_state[1] == 3     # NODE_F_EMCY, FAULT
+    assert any(x.axis_state[1] == 7 and x.axis_state[4] == 7 for x in held), "both axes of drive 2 in Fault"
+    assert m.emcy_code[0] == 0 and m.joint_faults[0] == 0
+    after = [x for x in b if x.mode == MODE["RUN"] and x.utime > m.utime]
+    assert after and after[-1].emcy_code[1] == 0 and after[-1].emcy_name[1] == "NO_ERROR"
 
 
 def test_ttl_above_zero_is_warned_about(out):
@@ -134,18 +159,24 @@ def test_ttl_above_zero_is_warned_about(out):
 
 def test_period_change_and_swap_without_a_jump_on_the_bus(out, dbc):
     """The bus of scenario A (period 0.5 -> 0.7 s, hot swap, hold, resume, stop),
-    decoded with cantools: consecutive command periods never move a channel by more
-    than vmax * 2 ms, and the commanded speed changes by a bounded step, except into
-    HOLD (speed set to 0 at once, by design) and where the loop caught up overruns."""
+    decoded with cantools: consecutive targets never move a channel by more than
+    vmax * 2 ms, and the speed they imply (their difference over the command period;
+    no velocity offset goes on the bus at 500 Hz) changes by a bounded step, except
+    into HOLD (speed set to 0 at once, by design) and where the loop caught up overruns."""
     import numpy as np
-    per = command_periods(dbc, hilcheck.read_candump(str(out / "busA.log"))[0])
+    per = [p for p in command_periods(dbc, hilcheck.read_candump(str(out / "busA.log"))[0]) if p[3]]
     assert len(per) > 1000
-    dpos, dvel = [], []
-    for (s0, p0, v0, _r0), (s1, p1, v1, _r1) in zip(per, per[1:]):
-        if (s1 - s0) % 256 != 1:
+    dpos, dvel, vel = [], [], []
+    for (s0, p0, _e0, _c0), (s1, p1, _e1, _c1) in zip(per, per[1:]):
+        if s1 - s0 != 1:
+            vel.append(None)
             continue
-        dpos.append(np.abs((p1 - p0 + np.pi) % (2 * np.pi) - np.pi).max())
-        if np.any(v1 != 0) or np.all(v0 == 0):   # not the step into HOLD
+        dpos.append(np.abs(p1 - p0).max())
+        vel.append((p1 - p0) / 0.002)
+    for v0, v1 in zip(vel, vel[1:]):
+        if v0 is None or v1 is None:
+            continue
+        if np.any(np.abs(v1) > 1e-2) or np.all(np.abs(v0) <= 1e-2):   # not the step into HOLD
             dvel.append(np.abs(v1 - v0).max())
     final = dict(kv.split("=", 1) for kv in text(out, "final").split()[1:] if "=" in kv)
     over = int(final["overruns"])
@@ -153,7 +184,9 @@ def test_period_change_and_swap_without_a_jump_on_the_bus(out, dbc):
     big_vel = sum(1 for x in dvel if x > 0.5)
     print("scenario A bus: %d command periods, max position step %.4g rad, max speed step %.4g rad/s, "
           "overruns %d" % (len(per), max(dpos), max(dvel), over))
-    assert big_pos <= over and big_vel <= over
+    # a caught-up tick lengthens one command period's step: the speed taken from the
+    # steps jumps up there and back down after it, two outliers per overrun
+    assert big_pos <= over and big_vel <= 2 * over
 
 
 def test_wait_start_waits_for_an_lcm_start(out):

@@ -17,7 +17,7 @@ import pytest
 
 import hilcheck
 import paths
-from conftest import BUILD, CAN_ERR_FLAG, VSACAN, VSAEXEC, VSAFW, LoopNode, command_periods, new_bus, parse_summary
+from conftest import BUILD, CAN_ERR_FLAG, VSAEXEC, VSAFW, LoopNode, command_periods, dump_command, new_bus, parse_summary
 
 # rad: |measured - commanded| compares the newest command with a position sampled
 # at the SYNC before it, two command periods older (4 ms at <= 7.5 rad/s: 0.03),
@@ -44,8 +44,9 @@ class Run:
         try:
             if dump:  # to a file, so the dump never waits for the reader (the bus would drop frames)
                 self.dump_f = tempfile.TemporaryFile(mode="w+")
-                self.dump_p = subprocess.Popen([str(VSACAN), "dump", "loop:" + bus], stdout=self.dump_f, text=True)
+                self.dump_p = subprocess.Popen(dump_command(bus), stdout=self.dump_f, text=True)
                 procs.append(self.dump_p)
+                time.sleep(0.1)   # bound before the drives' boot-up messages go out
             fw = subprocess.Popen([str(VSAFW), "--can", "loop:" + bus, *fw_args],
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             procs.append(fw)
@@ -108,10 +109,10 @@ def test_nominal_run_completes_cycles_and_stops_at_the_boundary(nominal_run):
     assert s["end"] == "cycles_done" and s["mode"] == "STOPPED" and s["faults"] == "0x0"
     assert abs(float(s["cycles_equiv"]) - 3.0) < 0.01
     assert float(s["max_track_err"]) < TRACK_BOUND
-    assert int(s["can_tx_fail"]) == 0 and int(s["rx_bad"]) == 0 and int(s["rx_stale"]) == 0
-    # (rx_duplicate may count a few: a simulator that stalls for a command period answers
-    # two SYNCs at once, and CANopen cannot tell that from a second node with its id)
-    assert int(s["rx_other_master"]) == 0
+    assert int(s["can_tx_fail"]) == 0 and int(s["rx_bad"]) == 0
+    # (rx_stale counts a simulator's late answers: one that stalls past the next SYNC sends
+    # two TPDO1 in one interval after an empty one, co_master.h)
+    assert int(s["rx_other_master"]) == 0 and int(s["rx_duplicate"]) < 3
     assert r.fw["states"] == "SWITCH_ON_DISABLED,SWITCH_ON_DISABLED,SWITCH_ON_DISABLED", \
         "the executor disables the drives on exit"
     assert r.fw["nmt"] == "PRE-OPERATIONAL,PRE-OPERATIONAL,PRE-OPERATIONAL"
@@ -125,9 +126,13 @@ def test_nominal_bus_decodes_with_the_dbc_and_lies_on_the_path(nominal_run, dbc)
     per = r.command_periods(dbc)
     # targets start once a drive has reported its position; from then on the three
     # RPDO1 between every two SYNCs
+    # every drive had a new target at every SYNC but the first two (its first position
+    # arrives after the first SYNC), and those it lost while it stalled (a loop-bus
+    # node's queue holds 10 frames): the drives' count of SYNCs without a new target
+    assert int(r.fw["stale_syncs"]) <= 3 * 3 + 0.01 * 3 * int(r.fw["syncs"]), r.fw
     first = next(i for i, f in enumerate(r.frames) if f[1] == 0x201)
     n_sync = sum(1 for f in r.frames[first:] if f[1] == 0x080)
-    assert sum(1 for p in per if p[3]) >= 0.99 * n_sync - 2, "three RPDO1 before every SYNC"
+    assert sum(1 for p in per if p[3]) >= 0.99 * n_sync - 2, "three RPDO1 between two SYNCs on the recording"
     # every SYNC vsaexec sent reached the drives (counted by them in OPERATIONAL; the
     # dump is not real-time and loses frames when its 10-frame queue overflows)
     assert 0.99 * int(r.summary["syncs"]) <= int(r.fw["syncs"]) <= int(r.summary["syncs"])
@@ -177,10 +182,12 @@ def test_start_from_an_arbitrary_position_is_speed_limited(tables, dbc):
     r = Run(tables["nominal"], ["--period", "1.0", "--cycles", "1", "--vmax", "4"], ["--init", init])
     assert r.rc == 0, r.err + r.out
     per = r.command_periods(dbc)
-    first = per[0][1]   # targets are the drives' own positions before they are enabled ...
-    assert np.allclose(first, [float(x) for x in init.split(",")], atol=1e-3)
-    first_enabled = next(p for p in per if p[2])[1]   # ... and the ramp starts there
-    assert np.allclose(first_enabled, [float(x) for x in init.split(",")], atol=0.01)
+    x0 = [float(x) for x in init.split(",")]
+    # the targets are the drives' own positions until the ramp starts, and it starts there
+    moving = next(i for i, p in enumerate(per) if np.abs(p[1] - per[0][1]).max() > 3e-6)   # half a count
+    assert moving > 0
+    assert np.allclose(per[moving - 1][1], x0, atol=1e-3)
+    assert np.abs(per[moving][1] - per[moving - 1][1]).max() < 4.0 * 0.002
     steps = [np.abs(b[1] - a[1]).max() for a, b in zip(per, per[1:]) if b[0] - a[0] == 1 and a[3] and b[3]]
     big = sum(1 for x in steps if x > 4.0 * 0.002 * 1.001)
     print("max command step %.4g rad per 2 ms (vmax 4 rad/s -> %.4g); longer steps %d, overruns %s"
