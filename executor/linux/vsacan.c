@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 static volatile sig_atomic_t stop;
 static void on_sig(int s) { (void)s; stop = 1; }
@@ -85,7 +86,9 @@ int main(int argc, char **argv)
     if (rc < 0) { fprintf(stderr, "vsacan: %s\n", err); return 1; }
     signal(SIGINT, on_sig);
     signal(SIGTERM, on_sig);
-    setvbuf(stdout, NULL, _IOLBF, 0);
+    /* line by line on a terminal; into a file or pipe in blocks, so that writing never
+     * holds the reading back (a loop-bus node's queue holds only 10 frames) */
+    setvbuf(stdout, NULL, isatty(STDOUT_FILENO) ? _IOLBF : _IOFBF, 1 << 16);
     struct timespec t0;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     long n = 0;

@@ -1,10 +1,12 @@
 # tests/canopen: the CANopen checks against python-canopen (an independent
 # stack, PyPI `canopen`): vsafw as a CiA 402 drive driven by the library's
-# master and BaseNode402. On the host over the user-space loopback bus;
-# VSA_CAN_BUS=vcan0 runs the same checks on SocketCAN (tests/hil's VM).
+# master and BaseNode402; vsaexec's frames judged by the library, and the
+# library's LocalNode as a drive vsaexec configures; the master (co_master)
+# against the simulated drives in GoogleTest. On the host over the user-space
+# loopback bus; VSA_CAN_BUS=vcan0 runs the same checks on SocketCAN (tests/hil's VM).
 
 .PHONY: test-canopen
-test-canopen: $(BIN)/vsafw canopen-master-test
+test-canopen: $(BIN)/vsafw $(BIN)/vsacan $(VSAEXEC) $(OBJ)/runtime_tests/mktable canopen-master-test
 	$(PY) -m pytest -q tests/canopen
 
 # GoogleTest of the master (co_master) against the simulated drives (drive.c)

@@ -120,3 +120,16 @@ def test_vsafw_traffic_decodes_with_the_dbc(dbc, spec, vsafw, network):
             if known[fid].name == "TPDO1_D2":
                 assert d["position_actual_1"] == pytest.approx(-1.25, abs=1e-5)
     assert {"TPDO1_D1", "TPDO1_D2", "TPDO1_D3", "TPDO2_D1", "HB_D1", "HB_D2", "HB_D3"} <= seen, seen
+
+
+def test_vsaexec_bus_load_is_the_dbc_figure(dbc):
+    """`vsaexec --bus-load` prints the worst-case load of the plan it runs (co_busload):
+    the DBC's figure at the default 500 Hz."""
+    import re
+    from conftest import BIN
+    out = subprocess.run([str(BIN / "vsaexec"), "--bus-load"], capture_output=True, text=True, check=True).stdout
+    m = re.search(r"total (\d+) bit/s = ([\d.]+) %; highest command rate at 60 %: (\d+) Hz", out)
+    assert m, out
+    assert int(m.group(1)) == round(dbc_load(dbc) * 1_000_000)
+    assert float(m.group(2)) == pytest.approx(100 * dbc_load(dbc), abs=0.005)
+    assert int(m.group(3)) == c_load(3, 2, 500, 0, 0)[1]
