@@ -134,15 +134,25 @@ def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, tabl
                     raise canopen.SdoAbortedError(0x06090031)
         sh.add_write_callback(limits)
         shadows[n] = sh
-    # each request with vsafw's answer to it: the next one from that node before its next
-    # request (none: vsafw missed it, and vsaexec sent it again after its SDO timeout)
-    pairs = {1: [], 2: [], 3: []}
-    for _t, fid, data in frames:
-        if 0x601 <= fid <= 0x603:
-            assert len(data) == 8
-            pairs[fid - 0x600].append([data, None])
-        elif 0x581 <= fid <= 0x583 and pairs[fid - 0x580] and pairs[fid - 0x580][-1][1] is None:
-            pairs[fid - 0x580][-1][1] = data
+    # each request with vsafw's answer to it, matched by kind and object: on the loop bus a
+    # receiver may see the master's next request before the answer that prompted it; no
+    # answer: vsafw missed the request, and vsaexec sent it again after its SDO timeout
+    def key(d, request):
+        kind = {0x20: "w", 0x40: "r"}.get(d[0] & 0xE0) if request else {0x60: "w", 0x40: "r"}.get(d[0] & 0xE0)
+        return kind, d[1] | d[2] << 8, d[3]
+    pairs = {}
+    for n in (1, 2, 3):
+        reqs = [d for _t, fid, d in frames if fid == 0x600 + n]
+        ans = [d for _t, fid, d in frames if fid == 0x580 + n]
+        assert all(len(d) == 8 for d in reqs + ans)
+        pairs[n], j = [], 0
+        for r in reqs:
+            if j < len(ans) and key(ans[j], False) == key(r, True):
+                pairs[n].append((r, ans[j]))
+                j += 1
+            else:
+                pairs[n].append((r, None))
+        assert j == len(ans), "every answer of vsafw belongs to a request"
     for n in (1, 2, 3):
         for req, fw_answer in pairs[n]:
             shadows[n].sdo.on_request(0x600 + n, req, 0)
