@@ -7,7 +7,7 @@
  * the name and run-id checks).
  *
  * Spec: SYSTEM.md "Executor" (malformed or out-of-range control messages are
- * rejected); issue 7. Checked besides "no crash, no UB, no leak": the reason
+ * rejected; executor/linux/README.md "LCM"). Checked besides "no crash, no UB, no leak": the reason
  * and table path are NUL-terminated within their buffers; a rejection has a
  * reason and no path; an undecodable message echoes command -1; for every
  * message that decodes, an independent decode agrees on the echoed command and

@@ -2,7 +2,7 @@
  * control_msg.h -- the checks on one NAME.control message (vsa.control_t),
  * apart from LCM: bytes in, a validated request or a reason out (spec
  * SYSTEM.md "Executor": "malformed or out-of-range control messages are
- * rejected and counted"; issue 7 "control security").
+ * rejected and counted"; README.md "LCM", security model).
  *
  * The LCM bridge (lcm_bridge.c) calls control_msg_check() on every message it
  * receives and does the LCM side itself: the reply, the counters, loading the

@@ -1,6 +1,6 @@
 /*
  * lcm_bridge.h -- the executor's LCM side, in a thread of its own (spec
- * SYSTEM.md "LCM"; issue 6; issue 7 "control security").
+ * SYSTEM.md "LCM"; executor/linux/README.md "LCM", security model).
  *
  * Publishes, at `state_rate` Hz, the newest loop snapshot as NAME.state
  * (vsa.exec_state_t), NAME.cmd (vsa.can_command_t) and NAME.fb

@@ -1,6 +1,6 @@
 /*
  * rt_mailbox.h -- lock-free hand-over between the real-time loop and the LCM
- * thread, so the loop never blocks (issue 6: "without blocking the loop").
+ * thread, so the loop never blocks (executor/linux/README.md "Timing").
  *
  * rt_triple: a triple buffer. One writer (the loop) publishes a whole snapshot
  *   per tick with one atomic exchange; one reader (the LCM thread) takes the

@@ -2,8 +2,8 @@
  * alloc_count.so -- LD_PRELOAD helper for test_runtime_loop.py: counts malloc,
  * calloc and realloc calls made by the loop thread (the main thread) while
  * vsaexec's exported flag `vsa_rt_in_loop` is set, and prints
- * "alloc-check: N allocations in the loop" on exit. Spec: issue 6 "no
- * allocation in the loop".
+ * "alloc-check: N allocations in the loop" on exit. Spec: the executor
+ * allocates nothing after start (executor/linux/README.md "Timing").
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Loop-timing bench (issue 6 "make bench"): vsaexec at 1 kHz against vsafw on the
+"""Loop-timing bench (`make bench`): vsaexec at 1 kHz against vsafw on the
 user-space loopback bus for BENCH_S seconds (default 30), side by side with
 cyclictest (rt-tests) run the same way at the same time on the same machine
 (SCHED_FIFO 80, 1 ms interval, mlockall). Reports wake-up latency percentiles of

@@ -3,8 +3,8 @@
 (malformed, unknown, out of range, wrong target, stale run id), hot swap, hold
 and resume (also after a drive's EMCY: the fault reset, then the ramp), the
 drives' NMT and CiA 402 states and the EMCY by name in the state, recorded with
-lcm-logger and the log decoded with the project's types. Spec: SYSTEM.md "LCM"; issue 6; issue 7
-(run id, --name, TTL 0)."""
+lcm-logger and the log decoded with the project's types. Spec: SYSTEM.md "LCM";
+executor/linux/README.md "LCM" (run id, --name, TTL 0)."""
 import os
 import shutil
 import subprocess

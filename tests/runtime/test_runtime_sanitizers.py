@@ -1,5 +1,5 @@
-"""The runtime's threads and memory under sanitizers (issue 7: "the runtime's
-threads also run under ThreadSanitizer in one test"; memory errors under
+"""The runtime's threads and memory under sanitizers (the runtime's threads
+also run under ThreadSanitizer in one test; memory errors under
 ASan/UBSan): a sanitized vsaexec driven over LCM through start, period change,
 hot swap (accepted and refused), malformed and stale control, hold, resume,
 stop, against the ASan build of vsafw. Fails on any sanitizer report."""

@@ -2,7 +2,7 @@
 // message (executor/linux/control_msg.h): one accepted message per command,
 // each rejection with its exact reason and echoed command, and crafted bytes
 // that lcm-gen's decoder alone would mishandle. Spec: SYSTEM.md "Executor"
-// (malformed or out-of-range control messages are rejected); issue 7.
+// (malformed or out-of-range control messages are rejected); executor/linux/README.md "LCM".
 // Built plain and under ASan/UBSan with leak checking (`make control-msg-test`).
 #include <gtest/gtest.h>
 
