@@ -2,7 +2,8 @@
 # Installs what the build and the tests need, and nothing twice:
 #  - Debian packages, with apt-get (through sudo when not root), only those missing;
 #  - a Python virtual environment under build/venv with the test tools (pytest,
-#    cantools, matplotlib, numpy), only when a module is missing;
+#    cantools, matplotlib, numpy, and python-can with canopen, the independent
+#    CANopen stack the HIL tests check against), only when a module is missing;
 #  - Debian's stock kernel for the vcan virtual machine, under build/vm/kernel.
 # Safe to run any number of times; prints one line when nothing was to do.
 set -euo pipefail
