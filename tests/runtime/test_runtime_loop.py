@@ -7,6 +7,7 @@ foreign and error frames, another master, a duplicated node. Spec: SYSTEM.md
 "Executor", "CAN"; executor/protocol/PROTOCOL.md. (The same scenarios on real
 SocketCAN/vcan run in tests/hil.)"""
 import math
+import os
 import re
 import subprocess
 import tempfile
@@ -43,7 +44,8 @@ class Run:
         procs = []
         try:
             if dump:  # to a file, so the dump never waits for the reader (the bus would drop frames)
-                self.dump_f = tempfile.TemporaryFile(mode="w+")
+                # (in memory where there is a tmpfs: a write to a disk file can stall the recorder)
+                self.dump_f = tempfile.TemporaryFile(mode="w+", dir="/dev/shm" if os.path.isdir("/dev/shm") else None)
                 self.dump_p = subprocess.Popen(dump_command(bus), stdout=self.dump_f, text=True)
                 procs.append(self.dump_p)
                 time.sleep(0.1)   # bound before the drives' boot-up messages go out
