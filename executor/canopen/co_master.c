@@ -507,15 +507,16 @@ static co_mrx on_positions(co_master *m, co_master_node *d, const co_frame *f, u
     }
     co_mrx r = CO_MRX_POSITION;
     if (d->pos_seen && d->pos_sync == m->sync_echoed) {
-        if (!d->pos_after_gap) {
+        if (!d->pos_late) {
             m->duplicate++;
             return CO_MRX_DUPLICATE;
         }
-        m->late++;                   /* the first was the answer to the SYNC the drive had missed */
-        d->pos_after_gap = 0;
+        m->late++;                   /* the one before was the answer to a SYNC the drive had missed */
+        d->pos_late--;
         r = CO_MRX_LATE;
     } else {
-        d->pos_after_gap = d->pos_seen && m->sync_echoed - d->pos_sync > 1u;
+        uint32_t missed = d->pos_seen ? m->sync_echoed - d->pos_sync - 1u : 0u;
+        d->pos_late = (uint8_t)(missed > 255u ? 255u : missed);
     }
     for (unsigned a = 0; a < m->cfg.axes; ++a) d->pos[a] = (int32_t)co_get_u32(&f->data[4u * a]);
     d->pos_sync = m->sync_echoed;

@@ -53,9 +53,9 @@
  * With cfg.own_echo the caller feeds our own SYNC back as it comes off the bus
  * (own = 1, in bus order with the drives' frames: CAN_RAW_RECV_OWN_MSGS, the
  * loop transport's echo), so the number is exact whenever the loop reads;
- * a drive that answers a SYNC late (after the next one) shows as an interval
- * without its TPDO1 and one with two: the second is taken (LATE), whereas two
- * TPDO1 in an interval after one that had its own are a second node (DUPLICATE);
+ * a drive that answers k SYNCs late (after the next ones) shows as k intervals
+ * without its TPDO1 and one with up to k + 1: the newest is taken (LATE),
+ * whereas a TPDO1 beyond that is a second node with its id (DUPLICATE);
  * co_master_sync_sent(echo_lost = 1) says an echo will not come, and TPDO1s
  * are then reported STALE until the next echo. Without own_echo the number is
  * that of the last SYNC sent when the TPDO1 is read.
@@ -179,7 +179,8 @@ typedef struct {
     int32_t  pos[CO_MASTER_AXES];   /* position actual values of the last TPDO1, counts */
     uint32_t pos_sync;              /* the SYNC number (co_master.sync_echoed) that TPDO1 belongs to */
     uint8_t  pos_seen;
-    uint8_t  pos_after_gap;         /* the interval's first TPDO1 followed a SYNC without one */
+    uint8_t  pos_late;              /* SYNCs before this interval's that the node did not answer in
+                                     * theirs: as many more TPDO1 here are late answers */
     /* start sequence */
     uint8_t  step;                  /* configuration step (CONFIG) */
     uint8_t  reading;               /* 1: the read-back of the step is under way */
@@ -223,8 +224,8 @@ typedef enum {
     CO_MRX_POSITION,      /* a TPDO1 of node *k: pos[] for SYNC pos_sync */
     CO_MRX_STALE,         /* a TPDO1 whose SYNC is unknown (none sent yet, or an echo was lost) */
     CO_MRX_DUPLICATE,     /* a second TPDO1 of node *k for one SYNC: a second node with that id */
-    CO_MRX_LATE,          /* a second TPDO1 of node *k for one SYNC after a SYNC it did not answer: the
-                           * first was its late answer to that SYNC; pos[] now holds the second */
+    CO_MRX_LATE,          /* another TPDO1 of node *k in one SYNC interval after intervals it left
+                           * empty: the earlier ones were its late answers; pos[] holds the newest */
     CO_MRX_OTHER_MASTER,  /* SYNC, NMT, or an RPDO of one of our nodes, that we did not send */
     CO_MRX_BAD,           /* one of our nodes' identifiers with a length CANopen or our map does not allow */
     CO_MRX_FOREIGN        /* not ours: another node, or a kind we do not use */
