@@ -105,7 +105,7 @@ def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, netw
         m.network = cap
         m.send_command(data[0])
         assert lib[-1] == (0, data)
-    assert {d[0] for _f, d in nmts} == {0x82, 0x01, 0x80}, "reset communication, start, pre-operational at exit"
+    assert {0x82, 0x01} <= {d[0] for _f, d in nmts} <= {0x82, 0x01, 0x80}, "reset communication, start (and at exit, pre-operational)"
     cap.sync.transmit()
     syncs = [(fid, data) for _t, fid, data in mine if fid == 0x080]
     assert syncs and all(x == lib[-1] for x in syncs), "SYNC as the library's: no counter"
@@ -150,6 +150,7 @@ def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, netw
         maps[n] = [m for m in node.rpdo.values() if m.enabled]
         assert sorted(m.cob_id for m in maps[n]) == [0x200 + n, 0x300 + n]
     fw.stop()
+    assert fw.summary("vsafw")["nmt"] == "PRE-OPERATIONAL,PRE-OPERATIONAL,PRE-OPERATIONAL", "vsaexec's NMT at exit"
     cws, n_pdo = set(), 0
     for _t, fid, data in mine:
         if not (0x201 <= fid <= 0x203 or 0x301 <= fid <= 0x303 or 0x401 <= fid <= 0x403):
