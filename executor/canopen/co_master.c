@@ -487,19 +487,22 @@ static co_mrx on_emcy(co_master *m, co_master_node *d, const co_frame *f)
     return CO_MRX_NONE;
 }
 
-/* A PDO proves the node OPERATIONAL (CiA 301: PDOs only there). */
-static void pdo_seen(co_master_node *d, uint64_t now)
+/* A TPDO of node d with bytes_per_axis of our map per axis: 0 when it is
+ * shorter (not processed, CiA 301); else 1, and the node is OPERATIONAL
+ * (CiA 301: PDOs only there). */
+static int take_tpdo(co_master *m, co_master_node *d, const co_frame *f, unsigned bytes_per_axis, uint64_t now)
 {
+    if (f->dlc < bytes_per_axis * m->cfg.axes) {
+        m->bad++;
+        return 0;
+    }
     if (d->phase == CO_MN_STARTING) node_started(d, now);
+    return 1;
 }
 
 static co_mrx on_positions(co_master *m, co_master_node *d, const co_frame *f, uint64_t now)
 {
-    if (f->dlc < 4u * m->cfg.axes) {
-        m->bad++;
-        return CO_MRX_BAD;
-    }
-    pdo_seen(d, now);
+    if (!take_tpdo(m, d, f, 4, now)) return CO_MRX_BAD;
     d->tpdo_pos++;
     if (m->sync_echoed == 0 || m->echo_missing) {
         m->stale++;
@@ -526,11 +529,7 @@ static co_mrx on_positions(co_master *m, co_master_node *d, const co_frame *f, u
 
 static co_mrx on_status(co_master *m, co_master_node *d, const co_frame *f, uint64_t now)
 {
-    if (f->dlc < 2u * m->cfg.axes) {
-        m->bad++;
-        return CO_MRX_BAD;
-    }
-    pdo_seen(d, now);
+    if (!take_tpdo(m, d, f, 2, now)) return CO_MRX_BAD;
     d->tpdo_status++;
     int any_fault = 0;
     for (unsigned a = 0; a < m->cfg.axes; ++a) {
