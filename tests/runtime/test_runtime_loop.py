@@ -267,8 +267,10 @@ def test_injected_fault_ends_in_hold(tables, dbc, fault):
         assert hold_n - emcy_n <= 2
     if fault in ("silent", "delayed"):
         # bound: a silent joint leads to HOLD within watchdog (50 ticks) + 1 tick, i.e. 26
-        # command periods; counted on the bus from the joint's last timely TPDO1: its last
-        # one (silent), the one before the gap its 80 ms delay opens (delayed)
+        # command periods, and the held targets are in force at the SYNC after: 27 SYNCs
+        # (fewer when the loop caught up ticks); counted on the bus from the joint's last
+        # timely TPDO1: its last one (silent), the one before the gap its 80 ms delay opens
+        # (delayed)
         ns, n = [], -1
         for _t, fid, _d in r.frames:
             if fid == 0x080:
