@@ -33,11 +33,14 @@ M4_TABLE  ?= $(M4_DIR)/tableB.bin
 
 M4_CORE_OBJ := $(patsubst executor/core/%.c,$(M4_DIR)/obj/%.o,$(VSACORE_SRC))
 M4_LIB      := $(M4_DIR)/libvsacore.a
-M4_FW_OBJ   := $(M4_DIR)/fw/platform_m4.o $(M4_DIR)/fw/run.o $(M4_DIR)/fw/marks.o
+# The CANopen frame and PDO encoders of one command period (executor/canopen), counted apart from the core.
+M4_CO_SRC   := executor/canopen/co_frame.c executor/canopen/co_pdo.c executor/canopen/co_od.c
+M4_CO_OBJ   := $(patsubst executor/canopen/%.c,$(M4_DIR)/co/%.o,$(M4_CO_SRC))
+M4_FW_OBJ   := $(M4_DIR)/fw/platform_m4.o $(M4_DIR)/fw/run.o $(M4_DIR)/fw/marks.o $(M4_CO_OBJ)
 M4_IMAGE    := $(M4_DIR)/vsa_m4.elf
 M4_HOST     := $(M4_DIR)/run_host
 M4_PLUGIN   := $(M4_DIR)/insn_count.so
-M4_FW_INC   := -Iexecutor/m4 -Iexecutor/core
+M4_FW_INC   := -Iexecutor/m4 -Iexecutor/core -Iexecutor/canopen
 # The core's own numeric modules, checked with VSA_DOUBLE_VIEW=0: never a double.
 M4_PROFILE_SRC := executor/core/vsa_table.c executor/core/vsa_interp.c executor/core/vsa_phase.c \
                   executor/core/vsa_crc32.c executor/core/vsa_ref.c
@@ -59,6 +62,10 @@ $(M4_LIB): $(M4_CORE_OBJ)
 $(M4_DIR)/fw/%.o: executor/m4/%.c executor/m4/platform.h $(VSACORE_HDR)
 	@mkdir -p $(dir $@)
 	$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW) $(M4_FW_INC) -c $< -o $@
+
+$(M4_DIR)/co/%.o: executor/canopen/%.c $(wildcard executor/canopen/*.h)
+	@mkdir -p $(dir $@)
+	$(M4_CC) $(M4_CFLAGS) -Iexecutor/canopen -c $< -o $@
 
 $(M4_DIR)/fw/marks.o: executor/m4/marks.S
 	@mkdir -p $(dir $@)
@@ -83,11 +90,11 @@ $(M4_IMAGE): $(M4_LIB) $(M4_FW_OBJ) $(M4_DIR)/fw/table.o executor/m4/m4.ld
 	  -Wl,-Map=$(M4_DIR)/vsa_m4.map -o $@ $(M4_FW_OBJ) $(M4_DIR)/fw/table.o $(M4_LIB) -lgcc
 
 # The host build of the same scenario and core sources (the host's core flags).
-$(M4_HOST): executor/m4/run.c executor/m4/platform_host.c executor/m4/platform.h executor/m4/table.S \
+$(M4_HOST): executor/m4/run.c executor/m4/platform_host.c executor/m4/platform.h executor/m4/table.S $(M4_CO_SRC) \
             $(M4_TABLE) $(M4_DIR)/fw/table.name $(VSACORE_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(VSACORE_FPFLAGS) $(M4_FW_INC) -DVSA_M4_TABLE='"$(abspath $(M4_TABLE))"' -o $@ \
-	  executor/m4/run.c executor/m4/platform_host.c executor/m4/table.S $(VSACORE_LIB)
+	  executor/m4/run.c executor/m4/platform_host.c executor/m4/table.S $(M4_CO_SRC) $(VSACORE_LIB)
 
 $(M4_PLUGIN): executor/m4/insn_count.c
 	@mkdir -p $(dir $@)
