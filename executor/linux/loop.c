@@ -192,7 +192,8 @@ static void reset_runtime_faults(vsaexec *x)
  * not enabled first resets their faults (vx_can_io_send_targets: a drive that
  * left OPERATIONAL is configured and started again) and enables them, holding
  * where they are, and goes to the core once every drive is fault-free and
- * enabled, so the core sees their fault conditions gone. */
+ * enabled, so the core sees their fault conditions gone. A RESUME during a
+ * quick stop waits for it to stand (HOLD), then goes to the core. */
 static int take_request(vsaexec *x, rt_request *rq)
 {
     if (x->reset_pending) {
@@ -208,7 +209,17 @@ static int take_request(vsaexec *x, rt_request *rq)
         }
         return 0;
     }
+    if (x->resume_pending && x->ex.mode != VSA_MODE_QUICK_STOP) {
+        *rq = x->resume_req;
+        x->resume_pending = 0;
+        return 1;
+    }
     if (!rt_req_ring_pop(&x->req, rq)) return 0;
+    if (rq->command == RT_CMD_RESUME && x->ex.mode == VSA_MODE_QUICK_STOP) {
+        x->resume_pending = 1; /* "resume" means: go on once the quick stop stands (it is bounded) */
+        x->resume_req = *rq;
+        return 0;
+    }
     if (rq->command == RT_CMD_FAULT_RESET && !vx_can_io_ready(&x->io) && x->ex.mode != VSA_MODE_IDLE) {
         x->reset_pending = 1; /* reset and enable the drives first (vx_can_io_send_targets) */
         x->reset_req = *rq;

@@ -43,6 +43,8 @@ typedef struct vsaexec {
     int reset_pending;           /* a FAULT_RESET waits for the joints' RESET */
     rt_request reset_req;
     uint32_t reset_wait;
+    int resume_pending;          /* a RESUME that came during a quick stop, passed on once standing */
+    rt_request resume_req;
     int start_pending;           /* a START the core took, answered once the ramp begins or it gives up */
     rt_request start_req;
     /* per SYNC sequence number, the core's cmd_seq of the command applied at that SYNC

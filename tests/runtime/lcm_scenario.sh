@@ -19,7 +19,7 @@ C="$RTCTL --lcm $LCM --name rt1 --timeout 15"
 # (default 0.3; a stalled loop catches up its ticks and the command jumps ahead: CI
 # once saw joints 1 and 3 fault on it just before scenario B's fault flag); the
 # executor's watchdog 400 ms. The master writes them into the drives at start.
-MARGINS="--watchdog-ms 400 --drive-timeout-ms 400 --drive-follow-window 1.0"
+MARGINS="--watchdog-ms 400 --overrun-periods 200 --following-window 1.0 --drive-timeout-ms 400 --drive-follow-window 1.0"
 lcm-logger -q -f --lcm-url="$LCM" "$OUT/lcm.log" > "$OUT/logger.txt" 2>&1 &
 LOGGER=$!
 sleep 0.3
@@ -59,7 +59,9 @@ kill -TERM $EX; wait $EX; echo "execA_exit=$?" >> "$OUT/steps.env"
 kill -TERM $FW; wait $FW
 kill -TERM $DUMP; wait $DUMP
 
-# B: a drive's error (EMCY 0x5000 for 1 s) -> HOLD; resume resets the drive's fault and runs again
+# B: a drive's error (EMCY 0x5000 for 1 s) -> quick stop, HOLD; RESUME is refused while the fault
+# is latched; FAULT_RESET is refused while the drive's cause persists, accepted once it has gone
+# (the drive's fault reset, the faults cleared, no motion); then RESUME runs again
 "$BIN/vsafw" --can loop:lcmB --duration 60 --fault-flag 2:2.5:1 > "$OUT/fwB.txt" 2>&1 &
 FW=$!
 sleep 0.2
@@ -67,7 +69,10 @@ sleep 0.2
 EX=$!
 step b_hold $C wait --mode HOLD
 step b_resume_early $C send resume
+step b_reset_early $C send fault_reset
 sleep 1.5
+step b_reset $C send fault_reset
+step b_reset_state $C state
 step b_resume $C send resume
 step b_rerun $C wait --mode RUN
 kill -TERM $EX; wait $EX; echo "execB_exit=$?" >> "$OUT/steps.env"

@@ -14,7 +14,7 @@ C="$RTCTL --lcm $LCM --name san --timeout 30"
 "$FW" --no-rt --can loop:san --duration 120 > "$OUT/fw.txt" 2> "$OUT/fw.err" &
 FWP=$!
 sleep 0.3
-"$EXEC" --no-rt --watchdog-ms 1000 --drive-timeout-ms 1000 --drive-follow-window 1.0 --table "$NOMINAL" --can loop:san \
+"$EXEC" --no-rt --watchdog-ms 1000 --overrun-periods 500 --following-window 1.0 --drive-timeout-ms 1000 --drive-follow-window 1.0 --table "$NOMINAL" --can loop:san \
     --lcm "$LCM" --name san --period 1 \
     > "$OUT/exec.txt" 2> "$OUT/exec.err" &
 EX=$!

@@ -1,7 +1,7 @@
 """vsaexec over LCM, in a private network namespace with only loopback
 (ENVIRONMENT.md): state publishing, control messages accepted and rejected
 (malformed, unknown, out of range, wrong target, stale run id), hot swap, hold
-and resume (also after a drive's EMCY: the fault reset, then the ramp), the
+and resume (also after a drive's EMCY: FAULT_RESET, then RESUME's ramp), the
 drives' NMT and CiA 402 states and the EMCY by name in the state, recorded with
 lcm-logger and the log decoded with the project's types. Spec: SYSTEM.md "LCM";
 executor/linux/README.md "LCM" (run id, --name, TTL 0)."""
@@ -123,11 +123,17 @@ def test_log_decodes_and_shows_the_run(out):
     assert any(m.enable == 0b010101 for m in cmds), "ENABLE requested for all joints"
 
 
-def test_resume_after_a_drive_fault_resets_it(out):
+def test_fault_reset_then_resume_after_a_drive_fault(out):
     st = steps(out)
     assert st["b_hold_rc"] == 0, text(out, "b_hold")
     assert "fault_bits=0x8002" in text(out, "b_hold"), "JOINT_FAULT | EMCY"
-    assert st["b_resume_early_rc"] == 1, "resume refused while the joint's fault persists: " + text(out, "b_resume_early")
+    assert st["b_resume_early_rc"] == 1 and "FAULT_RESET" in text(out, "b_resume_early"), \
+        "RESUME refused while a fault is latched: " + text(out, "b_resume_early")
+    assert st["b_reset_early_rc"] == 1, "FAULT_RESET refused while the drive's cause persists: " + text(out, "b_reset_early")
+    assert st["b_reset_rc"] == 0, text(out, "b_reset")
+    # the reset moves nothing: still HOLD, no fault latched
+    assert "mode=HOLD" in text(out, "b_reset_state") and "fault_bits=0x0" in text(out, "b_reset_state"), \
+        text(out, "b_reset_state")
     assert st["b_resume_rc"] == 0, text(out, "b_resume")
     assert st["b_rerun_rc"] == 0 and "fault_bits=0x0" in text(out, "b_rerun")
     err = (out / "execB.err").read_text()
@@ -160,9 +166,11 @@ def test_ttl_above_zero_is_warned_about(out):
 def test_period_change_and_swap_without_a_jump_on_the_bus(out, dbc):
     """The bus of scenario A (period 0.5 -> 0.7 s, hot swap, hold, resume, stop),
     decoded with cantools: consecutive targets never move a channel by more than
-    vmax * 2 ms, and the speed they imply (their difference over the command period;
-    no velocity offset goes on the bus at 500 Hz) changes by a bounded step, except
-    into HOLD (speed set to 0 at once, by design) and where the loop caught up overruns."""
+    vmax * 2 ms, whatever the loop's timing (a stall slips the phase), and the speed
+    they imply (their difference over the command period; no velocity offset goes
+    on the bus at 500 Hz) changes by a bounded step, also into HOLD (a quick stop),
+    except around a late wake-up (the SYNC that follows it comes late, so the step
+    per SYNC is short there and back after it: two outliers per late wake-up)."""
     import numpy as np
     per = [p for p in command_periods(dbc, hilcheck.read_candump(str(out / "busA.log"))[0]) if p[3]]
     assert len(per) > 1000
@@ -179,14 +187,13 @@ def test_period_change_and_swap_without_a_jump_on_the_bus(out, dbc):
         if np.any(np.abs(v1) > 1e-2) or np.all(np.abs(v0) <= 1e-2):   # not the step into HOLD
             dvel.append(np.abs(v1 - v0).max())
     final = dict(kv.split("=", 1) for kv in text(out, "final").split()[1:] if "=" in kv)
-    over = int(final["overruns"])
+    over = int(final["overruns"])   # ticks missed: at least one per late wake-up
     big_pos = sum(1 for x in dpos if x > 10.0 * 0.002 * 1.001)
     big_vel = sum(1 for x in dvel if x > 0.5)
     print("scenario A bus: %d command periods, max position step %.4g rad, max speed step %.4g rad/s, "
           "overruns %d" % (len(per), max(dpos), max(dvel), over))
-    # a caught-up tick lengthens one command period's step: the speed taken from the
-    # steps jumps up there and back down after it, two outliers per overrun
-    assert big_pos <= over and big_vel <= 2 * over
+    assert big_pos == 0
+    assert big_vel <= 2 * over
 
 
 def test_wait_start_waits_for_an_lcm_start(out):

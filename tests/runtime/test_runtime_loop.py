@@ -30,16 +30,17 @@ class Run:
     # This machine is a shared VM whose processes stall now and then for tens of ms
     # even under SCHED_FIFO (steal time, measured up to 120 ms in the bench). Runs
     # that test something else than the watchdogs widen them (margins=True): the
-    # executor's feedback watchdog to 400 ms, the drives' RPDO deadline and the
-    # heartbeat consumer times to 400 ms (--drive-timeout-ms), and the drives'
-    # following error window to 1 rad (after a stall the loop catches up the missed
-    # ticks, and a fast channel such as the crank's jumps by speed x stall). Tests
-    # about the following error pass their own --drive-follow-window (the last wins).
+    # executor's feedback watchdog and its overrun bound to 400 ms (a stall slips
+    # the phase instead of quick-stopping), its following window and the drives'
+    # own to 1 rad (a stalled simulator lags its targets), the drives' RPDO
+    # deadline and the heartbeat consumer times to 400 ms (--drive-timeout-ms).
+    # Tests about one of them pass their own value (the last wins).
     def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60, bus=None, env=None,
                  margins=True):
         bus = bus or new_bus()
         if margins:
-            exec_args = ["--watchdog-ms", "400", "--drive-timeout-ms", "400", "--drive-follow-window", "1.0", *exec_args]
+            exec_args = ["--watchdog-ms", "400", "--overrun-periods", "200", "--following-window", "1.0",
+                         "--drive-timeout-ms", "400", "--drive-follow-window", "1.0", *exec_args]
         self.dump_p = None
         procs = []
         try:
@@ -236,17 +237,31 @@ def first_sync_after(frames, pred):
     return None
 
 
+def quick_stop_periods(period_s, amax=50.0, cmd_hz=500):
+    """Command periods a quick stop from the path's peak speed at period_s lasts at
+    most (executor/core/vsa_exec.h "Stops": 1.5 v / amax), plus one for rounding."""
+    v = max(abs(paths.phi_at((k + 1) / 2000, "nominal")[c] - paths.phi_at(k / 2000, "nominal")[c]) * 2000
+            for k in range(2000) for c in range(6)) / period_s
+    return math.ceil(1.5 * v / amax * cmd_hz) + 1
+
+
 @pytest.mark.parametrize("fault", sorted(FAULTS))
 def test_injected_fault_ends_in_hold(tables, dbc, fault):
     fw_args, exec_args, bit, joint = FAULTS[fault]
-    # the watchdog cases run with the default 50 ms watchdog (their bound is about it)
+    # the watchdog cases set the watchdog their bound is about, and widen the rest
+    watchdog = 25
+    if fault in ("silent", "delayed"):
+        exec_args = ["--watchdog-periods", str(watchdog), "--overrun-periods", "200", "--following-window", "1.0",
+                     "--drive-timeout-ms", "400", "--drive-follow-window", "1.0", *exec_args]
     r = Run(tables["nominal"], ["--period", "0.5", "--duration", "2.5", *exec_args], fw_args,
             margins=fault not in ("silent", "delayed"))
     assert r.rc == 5, r.out + r.err
     s = r.summary
     assert s["mode"] == "HOLD" and int(s["faults"], 16) & bit == bit, s
+    # the drives where the bus still works come to rest by a quick stop, not a freeze
+    assert s["stop"] == "QUICK" and int(s["quick_stops"]) >= 1 and int(s["freezes"]) == 0, s
     per = r.command_periods(dbc)
-    # once held the targets of the drives that still follow are frozen until the end
+    # once standing the targets of the drives that still follow are constant until the end
     # (a faulted drive's targets are its own position: it stops by its fault reaction)
     keep = [c for c in range(6) if c % 3 != joint - 1]
     last = per[-1][1][keep]
@@ -256,21 +271,21 @@ def test_injected_fault_ends_in_hold(tables, dbc, fault):
             break
         frozen += 1
     assert frozen >= 10
-    hold_n = per[len(per) - frozen][0]
+    stand_n = per[len(per) - frozen][0]
+    qs = quick_stop_periods(0.5)
     if fault in ("stuck", "flag"):
-        # bound: the drive's EMCY leads to HOLD on the next tick: counted on the bus from the
-        # EMCY to the first frozen target period
+        # bound: the drive's EMCY starts the quick stop on the next tick, which stands within
+        # the quick stop's length: counted on the bus from the EMCY to the first constant period
         emcy_n = first_sync_after(r.frames, lambda fid, d: fid == 0x080 + joint and d[:2] != b"\0\0")
         code = {"stuck": 0x8611, "flag": 0x5000}[fault]
         assert "EMCY 0x%04X" % code in r.err
-        print("%s: HOLD %d command periods after the EMCY (bound 2)" % (fault, hold_n - emcy_n))
-        assert hold_n - emcy_n <= 2
+        print("%s: standing %d command periods after the EMCY (bound 2 + quick stop %d)" % (fault, stand_n - emcy_n, qs))
+        assert stand_n - emcy_n <= 2 + qs
     if fault in ("silent", "delayed"):
-        # bound: a silent joint leads to HOLD within watchdog (50 ticks) + 1 tick, i.e. 26
-        # command periods, and the held targets are in force at the SYNC after: 27 SYNCs
-        # (fewer when the loop caught up ticks); counted on the bus from the joint's last
-        # timely TPDO1: its last one (silent), the one before the gap its 80 ms delay opens
-        # (delayed)
+        # bound: a silent joint starts the quick stop within watchdog x 2 ticks + 1 tick, i.e.
+        # watchdog + 1 command periods, its targets in force at the SYNC after, then the quick
+        # stop's length; counted on the bus from the joint's last timely TPDO1: its last one
+        # (silent), the one before the gap its 80 ms delay opens (delayed)
         ns, n = [], -1
         for _t, fid, _d in r.frames:
             if fid == 0x080:
@@ -278,9 +293,10 @@ def test_injected_fault_ends_in_hold(tables, dbc, fault):
             elif fid == 0x180 + joint:
                 ns.append(n)
         last_n = ns[-1] if fault == "silent" else max((b - a, a) for a, b in zip(ns, ns[1:]))[1]
-        periods = hold_n - last_n
-        print("%s joint: HOLD %d command periods after its last timely feedback (bound 27)" % (fault, periods))
-        assert periods <= 27
+        periods = stand_n - last_n
+        bound = watchdog + 2 + qs
+        print("%s joint: standing %d command periods after its last timely feedback (bound %d)" % (fault, periods, bound))
+        assert periods <= bound
     if fault == "nmt_loss":
         assert "node 2 (joint 2): NMT state PRE-OPERATIONAL: left OPERATIONAL" in r.err
         assert "EMCY 0x8100 COMMUNICATION" in r.err, "the drive's own reaction (0x6007 = 1)"
