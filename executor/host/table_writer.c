@@ -16,128 +16,25 @@
 #define NC VSA_NUM_CHANNELS
 #define TWO_POW_32 4294967296.0
 
-/* ---- periodic cubic spline reference --------------------------------- */
+/* ---- periodic cubic spline reference (periodic_spline.h) ------------- */
 
-typedef struct {
-    size_t m;        /* intervals = nodes (periodic: node m == node 0) */
-    const double *u; /* m + 1 nodes, u[0] = 0, u[m] = 1 */
-    double *g;       /* m + 1 detrended values per channel: g[c*(m+1) + i] */
-    double *M;       /* second derivatives, m + 1 per channel (M[m] = M[0]) */
-    double slope[NC]; /* 2*pi*k */
-} spline;
+#include "periodic_spline.h"
 
-static void spline_free(spline *s)
-{
-    free(s->g);
-    free(s->M);
-    s->g = s->M = NULL;
-}
+/* The reference curve: each channel splined periodically after removing its
+ * winding, 2 pi k per period. */
+typedef vsa_pspline spline;
 
-/* Solve the cyclic tridiagonal system a_i x_{i-1} + b_i x_i + c_i x_{i+1} = d_i
- * (indices mod m) by Sherman-Morrison; work arrays of size m. m >= 3. */
-static int cyclic_solve(size_t m, const double *a, const double *b, const double *c, const double *d, double *x)
-{
-    double *bb = malloc(m * sizeof *bb), *u = malloc(m * sizeof *u), *z = malloc(m * sizeof *z),
-           *cp = malloc(m * sizeof *cp), *y = malloc(m * sizeof *y);
-    if (!bb || !u || !z || !cp || !y) {
-        free(bb), free(u), free(z), free(cp), free(y);
-        return -1;
-    }
-    double alpha = c[m - 1], beta = a[0], gamma = -b[0];
-    memcpy(bb, b, m * sizeof *bb);
-    bb[0] = b[0] - gamma;
-    bb[m - 1] = b[m - 1] - alpha * beta / gamma;
-    /* Thomas solves for two right-hand sides: d and u */
-    for (size_t i = 0; i < m; i++) u[i] = 0.0;
-    u[0] = gamma;
-    u[m - 1] = alpha;
-    double w = bb[0];
-    cp[0] = c[0] / w;
-    y[0] = d[0] / w;
-    z[0] = u[0] / w;
-    for (size_t i = 1; i < m; i++) {
-        w = bb[i] - a[i] * cp[i - 1];
-        cp[i] = (i + 1 < m) ? c[i] / w : 0.0;
-        y[i] = (d[i] - a[i] * y[i - 1]) / w;
-        z[i] = (u[i] - a[i] * z[i - 1]) / w;
-    }
-    for (size_t i = m - 1; i-- > 0;) {
-        y[i] -= cp[i] * y[i + 1];
-        z[i] -= cp[i] * z[i + 1];
-    }
-    double fact = (y[0] + beta * y[m - 1] / gamma) / (1.0 + z[0] + beta * z[m - 1] / gamma);
-    for (size_t i = 0; i < m; i++) x[i] = y[i] - fact * z[i];
-    free(bb), free(u), free(z), free(cp), free(y);
-    return 0;
-}
+static void spline_free(spline *s) { vsa_pspline_free(s); }
 
 static int spline_build(spline *s, const double *u, const double *phi, size_t n, const int32_t *winding)
 {
-    size_t m = n - 1;
-    s->m = m;
-    s->u = u;
-    s->g = malloc(NC * (m + 1) * sizeof *s->g);
-    s->M = malloc(NC * (m + 1) * sizeof *s->M);
-    double *a = malloc(m * sizeof *a), *b = malloc(m * sizeof *b), *c = malloc(m * sizeof *c),
-           *d = malloc(m * sizeof *d), *x = malloc(m * sizeof *x);
-    int rc = 0;
-    if (!s->g || !s->M || !a || !b || !c || !d || !x) {
-        rc = -1;
-        goto out;
-    }
-    for (int ch = 0; ch < NC; ch++) {
-        s->slope[ch] = VSA_TWO_PI * winding[ch];
-        double *g = s->g + (size_t)ch * (m + 1);
-        for (size_t i = 0; i < m; i++) g[i] = phi[i * NC + ch] - s->slope[ch] * u[i];
-        g[m] = g[0]; /* periodic closure; the last row's residual is measured separately */
-        for (size_t i = 0; i < m; i++) {
-            size_t im = (i + m - 1) % m;
-            double hm = u[im + 1] - u[im], h = u[i + 1] - u[i];
-            double gm = (i == 0) ? g[m - 1] : g[i - 1];
-            a[i] = hm;
-            b[i] = 2.0 * (hm + h);
-            c[i] = h;
-            d[i] = 6.0 * ((g[i + 1] - g[i]) / h - (g[i] - gm) / hm);
-        }
-        if (cyclic_solve(m, a, b, c, d, x) != 0) {
-            rc = -1;
-            goto out;
-        }
-        double *M = s->M + (size_t)ch * (m + 1);
-        memcpy(M, x, m * sizeof *M);
-        M[m] = M[0];
-    }
-out:
-    free(a), free(b), free(c), free(d), free(x);
-    return rc;
-}
-
-/* Interval index of u in [0,1]. */
-static size_t spline_find(const spline *s, double u)
-{
-    size_t lo = 0, hi = s->m;
-    while (hi - lo > 1) {
-        size_t mid = (lo + hi) / 2;
-        if (s->u[mid] <= u) lo = mid;
-        else hi = mid;
-    }
-    return lo;
+    double slope[NC];
+    for (int ch = 0; ch < NC; ch++) slope[ch] = VSA_TWO_PI * winding[ch];
+    return vsa_pspline_build(s, u, n - 1, NC, phi, slope);
 }
 
 /* Reference phi and dphi/du of all channels at u in [0,1]. */
-static void spline_eval(const spline *s, double u, double *p, double *dp)
-{
-    size_t i = spline_find(s, u);
-    double u0 = s->u[i], u1 = s->u[i + 1], h = u1 - u0, A = u1 - u, B = u - u0;
-    for (int ch = 0; ch < NC; ch++) {
-        const double *g = s->g + (size_t)ch * (s->m + 1), *M = s->M + (size_t)ch * (s->m + 1);
-        double c0 = g[i] / h - M[i] * h / 6.0, c1 = g[i + 1] / h - M[i + 1] * h / 6.0;
-        double v = M[i] * A * A * A / (6.0 * h) + M[i + 1] * B * B * B / (6.0 * h) + c0 * A + c1 * B;
-        double dv = -M[i] * A * A / (2.0 * h) + M[i + 1] * B * B / (2.0 * h) - c0 + c1;
-        if (p) p[ch] = v + s->slope[ch] * u;
-        if (dp) dp[ch] = dv + s->slope[ch];
-    }
-}
+static void spline_eval(const spline *s, double u, double *p, double *dp) { vsa_pspline_eval(s, u, p, dp); }
 
 /* ---- Hermite segment error against the reference ----------------------- */
 

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "periodic_spline.h"
+
 namespace vsaplan {
 
 namespace {
@@ -13,56 +15,32 @@ double frac(double t) {
 }
 }  // namespace
 
-PeriodicSpline::PeriodicSpline(std::vector<double> t, std::vector<double> y)
-    : t_(std::move(t)), y_(std::move(y)) {
-  const int n = static_cast<int>(t_.size());
-  if (n < 3 || static_cast<int>(y_.size()) != n) throw std::invalid_argument("spline needs >= 3 samples");
-  // Periodic natural-spline system for second derivatives m_k (cyclic tridiagonal),
-  // solved densely: sample counts are small (a task file), and this runs once.
-  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n, n);
-  Eigen::VectorXd b(n);
-  auto h = [&](int k) {  // interval k -> k+1 (wrapping)
-    return k + 1 < n ? t_[k + 1] - t_[k] : 1.0 + t_[0] - t_[n - 1];
-  };
-  for (int k = 0; k < n; ++k) {
-    const int km = (k + n - 1) % n, kp = (k + 1) % n;
-    const double h0 = h(km), h1 = h(k);
-    M(k, km) += h0 / 6;
-    M(k, k) += (h0 + h1) / 3;
-    M(k, kp) += h1 / 6;
-    b[k] = (y_[kp] - y_[k]) / h1 - (y_[k] - y_[km]) / h0;
-  }
-  Eigen::VectorXd m = M.fullPivLu().solve(b);
-  m_.assign(m.data(), m.data() + n);
+struct PeriodicSpline::Data {
+  std::vector<double> u;  // the knots t_0 .. t_{n-1}, t_0 + 1
+  vsa_pspline s{};
+  Data() = default;
+  Data(const Data&) = delete;
+  Data& operator=(const Data&) = delete;
+  ~Data() { vsa_pspline_free(&s); }
+};
+
+PeriodicSpline::PeriodicSpline(const std::vector<double>& t, const std::vector<double>& y, int nch) {
+  const size_t n = t.size();
+  if (n < 3 || nch < 1 || y.size() != n * static_cast<size_t>(nch) || t.front() < 0 || !(t.back() < 1))
+    throw std::invalid_argument("spline needs >= 3 samples at t in [0, 1)");
+  auto d = std::make_shared<Data>();
+  d->u = t;
+  d->u.push_back(t.front() + 1.0);
+  if (vsa_pspline_build(&d->s, d->u.data(), n, static_cast<size_t>(nch), y.data(), nullptr) != 0)
+    throw std::invalid_argument("spline needs strictly increasing sample times");
+  d_ = std::move(d);
 }
 
-int PeriodicSpline::locate(double t, double* h, double* a) const {
-  const int n = static_cast<int>(t_.size());
-  t = frac(t);
-  int k;
-  if (t < t_[0]) {
-    k = n - 1;
-    t += 1.0;
-  } else {
-    k = static_cast<int>(std::upper_bound(t_.begin(), t_.end(), t) - t_.begin()) - 1;
-  }
-  *h = k + 1 < n ? t_[k + 1] - t_[k] : 1.0 + t_[0] - t_[n - 1];
-  *a = (t - t_[k]) / *h;
-  return k;
-}
-
-double PeriodicSpline::value(double t) const {
-  double h, a;
-  const int k = locate(t, &h, &a), kp = (k + 1) % static_cast<int>(t_.size());
-  const double b = 1 - a;
-  return b * y_[k] + a * y_[kp] + ((b * b * b - b) * m_[k] + (a * a * a - a) * m_[kp]) * h * h / 6;
-}
-
-double PeriodicSpline::deriv(double t) const {
-  double h, a;
-  const int k = locate(t, &h, &a), kp = (k + 1) % static_cast<int>(t_.size());
-  const double b = 1 - a;
-  return (y_[kp] - y_[k]) / h + (-(3 * b * b - 1) * m_[k] + (3 * a * a - 1) * m_[kp]) * h / 6;
+void PeriodicSpline::eval(double t, double* value, double* deriv) const {
+  // One period starting at the first knot: [t_0, t_0 + 1).
+  double f = frac(t);
+  if (f < d_->u.front()) f += 1.0;
+  vsa_pspline_eval(&d_->s, f, value, deriv);
 }
 
 Task Task::crank(const CrankTask& c) {
@@ -76,18 +54,19 @@ Task Task::samples(const std::vector<double>& ts, const std::vector<Vec2>& xp,
                    const std::vector<Vec3>& c) {
   Task t;
   t.kind_ = Kind::kSamples;
-  for (int d = 0; d < 5; ++d) {
-    std::vector<double> y(ts.size());
-    for (size_t k = 0; k < ts.size(); ++k) y[k] = d < 2 ? xp[k][d] : c[k][d - 2];
-    t.spl_[d] = PeriodicSpline(ts, y);
+  std::vector<double> y;
+  for (size_t k = 0; k < ts.size(); ++k) {
+    y.insert(y.end(), {xp[k][0], xp[k][1]});
+    y.insert(y.end(), {c[k][0], c[k][1], c[k][2]});
   }
+  t.spl_ = PeriodicSpline(ts, y, 5);
   return t;
 }
 
 Vec5 Task::x(double t) const {
   Vec5 x;
   if (kind_ == Kind::kSamples) {
-    for (int d = 0; d < 5; ++d) x[d] = spl_[d].value(t);
+    spl_.eval(t, x.data(), nullptr);
     return x;
   }
   const double w = 2 * M_PI * t, c = std::cos(w), s = std::sin(w);
@@ -103,7 +82,7 @@ Vec5 Task::x(double t) const {
 Vec5 Task::xdot(double t) const {
   Vec5 d;
   if (kind_ == Kind::kSamples) {
-    for (int k = 0; k < 5; ++k) d[k] = spl_[k].deriv(t);
+    spl_.eval(t, nullptr, d.data());
     return d;
   }
   const double w = 2 * M_PI * t, c = std::cos(w), s = std::sin(w), W = 2 * M_PI;

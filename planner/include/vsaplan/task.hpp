@@ -4,9 +4,10 @@
 //  - crank: xp = c + rho (cos 2 pi t, sin 2 pi t),
 //           C_x = U diag(lambda2/gamma, lambda2) U^T, U = [[-s, c], [c, s]] (eq. 3.1);
 //  - samples: xp(t_k), C_x(t_k) given at increasing t_k in [0,1), interpolated by a
-//    periodic cubic spline (C2, so xdot is continuous across the wrap).
+//    periodic cubic spline per component (C2, so xdot is continuous across the wrap).
 #pragma once
 #include <Eigen/Dense>
+#include <memory>
 #include <vector>
 
 #include "vsaplan/model.hpp"
@@ -20,18 +21,21 @@ struct CrankTask {
   double gamma = 2.0;    ///< ratio radial / tangential compliance
 };
 
-/// A periodic 1-D cubic spline through (t_k, y_k), period 1.
+/// Periodic cubic splines of several channels through samples at t_k in [0,1),
+/// period 1: the project's one periodic spline (executor/host/periodic_spline.h),
+/// held immutably so copies share it.
 class PeriodicSpline {
  public:
   PeriodicSpline() = default;
-  /// Requires t increasing in [0,1), at least 3 points.
-  PeriodicSpline(std::vector<double> t, std::vector<double> y);
-  double value(double t) const;
-  double deriv(double t) const;
+  /// Requires t increasing in [0,1), at least 3 points; y[k * nch + c] is channel
+  /// c at t[k]. Throws std::invalid_argument otherwise.
+  PeriodicSpline(const std::vector<double>& t, const std::vector<double>& y, int nch);
+  /// Values and first derivatives of every channel at t (taken modulo 1); either may be null.
+  void eval(double t, double* value, double* deriv) const;
 
  private:
-  std::vector<double> t_, y_, m_;  // knots, values, second derivatives
-  int locate(double t, double* h, double* a) const;
+  struct Data;
+  std::shared_ptr<const Data> d_;
 };
 
 /// Task path x(t); value and derivative at any t (taken modulo 1).
@@ -52,7 +56,7 @@ class Task {
  private:
   enum class Kind { kCrank, kSamples } kind_ = Kind::kCrank;
   CrankTask crank_;
-  std::array<PeriodicSpline, 5> spl_;
+  PeriodicSpline spl_;  ///< samples: the 5 components of x
 };
 
 }  // namespace vsaplan
