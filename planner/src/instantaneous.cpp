@@ -10,10 +10,35 @@ Eigen::Matrix<double, 6, 5> sns_pinv(const Robot& r, const Vec6& q, const LockMa
   for (int i = 0; i < 6; ++i)
     if (lock[i]) wih[i] = 0;  // S
   const Mat56 Jw = jacobian(r, q) * wih.asDiagonal();
+  const Eigen::Matrix<double, 5, 5> A = Jw * Jw.transpose();
+  // sigma_5(Jw)^2 is the smallest eigenvalue of A = Jw Jw^T; callers compare it
+  // with thresholds far below kSigmaExact, so above that a cheap lower bound
+  // (lambda_min >= 1 / trace(A^-1) = 1 / |L^-1|_F^2, A = L L^T) stands in for it.
+  constexpr double kSigmaExact = 1e-4;
+  const Eigen::LLT<Eigen::Matrix<double, 5, 5>> llt(A);
+  const bool factored = llt.info() == Eigen::Success;
   if (sigma_min) {
-    // sigma_5(Jw)^2 is the smallest eigenvalue of the 5x5 Jw Jw^T.
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> es(Jw * Jw.transpose(), Eigen::EigenvaluesOnly);
-    *sigma_min = std::sqrt(std::max(0.0, es.eigenvalues()[0]));
+    double lb = 0;
+    if (factored) {
+      const Eigen::Matrix<double, 5, 5> Li =
+          llt.matrixL().solve(Eigen::Matrix<double, 5, 5>::Identity());
+      lb = 1.0 / Li.norm();
+    }
+    if (lb > kSigmaExact && std::isfinite(lb)) {
+      *sigma_min = lb;
+    } else {
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> es(A, Eigen::EigenvaluesOnly);
+      *sigma_min = std::sqrt(std::max(0.0, es.eigenvalues()[0]));
+    }
+  }
+  // Full row rank (the common case): Jw^# = Jw^T (Jw Jw^T)^-1 by Cholesky, ten
+  // times cheaper than an orthogonal decomposition. Near rank loss (the factor's
+  // pivots spread over more than 1e-6 in size, i.e. cond(Jw) > 1e6) the complete
+  // orthogonal decomposition gives the minimum-norm least-squares solution.
+  if (factored) {
+    const Vec5 d = llt.matrixLLT().diagonal();
+    if (d.minCoeff() > 1e-6 * d.maxCoeff())
+      return wih.asDiagonal() * (Jw.transpose() * llt.solve(Eigen::Matrix<double, 5, 5>::Identity()));
   }
   return wih.asDiagonal() * Jw.completeOrthogonalDecomposition().pseudoInverse();
 }

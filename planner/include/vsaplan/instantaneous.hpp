@@ -21,7 +21,8 @@ using LockMask = std::array<bool, 6>;
 inline LockMask no_locks() { return {false, false, false, false, false, false}; }
 
 /// J_SNS^+ at q with the given locks (6x5); `sigma_min` gets the smallest of the
-/// m = 5 singular values of J W^-1/2 S (0 when rank(J S) < 5).
+/// m = 5 singular values of J W^-1/2 S (0 when rank(J S) < 5), exact up to 1e-4,
+/// above that a lower bound that is itself above 1e-4 (for rank thresholds).
 Eigen::Matrix<double, 6, 5> sns_pinv(const Robot& r, const Vec6& q, const LockMask& lock,
                                      double* sigma_min = nullptr);
 
