@@ -62,7 +62,8 @@ const char* kUsage =
 struct Args {
   std::string command, task, out = "out";
   bool quiet = false, plot = true, out_given = false, certificate = true;
-  std::string boundary;
+  bool boundary_given = false;
+  Boundary boundary = Boundary::kPeriodic;
   double tolerance = 1e-4;
 };
 
@@ -89,9 +90,8 @@ Args parse(int argc, char** argv) {
     }
     else if (s == "--quiet") a.quiet = true;
     else if (s == "--boundary") {
-      a.boundary = value();
-      if (a.boundary != "periodic" && a.boundary != "free" && a.boundary != "fixed")
-        usage_error("--boundary must be periodic, free or fixed");
+      if (!parse_boundary(value(), &a.boundary)) usage_error("--boundary must be periodic, free or fixed");
+      a.boundary_given = true;
     } else if (s == "--tolerance") {
       const std::string v = value();
       char* end = nullptr;
@@ -230,7 +230,7 @@ int main(int argc, char** argv) {
   const Args args = parse(argc, argv);
   try {
     TaskFile tf = load_task_file(args.task);
-    if (!args.boundary.empty()) tf.planner.boundary = args.boundary;
+    if (args.boundary_given) tf.planner.boundary = args.boundary;
     if (args.command == "analyze") return cmd_analyze(args, tf);
     if (args.command == "roadmap") return cmd_roadmap(args, tf);
     if (args.command == "baseline") return cmd_baseline(args, tf);

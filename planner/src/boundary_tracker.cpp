@@ -58,6 +58,16 @@ bool self_motion_probe(const Robot& r, const Task& task, double t, const Vec6& q
 
 }  // namespace
 
+const char* end_kind_name(EndKind k) {
+  switch (k) {
+    case EndKind::kTaskEnd: return "task_end";
+    case EndKind::kPremature: return "premature";
+    case EndKind::kJointLimit: return "joint_limit";
+    case EndKind::kFailed: return "failed";
+  }
+  return "?";
+}
+
 Track track_boundary(const Robot& r, const Task& task, const Vec6& q0, double t0, int dir, int var,
                      const TrackerOptions& opt) {
   Track tr;
@@ -77,7 +87,7 @@ Track track_boundary(const Robot& r, const Task& task, const Vec6& q0, double t0
   int locked = var;
   for (int guard = 0; guard < 2000000; ++guard) {
     if ((t_end - t) * dir <= 1e-15) {
-      tr.end = {"task_end", t, q, {locked}};
+      tr.end = {EndKind::kTaskEnd, t, q, {locked}};
       return tr;
     }
     const double h = dir * std::min(dt, std::abs(t_end - t));
@@ -106,7 +116,7 @@ Track track_boundary(const Robot& r, const Task& task, const Vec6& q0, double t0
           dt = opt.dt;
           continue;
         }
-        tr.end = {"premature", t, q, {locked, v}};
+        tr.end = {EndKind::kPremature, t, q, {locked, v}};
         return tr;
       }
       // Fold (rank(J S) < 5 with one saturated variable): probe the free self-motion.
@@ -114,7 +124,7 @@ Track track_boundary(const Robot& r, const Task& task, const Vec6& q0, double t0
       const double hp = 1e-4;
       const bool okA = self_motion_probe(r, task, t, q, hp, &qa) && limit_margin(r, qa) > 0;
       const bool okB = self_motion_probe(r, task, t, q, -hp, &qb) && limit_margin(r, qb) > 0;
-      tr.end = {okA && okB ? "joint_limit" : "premature", t, q, {locked}};
+      tr.end = {okA && okB ? EndKind::kJointLimit : EndKind::kPremature, t, q, {locked}};
       return tr;
     }
     t += h;
@@ -125,7 +135,7 @@ Track track_boundary(const Robot& r, const Task& task, const Vec6& q0, double t0
     tr.q.push_back(q);
     dt = std::min(opt.dt, dt * 2);
   }
-  tr.end = {"failed", t, q, {locked}};
+  tr.end = {EndKind::kFailed, t, q, {locked}};
   return tr;
 }
 
@@ -168,7 +178,7 @@ std::vector<Track> track_all_boundaries(const Robot& r, const Task& task, const 
 std::vector<Termination> merge_terminations(const Robot& r, const std::vector<Track>& tracks) {
   std::vector<Termination> out;
   for (const auto& tr : tracks) {
-    if (tr.end.kind == "task_end") continue;
+    if (tr.end.kind == EndKind::kTaskEnd) continue;
     bool merged = false;
     for (auto& m : out)
       if (m.kind == tr.end.kind && std::abs(m.t - tr.end.t) < 1e-5 && actuator_distance(r, m.q, tr.end.q) < 1e-3) {

@@ -998,7 +998,7 @@ void ElbowSolver::finish_path(const std::vector<Point>& pts, CertificatePath* ou
     out->q.push_back(q);
     out->manifold.push_back(st.label >= 0 ? manifold_name(st.label) : line_name(cor_[st.cor]));
   }
-  if (opt_.boundary == "periodic") out->q.back() = out->q.front();
+  if (opt_.boundary == Boundary::kPeriodic) out->q.back() = out->q.front();
   out->cost = certificate_path_cost(r_, out->t, out->q);
   for (int jj = 0; jj < 3; ++jj) {
     double tot = 0;
@@ -1072,15 +1072,15 @@ void ElbowSolver::solve(CertificatePath* outp, double t0) {
     out.value = value;
     finish_path(pts, &out);
   };
-  if (opt_.boundary == "free" || opt_.boundary == "fixed") {
-    V[N()].assign(n0, opt_.boundary == "free" ? 0.0 : kInfD);
+  if (opt_.boundary != Boundary::kPeriodic) {
+    V[N()].assign(n0, opt_.boundary == Boundary::kFree ? 0.0 : kInfD);
     int start = 0;
-    if (opt_.boundary == "fixed") {
+    if (opt_.boundary == Boundary::kFixed) {
       V[N()][nearest_sample(0, opt_.q_end)] = 0;
       start = nearest_sample(0, opt_.q_start);
     }
     backward(&V, nullptr, nullptr, kInfD, -1);
-    if (opt_.boundary == "free")
+    if (opt_.boundary == Boundary::kFree)
       start = static_cast<int>(std::min_element(V[0].begin(), V[0].end()) - V[0].begin());
     if (V[0][start] < kInfD) finish(V, start, V[0][start]);
     return;
@@ -1144,8 +1144,6 @@ void validate(const CertificateOptions& opt) {
   if (opt.nt < 4) throw std::invalid_argument("certify: nt must be >= 4");
   if (!(opt.dphi > 0) || !std::isfinite(opt.dphi)) throw std::invalid_argument("certify: dphi must be > 0");
   if (!(opt.vmax > 0) || !std::isfinite(opt.vmax)) throw std::invalid_argument("certify: vmax must be > 0");
-  if (opt.boundary != "periodic" && opt.boundary != "free" && opt.boundary != "fixed")
-    throw std::invalid_argument("certify: boundary must be periodic, free or fixed, not '" + opt.boundary + "'");
 }
 
 CertificateResult certify_with(const Robot& r, const Task& task, const CertificateOptions& opt,

@@ -123,7 +123,7 @@ struct Problem {
   std::vector<Vec6> q;  // warm starts / current solution
   std::vector<double> t;
   std::array<int, 3> w{0, 0, 0};
-  std::string boundary;
+  Boundary boundary = Boundary::kPeriodic;
   Vec6 fix0, fix1;  // fixed boundary configurations
   bool failed = false;
   long evals = 0;
@@ -158,9 +158,9 @@ double objective(unsigned n, const double* s, double* grad, void* data) {
   };
   const std::array<int, 3> zero{0, 0, 0};
   for (unsigned k = 0; k + 1 < n; ++k) seg(k, k + 1, P.t[k + 1] - P.t[k], zero, true, true);
-  if (P.boundary == "periodic") {
+  if (P.boundary == Boundary::kPeriodic) {
     seg(n - 1, 0, 1.0 - P.t[n - 1], P.w, true, true);
-  } else if (P.boundary == "fixed") {
+  } else if (P.boundary == Boundary::kFixed) {
     // Ends pinned at fix0 (t=0 is node 0) and fix1 (t=1): node 0 is held by its box.
     Vec6 d = phi_of(r, P.fix1) - ph[n - 1];
     G += 0.5 * d.squaredNorm() / (1.0 - P.t[n - 1]);
@@ -253,7 +253,7 @@ double set_distance(const Robot& r, const NodeSet& a, const NodeSet& b) {
 
 // Shortest path through the node sets by dynamic programming (periodic: per start).
 // Returns the chosen sample per node, with angles made continuous.
-std::vector<Vec6> dp_start(const Robot& r, const std::vector<NodeSet>& sets, const std::string& boundary,
+std::vector<Vec6> dp_start(const Robot& r, const std::vector<NodeSet>& sets, Boundary boundary,
                            int start_choice, int nstarts) {
   const size_t N = sets.size();
   // Actuator positions once per sample; joint angles compared modulo 2 pi.
@@ -267,7 +267,7 @@ std::vector<Vec6> dp_start(const Robot& r, const std::vector<NodeSet>& sets, con
   };
   const auto& S0 = sets[0].samples;
   std::vector<int> starts;
-  if (boundary == "periodic") {
+  if (boundary == Boundary::kPeriodic) {
     for (size_t k = 0; k < S0.size(); k += std::max<size_t>(1, S0.size() / 12)) starts.push_back(static_cast<int>(k));
   } else {
     starts.push_back(-1);  // free start
@@ -302,7 +302,7 @@ std::vector<Vec6> dp_start(const Robot& r, const std::vector<NodeSet>& sets, con
     const auto& L = sets[N - 1].samples;
     for (size_t j = 0; j < L.size(); ++j) {
       double c = cost[N - 1][j];
-      if (boundary == "periodic") c += edge_phi(ph[N - 1][j], ph[0][st], 1.0 - sets[N - 1].t);
+      if (boundary == Boundary::kPeriodic) c += edge_phi(ph[N - 1][j], ph[0][st], 1.0 - sets[N - 1].t);
       if (c < total) {
         total = c;
         end = static_cast<int>(j);
@@ -347,8 +347,8 @@ std::vector<std::pair<int, bool>> crossings(const Robot& r, const Task& task, co
     for (double tc : rm.edges[e].change_t) times.push_back(tc);
   for (int n : ro.nodes) {
     const auto& nd = rm.nodes[n];
-    if (nd.kind == "singularity" && nd.back_manifold != nd.fwd_manifold) times.push_back(nd.t);
-    if (nd.kind == "joint_limit" && nd.back_manifold != nd.fwd_manifold && nd.back_manifold >= 0) times.push_back(nd.t);
+    if (nd.kind == NodeKind::kSingularity && nd.back_manifold != nd.fwd_manifold) times.push_back(nd.t);
+    if (nd.kind == NodeKind::kJointLimit && nd.back_manifold != nd.fwd_manifold && nd.back_manifold >= 0) times.push_back(nd.t);
   }
   for (double tc : times) {
     int best = -1;
@@ -503,7 +503,7 @@ ClassResult optimize_one(const ClassWork& w, int route_index, double best_so_far
           P.charts[k] = make_chart(r, task, tt[k], P.q[k], pn ? &keep_n : nullptr);
           lo[k] = P.charts[k].lo;
           hi[k] = P.charts[k].hi;
-          if (opt.boundary == "fixed" && k == 0) lo[k] = hi[k] = 0;
+          if (opt.boundary == Boundary::kFixed && k == 0) lo[k] = hi[k] = 0;
         }
         nlopt::opt o(nlopt::LD_LBFGS, static_cast<unsigned>(n));
         o.set_lower_bounds(lo);
@@ -561,17 +561,17 @@ ClassResult optimize_one(const ClassWork& w, int route_index, double best_so_far
 
 }  // namespace
 
-double path_cost(const Robot& r, const ClassPath& p, const std::string& boundary) {
+double path_cost(const Robot& r, const ClassPath& p, Boundary boundary) {
   double G = 0;
   const std::array<int, 3> zero{0, 0, 0};
   for (size_t k = 0; k + 1 < p.q.size(); ++k)
     G += 0.5 * dphi(r, p.q[k], p.q[k + 1], zero).squaredNorm() / (p.t[k + 1] - p.t[k]);
-  if (boundary != "free" && !p.q.empty())
+  if (boundary != Boundary::kFree && !p.q.empty())
     G += 0.5 * dphi(r, p.q.back(), p.q.front(), p.winding).squaredNorm() / (1.0 - p.t.back());
   return G;
 }
 
-ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, const std::string& boundary) {
+ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, Boundary boundary) {
   ClassPath out;
   out.winding = p.winding;
   std::vector<double> tt = p.t;
@@ -613,7 +613,7 @@ std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, cons
                                           const OptimizerOptions& opt, const Progress& progress) {
   std::vector<int> todo;
   for (size_t i = 0; i < rm.routes.size(); ++i)
-    if (opt.boundary != "periodic" || rm.routes[i].cyclic) todo.push_back(static_cast<int>(i));
+    if (opt.boundary != Boundary::kPeriodic || rm.routes[i].cyclic) todo.push_back(static_cast<int>(i));
   std::vector<ClassResult> results(todo.size());
   ClassWork w{&r, &task, &a, &rm, &opt};
   std::mutex mu;

@@ -25,8 +25,9 @@ std::string route_name(const Roadmap& rm, const ClassResult& c) {
   for (size_t k = 0; k < c.nodes.size(); ++k) {
     const auto& n = rm.nodes[c.nodes[k]];
     if (k) s += " > ";
-    if (n.kind == "start" || n.kind == "terminal") s += "M" + std::to_string(n.kind == "start" ? n.fwd_manifold : n.back_manifold);
-    else s += std::string(n.kind == "singularity" ? "S" : n.kind == "joint_limit" ? "JL" : "PT") + "@" +
+    if (n.kind == NodeKind::kStart || n.kind == NodeKind::kTerminal)
+      s += "M" + std::to_string(n.kind == NodeKind::kStart ? n.fwd_manifold : n.back_manifold);
+    else s += std::string(n.kind == NodeKind::kSingularity ? "S" : n.kind == NodeKind::kJointLimit ? "JL" : "PT") + "@" +
               std::to_string(n.t).substr(0, 5);
   }
   return s;
@@ -113,7 +114,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
   phase("baseline", [&] { p.baseline = baseline(r, task, p.analysis); });
   OptimizerOptions oo = opt.optimizer;
   oo.boundary = tf.planner.boundary;
-  if (oo.boundary == "periodic" && p.roadmap.cyclic_count[0] + p.roadmap.cyclic_count[1] == 0) {
+  if (oo.boundary == Boundary::kPeriodic && p.roadmap.cyclic_count[0] + p.roadmap.cyclic_count[1] == 0) {
     std::ostringstream why;
     const int routes = p.roadmap.route_count[0] + p.roadmap.route_count[1];
     why << "task: no feasible cyclic path: ";
@@ -121,7 +122,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     else why << "no route from t=0 reaches t=1, every feasible self-motion path ends early";
     int pre = 0;
     for (const auto& n : p.roadmap.nodes)
-      if (n.kind == "premature") {
+      if (n.kind == NodeKind::kPremature) {
         if (pre++ < 8) why << (pre == 1 ? "; premature terminations at" : ",") << " t=" << n.t << " (" << elbow_name(n.elbow) << ")";
       }
     throw InputError(why.str());
@@ -135,7 +136,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     phase("certificate", [&] {
       CertificateOptions base;
       base.boundary = oo.boundary;
-      if (oo.boundary == "fixed") {
+      if (oo.boundary == Boundary::kFixed) {
         // Fixed ends are the optimum class's own start configuration (TASK_FORMAT.md):
         // the DP is run between the same two configurations.
         base.q_start = p.classes[p.best].path.q.front();
@@ -172,7 +173,7 @@ json plan_json(const TaskFile& tf, const Plan& p) {
   const Robot& r = tf.robot;
   json j;
   j["task"] = tf.planner.name;
-  j["boundary"] = tf.planner.boundary;
+  j["boundary"] = boundary_name(tf.planner.boundary);
   const ClassResult& b = p.classes[p.best];
   j["optimum"] = {{"cost", b.cost}, {"elbow", elbow_name(b.elbow)}, {"route", b.nodes},
                   {"route_index", b.route}, {"winding", b.path.winding}, {"nodes", b.path.t.size()}};
@@ -274,7 +275,7 @@ std::string write_table(const TaskFile& tf, const Plan& p, double tolerance, con
 std::string plan_summary(const TaskFile& tf, const Plan& p) {
   std::ostringstream s;
   char buf[512];
-  s << "task " << tf.planner.name << " (" << tf.planner.boundary << "): " << p.classes.size() << " classes\n";
+  s << "task " << tf.planner.name << " (" << boundary_name(tf.planner.boundary) << "): " << p.classes.size() << " classes\n";
   std::snprintf(buf, sizeof buf, "  %-5s %-5s %-52s %10s %12s %7s %8s\n", "class", "elbow", "route", "bound", "cost",
                 "optima", "time s");
   s << buf;

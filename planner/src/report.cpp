@@ -157,7 +157,7 @@ json roadmap_json(const Robot& r, const Roadmap& rm, const std::vector<Terminati
     json nodes = json::array(), edges = json::array(), routes = json::array(), cyclic = json::array();
     for (const auto& n : rm.nodes) {
       if (n.elbow != e) continue;
-      nodes.push_back({{"id", n.id}, {"t", n.t}, {"kind", n.kind}, {"event", n.event},
+      nodes.push_back({{"id", n.id}, {"t", n.t}, {"kind", node_kind_name(n.kind)}, {"event", n.event},
                        {"backward", {{"manifold", n.back_manifold}, {"id_number", n.back_strip}}},
                        {"forward", {{"manifold", n.fwd_manifold}, {"id_number", n.fwd_strip}}},
                        {"psi", n.psi}, {"q_mid", config_json(r, n.q_mid)}});
@@ -185,7 +185,7 @@ json roadmap_json(const Robot& r, const Roadmap& rm, const std::vector<Terminati
   for (const auto& m : terms) {
     json sat = json::array();
     for (int v : m.saturated) sat.push_back(names[v]);
-    tj.push_back({{"kind", m.kind}, {"t", m.t}, {"elbow", elbow_name(elbow_of(m.q))}, {"psi", psi_of(m.q)},
+    tj.push_back({{"kind", end_kind_name(m.kind)}, {"t", m.t}, {"elbow", elbow_name(elbow_of(m.q))}, {"psi", psi_of(m.q)},
                   {"saturated", sat}, {"tracks", m.tracks}, {"q", config_json(r, m.q)}});
   }
   double worst = 0;
@@ -234,14 +234,18 @@ std::string roadmap_dot(const Roadmap& rm, const ManifoldRegistry& reg, const st
     const double x = n.t * W + 14.0 * k;
     y += 10.0 * k;
     std::string attr;
-    if (n.kind == "start" || n.kind == "terminal") attr = "shape=circle, fillcolor=white";
-    else if (n.kind == "singularity") attr = "shape=circle, fillcolor=black";
-    else if (n.kind == "joint_limit") attr = "shape=circle, fillcolor=\"#999999\"";
-    else if (n.kind == "premature") attr = "shape=Mcircle, fillcolor=white";
-    else attr = "shape=diamond, fillcolor=orange";
+    const bool end = n.kind == NodeKind::kStart || n.kind == NodeKind::kTerminal;
+    switch (n.kind) {
+      case NodeKind::kStart:
+      case NodeKind::kTerminal: attr = "shape=circle, fillcolor=white"; break;
+      case NodeKind::kSingularity: attr = "shape=circle, fillcolor=black"; break;
+      case NodeKind::kJointLimit: attr = "shape=circle, fillcolor=\"#999999\""; break;
+      case NodeKind::kPremature: attr = "shape=Mcircle, fillcolor=white"; break;
+      case NodeKind::kComplex: attr = "shape=diamond, fillcolor=orange"; break;
+    }
     const int m = n.fwd_manifold >= 0 ? n.fwd_manifold : n.back_manifold;
-    d << "  n" << n.id << " [" << attr << ", pos=\"" << x << "," << y << "!\", tooltip=\"" << n.kind << " t="
-      << n.t << " " << reg.name(m) << "\", xlabel=\"" << (n.kind == "start" || n.kind == "terminal" ? "M" + std::to_string(m) : "")
+    d << "  n" << n.id << " [" << attr << ", pos=\"" << x << "," << y << "!\", tooltip=\"" << node_kind_name(n.kind) << " t="
+      << n.t << " " << reg.name(m) << "\", xlabel=\"" << (end ? "M" + std::to_string(m) : "")
       << "\"];\n";
   }
   for (const auto& ed : rm.edges) {
@@ -269,7 +273,7 @@ std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& t
     std::set<int> events;
     for (const auto& n : rm.nodes)
       if (n.elbow == e) {
-        kinds[n.kind]++;
+        kinds[node_kind_name(n.kind)]++;
         if (n.event >= 0) events.insert(n.event);
       }
     s << "elbow " << elbow_name(e) << ": " << rm.route_count[e] << " routes, " << rm.cyclic_count[e]
@@ -278,7 +282,7 @@ std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& t
     s << " (" << events.size() << " events)\n";
   }
   std::map<std::string, int> tk;
-  for (const auto& t : terms) tk[t.kind]++;
+  for (const auto& t : terms) tk[end_kind_name(t.kind)]++;
   s << "boundary tracker terminations:";
   for (const auto& [k, c] : tk) s << " " << k << " " << c;
   s << "\nmanifold-number changes at feasible compliance-only lines: " << rm.id_changes.size() << "\n";

@@ -77,6 +77,18 @@ struct Pair {
 
 }  // namespace
 
+const char* node_kind_name(NodeKind k) {
+  switch (k) {
+    case NodeKind::kStart: return "start";
+    case NodeKind::kTerminal: return "terminal";
+    case NodeKind::kSingularity: return "singularity";
+    case NodeKind::kJointLimit: return "joint_limit";
+    case NodeKind::kPremature: return "premature";
+    case NodeKind::kComplex: return "complex";
+  }
+  return "?";
+}
+
 std::vector<int> unexplained_terminations(const Roadmap& rm, const std::vector<Termination>& terms, double tol) {
   std::vector<int> out;
   for (size_t k = 0; k < terms.size(); ++k) {
@@ -176,7 +188,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
   };
   int next_strip = 0, next_event = 0;
   double t_back_now = 0, t_fwd_now = 0;  // the slice pair being turned into nodes
-  auto add_node = [&](double t, const std::string& kind, int elbow, int event, const FeasiblePath* back,
+  auto add_node = [&](double t, NodeKind kind, int elbow, int event, const FeasiblePath* back,
                       const FeasiblePath* fwd, int bs, int fs) {
     RoadmapNode n;
     n.id = static_cast<int>(rm.nodes.size());
@@ -213,7 +225,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
   std::vector<int> start_node(first.paths.size());
   for (size_t i = 0; i < first.paths.size(); ++i) {
     strip_id[i] = next_strip++;
-    start_node[i] = add_node(0.0, "start", first.paths[i].elbow, -1, nullptr, &first.paths[i], -1, strip_id[i]);
+    start_node[i] = add_node(0.0, NodeKind::kStart, first.paths[i].elbow, -1, nullptr, &first.paths[i], -1, strip_id[i]);
     open[i].push_back({start_node[i], {first.paths[i].manifold}, {}, {0.0}, {first.paths[i].q_mid}});
   }
   for (const Pair& p : pairs) {
@@ -274,13 +286,13 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
       }
       const int ev = next_event++;
       const int elbow = A.empty() ? p.b.paths[*B.begin()].elbow : p.a.paths[*A.begin()].elbow;
-      std::string kind = "complex";
+      NodeKind kind = NodeKind::kComplex;
       bool at_sing = false;
       for (const auto& cv : an.coregular)
         at_sing |= cv.elbow == elbow && cv.singularity_feasible && cv.t >= p.a.t - 1e-12 && cv.t <= p.b.t + 1e-12;
-      if (A.size() + B.size() == 1) kind = "premature";
-      else if ((A.size() == 1 && B.size() == 2) || (A.size() == 2 && B.size() == 1)) kind = "joint_limit";
-      else if (A.size() == 2 && B.size() == 2 && at_sing) kind = "singularity";
+      if (A.size() + B.size() == 1) kind = NodeKind::kPremature;
+      else if ((A.size() == 1 && B.size() == 2) || (A.size() == 2 && B.size() == 1)) kind = NodeKind::kJointLimit;
+      else if (A.size() == 2 && B.size() == 2 && at_sing) kind = NodeKind::kSingularity;
       for (int j : B) nstrip[j] = next_strip++;
       if (B.empty()) {
         const int i = *A.begin();
@@ -306,7 +318,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
   t_back_now = t_fwd_now = 1.0;
   std::vector<int> terminal_node(open.size());
   for (size_t j = 0; j < open.size(); ++j) {
-    terminal_node[j] = add_node(1.0, "terminal", prev.paths[j].elbow, -1, &prev.paths[j], nullptr, strip_id[j], -1);
+    terminal_node[j] = add_node(1.0, NodeKind::kTerminal, prev.paths[j].elbow, -1, &prev.paths[j], nullptr, strip_id[j], -1);
     for (const auto& o : open[j]) close(o, terminal_node[j], strip_id[j]);
   }
   // Routes: depth-first over the DAG from every start node.

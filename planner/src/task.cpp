@@ -15,6 +15,24 @@ double frac(double t) {
 }
 }  // namespace
 
+const char* boundary_name(Boundary b) {
+  switch (b) {
+    case Boundary::kPeriodic: return "periodic";
+    case Boundary::kFree: return "free";
+    case Boundary::kFixed: return "fixed";
+  }
+  return "?";
+}
+
+bool parse_boundary(const std::string& s, Boundary* b) {
+  for (Boundary c : {Boundary::kPeriodic, Boundary::kFree, Boundary::kFixed})
+    if (s == boundary_name(c)) {
+      *b = c;
+      return true;
+    }
+  return false;
+}
+
 struct PeriodicSpline::Data {
   std::vector<double> u;  // the knots t_0 .. t_{n-1}, t_0 + 1
   vsa_pspline s{};

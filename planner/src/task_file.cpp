@@ -161,8 +161,7 @@ TaskFile parse_task_file(const std::string& text, const std::string& origin) {
     if (j["planner"].contains("boundary")) {
       const auto& b = j["planner"]["boundary"];
       if (!b.is_string()) fail("planner.boundary", "must be a string");
-      tf.planner.boundary = b.get<std::string>();
-      if (tf.planner.boundary != "periodic" && tf.planner.boundary != "free" && tf.planner.boundary != "fixed")
+      if (!parse_boundary(b.get<std::string>(), &tf.planner.boundary))
         fail("planner.boundary", "must be periodic, free or fixed");
     }
   }

@@ -172,12 +172,12 @@ TEST(Certificate, FreeAndFixedBoundaries) {
   const auto& per = cached(2, 50);
   CertificateOptions o = coarse(50);
   o.elbow = kElbowUp;
-  o.boundary = "free";
+  o.boundary = Boundary::kFree;
   const auto fr = certify(r, crank(2), o);
   ASSERT_TRUE(fr.found);
   EXPECT_LE(fr.value, per.per_elbow[kElbowUp].value + 1e-9);
   // Fixed at the periodic optimum's own start and end: the same problem again.
-  o.boundary = "fixed";
+  o.boundary = Boundary::kFixed;
   o.q_start = o.q_end = per.per_elbow[kElbowUp].q.front();
   const auto fx = certify(r, crank(2), o);
   ASSERT_TRUE(fx.found);
@@ -205,9 +205,6 @@ TEST(Certificate, AngleLimitForbidsWinding) {
 
 TEST(Certificate, RejectsBadOptions) {
   CertificateOptions o = coarse(50);
-  o.boundary = "loop";
-  EXPECT_THROW(certify(Robot{}, crank(2), o), std::invalid_argument);
-  o = coarse(50);
   o.dphi = 0;
   EXPECT_THROW(certify(Robot{}, crank(2), o), std::invalid_argument);
   o = coarse(2);

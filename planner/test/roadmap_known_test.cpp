@@ -210,7 +210,8 @@ TEST(KnownHole, RoadmapSplitsAroundTheHoleAndMergesAfterIt) {
   const Case& c = known();
   const Hole& h = c.hole;
   // Without the limit: no event, every feasible path at t=0 its own cyclic class.
-  for (const auto& n : c.rm_free.nodes) EXPECT_TRUE(n.kind == "start" || n.kind == "terminal") << n.kind;
+  for (const auto& n : c.rm_free.nodes)
+    EXPECT_TRUE(n.kind == NodeKind::kStart || n.kind == NodeKind::kTerminal) << node_kind_name(n.kind);
   for (int e = 0; e < 2; ++e) {
     EXPECT_EQ(c.rm_free.route_count[e], 2);
     EXPECT_EQ(c.rm_free.cyclic_count[e], 2);
@@ -227,11 +228,11 @@ TEST(KnownHole, RoadmapSplitsAroundTheHoleAndMergesAfterIt) {
     ASSERT_EQ(split.size(), 2u);
     ASSERT_EQ(merge.size(), 2u);
     for (const auto* n : split) {
-      EXPECT_EQ(n->kind, "joint_limit");
+      EXPECT_EQ(n->kind, NodeKind::kJointLimit);
       EXPECT_NEAR(n->t, t_split, 1e-4);
     }
     for (const auto* n : merge) {
-      EXPECT_EQ(n->kind, "joint_limit");
+      EXPECT_EQ(n->kind, NodeKind::kJointLimit);
       EXPECT_NEAR(n->t, t_merge, 1e-4);
     }
     // Split 1 -> 2, merge 2 -> 1, the two sides of the hole in between, one manifold.
@@ -300,7 +301,7 @@ TEST(KnownHole, TrackerStartsMissTheInteriorHoleButItsEdgeEndsAtTheEvents) {
     const auto tracks = track_all_boundaries(r, c.task, *a);
     EXPECT_EQ(tracks.size(), 4 * a->feasible_t0.size());
     for (const auto& tr : tracks) {
-      EXPECT_EQ(tr.end.kind, "task_end");
+      EXPECT_EQ(tr.end.kind, EndKind::kTaskEnd);
       EXPECT_LT(tr.max_residual, 1e-7);
     }
     EXPECT_TRUE(merge_terminations(r, tracks).empty());
@@ -315,10 +316,10 @@ TEST(KnownHole, TrackerStartsMissTheInteriorHoleButItsEdgeEndsAtTheEvents) {
   EXPECT_NEAR(limit_margin(c.limited, q), 0, 1e-9);
   const Track fwd = track_boundary(c.limited, c.task, q, h.t0, +1, 5);
   const Track bwd = track_boundary(c.limited, c.task, q, h.t0, -1, 5);
-  EXPECT_EQ(fwd.end.kind, "joint_limit");
-  EXPECT_EQ(bwd.end.kind, "joint_limit");
+  EXPECT_EQ(fwd.end.kind, EndKind::kJointLimit);
+  EXPECT_EQ(bwd.end.kind, EndKind::kJointLimit);
   EXPECT_NEAR(fwd.end.t, h.t_merge, 1e-5);
   EXPECT_NEAR(bwd.end.t, h.t_split, 1e-5);
-  std::printf("tracked hole edge from t %.6f: backwards %s at t %.7f, forwards %s at t %.7f\n", h.t0, bwd.end.kind.c_str(),
-              bwd.end.t, fwd.end.kind.c_str(), fwd.end.t);
+  std::printf("tracked hole edge from t %.6f: backwards %s at t %.7f, forwards %s at t %.7f\n", h.t0, end_kind_name(bwd.end.kind),
+              bwd.end.t, end_kind_name(fwd.end.kind), fwd.end.t);
 }

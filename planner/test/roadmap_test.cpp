@@ -57,7 +57,7 @@ TEST_P(ReferenceRoadmap, EveryEdgeIsJoinedByAPlannedPathAndUnreachablePairsAreNo
   for (int i = 0; i < n && tested < 25; ++i)
     for (int j = 0; j < n && tested < 25; ++j) {
       const auto &A = b.rm.nodes[i], &B = b.rm.nodes[j];
-      if (reach[i][j] || A.elbow != B.elbow || !(B.t > A.t + 1e-3) || A.kind == "terminal" || B.kind == "start")
+      if (reach[i][j] || A.elbow != B.elbow || !(B.t > A.t + 1e-3) || A.kind == NodeKind::kTerminal || B.kind == NodeKind::kStart)
         continue;
       ++tested;
       EXPECT_FALSE(nodes_joined_by_planning(r, task, b.rm, i, j)) << "non-edge " << i << " -> " << j;
@@ -74,10 +74,10 @@ TEST_P(ReferenceRoadmap, TrackerTerminationsAreRoadmapEvents) {
   for (const auto& tr : b.tracks) EXPECT_LT(tr.max_residual, 1e-7) << "tracked edge drifted off f(q) = x(t)";
   // Every joint-limit or premature event of the sweep is also where a tracked edge ends.
   for (const auto& n : b.rm.nodes) {
-    if (n.kind != "joint_limit" && n.kind != "premature") continue;
+    if (n.kind != NodeKind::kJointLimit && n.kind != NodeKind::kPremature) continue;
     bool found = false;
     for (const auto& m : terms) found |= std::abs(m.t - n.t) < 1e-5 && elbow_of(m.q) == n.elbow;
-    EXPECT_TRUE(found) << n.kind << " at t " << n.t;
+    EXPECT_TRUE(found) << node_kind_name(n.kind) << " at t " << n.t;
   }
 }
 
@@ -91,7 +91,7 @@ TEST_P(ReferenceRoadmap, MirrorSymmetryGivesTheSameStructureOnBothElbows) {
     if (n.event < 0) continue;
     bool found = false;
     for (const auto& m : b.rm.nodes) found |= m.elbow != n.elbow && m.event >= 0 && std::abs(m.t - (1 - n.t)) < 2e-6;
-    EXPECT_TRUE(found) << n.kind << " at t " << n.t;
+    EXPECT_TRUE(found) << node_kind_name(n.kind) << " at t " << n.t;
   }
   // Manifold numbers change only at feasible compliance-only lines.
   for (const auto& c : b.rm.id_changes) EXPECT_TRUE(c.at_coregular) << "id change at t " << c.t;
@@ -99,7 +99,7 @@ TEST_P(ReferenceRoadmap, MirrorSymmetryGivesTheSameStructureOnBothElbows) {
   int sing = 0;
   for (const auto& c : b.a.coregular) sing += c.singularity_feasible;
   int branches = 0;
-  for (const auto& n : b.rm.nodes) branches += n.kind == "singularity";
+  for (const auto& n : b.rm.nodes) branches += n.kind == NodeKind::kSingularity;
   EXPECT_EQ(branches, 4 * sing);
 }
 
@@ -124,7 +124,7 @@ TEST(Roadmap, NearlyStaticTaskHasOneCyclicRoutePerFeasiblePath) {
   RoadmapOptions o;
   o.slices = 50;
   const Roadmap rm = build_roadmap(r, task, a, o);
-  for (const auto& n : rm.nodes) EXPECT_TRUE(n.kind == "start" || n.kind == "terminal") << n.kind;
+  for (const auto& n : rm.nodes) EXPECT_TRUE(n.kind == NodeKind::kStart || n.kind == NodeKind::kTerminal) << node_kind_name(n.kind);
   EXPECT_EQ(rm.route_count[0] + rm.route_count[1], static_cast<long>(a.feasible_t0.size()));
   EXPECT_EQ(rm.cyclic_count[0] + rm.cyclic_count[1], static_cast<long>(a.feasible_t0.size()));
 }

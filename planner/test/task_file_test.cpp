@@ -29,7 +29,7 @@ TEST(TaskFile, EmptyObjectGivesTheSpecDefaults) {
   // gamma = 2: radial (x at t=0) compliance 0.1, tangential 0.05.
   EXPECT_NEAR(x[2], 0.1, 1e-15);
   EXPECT_NEAR(x[4], 0.05, 1e-15);
-  EXPECT_EQ(tf.planner.boundary, "periodic");
+  EXPECT_EQ(tf.planner.boundary, Boundary::kPeriodic);
 }
 
 TEST(TaskFile, ErrorsNameTheField) {

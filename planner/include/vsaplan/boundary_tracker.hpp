@@ -24,8 +24,19 @@
 
 namespace vsaplan {
 
+/// How a track ends.
+enum class EndKind {
+  kTaskEnd,     ///< reached t=1 (forwards) or t=0 (backwards)
+  kPremature,   ///< the feasible region ends: a premature termination
+  kJointLimit,  ///< a fold with the region continuing on both sides: a joint-limit bifurcation
+  kFailed,      ///< gave up (step guard)
+};
+
+/// The report's name: "task_end", "premature", "joint_limit", "failed".
+const char* end_kind_name(EndKind k);
+
 struct TrackEnd {
-  std::string kind;  ///< task_end | premature | joint_limit | failed
+  EndKind kind = EndKind::kFailed;
   double t = 0;
   Vec6 q = Vec6::Zero();
   std::vector<int> saturated;  ///< variables at a limit where it ended
@@ -60,7 +71,7 @@ std::vector<Track> track_all_boundaries(const Robot& r, const Task& task, const 
 
 /// Terminations of tracks merged when they are the same point (kind, t, q).
 struct Termination {
-  std::string kind;
+  EndKind kind = EndKind::kFailed;
   double t = 0;
   Vec6 q = Vec6::Zero();
   std::vector<int> saturated;

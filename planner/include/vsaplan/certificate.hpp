@@ -103,7 +103,7 @@ struct CertificateOptions {
   double dphi = 0.01;                  ///< actuator-space sample spacing (rad)
   double vmax = 40.0;                  ///< speed bound of a step: |dphi|_inf <= max(vmax dt, 3 dphi);
                                        ///< raised 4x, then 16x, for a branch without a path under it
-  std::string boundary = "periodic";   ///< periodic | free | fixed
+  Boundary boundary = Boundary::kPeriodic;
   Vec6 q_start = Vec6::Zero();         ///< fixed: start configuration (nearest t=0 sample is used)
   Vec6 q_end = Vec6::Zero();           ///< fixed: end configuration (nearest t=1 sample is used)
   int elbow = -1;                      ///< -1 both branches, else kElbowUp / kElbowDown only
@@ -174,8 +174,7 @@ std::vector<CertificateCoregular> certificate_coregular(const Robot& r, const Ta
                                                         int nt_scan = 2000);
 
 /// Runs the certificate at one resolution (its own coregular search included).
-/// Requires nt >= 4, finite dphi > 0 and vmax > 0, boundary one of periodic | free |
-/// fixed (else throws std::invalid_argument before any work). Never throws for a
+/// Requires nt >= 4, finite dphi > 0 and vmax > 0 (else throws std::invalid_argument before any work). Never throws for a
 /// task without a solution: found = false then (per branch in per_elbow). Memory
 /// ~100 bytes per sample; time grows like nt * (strip length / dphi) * (B / dphi)
 /// per DP pass (about 4 s per branch at nt = 400, dphi = 0.005 on the crank).

@@ -63,7 +63,7 @@ struct ClassResult {
 struct OptimizerOptions {
   std::vector<int> resolutions{50, 100, 200, 400};  ///< uniform nodes per resolution
   int coarse_levels = 2;  ///< every class runs the first this many; near-best ones the rest
-  std::string boundary = "periodic";            ///< periodic | free | fixed
+  Boundary boundary = Boundary::kPeriodic;
   int starts = 3;                               ///< starting paths per class (local optima count)
   int threads = 0;                              ///< 0: all cores
   int samples = 48;                             ///< samples per path for the starting DP
@@ -76,10 +76,10 @@ std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, cons
                                           const OptimizerOptions& opt = {}, const Progress& progress = {});
 
 /// G of a discrete path (eq. 5.1) with the given boundary condition.
-double path_cost(const Robot& r, const ClassPath& p, const std::string& boundary = "periodic");
+double path_cost(const Robot& r, const ClassPath& p, Boundary boundary = Boundary::kPeriodic);
 
 /// The path resampled at n+1 uniform instants over [0, 1] (piecewise linear in
 /// actuator space between nodes, projected onto f(q) = x(t)).
-ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, const std::string& boundary);
+ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, Boundary boundary);
 
 }  // namespace vsaplan

@@ -26,10 +26,23 @@
 
 namespace vsaplan {
 
+/// What a roadmap node is (REPORT_FORMAT.md, "analysis.json").
+enum class NodeKind {
+  kStart,        ///< a feasible self-motion path at t=0
+  kTerminal,     ///< a feasible self-motion path at t=1
+  kSingularity,  ///< one of the four branches at a feasible singularity
+  kJointLimit,   ///< one of the two branches of a joint-limit split or merge
+  kPremature,    ///< a path ends (or, seen backwards, begins)
+  kComplex,      ///< an event the sweep could not resolve into the above
+};
+
+/// The report's name of a kind: "start", "terminal", "singularity", "joint_limit", "premature", "complex".
+const char* node_kind_name(NodeKind k);
+
 struct RoadmapNode {
   int id = -1;
   double t = 0;
-  std::string kind;  ///< start | terminal | singularity | joint_limit | premature | complex
+  NodeKind kind = NodeKind::kComplex;
   int elbow = 0;
   int event = -1;                     ///< branch nodes of one event share this number
   int back_manifold = -1, fwd_manifold = -1;  ///< manifolds of the incoming / outgoing path

@@ -8,11 +8,25 @@
 #pragma once
 #include <Eigen/Dense>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "vsaplan/model.hpp"
 
 namespace vsaplan {
+
+/// Boundary condition of a joint path over one period (PLANNER.md section 3).
+enum class Boundary {
+  kPeriodic,  ///< q(1) = q(0) (joint angles modulo whole turns)
+  kFree,      ///< both ends free
+  kFixed,     ///< both ends held at one given configuration
+};
+
+/// "periodic", "free" or "fixed".
+const char* boundary_name(Boundary b);
+
+/// The boundary named `s`; false (b untouched) for any other string.
+bool parse_boundary(const std::string& s, Boundary* b);
 
 struct CrankTask {
   Vec2 center{0.5, 0.0};

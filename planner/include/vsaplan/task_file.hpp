@@ -20,7 +20,7 @@ class InputError : public std::runtime_error {
 
 /// Planner settings that belong to the task file.
 struct PlannerSettings {
-  std::string boundary = "periodic";  ///< periodic | free | fixed
+  Boundary boundary = Boundary::kPeriodic;
   std::string name = "task";
 };
 
