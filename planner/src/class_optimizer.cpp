@@ -8,8 +8,12 @@
 #include <chrono>
 #include <cmath>
 #include <mutex>
+#include <numeric>
+#include <sstream>
 #include <thread>
 
+#include "vsaplan/class_bound.hpp"
+#include "vsaplan/demand.hpp"
 #include "vsaplan/instantaneous.hpp"
 
 namespace vsaplan {
@@ -17,6 +21,10 @@ namespace vsaplan {
 namespace {
 
 using Mat6 = Eigen::Matrix<double, 6, 6>;
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
 
 Vec6 phi_of(const Robot& r, const Vec6& q) { return actuator(r, q); }
 
@@ -73,8 +81,10 @@ bool chart_solve(const Robot& r, const Task& task, const Chart& c, double s, Vec
   return false;
 }
 
-// Builds the chart at q (tangent sign kept close to `prev_n` when given) and its box.
-Chart make_chart(const Robot& r, const Task& task, double t, const Vec6& q, const Vec6* prev_n) {
+// Builds the chart at q (tangent sign kept close to `prev_n` when given) and its box,
+// walked out at most `reach` each way (a box cut there counts as a chart edge, so an
+// optimum that reaches it re-centres the chart instead of stopping).
+Chart make_chart(const Robot& r, const Task& task, double t, const Vec6& q, const Vec6* prev_n, double reach) {
   Chart c;
   c.t = t;
   c.qref = q;
@@ -87,7 +97,7 @@ Chart make_chart(const Robot& r, const Task& task, double t, const Vec6& q, cons
     double s = 0, step = 0.01, good = 0;
     Vec6 qq = q;
     bool chart_end = true;
-    while (std::abs(s) < 2.0) {
+    while (std::abs(s) < reach) {
       Vec6 trial = qq;
       const double sn = s + dir * step;
       Vec6 d;
@@ -107,7 +117,7 @@ Chart make_chart(const Robot& r, const Task& task, double t, const Vec6& q, cons
       s = sn;
       good = s;
       qq = trial;
-      step = std::min(0.05, step * 2);
+      step = std::min({0.05, step * 2, reach - std::abs(s) + 1e-12});
     }
     (side ? c.hi : c.lo) = good;
     (side ? c.hi_is_chart : c.lo_is_chart) = chart_end;
@@ -171,92 +181,17 @@ double objective(unsigned n, const double* s, double* grad, void* data) {
   return G;
 }
 
-// ---- Building the class's node sets.
-struct NodeSet {
-  double t = 0;
-  std::vector<Vec6> samples;  // on the route's path at t, evenly in actuator space
-  double spacing = 0;         // largest actuator gap between neighbouring samples
-};
+// ---- Starting paths.
 
-// Which edge of the route covers time t (edges are in time order).
-int edge_at(const Roadmap& rm, const Route& ro, double t) {
-  for (size_t i = 0; i < ro.edges.size(); ++i) {
-    const auto& e = rm.edges[ro.edges[i]];
-    if (t >= rm.nodes[e.from].t - 1e-12 && t < rm.nodes[e.to].t) return ro.edges[i];
-  }
-  return ro.edges.back();
-}
-
-// The route's feasible self-motion path at t, as samples; empty when not found.
-NodeSet route_path_at(const Robot& r, const Task& task, const Roadmap& rm, const Route& ro, double t,
-                      ManifoldRegistry& reg, int nsamples) {
-  NodeSet ns;
-  ns.t = t;
-  const auto& e = rm.edges[edge_at(rm, ro, t)];
-  // The edge's trace sample nearest in time, moved to t by the min-norm flow.
-  size_t best = 0;
-  for (size_t k = 1; k < e.t.size(); ++k)
-    if (std::abs(e.t[k] - t) < std::abs(e.t[best] - t)) best = k;
-  Vec6 q = e.q[best];
-  if (!std::isfinite(flow(r, task, e.t[best], t, q, no_locks(), 2e-4))) return ns;
-  // Only the manifold arc the configuration is on needs its feasible paths.
-  std::vector<ManifoldArc> arcs;
-  std::vector<FeasiblePath> paths;
-  FeasibilityOptions fo;
-  fo.keep_samples = nsamples;
-  for (const auto& arc : manifold_arcs(r, task.x(t), ro.elbow, reg))
-    if (psi_gap(psi_of(q), arc.psi_lo, arc.psi_hi) == 0) {
-      arcs.push_back(arc);
-      paths = feasible_paths(r, task.x(t), arc, fo);
-    }
-  const int k = locate_on_paths(r, arcs, paths, q);
-  if (k < 0) return ns;
-  ns.samples = paths[k].samples;
-  for (size_t i = 1; i < ns.samples.size(); ++i)
-    ns.spacing = std::max(ns.spacing, actuator_distance(r, ns.samples[i], ns.samples[i - 1]));
-  return ns;
-}
-
-// Samples of the compliance-only line side the route takes at a crossing.
-NodeSet line_side(const Robot& r, const CoregularValue& cv, bool upper, int nsamples) {
-  NodeSet ns;
-  ns.t = cv.t;
-  const double a = upper ? std::max(cv.s_lo, cv.s_sing) : cv.s_lo, b = upper ? cv.s_hi : std::min(cv.s_hi, cv.s_sing);
-  if (!(b > a)) return ns;
-  // Evenly in actuator space: phi of qc_i and qc_j are logs; sample log-evenly in the
-  // dominant one by bisection on the cumulative actuator length of a fine polyline.
-  const int fine = 2000;
-  std::vector<Vec6> pts;
-  std::vector<double> arcl{0.0};
-  for (int k = 0; k <= fine; ++k) {
-    const double s = a + (b - a) * (k + 0.5) / (fine + 1);
-    pts.push_back(cv.q_at(s));
-    if (k) arcl.push_back(arcl.back() + actuator_distance(r, pts[k], pts[k - 1]));
-  }
-  size_t j = 0;
-  for (int k = 0; k < nsamples; ++k) {
-    const double target = arcl.back() * k / (nsamples - 1);
-    while (j + 1 < pts.size() && arcl[j] < target) ++j;
-    if (limit_margin(r, pts[j]) > 0) ns.samples.push_back(pts[j]);
-  }
-  for (size_t i = 1; i < ns.samples.size(); ++i)
-    ns.spacing = std::max(ns.spacing, actuator_distance(r, ns.samples[i], ns.samples[i - 1]));
-  return ns;
-}
-
-double set_distance(const Robot& r, const NodeSet& a, const NodeSet& b) {
-  double d = INFINITY;
-  for (const auto& p : a.samples)
-    for (const auto& q : b.samples) d = std::min(d, actuator_distance(r, p, q));
-  return d;
-}
-
-// Shortest path through the node sets by dynamic programming (periodic: per start).
-// Returns the chosen sample per node, with angles made continuous.
-std::vector<Vec6> dp_start(const Robot& r, const std::vector<NodeSet>& sets, Boundary boundary,
-                           int start_choice, int nstarts) {
+// The cyclic (periodic, fixed) or free-start sample sequences through the node
+// sets, by dynamic programming on sample-to-sample costs 0.5 |dphi|^2 / dt. Periodic:
+// one program per start sample (each returns to its start). Returns the sequences
+// that are local minima of the cost over the start samples (ordered along the start
+// path: each is the best path of its own corridor), cheapest first, at most `keep`,
+// within `ratio` of the cheapest; angles made continuous.
+std::vector<std::vector<Vec6>> dp_starts(const Robot& r, const std::vector<NodeSet>& sets, Boundary boundary,
+                                         int keep, double ratio) {
   const size_t N = sets.size();
-  // Actuator positions once per sample; joint angles compared modulo 2 pi.
   std::vector<std::vector<Vec6>> ph(N);
   for (size_t k = 0; k < N; ++k)
     for (const auto& q : sets[k].samples) ph[k].push_back(actuator(r, q));
@@ -265,32 +200,35 @@ std::vector<Vec6> dp_start(const Robot& r, const std::vector<NodeSet>& sets, Bou
     for (int j = 0; j < 3; ++j) d[j] = wrap_pi(d[j]);
     return 0.5 * d.squaredNorm() / dt;
   };
+  // Transition costs once: cost_k[j * |A| + i] from sample i of node k-1 to j of node k.
+  std::vector<std::vector<double>> tc(N);
+  for (size_t k = 1; k < N; ++k) {
+    const double dt = sets[k].t - sets[k - 1].t;
+    tc[k].resize(ph[k].size() * ph[k - 1].size());
+    for (size_t j = 0; j < ph[k].size(); ++j)
+      for (size_t i = 0; i < ph[k - 1].size(); ++i) tc[k][j * ph[k - 1].size() + i] = edge_phi(ph[k - 1][i], ph[k][j], dt);
+  }
   const auto& S0 = sets[0].samples;
   std::vector<int> starts;
-  if (boundary == Boundary::kPeriodic) {
-    for (size_t k = 0; k < S0.size(); k += std::max<size_t>(1, S0.size() / 12)) starts.push_back(static_cast<int>(k));
-  } else {
-    starts.push_back(-1);  // free start
-  }
-  double best_total = INFINITY;
-  std::vector<int> best_choice;
-  std::vector<std::pair<double, std::vector<int>>> all;
-  for (int st : starts) {
+  if (boundary == Boundary::kFree) starts.push_back(-1);  // free start
+  else
+    for (size_t k = 0; k < S0.size(); ++k) starts.push_back(static_cast<int>(k));
+  std::vector<double> total_of(starts.size(), INFINITY);
+  std::vector<std::vector<int>> choice_of(starts.size());
+  for (size_t si = 0; si < starts.size(); ++si) {
+    const int st = starts[si];
     std::vector<std::vector<double>> cost(N);
     std::vector<std::vector<int>> from(N);
     cost[0].assign(S0.size(), st < 0 ? 0.0 : INFINITY);
     if (st >= 0) cost[0][st] = 0;
-    from[0].assign(S0.size(), -1);
     for (size_t k = 1; k < N; ++k) {
-      const auto& A = sets[k - 1].samples;
-      const auto& B = sets[k].samples;
-      const double dt = sets[k].t - sets[k - 1].t;
-      cost[k].assign(B.size(), INFINITY);
-      from[k].assign(B.size(), -1);
-      for (size_t j = 0; j < B.size(); ++j)
-        for (size_t i = 0; i < A.size(); ++i) {
+      const size_t na = ph[k - 1].size();
+      cost[k].assign(ph[k].size(), INFINITY);
+      from[k].assign(ph[k].size(), -1);
+      for (size_t j = 0; j < ph[k].size(); ++j)
+        for (size_t i = 0; i < na; ++i) {
           if (!std::isfinite(cost[k - 1][i])) continue;
-          const double c = cost[k - 1][i] + edge_phi(ph[k - 1][i], ph[k][j], dt);
+          const double c = cost[k - 1][i] + tc[k][j * na + i];
           if (c < cost[k][j]) {
             cost[k][j] = c;
             from[k][j] = static_cast<int>(i);
@@ -299,10 +237,9 @@ std::vector<Vec6> dp_start(const Robot& r, const std::vector<NodeSet>& sets, Bou
     }
     double total = INFINITY;
     int end = -1;
-    const auto& L = sets[N - 1].samples;
-    for (size_t j = 0; j < L.size(); ++j) {
+    for (size_t j = 0; j < ph[N - 1].size(); ++j) {
       double c = cost[N - 1][j];
-      if (boundary == Boundary::kPeriodic) c += edge_phi(ph[N - 1][j], ph[0][st], 1.0 - sets[N - 1].t);
+      if (boundary != Boundary::kFree) c += edge_phi(ph[N - 1][j], ph[0][st], 1.0 - sets[N - 1].t);
       if (c < total) {
         total = c;
         end = static_cast<int>(j);
@@ -312,251 +249,200 @@ std::vector<Vec6> dp_start(const Robot& r, const std::vector<NodeSet>& sets, Bou
     std::vector<int> choice(N);
     choice[N - 1] = end;
     for (size_t k = N - 1; k > 0; --k) choice[k - 1] = from[k][choice[k]];
-    all.push_back({total, choice});
-    if (total < best_total) {
-      best_total = total;
-      best_choice = choice;
-    }
+    total_of[si] = total;
+    choice_of[si] = choice;
   }
-  if (all.empty()) return {};
-  std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  // Start k of nstarts: the k-th best distinct start (for counting local optima).
-  const auto& choice = all[std::min<size_t>(all.size() - 1, static_cast<size_t>(start_choice) * all.size() /
-                                                               std::max(1, nstarts))].second;
-  std::vector<Vec6> q(N);
-  for (size_t k = 0; k < N; ++k) q[k] = sets[k].samples[choice[k]];
-  for (size_t k = 1; k < N; ++k)
-    for (int j = 0; j < 3; ++j) q[k][j] = q[k - 1][j] + wrap_pi(q[k][j] - q[k - 1][j]);
-  return q;
-}
-
-struct ClassWork {
-  const Robot* r;
-  const Task* task;
-  const Analysis* a;
-  const Roadmap* rm;
-  const OptimizerOptions* opt;
-};
-
-// The crossings of compliance-only lines along a route: (coregular index, upper side).
-std::vector<std::pair<int, bool>> crossings(const Robot& r, const Task& task, const Analysis& a, const Roadmap& rm,
-                                            const Route& ro, ManifoldRegistry& reg, int nsamples) {
-  std::vector<std::pair<int, bool>> out;
-  std::vector<double> times;
-  for (int e : ro.edges)
-    for (double tc : rm.edges[e].change_t) times.push_back(tc);
-  for (int n : ro.nodes) {
-    const auto& nd = rm.nodes[n];
-    if (nd.kind == NodeKind::kSingularity && nd.back_manifold != nd.fwd_manifold) times.push_back(nd.t);
-    if (nd.kind == NodeKind::kJointLimit && nd.back_manifold != nd.fwd_manifold && nd.back_manifold >= 0) times.push_back(nd.t);
+  std::vector<size_t> minima;
+  double best = INFINITY;
+  for (size_t si = 0; si < starts.size(); ++si) best = std::min(best, total_of[si]);
+  for (size_t si = 0; si < starts.size(); ++si) {
+    if (!std::isfinite(total_of[si]) || total_of[si] > ratio * best) continue;
+    const bool lower_than_left = si == 0 || total_of[si] < total_of[si - 1];
+    const bool not_above_right = si + 1 == starts.size() || total_of[si] <= total_of[si + 1];
+    if (lower_than_left && not_above_right) minima.push_back(si);
   }
-  for (double tc : times) {
-    int best = -1;
-    for (size_t c = 0; c < a.coregular.size(); ++c)
-      if (a.coregular[c].elbow == ro.elbow && a.coregular[c].line_feasible && std::abs(a.coregular[c].t - tc) < 1e-5)
-        best = static_cast<int>(c);
-    if (best < 0) continue;
-    const auto& cv = a.coregular[best];
-    // The side of the line the route's path uses: the one nearest its path just before.
-    const double dt = 2e-3;
-    const NodeSet before = route_path_at(r, task, rm, ro, cv.t - dt, reg, nsamples);
-    const NodeSet after = route_path_at(r, task, rm, ro, cv.t + dt, reg, nsamples);
-    double dist[2];
-    for (int side = 0; side < 2; ++side) {
-      const NodeSet ls = line_side(r, cv, side == 1, 24);
-      dist[side] = ls.samples.empty() ? INFINITY : set_distance(r, ls, before) + set_distance(r, ls, after);
-    }
-    out.push_back({best, dist[1] < dist[0]});
+  std::sort(minima.begin(), minima.end(), [&](size_t a, size_t b) { return total_of[a] < total_of[b]; });
+  if (static_cast<int>(minima.size()) > keep) minima.resize(keep);
+  std::vector<std::vector<Vec6>> out;
+  for (size_t si : minima) {
+    std::vector<Vec6> q(N);
+    for (size_t k = 0; k < N; ++k) q[k] = sets[k].samples[choice_of[si][k]];
+    for (size_t k = 1; k < N; ++k)
+      for (int j = 0; j < 3; ++j) q[k][j] = q[k - 1][j] + wrap_pi(q[k][j] - q[k - 1][j]);
+    out.push_back(std::move(q));
   }
   return out;
 }
 
-// Optimises one class at the resolutions `res_list`; continues from `cont` (a
-// result of coarser resolutions) when given.
-ClassResult optimize_one(const ClassWork& w, int route_index, double best_so_far, const std::vector<int>& res_list,
-                         const ClassResult* cont) {
+// Largest actuator distance between two paths on the same node grid.
+double path_distance(const Robot& r, const ClassPath& a, const ClassPath& b) {
+  double d = 0;
+  for (size_t k = 0; k < std::min(a.q.size(), b.q.size()); ++k) d = std::max(d, actuator_distance(r, a.q[k], b.q[k]));
+  return a.q.size() == b.q.size() ? d : INFINITY;
+}
+
+// ---- One class: local optimisation.
+
+struct ClassWork {
+  const RouteGeometry* g;
+  const OptimizerOptions* opt;
+};
+
+// The node grid of resolution N: uniform instants plus the crossing instants
+// (uniform ones closer than 0.3 / N to a crossing are dropped).
+std::vector<double> node_grid(int N, const std::vector<double>& tc) {
+  std::vector<double> tt;
+  for (int k = 0; k < N; ++k) tt.push_back(static_cast<double>(k) / N);
+  tt.erase(std::remove_if(tt.begin(), tt.end(),
+                          [&](double t) {
+                            for (double c : tc)
+                              if (std::abs(t - c) < 0.3 / N) return true;
+                            return false;
+                          }),
+           tt.end());
+  tt.insert(tt.end(), tc.begin(), tc.end());
+  std::sort(tt.begin(), tt.end());
+  return tt;
+}
+
+// Polishes a start path on grid tt with the charts and L-BFGS; returns the path.
+ClassPath polish(const Robot& r, const Task& task, const std::vector<double>& tt, std::vector<Vec6> q0,
+                 Boundary boundary, double reach) {
+  Problem P;
+  P.r = &r;
+  P.task = &task;
+  P.t = tt;
+  P.boundary = boundary;
+  P.q = std::move(q0);
+  for (int j = 0; j < 3; ++j) P.w[j] = static_cast<int>(std::lround((P.q.back()[j] - P.q.front()[j]) / (2 * M_PI)));
+  P.fix0 = P.q.front();
+  P.fix1 = P.q.front();
+  for (int j = 0; j < 3; ++j) P.fix1[j] += 2 * M_PI * P.w[j];
+  double G = INFINITY;
+  for (int outer = 0; outer < 12; ++outer) {
+    const size_t n = P.q.size();
+    P.charts.resize(n);
+    std::vector<double> s(n, 0.0), lo(n), hi(n);
+    for (size_t k = 0; k < n; ++k) {
+      const bool keep = outer > 0;
+      const Vec6 keep_n = keep ? P.charts[k].n : Vec6::Zero();
+      P.charts[k] = make_chart(r, task, tt[k], P.q[k], keep ? &keep_n : nullptr, reach);
+      lo[k] = P.charts[k].lo;
+      hi[k] = P.charts[k].hi;
+      if (boundary == Boundary::kFixed && k == 0) lo[k] = hi[k] = 0;
+    }
+    nlopt::opt o(nlopt::LD_LBFGS, static_cast<unsigned>(n));
+    o.set_lower_bounds(lo);
+    o.set_upper_bounds(hi);
+    o.set_min_objective(objective, &P);
+    o.set_ftol_rel(1e-12);
+    o.set_xtol_rel(1e-10);
+    o.set_maxeval(3000);
+    double g = 0;
+    try {
+      o.optimize(s, g);
+    } catch (const nlopt::roundoff_limited&) {
+      // L-BFGS stops on roundoff near the optimum; the last point is kept.
+      g = objective(static_cast<unsigned>(n), s.data(), nullptr, &P);
+    }
+    objective(static_cast<unsigned>(n), s.data(), nullptr, &P);  // P.q at the result
+    bool at_chart_edge = false;
+    for (size_t k = 0; k < n; ++k)
+      at_chart_edge |= (P.charts[k].lo_is_chart && s[k] <= lo[k] + 1e-9 && lo[k] < 0) ||
+                       (P.charts[k].hi_is_chart && s[k] >= hi[k] - 1e-9 && hi[k] > 0);
+    const bool converged = std::isfinite(G) && G - g < 1e-10 * std::max(1.0, g);
+    G = g;
+    if (!at_chart_edge && converged) break;
+  }
+  ClassPath cp;
+  cp.t = tt;
+  cp.q = P.q;
+  cp.winding = P.w;
+  cp.cost = path_cost(r, cp, boundary);
+  return cp;
+}
+
+// Optimises one class at every resolution of opt.resolutions: the first from
+// several starting paths (distinct local optima are counted and kept), the finer
+// ones from the previous resolution's best optimum.
+void optimize_one(const ClassWork& w, const Route& ro, ClassResult* res) {
   const auto t0 = std::chrono::steady_clock::now();
-  const Robot& r = *w.r;
-  const Task& task = *w.task;
-  const Route& ro = w.rm->routes[route_index];
+  const RouteGeometry& g = *w.g;
+  const Robot& r = g.robot();
+  const Task& task = g.task();
   const OptimizerOptions& opt = *w.opt;
-  ManifoldRegistry reg = w.a->registry;
-  ClassResult res;
-  res.route = route_index;
-  res.elbow = ro.elbow;
-  res.nodes = ro.nodes;
-  const auto cross = crossings(r, task, *w.a, *w.rm, ro, reg, opt.samples);
-  if (cont) {
-    res = *cont;
-  } else {
-  // Lower bound on a coarse slice grid that contains the crossings.
-  {
-    std::vector<NodeSet> coarse;
-    const int nb = 40;
-    std::vector<double> tt;
-    for (int k = 0; k < nb; ++k) tt.push_back(static_cast<double>(k) / nb);
-    for (const auto& [c, up] : cross) tt.push_back(w.a->coregular[c].t);
-    std::sort(tt.begin(), tt.end());
-    for (double t : tt) {
-      bool is_cross = false;
-      for (const auto& [c, up] : cross)
-        if (w.a->coregular[c].t == t) {
-          coarse.push_back(line_side(r, w.a->coregular[c], up, 64));
-          is_cross = true;
-        }
-      if (!is_cross) coarse.push_back(route_path_at(r, task, *w.rm, ro, t, reg, 64));
-    }
-    double lb = 0;
-    for (size_t k = 1; k < coarse.size(); ++k) {
-      if (coarse[k].samples.empty() || coarse[k - 1].samples.empty()) continue;
-      const double d = set_distance(r, coarse[k - 1], coarse[k]) - 0.5 * (coarse[k - 1].spacing + coarse[k].spacing);
-      if (d > 0) lb += 0.5 * d * d / (coarse[k].t - coarse[k - 1].t);
-    }
-    res.lower_bound = lb;
-  }
-  if (res.lower_bound > best_so_far) {
-    res.culled = true;
-    res.note = "culled: lower bound above the best cost found";
-    res.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return res;
-  }
-  }
-  std::vector<ClassPath> optima;
-  ClassPath prev = cont ? cont->path : ClassPath();  // the previous resolution's optimum
-  const double time_before = res.time_s;
-  for (size_t ri = 0; ri < res_list.size(); ++ri) {
-    const int N = res_list[ri];
-    std::vector<double> tt;
-    for (int k = 0; k < N; ++k) tt.push_back(static_cast<double>(k) / N);
-    std::vector<double> tc;
-    for (const auto& [c, up] : cross) tc.push_back(w.a->coregular[c].t);
-    // Crossing instants are nodes; uniform nodes too close to one are dropped.
-    tt.erase(std::remove_if(tt.begin(), tt.end(),
-                            [&](double t) {
-                              for (double c : tc)
-                                if (std::abs(t - c) < 0.3 / N) return true;
-                              return false;
-                            }),
-             tt.end());
-    tt.insert(tt.end(), tc.begin(), tc.end());
-    std::sort(tt.begin(), tt.end());
+  const auto cross = g.crossings(ro);
+  std::vector<double> tc;
+  for (const auto& c : cross) tc.push_back(g.analysis().coregular[c.coregular].t);
+  ClassPath prev;
+  for (size_t ri = 0; ri < opt.resolutions.size(); ++ri) {
+    const int N = opt.resolutions[ri];
+    const std::vector<double> tt = node_grid(N, tc);
     std::vector<NodeSet> sets;
     bool missing = false;
     for (double t : tt) {
-      bool is_cross = false;
-      for (const auto& [c, up] : cross)
-        if (w.a->coregular[c].t == t) {
-          sets.push_back(line_side(r, w.a->coregular[c], up, opt.samples));
-          is_cross = true;
-        }
-      if (!is_cross) sets.push_back(route_path_at(r, task, *w.rm, ro, t, reg, opt.samples));
+      const auto it = std::find_if(cross.begin(), cross.end(),
+                                   [&](const Crossing& c) { return g.analysis().coregular[c.coregular].t == t; });
+      sets.push_back(it != cross.end() ? g.line_side(g.analysis().coregular[it->coregular], it->upper, opt.samples)
+                                       : g.node_set(ro, t, opt.samples));
       missing |= sets.back().samples.empty();
     }
     if (missing) {
-      res.note = "the route's path could not be followed at every node";
+      res->note = "the route's path could not be followed at every node";
       break;
     }
-    const int nst = ri == 0 && !cont ? opt.starts : 1;
     std::vector<ClassPath> found;
-    for (int st = 0; st < nst; ++st) {
-      Problem P;
-      P.r = &r;
-      P.task = &task;
-      P.t = tt;
-      P.boundary = opt.boundary;
-      if (st == 0 && !prev.q.empty()) {
-        // Start from the coarser optimum, resampled onto this grid.
-        const ClassPath rs = resample(r, task, prev, 4 * N, opt.boundary);
-        P.q.resize(tt.size());
-        for (size_t k = 0; k < tt.size(); ++k) {
-          size_t j = static_cast<size_t>(std::lround(tt[k] * 4 * N));
-          P.q[k] = rs.q[std::min(j, rs.q.size() - 1)];
-          // Crossing nodes must sit on their line: take the nearest line sample.
-          if (sets[k].samples.size() && std::find(tc.begin(), tc.end(), tt[k]) != tc.end()) {
-            double bd = INFINITY;
-            for (const auto& s : sets[k].samples)
-              if (actuator_distance(r, s, P.q[k]) < bd) {
-                bd = actuator_distance(r, s, P.q[k]);
-                Vec6 keep = P.q[k];
-                P.q[k] = s;
-                for (int j2 = 0; j2 < 3; ++j2) P.q[k][j2] = keep[j2] + wrap_pi(s[j2] - keep[j2]);
-              }
-          }
+    if (ri == 0) {
+      for (auto& q0 : dp_starts(r, sets, opt.boundary, opt.starts, opt.start_ratio))
+        found.push_back(polish(r, task, tt, std::move(q0), opt.boundary, 0.5));
+    } else {
+      // Start from the coarser optimum, resampled onto this grid.
+      const ClassPath rs = resample(r, task, prev, 4 * N, opt.boundary);
+      std::vector<Vec6> q(tt.size());
+      for (size_t k = 0; k < tt.size(); ++k) {
+        const size_t j = static_cast<size_t>(std::lround(tt[k] * 4 * N));
+        q[k] = rs.q[std::min(j, rs.q.size() - 1)];
+        // Crossing nodes must sit on their line: take the nearest line sample.
+        if (!sets[k].samples.empty() && std::find(tc.begin(), tc.end(), tt[k]) != tc.end()) {
+          double bd = INFINITY;
+          const Vec6 keep = q[k];
+          for (const auto& s : sets[k].samples)
+            if (actuator_distance(r, s, keep) < bd) {
+              bd = actuator_distance(r, s, keep);
+              q[k] = s;
+              for (int j2 = 0; j2 < 3; ++j2) q[k][j2] = keep[j2] + wrap_pi(s[j2] - keep[j2]);
+            }
         }
-      } else {
-        P.q = dp_start(r, sets, opt.boundary, st, nst);
       }
-      if (P.q.empty()) continue;
-      for (int j = 0; j < 3; ++j)
-        P.w[j] = static_cast<int>(std::lround((P.q.back()[j] - P.q.front()[j]) / (2 * M_PI)));
-      P.fix0 = P.q.front();
-      P.fix1 = P.q.front();
-      for (int j = 0; j < 3; ++j) P.fix1[j] += 2 * M_PI * P.w[j];
-      double G = INFINITY;
-      for (int outer = 0; outer < 12; ++outer) {
-        const size_t n = P.q.size();
-        P.charts.resize(n);
-        std::vector<double> s(n, 0.0), lo(n), hi(n);
-        for (size_t k = 0; k < n; ++k) {
-          const Vec6* pn = outer > 0 ? &P.charts[k].n : nullptr;
-          Vec6 keep_n = pn ? *pn : Vec6::Zero();
-          P.charts[k] = make_chart(r, task, tt[k], P.q[k], pn ? &keep_n : nullptr);
-          lo[k] = P.charts[k].lo;
-          hi[k] = P.charts[k].hi;
-          if (opt.boundary == Boundary::kFixed && k == 0) lo[k] = hi[k] = 0;
-        }
-        nlopt::opt o(nlopt::LD_LBFGS, static_cast<unsigned>(n));
-        o.set_lower_bounds(lo);
-        o.set_upper_bounds(hi);
-        o.set_min_objective(objective, &P);
-        o.set_ftol_rel(1e-12);
-        o.set_xtol_rel(1e-10);
-        o.set_maxeval(3000);
-        double g = 0;
-        try {
-          o.optimize(s, g);
-        } catch (const std::exception&) {
-          // L-BFGS stops on roundoff near the optimum; the last point is kept.
-          g = objective(static_cast<unsigned>(n), s.data(), nullptr, &P);
-        }
-        objective(static_cast<unsigned>(n), s.data(), nullptr, &P);  // P.q at the result
-        bool at_chart_edge = false;
-        for (size_t k = 0; k < n; ++k)
-          at_chart_edge |= (P.charts[k].lo_is_chart && s[k] <= lo[k] + 1e-9 && lo[k] < 0) ||
-                           (P.charts[k].hi_is_chart && s[k] >= hi[k] - 1e-9 && hi[k] > 0);
-        const bool converged = std::isfinite(G) && G - g < 1e-10 * std::max(1.0, g);
-        G = g;
-        if (!at_chart_edge && converged) break;
-      }
-      ClassPath cp;
-      cp.t = tt;
-      cp.q = P.q;
-      cp.winding = P.w;
-      cp.cost = path_cost(r, cp, opt.boundary);
-      found.push_back(cp);
+      found.push_back(polish(r, task, tt, std::move(q), opt.boundary, 0.1));
     }
     if (found.empty()) {
-      res.note = "no starting path along the route";
+      res->note = "no starting path along the route";
       break;
     }
     std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) { return a.cost < b.cost; });
+    if (ri == 0) {
+      // Distinct local optima: apart in cost by more than 1e-6 relative, or in
+      // configuration by more than 0.01 rad somewhere along the path.
+      for (const auto& p : found) {
+        bool same = false;
+        for (const auto& o : res->optima)
+          same |= std::abs(o.cost - p.cost) <= 1e-6 * std::max(1.0, p.cost) && path_distance(r, o, p) < 0.01;
+        if (!same) res->optima.push_back(p);
+      }
+      res->local_optima = static_cast<int>(res->optima.size());
+    }
     prev = found.front();
-    res.convergence.push_back({static_cast<int>(tt.size()), prev.cost});
-    if (ri + 1 == res_list.size()) optima = found;
+    res->convergence.push_back({static_cast<int>(tt.size()), prev.cost});
+    if (ri + 1 == opt.resolutions.size()) {
+      res->ok = true;
+      res->path = prev;
+      res->cost = prev.cost;
+    }
   }
-  if (!optima.empty()) {
-    res.ok = true;
-    res.path = optima.front();
-    res.cost = res.path.cost;
-    // Distinct local optima: costs apart by more than 1e-6 relative.
-    std::vector<double> c;
-    for (const auto& p : optima)
-      if (std::none_of(c.begin(), c.end(), [&](double x) { return std::abs(x - p.cost) <= 1e-6 * std::max(1.0, x); }))
-        c.push_back(p.cost);
-    if (!cont) res.local_optima = static_cast<int>(c.size());
-  }
-  res.time_s = time_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return res;
+  if (res->ok) res->true_cost = true_cost(r, task, res->path, opt.boundary);
+  res->optimised = true;
+  res->time_s += seconds_since(t0);
 }
 
 }  // namespace
@@ -576,9 +462,10 @@ ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, 
   out.winding = p.winding;
   std::vector<double> tt = p.t;
   std::vector<Vec6> qq = p.q;
+  // The end at t = 1: the start turned by the winding; a free path holds its last node.
   Vec6 last = p.q.front();
   for (int j = 0; j < 3; ++j) last[j] += 2 * M_PI * p.winding[j];
-  (void)boundary;
+  if (boundary == Boundary::kFree) last = p.q.back();
   tt.push_back(1.0);
   qq.push_back(last);
   size_t seg = 0;
@@ -589,7 +476,7 @@ ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, 
     // Linear in actuator space between nodes, then onto f(q) = x(t).
     const Vec6 phi = (1 - a) * actuator(r, qq[seg]) + a * actuator(r, qq[seg + 1]);
     Vec6 q = from_actuator(r, phi);
-    project_onto_task(r, task, t, q, no_locks(), 8);
+    out.residual = std::max(out.residual, project_onto_task(r, task, t, q, no_locks(), 8));
     // The projection onto f(q) = x(t) can step a hair past a limit the optimum
     // rests on (2.8e-7 rad on qc at its minimum, seen with qp1 in [0, 1.2]): back
     // onto the limit, where the actuator stops anyway; the largest step is reported.
@@ -604,69 +491,158 @@ ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, 
     out.q.push_back(q);
   }
   out.cost = 0;
-  for (int k = 0; k < n; ++k)
-    out.cost += 0.5 * (actuator(r, out.q[k + 1]) - actuator(r, out.q[k])).squaredNorm() * n;
+  for (int k = 0; k < n; ++k) {
+    const Vec6 d = actuator(r, out.q[k + 1]) - actuator(r, out.q[k]);
+    out.cost += 0.5 * d.squaredNorm() * n;
+    out.max_step = std::max(out.max_step, d.cwiseAbs().maxCoeff());
+  }
   return out;
 }
 
+double true_cost(const Robot& r, const Task& task, const ClassPath& p, Boundary boundary) {
+  // The path is the nodes' piecewise-linear actuator interpolant projected onto
+  // f(q) = x(t): a feasible joint path of the task. The sum over a grid of n steps
+  // is below its integral (Jensen) by O(1/n^2); n and n/2 bound that error, and
+  // the whole difference is added back (three times the extrapolation's share).
+  const ClassPath a = resample(r, task, p, 4000, boundary), b = resample(r, task, p, 2000, boundary);
+  // Only a path that stays on the task and inside the limits, without a jump
+  // between grid points, is a feasible path whose cost bounds the optimum.
+  if (!(a.residual < 1e-8) || !(a.clamped < 1e-6) || !(a.max_step < 0.05)) return INFINITY;
+  return a.cost + std::abs(a.cost - b.cost);
+}
+
 std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, const Analysis& a, const Roadmap& rm,
-                                          const OptimizerOptions& opt, const Progress& progress) {
+                                          const OptimizerOptions& opt, const Progress& progress,
+                                          SearchStats* stats) {
+  const auto t_start = std::chrono::steady_clock::now();
   std::vector<int> todo;
   for (size_t i = 0; i < rm.routes.size(); ++i)
     if (opt.boundary != Boundary::kPeriodic || rm.routes[i].cyclic) todo.push_back(static_cast<int>(i));
   std::vector<ClassResult> results(todo.size());
-  ClassWork w{&r, &task, &a, &rm, &opt};
-  std::mutex mu;
-  double best = INFINITY;
+  const RouteGeometry geo(r, task, a, rm);
+  const ClassBounds bounds(geo);
+  const ClassWork w{&geo, &opt};
   const unsigned nthreads = opt.threads > 0 ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
-  // Phase 1 runs every class at the coarse resolutions (all but the last);
-  // phase 2 takes the classes within `refine_margin` of the best on to the finest.
-  const size_t nc = std::min<size_t>(std::max(1, opt.coarse_levels), opt.resolutions.size());
-  const std::vector<int> coarse(opt.resolutions.begin(), opt.resolutions.begin() + nc);
-  const std::vector<int> fine(opt.resolutions.begin() + nc, opt.resolutions.end());
-  auto run = [&](const std::vector<size_t>& which, bool refine) {
-    std::atomic<size_t> next{0};
-    std::atomic<int> done{0};
-    auto worker = [&]() {
-      for (size_t k; (k = next++) < which.size();) {
-        const size_t i = which[k];
-        double b;
-        {
-          std::lock_guard<std::mutex> lk(mu);
-          b = best;
-        }
-        ClassResult cr = refine ? optimize_one(w, todo[i], b, fine, &results[i]) : optimize_one(w, todo[i], b, coarse, nullptr);
-        std::lock_guard<std::mutex> lk(mu);
-        if (cr.ok) best = std::min(best, cr.cost);
-        results[i] = std::move(cr);
-        ++done;
-        if (progress)
-          progress(std::string(refine ? "refining" : "optimising") + " classes: " + std::to_string(done.load()) + "/" +
-                   std::to_string(which.size()) + ", best cost " + std::to_string(best));
-      }
-    };
-    std::vector<std::thread> pool;
-    for (unsigned k = 0; k < std::min<unsigned>(nthreads, which.size()); ++k) pool.emplace_back(worker);
-    for (auto& th : pool) th.join();
-  };
-  std::vector<size_t> all(todo.size());
-  for (size_t i = 0; i < all.size(); ++i) all[i] = i;
-  run(all, false);
-  if (!fine.empty()) {
-    std::vector<size_t> near;
-    for (size_t i = 0; i < results.size(); ++i) {
-      if (results[i].ok && results[i].cost <= best * (1 + opt.refine_margin)) near.push_back(i);
-      else if (results[i].ok)
-        results[i].note = "kept at the coarse resolution: cost more than " +
-                          std::to_string(static_cast<int>(100 * opt.refine_margin)) + "% above the best";
-    }
-    best = INFINITY;
-    run(near, true);
-    for (const auto& cr : results)
-      if (cr.ok) best = std::min(best, cr.cost);
+  const int max_level = std::min<int>(opt.bound_levels, static_cast<int>(bound_levels().size())) - 1;
+  for (size_t i = 0; i < todo.size(); ++i) {
+    results[i].route = todo[i];
+    results[i].elbow = rm.routes[todo[i]].elbow;
+    results[i].nodes = rm.routes[todo[i]].nodes;
   }
+  auto parallel = [&](size_t n, const std::function<void(size_t)>& fn) {
+    std::atomic<size_t> next{0};
+    std::vector<std::thread> pool;
+    std::exception_ptr err;
+    std::mutex emu;
+    for (unsigned k = 0; k < std::min<size_t>(nthreads, n); ++k)
+      pool.emplace_back([&] {
+        for (size_t i; (i = next++) < n;) {
+          try {
+            fn(i);
+          } catch (...) {
+            std::lock_guard<std::mutex> lk(emu);
+            if (!err) err = std::current_exception();
+          }
+        }
+      });
+    for (auto& th : pool) th.join();
+    if (err) std::rethrow_exception(err);
+  };
+  auto apply_bound = [&](ClassResult& c, const ClassBound& b) {
+    c.lower_bound = std::max(c.lower_bound, b.value);
+    c.bound_level = b.level;
+    c.bounds.push_back(b.value);
+  };
+  // Phase 1: every class's bound at the coarsest level (sets shared by classes).
+  const auto t_b0 = std::chrono::steady_clock::now();
+  parallel(todo.size(), [&](size_t i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    apply_bound(results[i], bounds.bound(rm.routes[todo[i]], opt.boundary, 0));
+    results[i].time_s += seconds_since(t0);
+  });
+  double bound_time = seconds_since(t_b0);
+  if (progress) progress("bounds of " + std::to_string(todo.size()) + " classes at level 0");
+  // Phase 2: the most promising class first. A class whose bound exceeds the best
+  // true cost found is culled; otherwise its bound is refined level by level (only
+  // for classes still in contention) and, if it survives, the class is optimised
+  // and its optimum's true cost becomes the best when lower.
+  std::vector<size_t> order(todo.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t x, size_t y) { return results[x].lower_bound < results[y].lower_bound; });
+  std::mutex mu;
+  double best = INFINITY;   // best true cost (an upper bound of the optimum)
+  int running = 0, done = 0, optimised = 0;
+  double opt_time = 0;
+  parallel(order.size(), [&](size_t k) {
+    const size_t i = order[k];
+    ClassResult& c = results[i];
+    const Route& ro = rm.routes[todo[i]];
+    const auto t0 = std::chrono::steady_clock::now();
+    auto current = [&] {
+      std::lock_guard<std::mutex> lk(mu);
+      return best;
+    };
+    // Culled when the bound is above the best true cost (with a margin far above
+    // the true cost's own grid error).
+    auto beaten = [&](double ub) { return c.lower_bound > ub * (1 + 1e-6); };
+    bool culled = false;
+    for (;;) {
+      double ub = current();
+      if (beaten(ub)) {
+        culled = true;
+        break;
+      }
+      if (c.bound_level >= max_level) break;
+      if (!std::isfinite(ub)) {
+        // Nothing optimised yet: the first classes go straight on, unless another
+        // is already being optimised, in which case one refinement is useful while it runs.
+        std::lock_guard<std::mutex> lk(mu);
+        if (running == 0 || c.bound_level >= 1) break;
+      } else if (c.lower_bound < opt.refine_within * ub) {
+        break;  // too far below for a refinement to cull it: optimise
+      }
+      const auto tb = std::chrono::steady_clock::now();
+      apply_bound(c, bounds.bound(ro, opt.boundary, c.bound_level + 1, std::isfinite(ub) ? 2 * ub : INFINITY));
+      std::lock_guard<std::mutex> lk(mu);
+      bound_time += seconds_since(tb);
+    }
+    if (!culled) {
+      {
+        std::lock_guard<std::mutex> lk(mu);
+        ++running;
+        ++optimised;
+      }
+      const auto to = std::chrono::steady_clock::now();
+      c.time_s += seconds_since(t0);
+      optimize_one(w, ro, &c);
+      std::lock_guard<std::mutex> lk(mu);
+      --running;
+      opt_time += seconds_since(to);
+      if (c.ok) best = std::min(best, c.true_cost);
+    } else {
+      c.culled = true;
+      std::ostringstream os;
+      os << "culled: bound (level " << c.bound_level << ") above the best true cost " << current();
+      c.note = os.str();
+      c.time_s += seconds_since(t0);
+    }
+    std::lock_guard<std::mutex> lk(mu);
+    ++done;
+    if (progress)
+      progress("classes: " + std::to_string(done) + "/" + std::to_string(order.size()) + " decided, " +
+               std::to_string(optimised) + " optimised, best true cost " + std::to_string(best));
+  });
   // A class culled against a bound is culled correctly whatever came later: its
-  // bound exceeds a cost that was found.
+  // bound exceeds the true cost of a feasible path that was found.
+  if (stats) {
+    stats->optimised = optimised;
+    stats->culled = static_cast<int>(todo.size()) - optimised;
+    stats->bound_s = bound_time;
+    stats->optimise_s = opt_time;
+    stats->total_s = seconds_since(t_start);
+  }
+  for (const auto& c : results) DEMAND(c.culled || c.optimised, "every class is either culled or optimised");
   return results;
 }
 

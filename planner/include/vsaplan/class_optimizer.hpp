@@ -23,17 +23,19 @@
 // on the edge of its chart (not at a joint limit), charts are re-centred and the
 // optimisation continues.
 //
-// Culling bound (proved in REPORT_FORMAT.md, "lower bound"): for slices
-// t_a < t_b, every path of the class is on set S_a at t_a and S_b at t_b, so by
-// Cauchy-Schwarz int_{t_a}^{t_b} 0.5 |phi'|^2 >= 0.5 d(S_a, S_b)^2 / (t_b - t_a);
-// summed over disjoint slice intervals this bounds G from below. d is the sampled
-// distance minus the sampling slack, so the bound stays a bound.
+// Search over the classes (the branch and bound of PLANNER.md section 5): every
+// class gets a proven lower bound (class_bound.hpp) at the coarsest level; then,
+// most promising first, a class whose bound exceeds the best *true* cost found (the
+// cost of a feasible path on a fine grid, true_cost(), an upper bound of the
+// optimum) is culled; otherwise its bound is refined level by level while it
+// stays below, and a class that survives every level is optimised. The first
+// classes (one per worker) are optimised without refinement: nothing is known yet.
 #pragma once
 #include <array>
 #include <string>
 #include <vector>
 
-#include "vsaplan/roadmap.hpp"
+#include "vsaplan/class_sets.hpp"
 
 namespace vsaplan {
 
@@ -43,18 +45,25 @@ struct ClassPath {
   std::array<int, 3> winding{0, 0, 0};  ///< qp_j(1) = qp_j(0) + 2 pi winding_j
   double cost = 0;
   double clamped = 0;  ///< resample(): largest step back into the limits after the projection (actuator rad)
+  double residual = 0;  ///< resample(): largest |f(q) - x(t)| after the projection
+  double max_step = 0;  ///< resample(): largest actuator step between neighbouring rows
 };
 
 struct ClassResult {
   int route = -1;  ///< index into Roadmap::routes
   int elbow = 0;
   std::vector<int> nodes;
-  double lower_bound = 0;
-  double cost = INFINITY;
+  double lower_bound = 0;        ///< the proven bound at the finest level computed
+  int bound_level = -1;          ///< that level (index into bound_levels())
+  std::vector<double> bounds;    ///< the bound at each level computed, coarse to fine
+  double cost = INFINITY;        ///< locally optimal discretised cost (eq. 5.1) at the finest resolution
+  double true_cost = INFINITY;   ///< that path's cost on a fine grid: an upper bound of the class optimum
   bool culled = false;
+  bool optimised = false;
   bool ok = false;
   std::string note;
-  int local_optima = 0;
+  int local_optima = 0;          ///< distinct local optima reached at the first resolution
+  std::vector<ClassPath> optima; ///< those optima (first resolution), cheapest first
   double time_s = 0;
   std::vector<std::pair<int, double>> convergence;  ///< (nodes, cost) per resolution
   ClassPath path;
@@ -62,24 +71,41 @@ struct ClassResult {
 
 struct OptimizerOptions {
   std::vector<int> resolutions{50, 100, 200, 400};  ///< uniform nodes per resolution
-  int coarse_levels = 2;  ///< every class runs the first this many; near-best ones the rest
   Boundary boundary = Boundary::kPeriodic;
-  int starts = 3;                               ///< starting paths per class (local optima count)
-  int threads = 0;                              ///< 0: all cores
-  int samples = 48;                             ///< samples per path for the starting DP
-  double refine_margin = 0.05;  ///< classes this close to the best go on to the finest resolution
+  int starts = 4;            ///< at most this many starting paths per optimised class (distinct corridors)
+  double start_ratio = 1.5;  ///< ... each within this factor of the cheapest starting path
+  int threads = 0;           ///< 0: all cores
+  int samples = 48;          ///< samples per path for the starting DP
+  int bound_levels = 3;      ///< bound levels used (at most bound_levels().size())
+  double refine_within = 0.8;  ///< a bound is refined only when above this fraction of the best true cost
 };
 
-/// Optimises every cyclic route (periodic) or every route (free/fixed) of both
-/// elbows; culls only on the proven lower bound. Results in route order.
+/// What the search did, for the report and the bench.
+struct SearchStats {
+  int optimised = 0, culled = 0;
+  double bound_s = 0;     ///< time in lower bounds (summed over workers)
+  double optimise_s = 0;  ///< time in local optimisation (summed over workers)
+  double total_s = 0;     ///< wall time of the search
+};
+
+/// Searches every cyclic route (periodic) or every route (free/fixed) of both
+/// elbows: each class is either culled on its proven lower bound or optimised.
+/// Results in route order.
 std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, const Analysis& a, const Roadmap& rm,
-                                          const OptimizerOptions& opt = {}, const Progress& progress = {});
+                                          const OptimizerOptions& opt = {}, const Progress& progress = {},
+                                          SearchStats* stats = nullptr);
 
 /// G of a discrete path (eq. 5.1) with the given boundary condition.
 double path_cost(const Robot& r, const ClassPath& p, Boundary boundary = Boundary::kPeriodic);
 
 /// The path resampled at n+1 uniform instants over [0, 1] (piecewise linear in
-/// actuator space between nodes, projected onto f(q) = x(t)).
+/// actuator space between nodes, projected onto f(q) = x(t); periodic and fixed end
+/// at the start turned by the winding, free holds the last node).
 ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, Boundary boundary);
+
+/// The cost of the path resample() makes of p, on a fine grid with its grid error
+/// added: an upper bound of the class optimum; +inf when that path leaves the task
+/// or the limits or jumps (then it is no feasible path).
+double true_cost(const Robot& r, const Task& task, const ClassPath& p, Boundary boundary);
 
 }  // namespace vsaplan
