@@ -158,7 +158,7 @@ int cmd_roadmap(const Args& args, const TaskFile& tf) {
   std::cout << "wrote " << args.out << "/analysis.json, " << args.out << "/roadmap.dot\n";
   if (args.plot) {
     const std::string err =
-        run_command("dot -Kneato -n2 -Tsvg '" + args.out + "/roadmap.dot' -o '" + args.out + "/roadmap.svg'");
+        run_program({"dot", "-Kneato", "-n2", "-Tsvg", args.out + "/roadmap.dot", "-o", args.out + "/roadmap.svg"});
     if (err.empty()) std::cout << "wrote " << args.out << "/roadmap.svg\n";
     else std::fprintf(stderr, "vsaplan: warning: roadmap.svg not written: %s\n", err.c_str());
   }
@@ -190,7 +190,7 @@ int cmd_plan(const Args& args, const TaskFile& tf) {
   rep["table"] = tj;
   write_file_atomic(tmp + "/report.json", rep.dump(1));
   if (args.plot) {
-    std::string err = run_command("dot -Kneato -n2 -Tsvg '" + tmp + "/roadmap.dot' -o '" + tmp + "/roadmap.svg'");
+    std::string err = run_program({"dot", "-Kneato", "-n2", "-Tsvg", tmp + "/roadmap.dot", "-o", tmp + "/roadmap.svg"});
     if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: roadmap.svg not written: %s\n", err.c_str());
     err = run_plot("plot_surface.py", tmp);
     if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: surface.png not written: %s\n", err.c_str());

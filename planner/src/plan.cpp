@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <future>
 #include <sstream>
 
 #include "table_writer.h"
@@ -106,11 +107,16 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
   };
   phase("analysis", [&] { p.analysis = analyze(r, task); });
   if (p.analysis.feasible_t0.empty()) throw InputError(explain_t0(r, task));
-  phase("tracker", [&] {
+  // The tracker (a check of the roadmap, reported) and the roadmap are independent:
+  // the tracker runs beside the sweep.
+  auto tracker = std::async(std::launch::async, [&] {
+    const auto t0 = std::chrono::steady_clock::now();
     p.tracks = track_all_boundaries(r, task, p.analysis);
     p.terminations = merge_terminations(r, p.tracks);
+    return since(t0);
   });
   phase("roadmap", [&] { p.roadmap = build_roadmap(r, task, p.analysis, {}, progress); });
+  p.timings["tracker"] = tracker.get();
   phase("baseline", [&] { p.baseline = baseline(r, task, p.analysis); });
   OptimizerOptions oo = opt.optimizer;
   oo.boundary = tf.planner.boundary;
@@ -127,24 +133,38 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
       }
     throw InputError(why.str());
   }
-  phase("optimisation", [&] { p.classes = optimize_classes(r, task, p.analysis, p.roadmap, oo, progress); });
+  // The certificate knows nothing of the roadmap or the optimiser: for periodic and
+  // free ends it runs beside the search (fixed ends need the optimum's start first).
+  auto certify_now = [&](const CertificateOptions& base) {
+    const auto t0 = std::chrono::steady_clock::now();
+    p.certificate = certify_resolutions(r, task, certificate_resolutions(base, opt.certificate_base_nt), progress);
+    return since(t0);
+  };
+  std::future<double> cert;
+  if (opt.certificate && oo.boundary != Boundary::kFixed) {
+    CertificateOptions base;
+    base.boundary = oo.boundary;
+    cert = std::async(std::launch::async, certify_now, base);
+  }
+  phase("optimisation", [&] { p.classes = optimize_classes(r, task, p.analysis, p.roadmap, oo, progress, &p.search); });
+  p.timings["bounds_cpu"] = p.search.bound_s;
+  p.timings["local_optimisation_cpu"] = p.search.optimise_s;
+  if (cert.valid()) p.timings["certificate"] = cert.get();
   for (size_t i = 0; i < p.classes.size(); ++i)
     if (p.classes[i].ok && (p.best < 0 || p.classes[i].cost < p.classes[p.best].cost)) p.best = static_cast<int>(i);
   if (p.best < 0) throw InputError("task: no class could be optimised (see the roadmap)");
   p.dense = resample(r, task, p.classes[p.best].path, opt.path_rows, oo.boundary);
+  if (opt.certificate && oo.boundary == Boundary::kFixed) {
+    // Fixed ends are the optimum class's own start configuration (TASK_FORMAT.md):
+    // the DP is run between the same two configurations.
+    CertificateOptions base;
+    base.boundary = oo.boundary;
+    base.q_start = p.classes[p.best].path.q.front();
+    base.q_end = base.q_start;
+    for (int j = 0; j < 3; ++j) base.q_end[j] += 2 * M_PI * p.classes[p.best].path.winding[j];
+    p.timings["certificate"] = certify_now(base);
+  }
   if (opt.certificate) {
-    phase("certificate", [&] {
-      CertificateOptions base;
-      base.boundary = oo.boundary;
-      if (oo.boundary == Boundary::kFixed) {
-        // Fixed ends are the optimum class's own start configuration (TASK_FORMAT.md):
-        // the DP is run between the same two configurations.
-        base.q_start = p.classes[p.best].path.q.front();
-        base.q_end = base.q_start;
-        for (int j = 0; j < 3; ++j) base.q_end[j] += 2 * M_PI * p.classes[p.best].path.winding[j];
-      }
-      p.certificate = certify_resolutions(r, task, certificate_resolutions(base, opt.certificate_base_nt), progress);
-    });
     const double best = p.classes[p.best].cost;
     const auto& fin = p.certificate.back();
     // The DP is a search over a discretisation of the same set: it may come out a
@@ -187,12 +207,32 @@ json plan_json(const TaskFile& tf, const Plan& p) {
   for (const auto& c : p.classes) {
     json conv = json::array();
     for (const auto& [n, g] : c.convergence) conv.push_back({{"nodes", n}, {"cost", g}});
-    cls.push_back({{"route", c.nodes},        {"route_index", c.route}, {"elbow", elbow_name(c.elbow)},
-                   {"lower_bound", c.lower_bound}, {"cost", c.ok ? json(c.cost) : json(nullptr)},
-                   {"culled", c.culled},     {"local_optima", c.local_optima}, {"time_s", c.time_s},
-                   {"convergence", conv},    {"winding", c.path.winding}, {"note", c.note}});
+    json optima = json::array();
+    for (const auto& o : c.optima) {
+      json path = json::array();
+      for (size_t k = 0; k < o.q.size(); ++k) path.push_back({o.t[k], psi_of(o.q[k])});
+      optima.push_back({{"cost", o.cost}, {"nodes", o.q.size()}, {"t_psi", path}});
+    }
+    cls.push_back({{"route", c.nodes},
+                   {"route_index", c.route},
+                   {"elbow", elbow_name(c.elbow)},
+                   {"lower_bound", c.lower_bound},
+                   {"bound_level", c.bound_level},
+                   {"bounds", c.bounds},
+                   {"cost", c.ok ? json(c.cost) : json(nullptr)},
+                   {"true_cost", std::isfinite(c.true_cost) ? json(c.true_cost) : json(nullptr)},
+                   {"culled", c.culled},
+                   {"optimised", c.optimised},
+                   {"local_optima", c.local_optima},
+                   {"optima", optima},
+                   {"time_s", c.time_s},
+                   {"convergence", conv},
+                   {"winding", c.path.winding},
+                   {"note", c.note}});
   }
   j["classes"] = cls;
+  j["search"] = {{"classes", p.classes.size()}, {"optimised", p.search.optimised}, {"culled", p.search.culled},
+                 {"optimum_bound", b.lower_bound}, {"optimum_bound_level", b.bound_level}};
   json cert;
   for (const auto& c : p.certificate) {
     cert["resolutions"].push_back({{"nt", c.nt}, {"dphi", c.dphi}});
@@ -276,19 +316,22 @@ std::string plan_summary(const TaskFile& tf, const Plan& p) {
   std::ostringstream s;
   char buf[512];
   s << "task " << tf.planner.name << " (" << boundary_name(tf.planner.boundary) << "): " << p.classes.size() << " classes\n";
-  std::snprintf(buf, sizeof buf, "  %-5s %-5s %-52s %10s %12s %7s %8s\n", "class", "elbow", "route", "bound", "cost",
-                "optima", "time s");
+  std::snprintf(buf, sizeof buf, "  %-5s %-5s %-52s %10s %3s %12s %7s %8s\n", "class", "elbow", "route", "bound", "lvl",
+                "cost", "optima", "time s");
   s << buf;
   for (size_t i = 0; i < p.classes.size(); ++i) {
     const auto& c = p.classes[i];
     std::string cost = c.culled ? "culled" : c.ok ? std::to_string(c.cost) : "failed";
     if (static_cast<int>(i) == p.best) cost += " *";
-    std::snprintf(buf, sizeof buf, "  %-5zu %-5s %-52s %10.4f %12s %7d %8.2f\n", i, elbow_name(c.elbow),
-                  route_name(p.roadmap, c).substr(0, 52).c_str(), c.lower_bound, cost.c_str(), c.local_optima,
-                  c.time_s);
+    std::snprintf(buf, sizeof buf, "  %-5zu %-5s %-52s %10.4f %3d %12s %7d %8.2f\n", i, elbow_name(c.elbow),
+                  route_name(p.roadmap, c).substr(0, 52).c_str(), c.lower_bound, c.bound_level, cost.c_str(),
+                  c.local_optima, c.time_s);
     s << buf;
   }
   const auto& b = p.classes[p.best];
+  s << "search: " << p.search.optimised << " of " << p.classes.size() << " classes optimised, " << p.search.culled
+    << " culled on their bounds; the optimum's bound " << b.lower_bound << " (level " << b.bound_level
+    << "), its true cost " << b.true_cost << "\n";
   s << "optimum: cost " << b.cost << ", elbow " << elbow_name(b.elbow) << ", class " << p.best << ", winding ("
     << b.path.winding[0] << ", " << b.path.winding[1] << ", " << b.path.winding[2] << ")\n";
   s << "convergence of the optimum:";

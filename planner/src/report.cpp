@@ -1,15 +1,23 @@
 // Implements report.hpp.
 #include "vsaplan/report.hpp"
 
+#include <spawn.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
+
+#include "file_util.h"
+
+extern char** environ;
 
 namespace vsaplan {
 
@@ -98,15 +106,11 @@ json analysis_json(const Robot& r, const Analysis& a) {
 }
 
 void write_file_atomic(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    if (!out) throw std::runtime_error(path + ": cannot write");
-    out << text;
-    out.flush();
-    if (!out) throw std::runtime_error(path + ": write failed");
-  }
-  fs::rename(tmp, path);
+  // The executor's writer (file_util.h): a fresh hidden temporary, fsync, rename,
+  // directory fsync. 1 means installed and complete but the directory fsync
+  // failed (durability across power loss only): not an error for a plan output.
+  if (vsa_file_write_atomic(path.c_str(), text.data(), text.size()) < 0)
+    throw std::runtime_error(path + ": cannot write: " + std::strerror(errno));
 }
 
 void write_surface_npy(const std::string& path, const SurfaceGrid& g) {
@@ -139,15 +143,8 @@ std::string run_plot(const std::string& script, const std::string& dir) {
   fs::path sp = bin / "../share/vsaplan" / script;
   if (!fs::exists(sp)) sp = fs::path("planner/plot") / script;
   if (!fs::exists(sp)) return "plot script " + script + " not found";
-  const std::string cmd = "'" + py + "' '" + sp.string() + "' '" + dir + "' 2>&1";
-  FILE* f = ::popen(cmd.c_str(), "r");
-  if (!f) return "cannot run " + py;
-  std::string out;
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, f)) out += buf;
-  const int rc = ::pclose(f);
-  if (rc != 0) return "plotting failed: " + out;
-  return "";
+  const std::string err = run_program({py, sp.string(), dir});
+  return err.empty() ? "" : "plotting failed: " + err;
 }
 
 json roadmap_json(const Robot& r, const Roadmap& rm, const std::vector<Termination>& terms,
@@ -257,13 +254,40 @@ std::string roadmap_dot(const Roadmap& rm, const ManifoldRegistry& reg, const st
   return d.str();
 }
 
-std::string run_command(const std::string& cmd) {
-  FILE* f = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (!f) return "cannot run: " + cmd;
+std::string run_program(const std::vector<std::string>& argv) {
+  // posix_spawnp, no shell: arguments reach the program as they are (a path with
+  // quotes or spaces is just a path). Its stdout and stderr come back through a pipe.
+  int fd[2];
+  if (::pipe(fd) != 0) return std::string("cannot run ") + argv[0] + ": pipe: " + std::strerror(errno);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addclose(&fa, fd[0]);
+  posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
+  posix_spawn_file_actions_adddup2(&fa, fd[1], 2);
+  posix_spawn_file_actions_addclose(&fa, fd[1]);
+  std::vector<char*> args;
+  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = posix_spawnp(&pid, argv[0].c_str(), &fa, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  ::close(fd[1]);
   std::string out;
   char buf[512];
-  while (std::fgets(buf, sizeof buf, f)) out += buf;
-  return ::pclose(f) == 0 ? "" : (out.empty() ? "failed: " + cmd : out);
+  for (ssize_t n; (n = ::read(fd[0], buf, sizeof buf)) != 0;) {
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      break;
+    }
+    out.append(buf, static_cast<size_t>(n));
+  }
+  ::close(fd[0]);
+  if (rc != 0) return "cannot run " + argv[0] + ": " + std::strerror(rc);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
+  return out.empty() ? argv[0] + " failed (status " + std::to_string(status) + ")" : out;
 }
 
 std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& terms) {

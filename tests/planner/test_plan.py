@@ -210,6 +210,16 @@ def test_path_resting_on_a_limit_is_planned_into_a_valid_table(tmp_path):
           % (rep["optimum"]["cost"], clamped))
 
 
+def test_pictures_are_drawn_into_a_directory_whose_name_has_quotes_and_spaces(tmp_path):
+    # Graphviz and the plot scripts are started without a shell: the path is an argument.
+    out = tmp_path / "it's a \"dir\"" / "out"
+    r = vsaplan("roadmap", "--task", TASKS["gamma2"], "--out", str(out), "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "warning" not in r.stderr, r.stderr
+    for pic in ("roadmap.svg", "surface.png"):
+        assert os.path.getsize(out / pic) > 1000
+
+
 def test_usage_errors():
     r = vsaplan("plan")
     assert r.returncode == 2 and "--task" in r.stderr

@@ -33,6 +33,7 @@ struct Plan {
   Roadmap roadmap;
   std::vector<BaselineResult> baseline;
   std::vector<ClassResult> classes;
+  SearchStats search;  ///< classes optimised and culled, time in bounds and local optimisation
   int best = -1;  ///< index into classes of the optimum, -1 when none
   ClassPath dense;  ///< the optimum resampled (path_rows + 1 rows, t = 0 .. 1)
   std::vector<CertificateResult> certificate;

@@ -1,10 +1,11 @@
 // Machine-readable outputs: JSON documents (schemas in planner/REPORT_FORMAT.md),
 // the surface grid as a .npy array, and the pictures drawn by planner/plot/.
-// Files are written to a temporary name and renamed, so a reader never sees a
-// half-written file.
+// Files are written through the executor's atomic writer (file_util.h), so a
+// reader never sees a half-written file.
 #pragma once
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "vsaplan/analysis.hpp"
 #include "vsaplan/boundary_tracker.hpp"
@@ -32,13 +33,15 @@ nlohmann::json baseline_json(const std::vector<BaselineResult>& b);
 /// premature terminations crossed.
 std::string roadmap_dot(const Roadmap& rm, const ManifoldRegistry& reg, const std::string& title);
 
-/// Runs a shell command; returns "" on success or its output on failure.
-std::string run_command(const std::string& cmd);
+/// Runs a program (argv[0] looked up in PATH) without a shell; returns "" when it
+/// exits 0, else its output (stdout and stderr) or why it could not start.
+std::string run_program(const std::vector<std::string>& argv);
 
 /// Short human summary of a roadmap (counts per elbow, events by kind).
 std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& terms);
 
-/// Writes text to path atomically (temporary file + rename); throws on failure.
+/// Writes text to path atomically with the executor's writer (file_util.h:
+/// fsync'd temporary, rename, directory fsync); throws on failure.
 void write_file_atomic(const std::string& path, const std::string& text);
 
 /// Writes the surface grid as a float32 .npy array of shape (2, nt, npsi, 4).
