@@ -37,6 +37,7 @@ const char* kUsage =
     "  plan      everything: analysis, roadmap, optimisation of every homotopy class,\n"
     "            the dynamic-programming certificate and the baseline; writes\n"
     "            DIR/report.json, DIR/path.csv, DIR/table.bin and the pictures\n"
+    "            (surface.png, roadmap.svg, cycle.gif: the arm over one cycle)\n"
     "  baseline  the classic instantaneous planner (min actuator-velocity norm, SNS for\n"
     "            limits) from the best start of each feasible self-motion path at t=0\n"
     "\n"
@@ -185,6 +186,7 @@ int cmd_plan(const Args& args, const TaskFile& tf) {
   write_surface_npy(tmp + "/surface_grid.npy", p.analysis.surface);
   write_file_atomic(tmp + "/roadmap.dot", roadmap_dot(p.roadmap, p.analysis.registry, tf.planner.name));
   write_path_csv(tf.robot, p.dense, tmp + "/path.csv");
+  write_file_atomic(tmp + "/cycle_frames.json", cycle_frames_json(tf, p.dense, 48).dump());
   nlohmann::json tj;
   const std::string table_line = write_table(tf, p, args.tolerance, tmp + "/table.bin", &tj);
   rep["table"] = tj;
@@ -194,11 +196,13 @@ int cmd_plan(const Args& args, const TaskFile& tf) {
     if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: roadmap.svg not written: %s\n", err.c_str());
     err = run_plot("plot_surface.py", tmp);
     if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: surface.png not written: %s\n", err.c_str());
+    err = run_plot("plot_cycle.py", tmp);
+    if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: cycle.gif not written: %s\n", err.c_str());
   }
   fs::remove_all(args.out);
   fs::rename(tmp, args.out);
   std::cout << plan_summary(tf, p) << table_line << "\n";
-  std::cout << "wrote " << args.out << "/{report.json, path.csv, table.bin, analysis.json, roadmap.svg, surface.png}\n";
+  std::cout << "wrote " << args.out << "/{report.json, path.csv, table.bin, analysis.json, roadmap.svg, surface.png, cycle.gif}\n";
   if (!p.certificate.empty() && !p.certificate_confirms) {
     std::fprintf(stderr, "vsaplan: the certificate does not confirm the optimum: %s\n", p.certificate_verdict.c_str());
     return 1;

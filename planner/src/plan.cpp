@@ -312,6 +312,53 @@ std::string write_table(const TaskFile& tf, const Plan& p, double tolerance, con
   return s.str();
 }
 
+json cycle_frames_json(const TaskFile& tf, const ClassPath& d, int frames) {
+  const Robot& r = tf.robot;
+  json j;
+  j["task"] = tf.planner.name;
+  j["cost"] = d.cost;
+  Vec6 lo, hi;
+  actuator_limits(r, &lo, &hi);
+  json range = json::array();
+  static const char* names[6] = {"qp1", "qp2", "qp3", "phi_c1", "phi_c2", "phi_c3"};
+  for (int i = 0; i < 6; ++i)
+    range.push_back({{"name", names[i]},
+                     {"lo", std::isfinite(lo[i]) ? lo[i] : -M_PI},
+                     {"hi", std::isfinite(hi[i]) ? hi[i] : M_PI},
+                     {"wraps", !std::isfinite(lo[i]) && !std::isfinite(hi[i])}});
+  j["actuator_range"] = range;
+  json hand = json::array();
+  for (int k = 0; k <= 200; ++k) {
+    const Vec5 x = tf.task.x(k / 200.0);
+    hand.push_back({x[0], x[1]});
+  }
+  j["hand_path"] = hand;
+  j["reach"] = r.l.sum();
+  json fr = json::array();
+  const int n = static_cast<int>(d.q.size()) - 1;
+  for (int f = 0; f < frames; ++f) {
+    const int k = static_cast<int>(std::lround(static_cast<double>(f) * n / frames));
+    const Vec6& q = d.q[k];
+    const auto pts = joint_points(r, q.head<3>());
+    json pj = json::array();
+    for (const auto& pt : pts) pj.push_back({pt.x(), pt.y()});
+    const Vec3 ch = task_compliance(twists(r, q.head<3>()), q.tail<3>());
+    const Eigen::Matrix2d ct = tf.task.C(d.t[k]);
+    Vec6 phi = actuator(r, q);
+    for (int i = 0; i < 3; ++i)
+      if (!r.has_angle_limit(i)) phi[i] = wrap_pi(phi[i]);
+    json ph = json::array();
+    for (int i = 0; i < 6; ++i) ph.push_back(phi[i]);
+    fr.push_back({{"t", d.t[k]},
+                  {"points", pj},
+                  {"hand_C", {ch[0], ch[1], ch[2]}},
+                  {"task_C", {ct(0, 0), ct(0, 1), ct(1, 1)}},
+                  {"phi", ph}});
+  }
+  j["frames"] = fr;
+  return j;
+}
+
 std::string plan_summary(const TaskFile& tf, const Plan& p) {
   std::ostringstream s;
   char buf[512];

@@ -46,7 +46,7 @@ def main(plan_dir, hil_dir):
               f"rejected {s.get('rx_bad')}, foreign {s.get('rx_foreign')}")
     else:
         print("  executor on vcan  no summary line (see " + hil_dir + ")")
-    print("  pictures          " + ", ".join(os.path.join(plan_dir, p) for p in ("surface.png", "roadmap.svg")))
+    print("  pictures          " + ", ".join(os.path.join(plan_dir, p) for p in ("surface.png", "roadmap.svg", "cycle.gif")))
     print("  outputs           " + ", ".join(os.path.join(plan_dir, p) for p in ("report.json", "path.csv", "table.bin")))
     print(f"  bus log           {os.path.join(hil_dir, 'candump.log')}")
     print("=" * 72)

@@ -126,6 +126,29 @@ def test_table_validates_and_meets_its_tolerance(plan):
     assert "table.bin:" in stdout and "optimum: cost" in stdout
 
 
+def test_cycle_animation_shows_the_planned_arm_over_one_cycle(plan):
+    from PIL import Image
+
+    _, out, rep, _ = plan
+    gif = Image.open(os.path.join(out, "cycle.gif"))
+    assert gif.format == "GIF" and gif.n_frames >= 24
+    frames = json.load(open(os.path.join(out, "cycle_frames.json")))
+    assert len(frames["frames"]) == gif.n_frames
+    assert len(frames["actuator_range"]) == 6
+    ts = [f["t"] for f in frames["frames"]]
+    assert ts[0] == 0 and all(b > a for a, b in zip(ts, ts[1:])) and ts[-1] > 0.9
+    for f in frames["frames"]:
+        # The hand's compliance ellipse is the one the joints realise: it must be the task's.
+        assert np.abs(np.array(f["hand_C"]) - np.array(f["task_C"])).max() < 1e-7
+        # The hand is on the crank, and the arm's links have the robot's lengths.
+        p = np.array(f["points"])
+        assert np.allclose(np.linalg.norm(np.diff(p, axis=0), axis=1), [0.46, 0.43, 0.11])
+        w = 2 * math.pi * f["t"]
+        assert np.abs(p[3] - [0.5 + 0.2 * math.cos(w), 0.2 * math.sin(w)]).max() < 1e-7
+        for v, r in zip(f["phi"], frames["actuator_range"]):
+            assert r["lo"] - 1e-9 <= v <= r["hi"] + 1e-9
+
+
 def test_free_boundary_is_a_relaxation_of_periodic():
     # Free endpoints can only lower the optimum of the periodic problem.
     per = os.path.join(OUT, "gamma2", "report.json")

@@ -57,6 +57,11 @@ void write_path_csv(const Robot& r, const ClassPath& dense, const std::string& p
 std::string write_table(const TaskFile& tf, const Plan& p, double tolerance, const std::string& path,
                         nlohmann::json* report_json);
 
+/// The data cycle.gif is drawn from (REPORT_FORMAT.md, "cycle_frames.json"): per
+/// frame the joint points, the hand's compliance C = Jp diag(qc) Jp^T and the
+/// task's C_x(t), the actuator positions; the actuator ranges and the hand path.
+nlohmann::json cycle_frames_json(const TaskFile& tf, const ClassPath& dense, int frames);
+
 /// The per-class summary table a person reads at the end.
 std::string plan_summary(const TaskFile& tf, const Plan& p);
 
