@@ -163,6 +163,9 @@ ClassBound ClassBounds::bound(const Route& ro, Boundary boundary, int level, dou
     if (!near || k == 0) times.push_back({t, -1});
   }
   for (const auto& c : cross) times.push_back({g_.analysis().coregular[c.coregular].t, c.coregular});
+  // An edge shorter than two slices gets its middle: which way the class passes
+  // there (round a small hole, say) is what tells it from its neighbour.
+  for (double m : g_.short_edge_midpoints(ro, 2.0 / L.slices)) times.push_back({m, -1});
   std::sort(times.begin(), times.end());
   std::vector<std::shared_ptr<const CoverSet>> sets;
   for (const auto& [t, c] : times) {

@@ -288,20 +288,25 @@ struct ClassWork {
   const OptimizerOptions* opt;
 };
 
-// The node grid of resolution N: uniform instants plus the crossing instants
-// (uniform ones closer than 0.3 / N to a crossing are dropped).
-std::vector<double> node_grid(int N, const std::vector<double>& tc) {
+// The node grid of resolution N: uniform instants plus the crossing instants and
+// the middles of edges shorter than 2 / N (uniform ones closer than 0.3 / N to
+// one of those are dropped).
+std::vector<double> node_grid(int N, const std::vector<double>& tc, const std::vector<double>& mids) {
+  std::vector<double> must = tc;
+  must.insert(must.end(), mids.begin(), mids.end());
   std::vector<double> tt;
   for (int k = 0; k < N; ++k) tt.push_back(static_cast<double>(k) / N);
   tt.erase(std::remove_if(tt.begin(), tt.end(),
                           [&](double t) {
-                            for (double c : tc)
-                              if (std::abs(t - c) < 0.3 / N) return true;
+                            for (double c : must)
+                              if (t > 0 && std::abs(t - c) < 0.3 / N) return true;
                             return false;
                           }),
            tt.end());
-  tt.insert(tt.end(), tc.begin(), tc.end());
+  for (double m : must)
+    if (m > 0) tt.push_back(m);
   std::sort(tt.begin(), tt.end());
+  tt.erase(std::unique(tt.begin(), tt.end()), tt.end());
   return tt;
 }
 
@@ -341,8 +346,11 @@ ClassPath polish(const Robot& r, const Task& task, const std::vector<double>& tt
     double g = 0;
     try {
       o.optimize(s, g);
-    } catch (const nlopt::roundoff_limited&) {
-      // L-BFGS stops on roundoff near the optimum; the last point is kept.
+    } catch (const std::runtime_error&) {
+      // L-BFGS stops on roundoff near the optimum (nlopt::roundoff_limited) or on a
+      // failed line search against a chart's wall (plain "nlopt failure"): the best
+      // point so far, which NLopt leaves in s, is kept and the outer loop re-centres.
+      // Invalid arguments (std::invalid_argument) and out of memory propagate.
       g = objective(static_cast<unsigned>(n), s.data(), nullptr, &P);
     }
     objective(static_cast<unsigned>(n), s.data(), nullptr, &P);  // P.q at the result
@@ -377,7 +385,7 @@ void optimize_one(const ClassWork& w, const Route& ro, ClassResult* res) {
   ClassPath prev;
   for (size_t ri = 0; ri < opt.resolutions.size(); ++ri) {
     const int N = opt.resolutions[ri];
-    const std::vector<double> tt = node_grid(N, tc);
+    const std::vector<double> tt = node_grid(N, tc, g.short_edge_midpoints(ro, 2.0 / N));
     std::vector<NodeSet> sets;
     bool missing = false;
     for (double t : tt) {
@@ -402,8 +410,11 @@ void optimize_one(const ClassWork& w, const Route& ro, ClassResult* res) {
       for (size_t k = 0; k < tt.size(); ++k) {
         const size_t j = static_cast<size_t>(std::lround(tt[k] * 4 * N));
         q[k] = rs.q[std::min(j, rs.q.size() - 1)];
-        // Crossing nodes must sit on their line: take the nearest line sample.
-        if (!sets[k].samples.empty() && std::find(tc.begin(), tc.end(), tt[k]) != tc.end()) {
+        // Every node must sit on the class's set (a crossing node on its line, the
+        // others on the route's path, not on a neighbouring one the coarser path
+        // passed): otherwise take the set's nearest sample.
+        const bool is_cross = std::find(tc.begin(), tc.end(), tt[k]) != tc.end();
+        if (!sets[k].samples.empty() && (is_cross || !g.on_route(ro, tt[k], q[k]))) {
           double bd = INFINITY;
           const Vec6 keep = q[k];
           for (const auto& s : sets[k].samples)
@@ -599,8 +610,8 @@ std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, cons
         // is already being optimised, in which case one refinement is useful while it runs.
         std::lock_guard<std::mutex> lk(mu);
         if (running == 0 || c.bound_level >= 1) break;
-      } else if (c.lower_bound < opt.refine_within * ub) {
-        break;  // too far below for a refinement to cull it: optimise
+      } else if (c.lower_bound < opt.refine_within[std::min<size_t>(c.bound_level, opt.refine_within.size() - 1)] * ub) {
+        break;  // too far below for the next level to cull it: optimise
       }
       const auto tb = std::chrono::steady_clock::now();
       apply_bound(c, bounds.bound(ro, opt.boundary, c.bound_level + 1, std::isfinite(ub) ? 2 * ub : INFINITY));

@@ -100,6 +100,20 @@ std::vector<double> RouteGeometry::event_times(const Route& ro) const {
   return out;
 }
 
+std::vector<double> RouteGeometry::short_edge_midpoints(const Route& ro, double span) const {
+  std::vector<double> out;
+  for (int e : ro.edges) {
+    const double a = rm_.nodes[rm_.edges[e].from].t, b = rm_.nodes[rm_.edges[e].to].t;
+    if (b - a < span) out.push_back(0.5 * (a + b));
+  }
+  return out;
+}
+
+bool RouteGeometry::on_route(const Route& ro, double t, const Vec6& q) const {
+  const auto p = path_at(ro, t, 0);
+  return p && elbow_of(q) == p->elbow && psi_gap(psi_of(q), p->psi_lo, p->psi_hi) < 1e-9;
+}
+
 std::vector<Crossing> RouteGeometry::crossings(const Route& ro) const {
   {
     std::lock_guard<std::mutex> lk(mu_);

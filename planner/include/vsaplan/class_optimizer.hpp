@@ -77,7 +77,10 @@ struct OptimizerOptions {
   int threads = 0;           ///< 0: all cores
   int samples = 48;          ///< samples per path for the starting DP
   int bound_levels = 3;      ///< bound levels used (at most bound_levels().size())
-  double refine_within = 0.8;  ///< a bound is refined only when above this fraction of the best true cost
+  /// A bound at level l is refined only when above refine_within[l] times the best
+  /// true cost (a level gains about 15 % and then 7 % of the class cost; level 1
+  /// costs a tenth of an optimisation, level 2 about as much as one).
+  std::vector<double> refine_within{0.5, 0.9};
 };
 
 /// What the search did, for the report and the bench.

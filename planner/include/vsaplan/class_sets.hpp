@@ -65,6 +65,14 @@ class RouteGeometry {
   /// The instants of the route's branch nodes (events), where its path changes.
   std::vector<double> event_times(const Route& ro) const;
 
+  /// The middle instants of the route's edges shorter than `span`: a grid coarser
+  /// than an edge would not see which way the class passes there (for example
+  /// round a small hole in the feasible region), so grids add them.
+  std::vector<double> short_edge_midpoints(const Route& ro, double span) const;
+
+  /// True when configuration q (at t) is on the route's path there.
+  bool on_route(const Route& ro, double t, const Vec6& q) const;
+
  private:
   const Robot& r_;
   const Task& task_;
