@@ -42,8 +42,12 @@ $(BUILD)/bench/plan_bench: planner/bench/plan_bench.cpp $(PLANNER_LIB) $(VSAHOST
 	@mkdir -p $(@D)
 	$(CXX) $(CXXFLAGS) $(PLANNER_INC) $< $(PLANNER_LIB) $(PLANNER_LIBS) -o $@
 
-.PHONY: bench-planner
+.PHONY: bench-planner bench-planner-family
 bench-planner: $(BUILD)/bench/plan_bench
 	$(BUILD)/bench/plan_bench
 
-BENCH_TARGETS += bench-planner
+# The whole generalisation family (tests/planner/test_family.py; make test runs its first tasks).
+bench-planner-family: $(BIN)/vsaplan $(BIN)/vsatable $(PLANNER_PLOTS)
+	FAMILY=all $(PY) -m pytest -q -s -p no:cacheprovider tests/planner/test_family.py
+
+BENCH_TARGETS += bench-planner bench-planner-family

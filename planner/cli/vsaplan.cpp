@@ -49,6 +49,7 @@ const char* kUsage =
     "  --boundary B  periodic (default, or the task file's), free or fixed\n"
     "  --tolerance T table error tolerance in rad (default 1e-4)\n"
     "  --no-certificate  skip the DP certificate (plan)\n"
+    "  --all-classes     optimise every class, culling none (plan; to study local optima)\n"
     "  -h, --help    this text\n"
     "\n"
     "examples:\n"
@@ -62,7 +63,7 @@ const char* kUsage =
 
 struct Args {
   std::string command, task, out = "out";
-  bool quiet = false, plot = true, out_given = false, certificate = true;
+  bool quiet = false, plot = true, out_given = false, certificate = true, all_classes = false;
   bool boundary_given = false;
   Boundary boundary = Boundary::kPeriodic;
   double tolerance = 1e-4;
@@ -99,6 +100,7 @@ Args parse(int argc, char** argv) {
       a.tolerance = std::strtod(v.c_str(), &end);
       if (!end || *end || !(a.tolerance > 0) || !(a.tolerance < 1)) usage_error("--tolerance must be a number in (0, 1) rad");
     } else if (s == "--no-certificate") a.certificate = false;
+    else if (s == "--all-classes") a.all_classes = true;
     else if (s == "--no-plot") a.plot = false;
     else if (!s.empty() && s[0] == '-') usage_error("unknown option " + s);
     else if (a.command.empty()) a.command = s;
@@ -170,6 +172,7 @@ int cmd_roadmap(const Args& args, const TaskFile& tf) {
 int cmd_plan(const Args& args, const TaskFile& tf) {
   PlanOptions po;
   po.certificate = args.certificate;
+  po.optimizer.cull = !args.all_classes;
   po.table_tolerance = args.tolerance;
   const Plan p = run_plan(tf, po, progress_of(args));
   // Outputs go to a fresh temporary directory renamed into place at the end, so a

@@ -5,7 +5,8 @@ Colour is the normalised VSA actuator positions (phi_c1, phi_c2, phi_c3) as RGB,
 white where no configuration is feasible. Alignment curves are dashed; coregular
 values are marked (filled: feasible singularity, hollow: infeasible). When the
 roadmap (roadmap section of analysis.json) or an optimal path (path.csv, report.json)
-is present, bifurcation points, premature terminations and the path are drawn too.
+is present, bifurcation points, premature terminations and the path are drawn too,
+and every local optimum of a class that has more than one (report.json, "optima").
 Usage: plot_surface.py DIR
 """
 import json
@@ -46,9 +47,12 @@ def main(d):
     if os.path.exists(os.path.join(d, "path.csv")):
         path = np.genfromtxt(os.path.join(d, "path.csv"), delimiter=",", names=True)
     opt_elbow = None
+    classes = []
     if os.path.exists(os.path.join(d, "report.json")):
         with open(os.path.join(d, "report.json")) as f:
-            opt_elbow = json.load(f).get("optimum", {}).get("elbow")
+            rep = json.load(f)
+        opt_elbow = rep.get("optimum", {}).get("elbow")
+        classes = rep.get("classes", [])
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.2), sharey=True)
     for e, name in enumerate(["up", "down"]):
         ax = axes[e]
@@ -87,6 +91,15 @@ def main(d):
                     ax.plot(term["t"], wrap(term["psi"]), "D", ms=6, mec="k", mfc="0.6")
                 else:
                     ax.plot(term["t"], wrap(term["psi"]), "X", ms=8, mec="k", mfc="orange")
+        # Classes with more than one local optimum: every optimum, one colour per class
+        # and one line style per optimum.
+        multi = [(i, c) for i, c in enumerate(classes) if c.get("elbow") == name and len(c.get("optima", [])) > 1]
+        for m, (i, c) in enumerate(multi):
+            colour = ["cyan", "yellow", "lime", "orange"][m % 4]
+            for k, o in enumerate(c["optima"]):
+                tp = np.array(o["t_psi"])
+                plot_curve(ax, tp[:, 0], tp[:, 1], color=colour, lw=1.8, ls=["-", "--", ":", "-."][k % 4],
+                           label="class %d: local optimum %d, G = %.4f" % (i, k + 1, o["cost"]))
         if path is not None and opt_elbow == name:
             psi = wrap(path["qp1"] + path["qp2"] + path["qp3"])
             plot_curve(ax, path["t"], psi, color="magenta", lw=2.5, label="optimal path")

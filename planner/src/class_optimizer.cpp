@@ -487,17 +487,25 @@ ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, 
     // Linear in actuator space between nodes, then onto f(q) = x(t).
     const Vec6 phi = (1 - a) * actuator(r, qq[seg]) + a * actuator(r, qq[seg + 1]);
     Vec6 q = from_actuator(r, phi);
-    out.residual = std::max(out.residual, project_onto_task(r, task, t, q, no_locks(), 8));
+    project_onto_task(r, task, t, q, no_locks(), 8);
     // The projection onto f(q) = x(t) can step a hair past a limit the optimum
-    // rests on (2.8e-7 rad on qc at its minimum, seen with qp1 in [0, 1.2]): back
-    // onto the limit, where the actuator stops anyway; the largest step is reported.
+    // rests on (2.8e-7 rad on qc at its minimum, seen with qp1 in [0, 1.2]; 6e-6 on
+    // other tasks): the variables past their limits are put on them and held there
+    // while the others are projected again (the SNS projection), so the point stays
+    // on the task; the largest such step is reported. Only if that fails is the
+    // point left clamped (off the task by about that step: see `residual`).
     Vec6 ph = actuator(r, q), lo, hi;
     actuator_limits(r, &lo, &hi);
     const Vec6 in = ph.cwiseMax(lo).cwiseMin(hi);
     if (in != ph) {
       out.clamped = std::max(out.clamped, (in - ph).cwiseAbs().maxCoeff());
-      q = from_actuator(r, in);
+      LockMask held = no_locks();
+      for (int i = 0; i < 6; ++i) held[i] = in[i] != ph[i];
+      Vec6 qh = from_actuator(r, in);
+      if (project_onto_task(r, task, t, qh, held, 8) < 1e-12 && limit_margin(r, qh) > -1e-12) q = qh;
+      else q = from_actuator(r, in);
     }
+    out.residual = std::max(out.residual, (forward(r, q) - task.x(t)).norm());
     out.t.push_back(t);
     out.q.push_back(q);
   }
@@ -518,7 +526,9 @@ double true_cost(const Robot& r, const Task& task, const ClassPath& p, Boundary 
   const ClassPath a = resample(r, task, p, 4000, boundary), b = resample(r, task, p, 2000, boundary);
   // Only a path that stays on the task and inside the limits, without a jump
   // between grid points, is a feasible path whose cost bounds the optimum.
-  if (!(a.residual < 1e-8) || !(a.clamped < 1e-6) || !(a.max_step < 0.05)) return INFINITY;
+  if (!(a.residual < 1e-8) || !(a.max_step < 0.05)) return INFINITY;
+  for (const auto& q : a.q)
+    if (!(limit_margin(r, q) > -1e-9)) return INFINITY;
   return a.cost + std::abs(a.cost - b.cost);
 }
 
@@ -598,7 +608,7 @@ std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, cons
     // the true cost's own grid error).
     auto beaten = [&](double ub) { return c.lower_bound > ub * (1 + 1e-6); };
     bool culled = false;
-    for (;;) {
+    for (; opt.cull;) {
       double ub = current();
       if (beaten(ub)) {
         culled = true;

@@ -45,7 +45,7 @@ struct ClassPath {
   std::array<int, 3> winding{0, 0, 0};  ///< qp_j(1) = qp_j(0) + 2 pi winding_j
   double cost = 0;
   double clamped = 0;  ///< resample(): largest step back into the limits after the projection (actuator rad)
-  double residual = 0;  ///< resample(): largest |f(q) - x(t)| after the projection
+  double residual = 0;  ///< resample(): largest |f(q) - x(t)| of the rows
   double max_step = 0;  ///< resample(): largest actuator step between neighbouring rows
 };
 
@@ -76,6 +76,7 @@ struct OptimizerOptions {
   double start_ratio = 1.5;  ///< ... each within this factor of the cheapest starting path
   int threads = 0;           ///< 0: all cores
   int samples = 48;          ///< samples per path for the starting DP
+  bool cull = true;          ///< false: optimise every class (to study local optima; slow)
   int bound_levels = 3;      ///< bound levels used (at most bound_levels().size())
   /// A bound at level l is refined only when above refine_within[l] times the best
   /// true cost (a level gains about 15 % and then 7 % of the class cost; level 1
