@@ -57,17 +57,28 @@ def test_mirror_symmetry_gives_both_elbows_the_same_cost(plan):
 
 
 def test_every_class_is_accounted_for_and_culled_only_on_its_bound(plan):
-    _, _, rep, _ = plan
+    name, _, rep, _ = plan
     best = rep["optimum"]["cost"]
     cyclic = rep["roadmap"]["up"]["cyclic_routes"] + rep["roadmap"]["down"]["cyclic_routes"]
     assert len(rep["classes"]) == cyclic
     for c in rep["classes"]:
+        assert c["culled"] != c["optimised"], c
+        assert all(b2 >= b1 * (1 - 1e-12) for b1, b2 in zip(c["bounds"], c["bounds"][1:])), c["bounds"]
         if c["culled"]:
             assert c["lower_bound"] > best
         else:
-            assert c["cost"] is not None, c
-            assert c["lower_bound"] <= c["cost"] * (1 + 1e-9), c
+            assert c["cost"] is not None and c["true_cost"] is not None, c
+            # The bound is below the true cost of a feasible path of the class, and
+            # below the discretised optimum up to that optimum's own grid error.
+            assert c["lower_bound"] <= c["true_cost"] * (1 + 1e-9), c
+            assert c["lower_bound"] <= c["cost"] + (c["true_cost"] - c["cost"]) + 1e-9, c
+            assert c["true_cost"] >= c["cost"] * (1 - 1e-9), c
             assert c["cost"] >= best * (1 - 1e-12)
+    # The bound culls nearly every class: at most one optimised class per elbow on
+    # gamma = 2 (both elbows hold the optimum), at most eight on gamma = 10.
+    limit = {"gamma2": 2, "gamma10": 8}[name]
+    assert rep["search"]["optimised"] <= limit, rep["search"]
+    assert rep["search"]["optimised"] + rep["search"]["culled"] == len(rep["classes"])
     conv = [x["cost"] for x in min((c for c in rep["classes"] if c["cost"]), key=lambda c: c["cost"])["convergence"]]
     assert len(conv) >= 3
     # Second-order convergence of the discretised cost: successive changes shrink.
