@@ -1,5 +1,5 @@
 // The independent dynamic-programming certificate of PLANNER.md section 5
-// (issue 4, "Independent certificate").
+// ("checked by a second, independent method inside the product").
 //
 // A dense DP over the whole feasible solution space, sharing no code with the
 // roadmap or the optimiser: it uses only the robot model (model.hpp), the task
