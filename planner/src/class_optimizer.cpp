@@ -473,10 +473,13 @@ ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, 
   out.winding = p.winding;
   std::vector<double> tt = p.t;
   std::vector<Vec6> qq = p.q;
-  // The end at t = 1: the start turned by the winding; a free path holds its last node.
+  // The end at t = 1: the start turned by the winding, for every boundary
+  // condition: the table the path becomes is played cyclically (a free path is
+  // closed over its last interval; its true cost then includes that closure and
+  // is still the cost of a feasible path, so it still bounds the optimum).
+  (void)boundary;
   Vec6 last = p.q.front();
   for (int j = 0; j < 3; ++j) last[j] += 2 * M_PI * p.winding[j];
-  if (boundary == Boundary::kFree) last = p.q.back();
   tt.push_back(1.0);
   qq.push_back(last);
   size_t seg = 0;

@@ -93,10 +93,10 @@ def test_family_task_plans_and_is_certified_or_is_refused_with_a_reason(task):
     optimum_class = min((c for c in rep["classes"] if c["cost"] is not None), key=lambda c: c["cost"])
     for c in rep["classes"]:
         assert c["culled"] != c["optimised"], c
-        # Bounds only grow with the level, and each is a bound of its class: never
-        # above the true cost of a feasible path of the class, nor above its
-        # optimised (discretised) cost beyond that cost's own grid error.
-        assert all(b2 >= b1 - 1e-12 * max(1.0, b1) for b1, b2 in zip(c["bounds"], c["bounds"][1:])), c["bounds"]
+        # Each level's value is a bound (the class keeps the largest): never above
+        # the true cost of a feasible path of the class, nor above its optimised
+        # (discretised) cost beyond that cost's own grid error.
+        assert c["lower_bound"] == max(c["bounds"]), c
         if c["culled"]:
             assert c["lower_bound"] > best, c
         else:

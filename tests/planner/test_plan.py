@@ -63,7 +63,8 @@ def test_every_class_is_accounted_for_and_culled_only_on_its_bound(plan):
     assert len(rep["classes"]) == cyclic
     for c in rep["classes"]:
         assert c["culled"] != c["optimised"], c
-        assert all(b2 >= b1 * (1 - 1e-12) for b1, b2 in zip(c["bounds"], c["bounds"][1:])), c["bounds"]
+        # Each level's value is a bound; the class keeps the largest (levels are not nested).
+        assert c["lower_bound"] == max(c["bounds"]), c
         if c["culled"]:
             assert c["lower_bound"] > best
         else:

@@ -103,8 +103,8 @@ std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, cons
 double path_cost(const Robot& r, const ClassPath& p, Boundary boundary = Boundary::kPeriodic);
 
 /// The path resampled at n+1 uniform instants over [0, 1] (piecewise linear in
-/// actuator space between nodes, projected onto f(q) = x(t); periodic and fixed end
-/// at the start turned by the winding, free holds the last node).
+/// actuator space between nodes, projected onto f(q) = x(t); it ends at the start
+/// turned by the winding whatever the boundary condition: tables play cyclically).
 ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, Boundary boundary);
 
 /// The cost of the path resample() makes of p, on a fine grid with its grid error
