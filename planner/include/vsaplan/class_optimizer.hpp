@@ -16,8 +16,13 @@
 // the exact gradient of G. The box [lo_k, hi_k] of each chart is the part of the
 // node's own feasible self-motion path the chart reaches, so the class is kept.
 //
+// The time grid also holds the middle of every route edge shorter than two steps
+// (which way the class passes a small hole is decided there).
+//
 // Algorithm: a dynamic program over samples of the route's paths (evenly in
-// actuator space) gives the starting path; NLopt's LD_LBFGS (bound-constrained
+// actuator space), one cyclic program per start sample, gives the starting
+// paths: the local minima of its cost over the start samples, one per corridor
+// (at most `starts`); NLopt's LD_LBFGS (bound-constrained
 // limited-memory BFGS) then polishes it. L-BFGS fits: smooth objective, exact
 // gradient, only box constraints, a banded Hessian of N unknowns. When a node ends
 // on the edge of its chart (not at a joint limit), charts are re-centred and the
@@ -27,9 +32,9 @@
 // class gets a proven lower bound (class_bound.hpp) at the coarsest level; then,
 // most promising first, a class whose bound exceeds the best *true* cost found (the
 // cost of a feasible path on a fine grid, true_cost(), an upper bound of the
-// optimum) is culled; otherwise its bound is refined level by level while it
-// stays below, and a class that survives every level is optimised. The first
-// classes (one per worker) are optimised without refinement: nothing is known yet.
+// optimum) is culled; otherwise its bound is refined while the next level may cull
+// it (`refine_within`), and a class that survives is optimised. The first classes
+// (one per worker) are optimised without refinement: nothing is known yet.
 #pragma once
 #include <array>
 #include <string>
