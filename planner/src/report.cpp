@@ -1,15 +1,23 @@
 // Implements report.hpp.
 #include "vsaplan/report.hpp"
 
+#include <spawn.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
+
+#include "file_util.h"
+
+extern char** environ;
 
 namespace vsaplan {
 
@@ -98,15 +106,11 @@ json analysis_json(const Robot& r, const Analysis& a) {
 }
 
 void write_file_atomic(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    if (!out) throw std::runtime_error(path + ": cannot write");
-    out << text;
-    out.flush();
-    if (!out) throw std::runtime_error(path + ": write failed");
-  }
-  fs::rename(tmp, path);
+  // The executor's writer (file_util.h): a fresh hidden temporary, fsync, rename,
+  // directory fsync. 1 means installed and complete but the directory fsync
+  // failed (durability across power loss only): not an error for a plan output.
+  if (vsa_file_write_atomic(path.c_str(), text.data(), text.size()) < 0)
+    throw std::runtime_error(path + ": cannot write: " + std::strerror(errno));
 }
 
 void write_surface_npy(const std::string& path, const SurfaceGrid& g) {
@@ -139,15 +143,8 @@ std::string run_plot(const std::string& script, const std::string& dir) {
   fs::path sp = bin / "../share/vsaplan" / script;
   if (!fs::exists(sp)) sp = fs::path("planner/plot") / script;
   if (!fs::exists(sp)) return "plot script " + script + " not found";
-  const std::string cmd = "'" + py + "' '" + sp.string() + "' '" + dir + "' 2>&1";
-  FILE* f = ::popen(cmd.c_str(), "r");
-  if (!f) return "cannot run " + py;
-  std::string out;
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, f)) out += buf;
-  const int rc = ::pclose(f);
-  if (rc != 0) return "plotting failed: " + out;
-  return "";
+  const std::string err = run_program({py, sp.string(), dir});
+  return err.empty() ? "" : "plotting failed: " + err;
 }
 
 json roadmap_json(const Robot& r, const Roadmap& rm, const std::vector<Termination>& terms,
@@ -157,7 +154,7 @@ json roadmap_json(const Robot& r, const Roadmap& rm, const std::vector<Terminati
     json nodes = json::array(), edges = json::array(), routes = json::array(), cyclic = json::array();
     for (const auto& n : rm.nodes) {
       if (n.elbow != e) continue;
-      nodes.push_back({{"id", n.id}, {"t", n.t}, {"kind", n.kind}, {"event", n.event},
+      nodes.push_back({{"id", n.id}, {"t", n.t}, {"kind", node_kind_name(n.kind)}, {"event", n.event},
                        {"backward", {{"manifold", n.back_manifold}, {"id_number", n.back_strip}}},
                        {"forward", {{"manifold", n.fwd_manifold}, {"id_number", n.fwd_strip}}},
                        {"psi", n.psi}, {"q_mid", config_json(r, n.q_mid)}});
@@ -185,7 +182,7 @@ json roadmap_json(const Robot& r, const Roadmap& rm, const std::vector<Terminati
   for (const auto& m : terms) {
     json sat = json::array();
     for (int v : m.saturated) sat.push_back(names[v]);
-    tj.push_back({{"kind", m.kind}, {"t", m.t}, {"elbow", elbow_name(elbow_of(m.q))}, {"psi", psi_of(m.q)},
+    tj.push_back({{"kind", end_kind_name(m.kind)}, {"t", m.t}, {"elbow", elbow_name(elbow_of(m.q))}, {"psi", psi_of(m.q)},
                   {"saturated", sat}, {"tracks", m.tracks}, {"q", config_json(r, m.q)}});
   }
   double worst = 0;
@@ -234,14 +231,18 @@ std::string roadmap_dot(const Roadmap& rm, const ManifoldRegistry& reg, const st
     const double x = n.t * W + 14.0 * k;
     y += 10.0 * k;
     std::string attr;
-    if (n.kind == "start" || n.kind == "terminal") attr = "shape=circle, fillcolor=white";
-    else if (n.kind == "singularity") attr = "shape=circle, fillcolor=black";
-    else if (n.kind == "joint_limit") attr = "shape=circle, fillcolor=\"#999999\"";
-    else if (n.kind == "premature") attr = "shape=Mcircle, fillcolor=white";
-    else attr = "shape=diamond, fillcolor=orange";
+    const bool end = n.kind == NodeKind::kStart || n.kind == NodeKind::kTerminal;
+    switch (n.kind) {
+      case NodeKind::kStart:
+      case NodeKind::kTerminal: attr = "shape=circle, fillcolor=white"; break;
+      case NodeKind::kSingularity: attr = "shape=circle, fillcolor=black"; break;
+      case NodeKind::kJointLimit: attr = "shape=circle, fillcolor=\"#999999\""; break;
+      case NodeKind::kPremature: attr = "shape=Mcircle, fillcolor=white"; break;
+      case NodeKind::kComplex: attr = "shape=diamond, fillcolor=orange"; break;
+    }
     const int m = n.fwd_manifold >= 0 ? n.fwd_manifold : n.back_manifold;
-    d << "  n" << n.id << " [" << attr << ", pos=\"" << x << "," << y << "!\", tooltip=\"" << n.kind << " t="
-      << n.t << " " << reg.name(m) << "\", xlabel=\"" << (n.kind == "start" || n.kind == "terminal" ? "M" + std::to_string(m) : "")
+    d << "  n" << n.id << " [" << attr << ", pos=\"" << x << "," << y << "!\", tooltip=\"" << node_kind_name(n.kind) << " t="
+      << n.t << " " << reg.name(m) << "\", xlabel=\"" << (end ? "M" + std::to_string(m) : "")
       << "\"];\n";
   }
   for (const auto& ed : rm.edges) {
@@ -253,13 +254,40 @@ std::string roadmap_dot(const Roadmap& rm, const ManifoldRegistry& reg, const st
   return d.str();
 }
 
-std::string run_command(const std::string& cmd) {
-  FILE* f = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (!f) return "cannot run: " + cmd;
+std::string run_program(const std::vector<std::string>& argv) {
+  // posix_spawnp, no shell: arguments reach the program as they are (a path with
+  // quotes or spaces is just a path). Its stdout and stderr come back through a pipe.
+  int fd[2];
+  if (::pipe(fd) != 0) return std::string("cannot run ") + argv[0] + ": pipe: " + std::strerror(errno);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addclose(&fa, fd[0]);
+  posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
+  posix_spawn_file_actions_adddup2(&fa, fd[1], 2);
+  posix_spawn_file_actions_addclose(&fa, fd[1]);
+  std::vector<char*> args;
+  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = posix_spawnp(&pid, argv[0].c_str(), &fa, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  ::close(fd[1]);
   std::string out;
   char buf[512];
-  while (std::fgets(buf, sizeof buf, f)) out += buf;
-  return ::pclose(f) == 0 ? "" : (out.empty() ? "failed: " + cmd : out);
+  for (ssize_t n; (n = ::read(fd[0], buf, sizeof buf)) != 0;) {
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      break;
+    }
+    out.append(buf, static_cast<size_t>(n));
+  }
+  ::close(fd[0]);
+  if (rc != 0) return "cannot run " + argv[0] + ": " + std::strerror(rc);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
+  return out.empty() ? argv[0] + " failed (status " + std::to_string(status) + ")" : out;
 }
 
 std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& terms) {
@@ -269,7 +297,7 @@ std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& t
     std::set<int> events;
     for (const auto& n : rm.nodes)
       if (n.elbow == e) {
-        kinds[n.kind]++;
+        kinds[node_kind_name(n.kind)]++;
         if (n.event >= 0) events.insert(n.event);
       }
     s << "elbow " << elbow_name(e) << ": " << rm.route_count[e] << " routes, " << rm.cyclic_count[e]
@@ -278,7 +306,7 @@ std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& t
     s << " (" << events.size() << " events)\n";
   }
   std::map<std::string, int> tk;
-  for (const auto& t : terms) tk[t.kind]++;
+  for (const auto& t : terms) tk[end_kind_name(t.kind)]++;
   s << "boundary tracker terminations:";
   for (const auto& [k, c] : tk) s << " " << k << " " << c;
   s << "\nmanifold-number changes at feasible compliance-only lines: " << rm.id_changes.size() << "\n";
