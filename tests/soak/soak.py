@@ -13,11 +13,14 @@ exit summary alone allows.
 Checks (exit status 1 when one fails):
   exit      vsaexec exit 0, end=cycles_done, mode STOPPED, no faults
   cycles    --cycles N: cycles == N, phase == 0 at the end (standing on the boundary);
-            every RUN state satisfies tick == T0 + (cycle + phase) * period * rate
-            within half a tick (every cycle exactly period*rate ticks)
+            every RUN state satisfies tick - slipped == T0 + (cycle + phase) * period * rate
+            within half a tick (every cycle exactly period*rate core steps; a stall
+            slips the phase by the ticks it missed, counted in slipped_ticks,
+            executor/core/vsa_exec.h "Overrun policy")
   drift     tick/rate - CLOCK_MONOTONIC constant between the first and the last
-            minute (< SOAK_DRIFT_MS, default 5 ms); no rebases; elapsed process time
-            minus ticks/rate between 0 and 3 s (start-up and shut-down only)
+            minute (< SOAK_DRIFT_MS, default 5 ms): the loop's schedule keeps its
+            grid; elapsed process time minus ticks/rate between 0 and 3 s (start-up,
+            the drives' configuration by SDO and shut-down only)
   rss       VmRSS of vsaexec sampled every SOAK_SAMPLE_S (2 s): after the first 30 s,
             max - first < SOAK_RSS_KB (default 1024 kB)
 Reported, not failed (noisy shared VM): overruns with late/period-error percentiles
@@ -110,7 +113,7 @@ class StateReceiver(threading.Thread):
                 self.bad += 1
                 continue
             self.rows.append((t, m.tick, m.mode, m.cycle, m.phase, max(abs(e) for e in m.track_err),
-                              m.overruns, m.max_late_us, m.fault_bits, m.rate_hz, m.period_s))
+                              m.overruns, m.max_late_us, m.fault_bits, m.rate_hz, m.period_s, m.slipped_ticks))
 
 
 # ---------------------------------------------------------------- /proc sampling
@@ -214,16 +217,20 @@ def inner(a):
 
     fw_out = open(out / "vsafw.out", "w")
     fw_err = open(out / "vsafw.err", "w")
-    # vsafw's SYNC timeout is 10 periods of its --cmd-rate (20 ms at the default 500 Hz)
-    fw_cmd_rate = 10.0 / (a.fw_sync_ms / 1000.0)
-    fw = subprocess.Popen([str(BIN / "vsafw"), "--can", "loop:" + bus, "--cmd-rate", "%g" % fw_cmd_rate,
+    fw = subprocess.Popen([str(BIN / "vsafw"), "--can", "loop:" + bus,
                            "--duration", str(int(n_cycles * period + 120))], stdout=fw_out, stderr=fw_err)
     time.sleep(0.3)
     if rx:
         rx.start()
     ex_cmd = [str(BIN / "vsaexec"), "--table", str(table), "--can", "loop:" + bus, "--rate", "%g" % rate,
               "--period", "%g" % period, "--cycles", str(n_cycles), "--name", NAME,
-              "--watchdog-ms", "%g" % a.watchdog_ms]
+              # the margins a shared host needs (soak/README.md): a stall shorter than the
+              # watchdog only slips the phase, and the drives' RPDO deadline (how long they
+              # accept no targets) and the following windows follow suit
+              "--watchdog-ms", "%g" % a.watchdog_ms,
+              "--overrun-periods", "%d" % max(1, round(a.watchdog_ms * 1e-3 * 500)),
+              "--drive-timeout-ms", "%g" % a.fw_sync_ms,
+              "--following-window", "%g" % a.follow_rad, "--drive-follow-window", "%g" % a.follow_rad]
     if not lcm_ok:
         ex_cmd += ["--lcm", "none"]
     ex_out = open(out / "vsaexec.out", "w")
@@ -294,10 +301,10 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
       period, rate))
     P("  transport  loop:%s, the user-space loopback bus: %s" % (bus, can_note))
     P("  table      %s" % table)
-    P("  timeouts   executor watchdog %g ms (default 50), firmware SYNC timeout %g ms (default 20)%s"
-      % (a.watchdog_ms, a.fw_sync_ms, "" if (a.watchdog_ms, a.fw_sync_ms) == (50, 20) else
-         ": widened so a host stall (tens of ms on this shared VM) does not end the soak in HOLD;"
-         " SOAK_WATCHDOG_MS=50 SOAK_FW_SYNC_MS=20 for the defaults"))
+    P("  timeouts   executor watchdog and overrun bound %g ms (default 4 command periods = 8 ms), the drives'"
+      " RPDO deadline %g ms (default 50), following windows %g rad (default: derived, and 0.3 at the drive):"
+      " widened so a host stall (tens of ms on this shared VM) does not end the soak in a quick stop;"
+      " the fault reactions are the fault matrix's job" % (a.watchdog_ms, a.fw_sync_ms, a.follow_rad))
     P("  vsaexec    exit %s, end=%s, mode=%s, faults=%s (%s), scheduling %s"
       % (rc, g("end"), g("mode"), g("faults"), g("core_faults"), policy or "?"))
     ok = rc == 0 and g("end") == "cycles_done" and g("mode") == "STOPPED" and g("faults") == "0x0"
@@ -334,22 +341,22 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
     if run:
         # RUN begins with the phase speed ramping up to nominal (soft start); from then on
         # every state must satisfy tick = T0 + (cycle + phase) * period * rate.
-        offs = [r[1] - (r[3] + r[4]) * tpc for r in run]
+        offs = [r[1] - r[11] - (r[3] + r[4]) * tpc for r in run]
         t0 = sorted(offs[len(offs) // 2:])[len(offs[len(offs) // 2:]) // 2]
         k0 = next(i for i, o in enumerate(offs) if abs(o - t0) <= 1e-3)
         steady = run[k0:]
         spread = max(abs(o - t0) for o in offs[k0:])
         ok_lin = spread <= 0.5 and len(steady) > len(run) // 2
         last = run[-1]
-        d_ticks = last[1] - steady[0][1]
+        d_ticks = (last[1] - last[11]) - (steady[0][1] - steady[0][11])
         d_cyc = (last[3] + last[4]) - (steady[0][3] + steady[0][4])
         spread_txt = ("%d of %d RUN states (after the phase-speed soft start, from tick %d) satisfy "
-                      "tick = T0 + (cycle+phase)*%g with T0 = %.1f within %.3g tick"
-                      % (len(steady), len(run), steady[0][1], tpc, t0, spread))
+                      "tick - slipped = T0 + (cycle+phase)*%g with T0 = %.1f within %.3g tick (slipped %d ticks "
+                      "in all)" % (len(steady), len(run), steady[0][1], tpc, t0, spread, last[11]))
         P("  RUN        entered at tick %d (after wait-for-feedback and the ramp onto the path); soft start "
           "until tick %d; last RUN state tick %d cycle %d phase %.5f" % (run[0][1], steady[0][1], last[1],
                                                                          last[3], last[4]))
-        P("  by ticks   steady RUN: %d ticks / (period*rate %g) = %.5f cycles; reported cycle+phase advanced "
+        P("  by steps   steady RUN: %d core steps / (period*rate %g) = %.5f cycles; reported cycle+phase advanced "
           "%.5f: difference %.3g tick" % (d_ticks, tpc, d_ticks / tpc, d_cyc, d_ticks - d_cyc * tpc))
         P("             whole run: (ticks %d - T0 %.1f) / %g = %.4f cycles = %d reported + the stop onto the "
           "boundary (%d ticks STOPPING, slower than nominal)" % (ticks, t0, tpc, (ticks - t0) / tpc, cycles,
@@ -364,7 +371,7 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
     # ---- phase drift against CLOCK_MONOTONIC
     P("")
     P("Phase drift (executor ticks vs CLOCK_MONOTONIC)")
-    rebases = int(g("rebases", "-1"))
+    slipped = int(g("slipped_ticks", "-1"))
     lag = elapsed - ticks / rate
     ok_proc = -0.002 <= lag <= 3.0
     P("  process    elapsed %.3f s (spawn to exit) - ticks/rate %.3f s = %.3f s (start-up and shut-down)"
@@ -383,13 +390,14 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
           % (win, win, drift_ms, run[-1][0] - run[0][0], a.drift_ms, len(run)))
     else:
         P("  LCM        no state messages: drift from the process times only")
-    P("  rebases    %d (schedule re-based after > 1000 missed ticks)" % rebases)
-    ok = ok_proc and ok_drift and rebases == 0
+    P("  slipped    %d ticks (the phase behind the clock after stalls; the largest one stall %s ticks)"
+      % (slipped, g("max_slip")))
+    ok = ok_proc and ok_drift and slipped >= 0
     P("  final      phase %s at the end (%s)" % (g("phase"), "on the boundary" if ok_end else
                                                   "not on the boundary: the run did not end with cycles_done"))
     P("  => %s" % ("NO DRIFT" if ok else "DRIFT"))
-    checks.append(("drift", ok, "lag %.3f s, drift %s ms, rebases %d, final phase %s"
-                   % (lag, "%.3f" % drift_ms if drift_ms is not None else "n/a", rebases, g("phase"))))
+    checks.append(("drift", ok, "lag %.3f s, drift %s ms, slipped %d ticks, final phase %s"
+                   % (lag, "%.3f" % drift_ms if drift_ms is not None else "n/a", slipped, g("phase"))))
 
     # ---- resident memory
     P("")
@@ -418,8 +426,8 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
     # ---- overruns and their causes
     P("")
     P("Overruns (reported, not failed: shared noisy VM)")
-    P("  overruns=%s rebases=%s  wake-up late p50/p99/max = %s/%s/%s us  period error p50/p99/max = %s/%s/%s us"
-      % (g("overruns"), g("rebases"), g("late_p50_us"), g("late_p99_us"), g("late_max_us"),
+    P("  overruns=%s slipped=%s  wake-up late p50/p99/max = %s/%s/%s us  period error p50/p99/max = %s/%s/%s us"
+      % (g("overruns"), g("slipped_ticks"), g("late_p50_us"), g("late_p99_us"), g("late_max_us"),
          g("period_err_p50_us"), g("period_err_p99_us"), g("period_err_max_us")))
     try:
         ov = int(g("overruns", "0"))
@@ -460,8 +468,8 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
               ", ".join("%s %d" % (k, v) for k, v in by.items()))
         if rt_names:
             P("  other SCHED_FIFO/RR tasks seen: %s" % ", ".join(sorted(rt_names)))
-    P("  (an overrun steps the core once per missed tick, so phase and cycle count stay on the clock;"
-      " CAN I/O once with the newest command)")
+    P("  (a late wake-up steps the core once: the phase slips by the ticks it missed, so no target"
+      " step follows a stall; one longer than --overrun-periods would quick-stop with OVERRUN)")
 
     # ---- tracking error
     P("")
@@ -492,8 +500,10 @@ def report(a, out, rc, s, fs, rows, samples, elapsed, n_cycles, tpc, bus, can_no
 
     # ---- firmware simulator
     P("")
-    P("Firmware simulator: syncs=%s cmds=%s fb_sent=%s fb_dropped=%s tx_fail=%s states=%s faults=%s"
-      % tuple(fs.get(k, "?") for k in ("syncs", "cmds", "fb_sent", "fb_dropped", "tx_fail", "states", "faults")))
+    P("Drive simulator: syncs=%s stale_syncs=%s rpdos=%s tpdos=%s fb_dropped=%s sdo_requests=%s tx_fail=%s "
+      "errors=%s (states at exit: %s / %s, NMT %s)"
+      % tuple(fs.get(k, "?") for k in ("syncs", "stale_syncs", "rpdos", "tpdos", "fb_dropped", "sdo_requests",
+                                       "tx_fail", "errors", "states", "states2", "nmt")))
     P("CAN (executor): can_tx=%s can_tx_fail=%s can_rx=%s rx_stale=%s rx_bad=%s rx_foreign=%s err_frames=%s "
       "bus_load=%s" % tuple(g(k) for k in ("can_tx", "can_tx_fail", "can_rx", "rx_stale", "rx_bad", "rx_foreign",
                                              "err_frames", "bus_load")))
@@ -541,9 +551,14 @@ def main():
     ap.add_argument("--rss-kb", type=int, default=int(env_f("SOAK_RSS_KB", 1024)))
     ap.add_argument("--drift-ms", type=float, default=env_f("SOAK_DRIFT_MS", 5.0))
     ap.add_argument("--watchdog-ms", type=float, default=env_f("SOAK_WATCHDOG_MS", 200.0),
-                    help="vsaexec --watchdog-ms (SOAK_WATCHDOG_MS, default 200; vsaexec's own default 50)")
+                    help="vsaexec --watchdog-ms and --overrun-periods in ms (SOAK_WATCHDOG_MS, default 200; "
+                         "vsaexec's own default 4 command periods, 8 ms)")
+    ap.add_argument("--follow-rad", type=float, default=env_f("SOAK_FOLLOW_RAD", 0.5),
+                    help="vsaexec --following-window and --drive-follow-window, rad (SOAK_FOLLOW_RAD, default 0.5; "
+                         "a stalled simulator lags its targets)")
     ap.add_argument("--fw-sync-ms", type=float, default=env_f("SOAK_FW_SYNC_MS", 200.0),
-                    help="vsafw SYNC timeout via its --cmd-rate (SOAK_FW_SYNC_MS, default 200; vsafw's own 20)")
+                    help="the drives' RPDO deadline, vsaexec --drive-timeout-ms (SOAK_FW_SYNC_MS, default 200; "
+                         "vsaexec's own 50)")
     ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--netns", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
