@@ -8,12 +8,12 @@ FW_SRC    := firmware_sim/vsafw.c firmware_sim/drive.c firmware_sim/actuator.c
 FW_HDRS   := firmware_sim/drive.h firmware_sim/actuator.h
 FW_OBJ    := $(patsubst firmware_sim/%.c,$(OBJ)/fw/%.o,$(FW_SRC))
 
-$(OBJ)/fw/%.o: firmware_sim/%.c $(FW_HDRS) $(RT_CAN_HDRS) $(CANOPEN_HDRS)
+$(OBJ)/fw/%.o: firmware_sim/%.c $(FW_HDRS) $(RT_CAN_HDRS) $(CANOPEN_HDRS) $(CLI_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -Wshadow $(CAN_INC) -pthread -c $< -o $@
+	$(CC) $(CFLAGS) -Wshadow $(CAN_INC) $(CLI_INC) -pthread -c $< -o $@
 
-$(VSAFW): $(FW_OBJ) $(CANOPEN_LIB) $(RT_CAN_LIB)
+$(VSAFW): $(FW_OBJ) $(CANOPEN_LIB) $(RT_CAN_LIB) $(CLI_LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -pthread -static -o $@ $(FW_OBJ) $(CANOPEN_LIB) $(RT_CAN_LIB)
+	$(CC) $(CFLAGS) -pthread -static -o $@ $(FW_OBJ) $(CANOPEN_LIB) $(RT_CAN_LIB) $(CLI_LIB)
 
 ALL_TARGETS += $(VSAFW)

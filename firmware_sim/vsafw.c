@@ -8,6 +8,7 @@
  * See firmware_sim/README.md.
  */
 #include "can_transport.h"
+#include "cli_args.h"
 #include "drive.h"
 #include "frame_conv.h"
 
@@ -186,26 +187,6 @@ static int parse_joint_suffix(char *arg, unsigned *mask)
     return 0;
 }
 
-static int parse_double(const char *s, double *out)
-{
-    char *end;
-    errno = 0;
-    double v = strtod(s, &end);
-    if (errno || end == s || *end || !(v == v)) return -1;
-    *out = v;
-    return 0;
-}
-
-static int parse_ulong(const char *s, unsigned long max, unsigned long *out)
-{
-    char *end;
-    errno = 0;
-    unsigned long v = strtoul(s, &end, 0);
-    if (errno || end == s || *end || v > max) return -1;
-    *out = v;
-    return 0;
-}
-
 /* "J:T" or "J:T:X" with J 1..3. */
 static int parse_joint_time(char *arg, unsigned *j, double *t, char **rest)
 {
@@ -215,7 +196,7 @@ static int parse_joint_time(char *arg, unsigned *j, double *t, char **rest)
     char *c2 = strchr(c1 + 1, ':');
     if (c2) *c2 = 0;
     unsigned long jn;
-    if (parse_ulong(arg, 3, &jn) || jn < 1 || parse_double(c1 + 1, t) || *t < 0) return -1;
+    if (cli_ulong_c(arg, 3, &jn) || jn < 1 || cli_double(c1 + 1, t) || *t < 0) return -1;
     *j = (unsigned)jn - 1;
     if (rest) *rest = c2 ? c2 + 1 : NULL;
     else if (c2) return -1;
@@ -294,18 +275,9 @@ int main(int argc, char **argv)
         switch (o) {
         case O_CAN: spec = optarg; break;
         case O_EDS: eds_path = optarg; break;
-        case O_DUR: if (parse_double(optarg, &duration) || duration < 0) goto bad; break;
-        case O_INIT: {
-            char *s = optarg;
-            for (int c = 0; c < 6; ++c) {
-                char *end;
-                init[c] = strtod(s, &end);
-                if (end == s || !(init[c] == init[c]) || (c < 5 && *end != ',') || (c == 5 && *end)) goto bad;
-                s = end + 1;
-            }
-            break;
-        }
-        case O_SPEED: if (parse_double(optarg, &speed) || !(speed > 0)) goto bad; break;
+        case O_DUR: if (cli_double(optarg, &duration) || duration < 0) goto bad; break;
+        case O_INIT: if (cli_double_list(optarg, init, 6) != 6) goto bad; break;
+        case O_SPEED: if (cli_double(optarg, &speed) || !(speed > 0)) goto bad; break;
         case O_PLIM: {
             int ch; double lo, hi; char tail;
             if (sscanf(optarg, "%d:%lf:%lf%c", &ch, &lo, &hi, &tail) != 3 || ch < 1 || ch > 6 || !(lo < hi)) goto bad;
@@ -314,12 +286,12 @@ int main(int argc, char **argv)
             break;
         }
         case O_NORT: rt = 0; break;
-        case O_FAFTER: if (parse_double(optarg, &S.faults_after) || S.faults_after < 0) goto bad; break;
-        case O_LAG: if (parse_double(optarg, &tau) || !(tau > 0)) goto bad; break;
-        case O_FOLLOW: if (parse_double(optarg, &follow) || !(follow > 0) || follow > 1000) goto bad; break;
-        case O_SEED: if (parse_ulong(optarg, ULONG_MAX, &ul)) goto bad; S.rng = ul * 0x9E3779B97F4A7C15ULL + 1; break;
+        case O_FAFTER: if (cli_double(optarg, &S.faults_after) || S.faults_after < 0) goto bad; break;
+        case O_LAG: if (cli_double(optarg, &tau) || !(tau > 0)) goto bad; break;
+        case O_FOLLOW: if (cli_double(optarg, &follow) || !(follow > 0) || follow > 1000) goto bad; break;
+        case O_SEED: if (cli_ulong_c(optarg, ULONG_MAX, &ul)) goto bad; S.rng = ul * 0x9E3779B97F4A7C15ULL + 1; break;
         case O_DROP: case O_DELAY: case O_SILENCE:
-            if (parse_joint_suffix(buf, &mask) || parse_double(buf, &v) || v < 0) goto bad;
+            if (parse_joint_suffix(buf, &mask) || cli_double(buf, &v) || v < 0) goto bad;
             if (o == O_DROP && v > 1) goto bad;
             for (unsigned jj = 0; jj < NJ; ++jj) {
                 if (!(mask & (1u << jj))) continue;
@@ -347,7 +319,7 @@ int main(int argc, char **argv)
             break;
         }
         case O_EMCY:
-            if (parse_joint_time(buf, &j, &t, &rest) || !rest || parse_ulong(rest, 0xFFFF, &ul) || ul == 0) goto bad;
+            if (parse_joint_time(buf, &j, &t, &rest) || !rest || cli_ulong_c(rest, 0xFFFF, &ul) || ul == 0) goto bad;
             fi[j].fault_at = t; fi[j].fault_until = -1; fi[j].fault_code = (uint16_t)ul;
             break;
         case O_NMTLOSS: case O_HBLOSS:
@@ -357,8 +329,8 @@ int main(int argc, char **argv)
         case O_SDOREF: {
             unsigned long jn, idx, sub, code;
             char *p1 = strtok(buf, ":"), *p2 = strtok(NULL, ":"), *p3 = strtok(NULL, ":"), *p4 = strtok(NULL, ":");
-            if (!p4 || strtok(NULL, ":") || parse_ulong(p1, 3, &jn) || jn < 1 || parse_ulong(p2, 0xFFFF, &idx) ||
-                parse_ulong(p3, 0xFF, &sub) || parse_ulong(p4, 0xFFFFFFFFul, &code) || code == 0)
+            if (!p4 || strtok(NULL, ":") || cli_ulong_c(p1, 3, &jn) || jn < 1 || cli_ulong_c(p2, 0xFFFF, &idx) ||
+                cli_ulong_c(p3, 0xFF, &sub) || cli_ulong_c(p4, 0xFFFFFFFFul, &code) || code == 0)
                 goto bad;
             fi[jn - 1].refuse_index = (uint16_t)idx; fi[jn - 1].refuse_sub = (uint8_t)sub;
             fi[jn - 1].refuse_code = (uint32_t)code;

@@ -5,9 +5,11 @@
 #include <math.h>
 #include <stdlib.h>
 
-/* Parse a finite double at s; *end gets the first unparsed character. */
+/* Parse a finite double at s; *end gets the first unparsed character. Leading
+ * white space is refused (strtod would skip it), as trailing characters are. */
 static int double_prefix(const char *s, double *v, char **end)
 {
+    if (*s == ' ' || (*s >= '\t' && *s <= '\r')) return -1;
     errno = 0;
     double x = strtod(s, end);
     if (errno == ERANGE || *end == s || !isfinite(x)) return -1;
@@ -39,6 +41,17 @@ int cli_ulong(const char *s, unsigned long lo, unsigned long hi, unsigned long *
     errno = 0;
     unsigned long v = strtoul(s, &e, 10);
     if (errno || *e || v < lo || v > hi) return -1;
+    *out = v;
+    return 0;
+}
+
+int cli_ulong_c(const char *s, unsigned long max, unsigned long *out)
+{
+    char *e;
+    if (s == NULL || *s < '0' || *s > '9') return -1;
+    errno = 0;
+    unsigned long v = strtoul(s, &e, 0);
+    if (errno || *e || v > max) return -1;
     *out = v;
     return 0;
 }

@@ -24,6 +24,10 @@ int cli_double_in(const char *s, double lo, double hi, double *out);
 /* A decimal unsigned integer within [lo, hi]; a sign is refused. */
 int cli_ulong(const char *s, unsigned long lo, unsigned long hi, unsigned long *out);
 
+/* An unsigned integer in C syntax (decimal, 0x hexadecimal, 0 octal) within
+ * [0, max]; a sign is refused. For object indices, codes and seeds. */
+int cli_ulong_c(const char *s, unsigned long max, unsigned long *out);
+
 /* A comma-separated list of at most max finite doubles ("1,2.5,-3"). Returns
  * the count (>= 1) or -1; out must have room for max values. */
 int cli_double_list(const char *s, double *out, int max);

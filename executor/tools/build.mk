@@ -6,9 +6,9 @@ VSATABLE     := $(BIN)/vsatable
 VSATABLE_DEFS := -DVSATABLE_PLOT_SCRIPT='"$(abspath executor/tools/plot_table.py)"' \
                  -DVSATABLE_PYTHON='"$(abspath $(PY))"'
 
-$(VSATABLE): executor/tools/vsatable.c $(VSAHOST_HDR) $(VSAHOST_LIB) $(VSACORE_LIB)
+$(VSATABLE): executor/tools/vsatable.c $(VSAHOST_HDR) $(VSAHOST_LIB) $(VSACORE_LIB) $(CLI_LIB) $(CLI_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(VSATABLE_DEFS) $(VSAHOST_INC) -o $@ executor/tools/vsatable.c $(VSA_HOST_LIBS)
+	$(CC) $(CFLAGS) $(VSATABLE_DEFS) $(VSAHOST_INC) $(CLI_INC) -o $@ executor/tools/vsatable.c $(CLI_LIB) $(VSA_HOST_LIBS)
 
 .PHONY: vsatable-test
 vsatable-test: $(VSATABLE)

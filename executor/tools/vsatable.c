@@ -21,6 +21,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "cli_args.h"
 #include "file_util.h"
 #include "table_writer.h"
 #include "vsa_exec.h"
@@ -113,25 +114,6 @@ static int load(const char *path, loaded *L, int quiet)
     return 0;
 }
 
-static int parse_double(const char *s, double *out)
-{
-    char *e;
-    errno = 0;
-    double v = strtod(s, &e);
-    if (errno || e == s || *e || !isfinite(v)) return -1;
-    *out = v;
-    return 0;
-}
-
-static int parse_count(const char *s, unsigned long lo, unsigned long hi, unsigned long *out)
-{
-    char *e;
-    errno = 0;
-    unsigned long v = strtoul(s, &e, 10);
-    if (errno || e == s || *e || v < lo || v > hi || s[0] == '-') return -1;
-    *out = v;
-    return 0;
-}
 
 /* The executor's command at phase u, in rad and rad per unit phase: the
  * cursor follows u (constant time for increasing u). */
@@ -173,7 +155,7 @@ static int cmd_info(int argc, char **argv)
     const char *path = NULL;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--vmax") && i + 1 < argc) {
-            if (parse_double(argv[++i], &vmax) || !(vmax > 0)) {
+            if (cli_double(argv[++i], &vmax) || !(vmax > 0)) {
                 fprintf(stderr, "%s info: --vmax needs a positive number (rad/s)\n", prog);
                 return EXIT_USAGE;
             }
@@ -238,7 +220,7 @@ static int cmd_dump(int argc, char **argv)
         if (!strcmp(argv[i], "--csv")) csv = 1;
         else if (!strcmp(argv[i], "--knots")) knots = 1;
         else if (!strcmp(argv[i], "--samples") && i + 1 < argc) {
-            if (parse_count(argv[++i], 1, 100000000ul, &samples)) {
+            if (cli_ulong(argv[++i], 1, 100000000ul, &samples)) {
                 fprintf(stderr, "%s dump: --samples needs a count in [1, 1e8]\n", prog);
                 return EXIT_USAGE;
             }
@@ -293,7 +275,7 @@ static int cmd_diff(int argc, char **argv)
     double tol = -1;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--tolerance") && i + 1 < argc) {
-            if (parse_double(argv[++i], &tol) || tol < 0) {
+            if (cli_double(argv[++i], &tol) || tol < 0) {
                 fprintf(stderr, "%s diff: --tolerance needs a non-negative number (rad)\n", prog);
                 return EXIT_USAGE;
             }
@@ -358,7 +340,7 @@ static int cmd_plot(int argc, char **argv)
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--out") && i + 1 < argc) out = argv[++i];
         else if (!strcmp(argv[i], "--samples") && i + 1 < argc) {
-            if (parse_count(argv[++i], 2, 1000000ul, &samples)) {
+            if (cli_ulong(argv[++i], 2, 1000000ul, &samples)) {
                 fprintf(stderr, "%s plot: --samples needs a count in [2, 1e6]\n", prog);
                 return EXIT_USAGE;
             }
@@ -465,13 +447,13 @@ static int cmd_build(int argc, char **argv)
         case 'o': out = optarg; break;
         case 'f': task = optarg; break;
         case 't':
-            if (parse_double(optarg, &par.tolerance) || !(par.tolerance > 0) || par.tolerance > 1) {
+            if (cli_double(optarg, &par.tolerance) || !(par.tolerance > 0) || par.tolerance > 1) {
                 fprintf(stderr, "%s build: --tolerance must be in (0, 1] rad\n", prog);
                 return EXIT_USAGE;
             }
             break;
         case 'k':
-            if (parse_double(optarg, &par.cost)) {
+            if (cli_double(optarg, &par.cost)) {
                 fprintf(stderr, "%s build: --cost must be a finite number\n", prog);
                 return EXIT_USAGE;
             }

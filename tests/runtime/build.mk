@@ -33,7 +33,7 @@ RT_TEST_DEPS += $(RT_TEST_OBJ)/rtctl $(RT_TEST_OBJ)/alloc_count.so $(BIN)/vsafw 
 # Sanitizer builds of the runtime for the tests: ASan+UBSan (build/asan/bin) and
 # ThreadSanitizer (build/tsan/bin), from the same sources (core included).
 RT_SAN_C     := $(RT_EXEC_SRC) $(CAN_SRC) $(CANOPEN_SRC) $(sort $(wildcard executor/core/*.c))
-RT_SAN_FW    := firmware_sim/vsafw.c firmware_sim/drive.c firmware_sim/actuator.c $(CAN_SRC) $(CANOPEN_SRC)
+RT_SAN_FW    := firmware_sim/vsafw.c firmware_sim/drive.c firmware_sim/actuator.c $(CAN_SRC) $(CANOPEN_SRC) $(CLI_DIR)/cli_args.c
 RT_TSANFLAGS := -fsanitize=thread -fno-omit-frame-pointer -O1 -g
 RT_LCMGEN_C  := $(patsubst lcmtypes/%.lcm,$(BUILD)/lcmgen/c/vsa_%.c,$(sort $(wildcard lcmtypes/*.lcm)))
 RT_SAN_HDRS  := $(RT_EXEC_HDRS) $(wildcard executor/core/*.h) $(FW_HDRS)
@@ -55,7 +55,7 @@ $(BUILD)/tsan/bin/vsaexec: $(RT_SAN_C) $(RT_SAN_HDRS) $(BUILD)/tsan/obj/rt_lcmge
 	  $(BUILD)/tsan/obj/rt_lcmgen.o $(LCM_LIBS) -lm
 $(ASAN)/bin/vsafw: $(RT_SAN_FW) $(RT_SAN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(CAN_INC) -o $@ $(RT_SAN_FW)
+	$(CC) $(CFLAGS) $(SANFLAGS) -pthread $(CAN_INC) $(CLI_INC) -o $@ $(RT_SAN_FW)
 $(ASAN)/bin/vsacan: executor/linux/vsacan.c $(CAN_SRC) $(RT_SAN_HDRS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(SANFLAGS) $(CAN_INC) -o $@ executor/linux/vsacan.c $(CAN_SRC)
