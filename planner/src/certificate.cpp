@@ -18,6 +18,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include <time.h>
+
 #include "vsaplan/self_motion.hpp"
 
 namespace vsaplan {
@@ -40,6 +42,13 @@ double now_s() {
   return duration<double>(steady_clock::now().time_since_epoch()).count();
 }
 
+// CPU time of the calling thread (each elbow branch runs in its own thread).
+double thread_cpu_s() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
 double sigmoid(double u) { return 1.0 / (1.0 + std::exp(-u)); }
 
 // Joint angles with a finite limit are represented inside [lo, lo + 2 pi) (or
@@ -54,7 +63,20 @@ void normalise_angles(const Robot& r, Vec6* q) {
   }
 }
 
-bool feasible(const Robot& r, const Vec6& q) { return q.allFinite() && limit_margin(r, q) > 0; }
+// Strictly inside every limit: limit_margin(r, q) > 0 decided by comparing the
+// variables with their limits directly (the margins of qc are differences of
+// logarithms, monotone in qc; NaN and infinities fail the comparisons).
+bool feasible(const Robot& r, const Vec6& q) {
+  for (int i = 0; i < 6; ++i)
+    if (!(q[i] > r.q_lo[i] && q[i] < r.q_hi[i])) return false;
+  return q[3] > 0 && q[4] > 0 && q[5] > 0;
+}
+
+// d wrapped to (-pi, pi] (any number of turns): the rare case of Wrap::diff.
+[[gnu::noinline]] double wrap_turns(double d) {
+  if (d > M_PI) return d - kTwoPi * std::ceil((d - M_PI) / kTwoPi);
+  return d + kTwoPi * std::ceil((-M_PI - d) / kTwoPi);
+}
 
 struct Wrap {
   std::array<bool, 3> w{{true, true, true}};
@@ -62,13 +84,11 @@ struct Wrap {
     for (int j = 0; j < 3; ++j) w[j] = !r.has_angle_limit(j);
   }
   // a - b in actuator space, free joint angles wrapped to (-pi, pi].
-  Vec6 diff(const Vec6& a, const Vec6& b) const {
+  // The innermost operation of the DP: inlined, the wrap itself out of line.
+  [[gnu::always_inline]] Vec6 diff(const Vec6& a, const Vec6& b) const {
     Vec6 d = a - b;
     for (int j = 0; j < 3; ++j)
-      if (w[j]) {
-        if (d[j] > M_PI) d[j] -= kTwoPi * std::ceil((d[j] - M_PI) / kTwoPi);
-        else if (d[j] <= -M_PI) d[j] += kTwoPi * std::ceil((-M_PI - d[j]) / kTwoPi);
-      }
+      if (w[j] && (d[j] > M_PI || d[j] <= -M_PI)) d[j] = wrap_turns(d[j]);
     return d;
   }
 };
@@ -82,10 +102,9 @@ struct Root {
 };
 
 bool cross_at(const Robot& r, const Vec2& xp, double psi, int e, int pair, double* v) {
-  const auto qp = ik_psi(r, xp, psi, e);
-  if (!qp) return false;
-  const Mat23 t = twists(r, *qp);
-  *v = cross2(t.col(kPairI[pair]), t.col(kPairJ[pair]));
+  const auto t = twists_psi(r, xp, psi, e);
+  if (!t) return false;
+  *v = cross2(t->col(kPairI[pair]), t->col(kPairJ[pair]));
   return std::isfinite(*v);
 }
 
@@ -98,11 +117,10 @@ std::vector<Root> alignment_roots(const Robot& r, const Vec2& xp, int e) {
   for (int p = 0; p < 3; ++p) val[p].resize(kPsiScan);
   for (int m = 0; m < kPsiScan; ++m) {
     const double psi = -M_PI + kTwoPi * m / kPsiScan;
-    const auto qp = ik_psi(r, xp, psi, e);
-    ok[m] = qp.has_value();
-    if (!qp) continue;
-    const Mat23 t = twists(r, *qp);
-    for (int p = 0; p < 3; ++p) val[p][m] = cross2(t.col(kPairI[p]), t.col(kPairJ[p]));
+    const auto t = twists_psi(r, xp, psi, e);
+    ok[m] = t.has_value();
+    if (!t) continue;
+    for (int p = 0; p < 3; ++p) val[p][m] = cross2(t->col(kPairI[p]), t->col(kPairJ[p]));
   }
   for (int p = 0; p < 3; ++p)
     for (int m = 0; m < kPsiScan; ++m) {
@@ -123,10 +141,9 @@ std::vector<Root> alignment_roots(const Robot& r, const Vec2& xp, int e) {
         }
       }
       const double psi = 0.5 * (a + b);
-      const auto qp = ik_psi(r, xp, psi, e);
-      if (!qp) continue;
-      const Mat23 t = twists(r, *qp);
-      const Vec2 ti = t.col(kPairI[p]), tj = t.col(kPairJ[p]);
+      const auto t = twists_psi(r, xp, psi, e);
+      if (!t) continue;
+      const Vec2 ti = t->col(kPairI[p]), tj = t->col(kPairJ[p]);
       const double alpha = ti.dot(tj) / ti.squaredNorm();
       double w = psi;
       if (w >= M_PI) w -= kTwoPi;
@@ -142,10 +159,10 @@ std::vector<Root> alignment_roots(const Robot& r, const Vec2& xp, int e) {
 double coregular_condition(const Robot& r, const Task& task, double t, int e, int i, int k, double psi,
                            bool* ok) {
   const Vec5 x = task.x(t);
-  const auto qp = ik_psi(r, x.head<2>(), psi, e);
-  *ok = qp.has_value();
-  if (!qp) return 0;
-  const auto p = joint_points(r, *qp);
+  const auto a = ik_pose(r, x.head<2>(), psi, e);
+  *ok = a.has_value();
+  if (!a) return 0;
+  const auto& p = a->p;
   const Vec2 ri = p[3] - p[i], rk = p[3] - p[k];
   return ri.dot(task.C(t) * rk);
 }
@@ -336,6 +353,7 @@ std::string line_name(const CertificateCoregular& c) {
 
 struct Slice {
   double t = 0;
+  Vec5 x = Vec5::Zero();  // the task at t
   int cor = -1;  // coregular index when this is a coregular slice
   int node0 = 0, nnodes = 0;
   std::vector<Strip> strips;
@@ -413,12 +431,12 @@ class ElbowSolver {
 
 bool ElbowSolver::strip_config(const Slice& s, const Strip& st, double p, Vec6* q) const {
   if (st.label >= 0) {
-    const auto qo = self_motion_config(r_, task_.x(s.t), st.psi_a + st.delta * sigmoid(p), e_);
+    const auto qo = self_motion_config(r_, s.x, st.psi_a + st.delta * sigmoid(p), e_);
     if (!qo) return false;
     *q = *qo;
   } else {
     const auto& c = cor_[st.cor];
-    const Vec5 x = task_.x(s.t);
+    const Vec5& x = s.x;
     const auto qp = ik_psi(r_, x.head<2>(), c.psi, e_);
     if (!qp) return false;
     const Mat23 tw = twists(r_, *qp);
@@ -451,6 +469,7 @@ void ElbowSolver::build_time_grid() {
     for (int m = 0; m < n; ++m) {
       Slice s;
       s.t = m == 0 ? a : a + (b - a) * m / n;
+      s.x = task_.x(s.t);
       s.cor = m == 0 ? fixed[f].second : -1;
       sl_.push_back(s);
     }
@@ -545,6 +564,7 @@ Intervals ElbowSolver::feasible_intervals(double t, const Arc& arc) const {
   st.delta = arc.b - arc.a;
   Slice sl;
   sl.t = t;
+  sl.x = task_.x(t);
   auto cfg = [&](double u) {
     Vec6 q;
     return strip_config(sl, st, u, &q);
@@ -745,6 +765,7 @@ std::set<std::pair<int, int>> ElbowSolver::line_reach(int kline, const Strip& li
     st.label = label;
     Slice sl;
     sl.t = ts + sg * h;
+    sl.x = task_.x(sl.t);
     Intervals Ia;
     std::vector<char> mask;
     for (const auto& arc : arcs_at(sl.t, nullptr)) {
@@ -835,7 +856,7 @@ void ElbowSolver::build_pairs() {
 }
 
 // min over sigma in [0,1] of 0.5 |d0 + sigma (d1 - d0)|^2 / dt + v0 + sigma (v1 - v0).
-inline double seg_min(const Vec6& d0, const Vec6& d1, double v0, double v1, double dt, double* sig) {
+[[gnu::always_inline]] inline double seg_min(const Vec6& d0, const Vec6& d1, double v0, double v1, double dt, double* sig) {
   if (!(v0 < kInfD)) {
     *sig = 1;
     return v1 < kInfD ? 0.5 * d1.squaredNorm() / dt + v1 : kInfD;
@@ -1032,14 +1053,19 @@ CertificatePath ElbowSolver::run() {
   const double t0 = now_s();
   CertificatePath out;
   out.elbow = e_;
+  const double c0 = thread_cpu_s();
   build_time_grid();
   for (int k = 0; k < N(); ++k) build_slice(&sl_[k]);
+  const double slices_cpu = thread_cpu_s() - c0;
   for (int attempt = 0; attempt < 3; ++attempt) {
     vmax_ = opt_.vmax * std::pow(4.0, attempt);
     out = CertificatePath();
     out.elbow = e_;
     out.vmax = vmax_;
+    const double s0 = thread_cpu_s();
     solve(&out, t0);
+    out.slices_cpu_s = slices_cpu;
+    out.dp_cpu_s = thread_cpu_s() - s0 - out.pairs_cpu_s;
     if (out.found || slice(0).nnodes == 0) break;
     say("no path within the speed bound; retrying with a larger one");
   }
@@ -1049,7 +1075,9 @@ CertificatePath ElbowSolver::run() {
 
 void ElbowSolver::solve(CertificatePath* outp, double t0) {
   CertificatePath& out = *outp;
+  const double c0 = thread_cpu_s();
   build_pairs();
+  out.pairs_cpu_s = thread_cpu_s() - c0;
   out.nodes = static_cast<long>(phi_.size());
   out.edges = edges_;
   out.slices = N();

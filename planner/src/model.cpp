@@ -16,8 +16,7 @@ std::array<Vec2, 4> joint_points(const Robot& r, const Vec3& qp) {
   return p;
 }
 
-Mat23 twists(const Robot& r, const Vec3& qp) {
-  const auto p = joint_points(r, qp);
+Mat23 twists_of_points(const std::array<Vec2, 4>& p) {
   Mat23 t;
   for (int i = 0; i < 3; ++i) {
     const Vec2 ri = p[3] - p[i];
@@ -25,6 +24,8 @@ Mat23 twists(const Robot& r, const Vec3& qp) {
   }
   return t;
 }
+
+Mat23 twists(const Robot& r, const Vec3& qp) { return twists_of_points(joint_points(r, qp)); }
 
 Mat3 compliance_map(const Mat23& t) {
   Mat3 a;

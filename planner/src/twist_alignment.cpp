@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 namespace vsaplan {
@@ -23,10 +24,9 @@ std::string AlignmentCase::name() const {
 }
 
 double alignment_function(const Robot& r, const Vec5& x, int elbow, int i, int j, double psi) {
-  auto qp = ik_psi(r, x.head<2>(), psi, elbow);
-  if (!qp) return std::nan("");
-  const Mat23 t = twists(r, *qp);
-  return cross2(t.col(i), t.col(j));
+  const auto t = twists_psi(r, x.head<2>(), psi, elbow);
+  if (!t) return std::nan("");
+  return cross2(t->col(i), t->col(j));
 }
 
 double refine_alignment(const Robot& r, const Vec5& x, int elbow, int i, int j, double a, double b) {
@@ -46,7 +46,7 @@ double refine_alignment(const Robot& r, const Vec5& x, int elbow, int i, int j, 
 namespace {
 AlignmentRoot make_root(const Robot& r, const Vec5& x, int elbow, int i, int j, double psi) {
   AlignmentRoot root;
-  const Mat23 t = twists(r, *ik_psi(r, x.head<2>(), psi, elbow));
+  const Mat23 t = *twists_psi(r, x.head<2>(), psi, elbow);
   root.alpha = t.col(i).dot(t.col(j)) / t.col(i).squaredNorm();
   root.cas.i = i;
   root.cas.j = j;
@@ -59,12 +59,18 @@ AlignmentRoot make_root(const Robot& r, const Vec5& x, int elbow, int i, int j, 
 
 std::vector<AlignmentRoot> alignment_roots(const Robot& r, const Vec5& x, int elbow, int nscan) {
   std::vector<AlignmentRoot> roots;
+  // The twists at the scan points once, for all three pairs.
+  const double h = 2 * M_PI / nscan;
+  std::vector<std::optional<Mat23>> tw(nscan + 1);
+  // psi = pi is the configuration at -pi (ik_pose).
+  for (int s = 0; s < nscan; ++s) tw[s] = twists_psi(r, x.head<2>(), -M_PI + s * h, elbow);
+  tw[nscan] = tw[0];
   for (int i = 0; i < 3; ++i)
     for (int j = i + 1; j < 3; ++j) {
-      const double h = 2 * M_PI / nscan;
-      double a = -M_PI, fa = alignment_function(r, x, elbow, i, j, a);
+      auto f = [&](int s) { return tw[s] ? cross2(tw[s]->col(i), tw[s]->col(j)) : std::nan(""); };
+      double a = -M_PI, fa = f(0);
       for (int s = 1; s <= nscan; ++s) {
-        const double b = -M_PI + s * h, fb = alignment_function(r, x, elbow, i, j, b);
+        const double b = -M_PI + s * h, fb = f(s);
         if (std::isfinite(fa) && std::isfinite(fb) && (fa < 0) != (fb < 0))
           roots.push_back(make_root(r, x, elbow, i, j, refine_alignment(r, x, elbow, i, j, a, b)));
         a = b;

@@ -144,6 +144,9 @@ struct CertificatePath {
   int slices = 0;
   double vmax = 0;                  ///< speed bound used (opt.vmax, or 4x / 16x after a failed attempt)
   double time_s = 0;
+  /// CPU time of this branch's phases: its slices (alignments, feasible intervals,
+  /// samples), the connections and windows between slices, the DP passes.
+  double slices_cpu_s = 0, pairs_cpu_s = 0, dp_cpu_s = 0;
 };
 
 /// Result of one certificate run: the best over the branches searched, and each branch.

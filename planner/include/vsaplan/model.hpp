@@ -48,6 +48,9 @@ std::array<Vec2, 4> joint_points(const Robot& r, const Vec3& qp);
 /// Twists t_i = rot90(xp - p_{i-1}) as columns: the 2x3 position Jacobian Jp (eq. 2.2).
 Mat23 twists(const Robot& r, const Vec3& qp);
 
+/// The same twists from the arm's points p0..p3 (eq. 2.2 itself; twists() is this of joint_points()).
+Mat23 twists_of_points(const std::array<Vec2, 4>& p);
+
 /// Compliance map A(qp), columns A_i = [t_ix^2, t_ix t_iy, t_iy^2] (eq. 2.3).
 Mat3 compliance_map(const Mat23& t);
 

@@ -21,6 +21,19 @@ inline const char* elbow_name(int e) { return e == kElbowUp ? "up" : "down"; }
 /// branch; empty when the wrist point is out of reach.
 std::optional<Vec3> ik_psi(const Robot& r, const Vec2& xp, double psi, int elbow);
 
+/// The arm on the self-motion at psi: joint angles and joint points p0..p3.
+struct ArmPose {
+  Vec3 qp;
+  std::array<Vec2, 4> p;  ///< base, elbow, wrist, hand (= xp)
+};
+
+/// ik_psi() with the joint points, found from the same triangle as the angles
+/// (no forward kinematics: this is the cheap way to the twists on a self-motion).
+std::optional<ArmPose> ik_pose(const Robot& r, const Vec2& xp, double psi, int elbow);
+
+/// Twists (eq. 2.2) of the self-motion configuration at psi, or empty out of reach.
+std::optional<Mat23> twists_psi(const Robot& r, const Vec2& xp, double psi, int elbow);
+
 /// Compliance synthesis qc = A(qp)^-1 xc (exact 3x3 solve; huge near alignments).
 Vec3 synthesize_compliance(const Robot& r, const Vec3& qp, const Vec3& xc);
 
