@@ -400,6 +400,7 @@ class ElbowSolver {
   mutable long refined_ = 0;  // extra instants scanned by connect()
 
   int N() const { return static_cast<int>(sl_.size()); }
+  bool stopped() const { return opt_.stop && opt_.stop->load(std::memory_order_relaxed); }
   const Slice& slice(int k) const { return sl_[k % N()]; }
   double vmax_ = 40;  // speed bound of the current attempt
   double bound(int k) const { return std::max(vmax_ * dt_[k], 3 * opt_.dphi); }
@@ -1055,7 +1056,10 @@ CertificatePath ElbowSolver::run() {
   out.elbow = e_;
   const double c0 = thread_cpu_s();
   build_time_grid();
-  for (int k = 0; k < N(); ++k) build_slice(&sl_[k]);
+  for (int k = 0; k < N(); ++k) {
+    if (stopped()) return out;
+    build_slice(&sl_[k]);
+  }
   const double slices_cpu = thread_cpu_s() - c0;
   for (int attempt = 0; attempt < 3; ++attempt) {
     vmax_ = opt_.vmax * std::pow(4.0, attempt);
@@ -1130,6 +1134,10 @@ void ElbowSolver::solve(CertificatePath* outp, double t0) {
   for (int s : order) {
     if (!(lb[s] < kInfD)) break;
     if (!opt_.exhaustive && lb[s] >= ub) break;
+    if (stopped()) {
+      out.found = false;
+      break;
+    }
     ++tried;
     V[N()].assign(n0, kInfD);
     V[N()][s] = 0;
@@ -1173,70 +1181,11 @@ void validate(const CertificateOptions& opt) {
   if (!(opt.dphi > 0) || !std::isfinite(opt.dphi)) throw std::invalid_argument("certify: dphi must be > 0");
   if (!(opt.vmax > 0) || !std::isfinite(opt.vmax)) throw std::invalid_argument("certify: vmax must be > 0");
 }
-
-CertificateResult certify_with(const Robot& r, const Task& task, const CertificateOptions& opt,
-                               const CertificateProgress& progress,
-                               const std::vector<CertificateCoregular>& cor) {
-  validate(opt);
-  const double t0 = now_s();
-  CertificateResult res;
-  res.nt = opt.nt;
-  res.dphi = opt.dphi;
-  res.coregular = cor;
-  res.per_elbow.resize(2);
-  res.per_elbow[0].elbow = kElbowUp;
-  res.per_elbow[1].elbow = kElbowDown;
-  std::mutex mu;
-  CertificateProgress safe;
-  if (progress)
-    safe = [&](const std::string& s) {
-      std::lock_guard<std::mutex> lock(mu);
-      progress(s);
-    };
-  std::vector<int> elbows;
-  for (int e : {kElbowUp, kElbowDown})
-    if (opt.elbow < 0 || opt.elbow == e) elbows.push_back(e);
-  auto work = [&](int e) { res.per_elbow[e] = ElbowSolver(r, task, opt, e, cor, safe).run(); };
-  if (opt.threads > 1 && elbows.size() > 1) {
-    std::vector<std::thread> th;
-    for (int e : elbows) th.emplace_back(work, e);
-    for (auto& t : th) t.join();
-  } else {
-    for (int e : elbows) work(e);
-  }
-  for (const auto& p : res.per_elbow) {
-    res.nodes += p.nodes;
-    res.edges += p.edges;
-    if (p.found && (!res.found || p.cost < res.cost)) {
-      res.found = true;
-      res.cost = p.cost;
-      res.value = p.value;
-      res.elbow = p.elbow;
-      res.t = p.t;
-      res.q = p.q;
-      res.winding = p.winding;
-    }
-  }
-  res.time_s = now_s() - t0;
-  return res;
-}
-
-std::vector<CertificateCoregular> all_coregular(const Robot& r, const Task& task) {
-  auto up = certificate_coregular(r, task, kElbowUp);
-  const auto down = certificate_coregular(r, task, kElbowDown);
-  up.insert(up.end(), down.begin(), down.end());
-  return up;
-}
 }  // namespace
 
 CertificateResult certify(const Robot& r, const Task& task, const CertificateOptions& opt,
                           const CertificateProgress& progress) {
-  validate(opt);
-  const double t0 = now_s();
-  if (progress) progress("certificate: coregular instants...");
-  auto res = certify_with(r, task, opt, progress, all_coregular(r, task));
-  res.time_s = now_s() - t0;
-  return res;
+  return certify_resolutions(r, task, {opt}, progress).front();
 }
 
 std::vector<CertificateOptions> certificate_resolutions(const CertificateOptions& base, int base_nt, double c) {
@@ -1253,21 +1202,84 @@ std::vector<CertificateOptions> certificate_resolutions(const CertificateOptions
 std::vector<CertificateResult> certify_resolutions(const Robot& r, const Task& task,
                                                    const std::vector<CertificateOptions>& resolutions,
                                                    const CertificateProgress& progress) {
+  if (resolutions.empty()) throw std::invalid_argument("certify: no resolution");
   for (const auto& o : resolutions) validate(o);
-  const double t0 = now_s();
-  if (progress) progress("certificate: coregular instants...");
-  const auto cor = all_coregular(r, task);
-  const double tc = now_s() - t0;
-  std::vector<CertificateResult> out;
-  for (size_t m = 0; m < resolutions.size(); ++m) {
-    if (progress) {
-      std::ostringstream os;
-      os << "certificate: resolution " << m + 1 << "/" << resolutions.size() << " (nt " << resolutions[m].nt
-         << ", dphi " << resolutions[m].dphi << ")";
-      progress(os.str());
+  const CertificateOptions& first = resolutions.front();
+  std::mutex mu;
+  CertificateProgress safe;
+  if (progress)
+    safe = [&](const std::string& s) {
+      std::lock_guard<std::mutex> lock(mu);
+      progress(s);
+    };
+  const size_t nres = resolutions.size();
+  std::vector<CertificateResult> out(nres);
+  for (size_t m = 0; m < nres; ++m) {
+    out[m].nt = resolutions[m].nt;
+    out[m].dphi = resolutions[m].dphi;
+    out[m].per_elbow.resize(2);
+    out[m].per_elbow[0].elbow = kElbowUp;
+    out[m].per_elbow[1].elbow = kElbowDown;
+  }
+  // The branches are independent problems: each finds its own coregular instants,
+  // then runs every resolution, coarse to fine, without waiting for the other.
+  std::vector<CertificateCoregular> cor_of[2];
+  auto branch = [&](int e) {
+    const double t0 = now_s();
+    if (safe) safe(std::string("certificate ") + elbow_name(e) + ": coregular instants...");
+    cor_of[e] = certificate_coregular(r, task, e);
+    const double tc = now_s() - t0;
+    for (size_t m = 0; m < nres; ++m) {
+      if (first.stop && first.stop->load()) return;
+      if (safe) {
+        std::ostringstream os;
+        os << "certificate " << elbow_name(e) << ": resolution " << m + 1 << "/" << nres << " (nt "
+           << resolutions[m].nt << ", dphi " << resolutions[m].dphi << ")";
+        safe(os.str());
+      }
+      out[m].per_elbow[e] = ElbowSolver(r, task, resolutions[m], e, cor_of[e], safe).run();
+      if (m == 0) out[m].per_elbow[e].time_s += tc;  // the coregular search is billed once
     }
-    out.push_back(certify_with(r, task, resolutions[m], progress, cor));
-    if (m == 0) out.back().time_s += tc;  // the shared coregular search is billed once
+  };
+  std::vector<int> elbows;
+  for (int e : {kElbowUp, kElbowDown})
+    if (first.elbow < 0 || first.elbow == e) elbows.push_back(e);
+  if (first.threads > 1 && elbows.size() > 1) {
+    std::vector<std::thread> th;
+    std::vector<std::exception_ptr> err(2);
+    for (int e : elbows)
+      th.emplace_back([&, e] {
+        try {
+          branch(e);
+        } catch (...) {
+          err[e] = std::current_exception();
+        }
+      });
+    for (auto& t : th) t.join();
+    for (const auto& x : err)
+      if (x) std::rethrow_exception(x);
+  } else {
+    for (int e : elbows) branch(e);
+  }
+  for (size_t m = 0; m < nres; ++m) {
+    CertificateResult& res = out[m];
+    res.coregular = cor_of[0];
+    res.coregular.insert(res.coregular.end(), cor_of[1].begin(), cor_of[1].end());
+    for (const auto& p : res.per_elbow) {
+      res.nodes += p.nodes;
+      res.edges += p.edges;
+      // The branches run side by side: a resolution takes as long as its slower branch.
+      res.time_s = std::max(res.time_s, p.time_s);
+      if (p.found && (!res.found || p.cost < res.cost)) {
+        res.found = true;
+        res.cost = p.cost;
+        res.value = p.value;
+        res.elbow = p.elbow;
+        res.t = p.t;
+        res.q = p.q;
+        res.winding = p.winding;
+      }
+    }
   }
   return out;
 }

@@ -2,6 +2,7 @@
 #include "vsaplan/plan.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -105,6 +106,31 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     fn();
     p.timings[name] = since(t0);
   };
+  OptimizerOptions oo = opt.optimizer;
+  oo.boundary = tf.planner.boundary;
+  // The certificate knows nothing of the analysis, the roadmap or the optimiser: for
+  // periodic and free ends it starts at once and runs beside everything else (fixed
+  // ends need the optimum's start first). A plan that stops early (bad input) stops it.
+  std::atomic<bool> stop_certificate{false};
+  auto certify_now = [&](CertificateOptions base) {
+    const auto t0 = std::chrono::steady_clock::now();
+    base.stop = &stop_certificate;
+    p.certificate = certify_resolutions(r, task, certificate_resolutions(base, opt.certificate_base_nt), progress);
+    return since(t0);
+  };
+  std::future<double> cert;
+  struct StopOnExit {
+    std::atomic<bool>* stop;
+    ~StopOnExit() { stop->store(true); }
+  };
+  // Declared after `cert`, so it runs first: an exception stops the certificate
+  // before the future waits for it.
+  StopOnExit stop_on_exit{&stop_certificate};
+  if (opt.certificate && oo.boundary != Boundary::kFixed) {
+    CertificateOptions base;
+    base.boundary = oo.boundary;
+    cert = std::async(std::launch::async, certify_now, base);
+  }
   phase("analysis", [&] { p.analysis = analyze(r, task); });
   if (p.analysis.feasible_t0.empty()) throw InputError(explain_t0(r, task));
   // The tracker (a check of the roadmap, reported) and the roadmap are independent:
@@ -118,8 +144,6 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
   phase("roadmap", [&] { p.roadmap = build_roadmap(r, task, p.analysis, {}, progress); });
   p.timings["tracker"] = tracker.get();
   phase("baseline", [&] { p.baseline = baseline(r, task, p.analysis); });
-  OptimizerOptions oo = opt.optimizer;
-  oo.boundary = tf.planner.boundary;
   if (oo.boundary == Boundary::kPeriodic && p.roadmap.cyclic_count[0] + p.roadmap.cyclic_count[1] == 0) {
     std::ostringstream why;
     const int routes = p.roadmap.route_count[0] + p.roadmap.route_count[1];
@@ -132,19 +156,6 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
         if (pre++ < 8) why << (pre == 1 ? "; premature terminations at" : ",") << " t=" << n.t << " (" << elbow_name(n.elbow) << ")";
       }
     throw InputError(why.str());
-  }
-  // The certificate knows nothing of the roadmap or the optimiser: for periodic and
-  // free ends it runs beside the search (fixed ends need the optimum's start first).
-  auto certify_now = [&](const CertificateOptions& base) {
-    const auto t0 = std::chrono::steady_clock::now();
-    p.certificate = certify_resolutions(r, task, certificate_resolutions(base, opt.certificate_base_nt), progress);
-    return since(t0);
-  };
-  std::future<double> cert;
-  if (opt.certificate && oo.boundary != Boundary::kFixed) {
-    CertificateOptions base;
-    base.boundary = oo.boundary;
-    cert = std::async(std::launch::async, certify_now, base);
   }
   phase("optimisation", [&] { p.classes = optimize_classes(r, task, p.analysis, p.roadmap, oo, progress, &p.search); });
   p.timings["bounds_cpu"] = p.search.bound_s;

@@ -6,7 +6,15 @@
 namespace vsaplan {
 
 namespace {
-Vec3 solve_compliance(const Mat23& t, const Vec3& xc) { return compliance_map(t).partialPivLu().solve(xc); }
+// A(qp) qc = xc by Cramer's rule: the 3x3 system in closed form (a general LU costs
+// more than the rest of a self-motion evaluation); +-inf or NaN where A is singular.
+Vec3 solve_compliance(const Mat23& t, const Vec3& xc) {
+  const Mat3 a = compliance_map(t);
+  const Vec3 c0 = a.col(0), c1 = a.col(1), c2 = a.col(2);
+  const Vec3 x12 = c1.cross(c2);
+  const double det = c0.dot(x12);
+  return Vec3(xc.dot(x12), c0.dot(xc.cross(c2)), c0.dot(c1.cross(xc))) / det;
+}
 }  // namespace
 
 std::optional<ArmPose> ik_pose(const Robot& r, const Vec2& xp, double psi_any, int elbow) {

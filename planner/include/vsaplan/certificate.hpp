@@ -88,6 +88,7 @@
 // `threads` std::threads. No global state.
 #pragma once
 #include <array>
+#include <atomic>
 #include <functional>
 #include <string>
 #include <vector>
@@ -109,6 +110,9 @@ struct CertificateOptions {
   int elbow = -1;                      ///< -1 both branches, else kElbowUp / kElbowDown only
   int threads = 2;                     ///< worker threads (one per elbow branch at most)
   bool exhaustive = false;             ///< periodic: try every start without pruning (slow; tests)
+  /// When set (by another thread), the run is abandoned at the next slice or start:
+  /// what is left unfinished reports found = false. Read from the first resolution.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 /// A coregular instant found by the certificate's own root finding.
@@ -194,7 +198,9 @@ CertificateResult certify(const Robot& r, const Task& task, const CertificateOpt
 std::vector<CertificateOptions> certificate_resolutions(const CertificateOptions& base = {},
                                                         int base_nt = 100, double c = 2.0);
 
-/// Runs certify() at each of `resolutions` (see certificate_resolutions()).
+/// certify() at each of `resolutions` (see certificate_resolutions()): per elbow
+/// branch one coregular search, then the resolutions in order, the two branches on
+/// their own threads (threads > 1). A resolution's time_s is its slower branch's.
 std::vector<CertificateResult> certify_resolutions(const Robot& r, const Task& task,
                                                    const std::vector<CertificateOptions>& resolutions,
                                                    const CertificateProgress& progress = {});
