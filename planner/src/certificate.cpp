@@ -566,7 +566,15 @@ Intervals ElbowSolver::feasible_intervals(double t, const Arc& arc) const {
   Slice sl;
   sl.t = t;
   sl.x = task_.x(t);
+  // Without angle limits only qc decides (strip_config()'s verdict, without the angles).
+  const bool qc_only = !r_.has_angle_limit(0) && !r_.has_angle_limit(1) && !r_.has_angle_limit(2);
   auto cfg = [&](double u) {
+    if (qc_only) {
+      const auto qc = self_motion_compliance(r_, sl.x, st.psi_a + st.delta * sigmoid(u), e_);
+      Vec6 q = Vec6::Zero();
+      if (qc) q.tail<3>() = *qc;
+      return qc && feasible(r_, q);
+    }
     Vec6 q;
     return strip_config(sl, st, u, &q);
   };

@@ -40,6 +40,10 @@ Vec3 synthesize_compliance(const Robot& r, const Vec3& qp, const Vec3& xc);
 /// Full configuration on the self-motion at task value x, or empty out of reach.
 std::optional<Vec6> self_motion_config(const Robot& r, const Vec5& x, double psi, int elbow);
 
+/// Its compliances alone, as self_motion_config() computes them (no joint angles:
+/// the cheap test of the qc limits along a self-motion).
+std::optional<Vec3> self_motion_compliance(const Robot& r, const Vec5& x, double psi, int elbow);
+
 /// Orientation psi of a configuration (th_3 = qp1 + qp2 + qp3), wrapped to (-pi, pi].
 inline double psi_of(const Vec6& q) { return wrap_pi(q[0] + q[1] + q[2]); }
 
