@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
               "+cert", "DP nt", "DP cost", "DP s", "ratio");
   for (const auto& path : tasks) {
     const TaskFile tf = load_task_file(path);
-    std::vector<double> wall_plan, wall_cert, wall_dp, an, tr, rmp, bd, lo, se;
+    std::vector<double> wall_plan, wall_cert, wall_dp, an, tr, rmp, bd, lo, se, c_sl, c_pa, c_dp;
     Plan p;
     int nt_used = 0;
     double dp_cost = NAN;
@@ -64,8 +64,18 @@ int main(int argc, char** argv) {
       const double best = p.classes[p.best].cost;
       // The certificate as vsaplan plan runs it (three resolutions).
       t0 = std::chrono::steady_clock::now();
-      certify_resolutions(tf.robot, tf.task, certificate_resolutions({}, 100));
+      const auto cert = certify_resolutions(tf.robot, tf.task, certificate_resolutions({}, 100));
       wall_cert.push_back(since(t0));
+      double sl = 0, pa = 0, dpc = 0;
+      for (const auto& c : cert)
+        for (const auto& e : c.per_elbow) {
+          sl += e.slices_cpu_s;
+          pa += e.pairs_cpu_s;
+          dpc += e.dp_cpu_s;
+        }
+      c_sl.push_back(sl);
+      c_pa.push_back(pa);
+      c_dp.push_back(dpc);
       // The plain DP alone, refined until it matches the optimum to 0.1 %.
       double dp_time = 0;
       for (int nt = 25; nt <= 1600; nt *= 2) {
@@ -87,6 +97,8 @@ int main(int argc, char** argv) {
                 median(tr), median(rmp), median(bd), median(lo), median(se), median(wall_plan),
                 median(wall_plan) + median(wall_cert), nt_used, dp_cost, median(wall_dp),
                 median(wall_plan) / median(wall_dp));
+    std::printf("%-14s certificate CPU (both branches, three resolutions): slices %.2f, connections and windows %.2f, DP %.2f\n",
+                "", median(c_sl), median(c_pa), median(c_dp));
   }
   std::printf(
       "classes: cyclic classes; optimsd: taken to local optimisation (the rest culled on their proven bounds);\n"

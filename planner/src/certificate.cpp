@@ -3,7 +3,9 @@
 // Deliberately self-contained: alignments, coregular instants and feasible
 // intervals are recomputed here with simple scans and bisection, so that an error
 // in the analysis code cannot hide in the certificate. Only the robot model
-// (model.hpp), the task (task.hpp) and ik_psi / self_motion_config are shared.
+// (model.hpp), the task (task.hpp) and the self-motion parameterisation
+// (self_motion.hpp: ik_psi, ik_pose, twists_psi, self_motion_config and
+// self_motion_compliance) are shared.
 #include "vsaplan/certificate.hpp"
 
 #include <algorithm>

@@ -85,7 +85,7 @@
 // the value approaches the continuous optimum from below as dt -> 0.
 //
 // Thread safety: certify() is reentrant; it runs the two elbow branches on up to
-// `threads` std::threads. No global state.
+// `threads` std::threads. No global state. `stop` abandons a run from another thread.
 #pragma once
 #include <array>
 #include <atomic>
@@ -184,7 +184,8 @@ std::vector<CertificateCoregular> certificate_coregular(const Robot& r, const Ta
 /// Requires nt >= 4, finite dphi > 0 and vmax > 0 (else throws std::invalid_argument before any work). Never throws for a
 /// task without a solution: found = false then (per branch in per_elbow). Memory
 /// ~100 bytes per sample; time grows like nt * (strip length / dphi) * (B / dphi)
-/// per DP pass (about 4 s per branch at nt = 400, dphi = 0.005 on the crank).
+/// per DP pass (about 1.2 s of CPU per branch at nt = 400, dphi = 0.005 on the
+/// gamma = 2 crank: 0.4 s slices, 0.3 s connections and windows, 0.5 s DP).
 /// Periodic search: a few DP passes (bounded starts). Free: the best path over all
 /// starts and ends. Fixed: from the t=0 sample nearest q_start to the t=1 sample
 /// nearest q_end. `progress` (may be empty) gets one line per phase; it is called
