@@ -11,6 +11,7 @@
 #                    the host build, the byte-for-byte comparison and the figures
 #                    (part of `make test`; fails on any difference)
 #   make bench-m4    the same on the reference tables of the planner (`make bench`)
+#   make m4-profile  one region's instructions per function (M4_REGION="step RUN")
 
 M4_CC     ?= arm-none-eabi-gcc
 M4_AR     ?= arm-none-eabi-ar
@@ -103,6 +104,13 @@ m4: $(M4_IMAGE) $(M4_PROFILE_OBJ)
 m4-test: m4 $(M4_HOST) $(M4_PLUGIN)
 	@$(M4_CHECK) run --elf $(M4_IMAGE) --host $(M4_HOST) --plugin $(M4_PLUGIN) --qemu $(M4_QEMU) \
 	  --nm $(M4_NM) --out $(M4_DIR)/run
+
+## m4-profile: where one region's instructions go, per function (M4_REGION, default "step RUN")
+M4_REGION ?= step RUN
+.PHONY: m4-profile
+m4-profile: m4 $(M4_HOST) $(M4_PLUGIN)
+	@$(M4_CHECK) profile --elf $(M4_IMAGE) --host $(M4_HOST) --plugin $(M4_PLUGIN) --qemu $(M4_QEMU) \
+	  --nm $(M4_NM) --addr2line arm-none-eabi-addr2line --region '$(M4_REGION)' --out $(M4_DIR)/profile
 
 # The planner's reference tables (executor/bench/build.mk plans them).
 M4_REF_DIR := $(BENCH_REF_DIR)

@@ -19,6 +19,10 @@
  *
  * Arguments: base=ADDRESS (of vsa_m4_marks, hex or decimal), out=FILE (the
  * statistics, one line per region used: "region R n N min A max B sum S").
+ * Optional, for finding where a region's instructions go: prof=FILE and
+ * prof_region=R write, for every instruction address executed while region R
+ * was open, "pc ADDRESS n N" (a callback per instruction: slower, so off
+ * unless asked; m4_check.py profile maps the addresses to functions).
  */
 #include <inttypes.h>
 #include <stddef.h>
@@ -56,6 +60,11 @@ QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const struct qem
 static uint64_t icount;     /* instructions executed (inline adds) */
 static uint64_t base;       /* address of marker 0 */
 static char out_path[4096];
+static char prof_path[4096];
+static unsigned prof_region;     /* the region profiled, when prof_path is set */
+static int prof_open;            /* that region is open */
+#define PROF_SPAN (1u << 20)     /* code addresses profiled: [0, 1 MiB), by halfword */
+static uint64_t *prof_hits;
 static struct {
     uint64_t start, n, min, max, sum;
     int open;
@@ -65,6 +74,7 @@ static void on_mark(unsigned int vcpu, void *userdata)
 {
     (void)vcpu;
     const unsigned m = (unsigned)(uintptr_t)userdata, r = m / 2u;
+    if (prof_hits != NULL && r == prof_region) prof_open = (m % 2u == 0u);
     if (m % 2u == 0u) {
         region[r].start = icount;
         region[r].open = 1;
@@ -79,6 +89,12 @@ static void on_mark(unsigned int vcpu, void *userdata)
     region[r].n++;
 }
 
+static void on_insn(unsigned int vcpu, void *userdata)
+{
+    (void)vcpu;
+    if (prof_open) (*(uint64_t *)userdata)++;
+}
+
 static void on_tb(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
 {
     (void)id;
@@ -87,6 +103,8 @@ static void on_tb(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
         struct qemu_plugin_insn *insn = qemu_plugin_tb_get_insn(tb, i);
         qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &icount, 1);
         const uint64_t a = qemu_plugin_insn_vaddr(insn);
+        if (prof_hits != NULL && a < PROF_SPAN)
+            qemu_plugin_register_vcpu_insn_exec_cb(insn, on_insn, QEMU_PLUGIN_CB_NO_REGS, &prof_hits[a / 2u]);
         if (a >= base && a < base + 4u * MARKS && (a - base) % 4u == 0u)
             qemu_plugin_register_vcpu_insn_exec_cb(insn, on_mark, QEMU_PLUGIN_CB_NO_REGS,
                                                    (void *)(uintptr_t)((a - base) / 4u));
@@ -108,6 +126,15 @@ static void on_exit_(qemu_plugin_id_t id, void *userdata)
             fprintf(f, "region %u n %" PRIu64 " min %" PRIu64 " max %" PRIu64 " sum %" PRIu64 "\n", r, region[r].n,
                     region[r].min, region[r].max, region[r].sum);
     fclose(f);
+    if (prof_hits == NULL) return;
+    f = fopen(prof_path, "w");
+    if (f == NULL) {
+        perror(prof_path);
+        return;
+    }
+    for (uint64_t i = 0; i < PROF_SPAN / 2u; i++)
+        if (prof_hits[i] != 0u) fprintf(f, "pc 0x%" PRIx64 " n %" PRIu64 "\n", 2u * i, prof_hits[i]);
+    fclose(f);
 }
 
 QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const struct qemu_info_t *info, int argc, char **argv)
@@ -121,14 +148,26 @@ QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const struct qem
             have_base = (*end == '\0');
         } else if (strncmp(argv[i], "out=", 4) == 0 && strlen(argv[i] + 4) < sizeof out_path) {
             strcpy(out_path, argv[i] + 4);
+        } else if (strncmp(argv[i], "prof=", 5) == 0 && strlen(argv[i] + 5) < sizeof prof_path) {
+            strcpy(prof_path, argv[i] + 5);
+        } else if (strncmp(argv[i], "prof_region=", 12) == 0) {
+            prof_region = (unsigned)strtoul(argv[i] + 12, NULL, 0) % (MARKS / 2u);
         } else {
-            fprintf(stderr, "insn_count: unknown argument '%s' (base=ADDRESS out=FILE)\n", argv[i]);
+            fprintf(stderr, "insn_count: unknown argument '%s' (base=ADDRESS out=FILE [prof=FILE prof_region=R])\n",
+                    argv[i]);
             return -1;
         }
     }
     if (!have_base || out_path[0] == '\0') {
         fprintf(stderr, "insn_count: needs base=ADDRESS and out=FILE\n");
         return -1;
+    }
+    if (prof_path[0] != '\0') {
+        prof_hits = calloc(PROF_SPAN / 2u, sizeof *prof_hits);
+        if (prof_hits == NULL) {
+            fprintf(stderr, "insn_count: no memory for the profile\n");
+            return -1;
+        }
     }
     qemu_plugin_register_vcpu_tb_trans_cb(id, on_tb);
     qemu_plugin_register_atexit_cb(id, on_exit_, NULL);

@@ -8,6 +8,8 @@
   m4_check.py run ...     the image in QEMU with the instruction-counting plugin,
                           the host build of the same scenario, the comparison of
                           their outputs byte for byte, instructions per region.
+  m4_check.py profile ... where one region's instructions go: per function, per
+                          call of the region (the plugin's per-address counts).
 
 Standard library only; called from executor/m4/build.mk. Exit status 0 when every
 check passed, 1 otherwise, 2 on bad usage.
@@ -345,6 +347,76 @@ def cmd_run(a):
     return rc
 
 
+def region_names(text):
+    """{region number: name} from the firmware's "region R NAME" lines."""
+    names = {}
+    for line in text.splitlines():
+        p = line.split(None, 2)
+        if len(p) == 3 and p[0] == "region":
+            names[int(p[1])] = p[2]
+    return names
+
+
+def cmd_profile(a):
+    """Instructions of one region per function (mean per call), from the plugin's
+    per-address counts; the region is named as the firmware names it."""
+    os.makedirs(a.out, exist_ok=True)
+    syms = []  # (start, end, name) of the functions, from nm
+    base = None
+    for line in run_tool(a.nm, "-S", "--defined-only", a.elf).splitlines():
+        p = line.split()
+        if len(p) == 4 and p[2] in "tTwW":
+            start = int(p[0], 16) & ~1
+            syms.append((start, start + int(p[1], 16), p[3]))
+        if len(p) >= 3 and p[-1] == "vsa_m4_marks":
+            base = int(p[0], 16) & ~1
+    names = region_names(subprocess.run([a.host], capture_output=True, text=True, timeout=900).stdout)
+    r = {n: k for k, n in names.items()}.get(a.region)
+    if r is None or base is None:
+        return fail("no region named %r (the firmware's regions: %s)" % (a.region, ", ".join(names.values())))
+    counts, prof = os.path.join(a.out, "icount.txt"), os.path.join(a.out, "profile.txt")
+    qemu = [a.qemu, "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+            "-semihosting-config", "enable=on,target=native", "-kernel", a.elf, "-plugin",
+            "%s,base=0x%x,out=%s,prof=%s,prof_region=%d" % (os.path.abspath(a.plugin), base, counts, prof, r)]
+    m4 = subprocess.run(qemu, capture_output=True, text=True, timeout=1800)
+    if m4.returncode != 0 or not os.path.exists(prof):
+        return fail("the profiled run failed (exit %d)" % m4.returncode)
+    calls = 0
+    for line in open(counts):
+        p = line.split()
+        if p[0] == "region" and int(p[1]) == r:
+            calls = int(p[3])
+    per = {}
+    for line in open(prof):
+        p = line.split()
+        pc, n = int(p[1], 16), int(p[3])
+        name = next((s[2] for s in syms if s[0] <= pc < s[1]), "0x%x" % pc)
+        per[name] = per.get(name, 0) + n
+    total = sum(per.values())
+    print("m4: profile of region %r: %d calls, %.1f instructions per call (markers included)"
+          % (a.region, calls, total / max(calls, 1)))
+    for name, n in sorted(per.items(), key=lambda kv: -kv[1]):
+        if n >= calls * a.min:
+            print("m4:   %8.1f  %5.1f %%  %s" % (n / max(calls, 1), 100.0 * n / max(total, 1), name))
+    if a.addr2line:
+        # per source line, the innermost line of the inlining chain
+        hits = [(l.split()[1], int(l.split()[3])) for l in open(prof)]
+        lines = run_tool(a.addr2line, "-e", a.elf, "-a", "-i", *[h[0] for h in hits]).splitlines()
+        per_line, k, first = {}, -1, False
+        for l in lines:
+            if l.startswith("0x"):
+                k, first = k + 1, True
+            elif first:
+                key = os.path.basename(l.split(" (")[0])
+                per_line[key] = per_line.get(key, 0) + hits[k][1]
+                first = False
+        print("m4: per source line (innermost of the inlining chain):")
+        for key, n in sorted(per_line.items(), key=lambda kv: -kv[1]):
+            if n >= calls * a.min:
+                print("m4:   %8.1f  %s" % (n / max(calls, 1), key))
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -363,8 +435,18 @@ def main():
     rn.add_argument("--qemu", default="qemu-system-arm")
     rn.add_argument("--nm", default="arm-none-eabi-nm")
     rn.add_argument("--out", required=True)
+    pr = sub.add_parser("profile", help="one region's instructions per function")
+    pr.add_argument("--elf", required=True)
+    pr.add_argument("--host", required=True, help="the host build, for the region names")
+    pr.add_argument("--plugin", required=True)
+    pr.add_argument("--region", required=True, help='the region as the firmware names it ("step RUN")')
+    pr.add_argument("--qemu", default="qemu-system-arm")
+    pr.add_argument("--nm", default="arm-none-eabi-nm")
+    pr.add_argument("--addr2line", default="", help="also per source line, with this addr2line")
+    pr.add_argument("--min", type=float, default=1.0, help="list only what takes at least this many per call")
+    pr.add_argument("--out", required=True)
     a = ap.parse_args()
-    return cmd_image(a) if a.cmd == "image" else cmd_run(a)
+    return {"image": cmd_image, "run": cmd_run, "profile": cmd_profile}[a.cmd](a)
 
 
 if __name__ == "__main__":
