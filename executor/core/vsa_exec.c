@@ -2,6 +2,7 @@
 #include "vsa_exec.h"
 
 #include "vsa_interp.h"
+#include "vsa_math.h"
 #include "vsa_profile.h"
 
 #define TWO_POW_M64F 5.421010862e-20f /* 2^-64 */
@@ -17,14 +18,26 @@
 /* ---- the table, through the float32 cursor (vsa_interp.h) -------------- */
 
 /* Per-channel limits, max |dphi/du| and winding of table t, in counts, as the
- * reader converted them when it opened the table. */
-static void table_channels(const vsa_table *t, vsa_exec_channel ch[VSA_NUM_CHANNELS])
+ * reader converted them when it opened the table, and the bounds the checks
+ * compare with (cfg's margins; cfg NULL: no bounds, for the period checks). */
+static void table_channels(const vsa_table *t, const vsa_exec_config *cfg, vsa_exec_channel ch[VSA_NUM_CHANNELS])
 {
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        ch[c].pos_min = t->ch[c].lim_min;
-        ch[c].pos_max = t->ch[c].lim_max;
-        ch[c].max_slope = (float)t->ch[c].max_slope;
-        ch[c].winding = t->ch[c].winding;
+        vsa_exec_channel *e = &ch[c];
+        e->pos_min = t->ch[c].lim_min;
+        e->pos_max = t->ch[c].lim_max;
+        e->max_slope = (float)t->ch[c].max_slope;
+        e->winding = t->ch[c].winding;
+        e->cmd_lo = e->meas_lo = INT32_MIN;
+        e->cmd_hi = e->meas_hi = INT32_MAX;
+        if (cfg == NULL) continue;
+        /* the margins are >= 0 (config_ok); saturating changes no comparison with an int32 */
+        e->cmd_lo = vsa_sat_add_i32(e->pos_min, -cfg->limit_margin);
+        e->cmd_hi = vsa_sat_add_i32(e->pos_max, cfg->limit_margin);
+        if (e->winding == 0) {
+            e->meas_lo = vsa_sat_add_i32(e->pos_min, -cfg->meas_margin);
+            e->meas_hi = vsa_sat_add_i32(e->pos_max, cfg->meas_margin);
+        }
     }
 }
 
@@ -47,27 +60,16 @@ static int table_compatible(const vsa_table *a, const vsa_table *b, int32_t pos_
     return vsa_interp_compatible(a, b, (uint32_t)pos_tol, slope_tol, NULL);
 }
 
-
-static int finite_f(float x) { return x == x && x < 3.0e38f && x > -3.0e38f; }
-static int64_t abs64(int64_t v) { return (v < 0) ? -v : v; }
-
-static unsigned popcount(uint32_t v)
+/* du/dt of the cycle's phase, cycles per second, from its last increment:
+ * vsa_phase_step / tick_s, computed again only when the increment changed. */
+static float phase_rate(vsa_exec *ex)
 {
-    unsigned n = 0u;
-    for (; v != 0u; v &= v - 1u) n++;
-    return n;
+    if (ex->phase.f != ex->rate_f) {
+        ex->rate_f = ex->phase.f;
+        ex->rate_hz = vsa_phase_step(&ex->phase) / ex->tick_s;
+    }
+    return ex->rate_hz;
 }
-
-static uint32_t sat_add(uint32_t a, uint32_t b) { return (a > UINT32_MAX - b) ? UINT32_MAX : a + b; }
-
-static uint32_t sat_mul(uint32_t a, uint32_t b)
-{
-    uint64_t p = (uint64_t)a * b;
-    return (p > UINT32_MAX) ? UINT32_MAX : (uint32_t)p;
-}
-
-/* Rate of a phase, in units of its parameter per tick. */
-static float per_tick(const vsa_phase *p) { return (float)p->f * TWO_POW_M64F; }
 
 /* m whole turns as a position difference in counts (modulo 2^32). */
 static int32_t turns(int32_t m) { return (int32_t)((uint32_t)m << VSA_POS_TURN_BITS); }
@@ -116,7 +118,7 @@ static int config_ok(const vsa_exec_config *cfg)
         return 0;
     if (!(cfg->ramp_speed_fraction > 0.0f) || !(cfg->ramp_speed_fraction <= 1.0f)) return 0;
     if (cfg->following_floor < 0 || cfg->limit_margin < 0 || cfg->meas_margin < 0 || cfg->swap_pos_tol < 0 ||
-        !(cfg->swap_slope_tol >= 0.0f) || !finite_f(cfg->swap_slope_tol))
+        !(cfg->swap_slope_tol >= 0.0f) || !vsa_finite_f32(cfg->swap_slope_tol))
         return 0;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
         if (cfg->vmax[c] <= 0 || cfg->amax[c] <= 0) return 0;
@@ -126,15 +128,16 @@ static int config_ok(const vsa_exec_config *cfg)
 
 /* ---- periods ------------------------------------------------------------ */
 
-/* Shortest period of one channel: max|dphi/du| (1 + 2^-20) / vmax, rounded up. */
+/* Shortest period of one channel: max|dphi/du| (1 + 2^-20) / vmax, rounded up
+ * (binary32; 0 < p < 2^50 when converted, so the conversions are exact). */
 static uint64_t channel_min_period_ns(float max_slope, int32_t vmax)
 {
-    if (vmax <= 0 || !finite_f(max_slope)) return VSA_PHASE_MAX_PERIOD_NS;
+    if (vmax <= 0 || !vsa_finite_f32(max_slope)) return VSA_PHASE_MAX_PERIOD_NS;
     const float p = max_slope * 1.0e9f / (float)vmax * (1.0f + 9.5367431640625e-07f);
     if (!(p < (float)VSA_PHASE_MAX_PERIOD_NS)) return VSA_PHASE_MAX_PERIOD_NS;
     if (!(p > 0.0f)) return 0u;
-    uint64_t r = (uint64_t)p;
-    return ((float)r < p) ? r + 1u : r;
+    const uint64_t r = vsa_f32_to_u64(p);
+    return (vsa_u64_to_f32(r) < p) ? r + 1u : r;
 }
 
 static vsa_exec_status check_period_ch(const vsa_exec_channel ch[VSA_NUM_CHANNELS],
@@ -160,7 +163,7 @@ vsa_exec_status vsa_exec_check_period(const vsa_table *t, const int32_t vmax[VSA
     if (channel != NULL) *channel = -1;
     if (t == NULL || vmax == NULL || t->knots == NULL) return VSA_EXEC_ERR_NULL;
     vsa_exec_channel ch[VSA_NUM_CHANNELS];
-    table_channels(t, ch);
+    table_channels(t, NULL, ch);
     return check_period_ch(ch, vmax, tick_ns, period_ns, channel);
 }
 
@@ -168,7 +171,7 @@ uint64_t vsa_exec_min_period_ns(const vsa_table *t, const int32_t vmax[VSA_NUM_C
 {
     if (t == NULL || vmax == NULL || t->knots == NULL) return VSA_PHASE_MAX_PERIOD_NS;
     vsa_exec_channel ch[VSA_NUM_CHANNELS];
-    table_channels(t, ch);
+    table_channels(t, NULL, ch);
     uint64_t p = (uint64_t)VSA_PHASE_MIN_PERIOD_TICKS * tick_ns;
     for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
         uint64_t pc = channel_min_period_ns(ch[c].max_slope, vmax[c]);
@@ -193,7 +196,7 @@ static void update_follow_window(vsa_exec *ex, uint64_t period_ns, int with_ramp
         }
         float v = (period_s > 0.0f) ? ex->ch[c].max_slope / period_s : 0.0f;
         if (with_ramp && ex->ramp_len > 0u) {
-            const float d = (ex->ramp_dist[c] < 0) ? -(float)ex->ramp_dist[c] : (float)ex->ramp_dist[c];
+            const float d = vsa_fabsf((float)ex->ramp_dist[c]);
             const float vr = VSA_QUINTIC_PEAK_D * d / ((float)ex->ramp_len * ex->tick_s);
             if (vr > v) v = vr;
         }
@@ -211,17 +214,18 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
     for (size_t i = 0; i < sizeof *ex; i++) p[i] = 0u;
     ex->cfg = *cfg;
     ex->table = table;
-    table_channels(table, ex->ch);
+    table_channels(table, cfg, ex->ch);
     ex->mode = VSA_MODE_IDLE;
     ex->fault_channel = -1;
     ex->run_period_ns = cfg->period_ns;
     ex->tick_s = (float)cfg->tick_ns * 1.0e-9f;
-    ex->watchdog_ticks = sat_mul(cfg->watchdog_periods, cfg->cmd_period_ticks);
-    ex->overrun_ticks = sat_mul(cfg->overrun_periods, cfg->cmd_period_ticks);
-    ex->start_timeout_ticks = sat_mul(cfg->start_timeout_periods, cfg->cmd_period_ticks);
+    ex->watchdog_ticks = vsa_sat_mul_u32(cfg->watchdog_periods, cfg->cmd_period_ticks);
+    ex->overrun_ticks = vsa_sat_mul_u32(cfg->overrun_periods, cfg->cmd_period_ticks);
+    ex->start_timeout_ticks = vsa_sat_mul_u32(cfg->start_timeout_periods, cfg->cmd_period_ticks);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const uint64_t s = (uint64_t)cfg->vmax[c] * cfg->tick_ns / UINT64_C(1000000000) + 1u;
         ex->step_max[c] = (s > (uint64_t)INT32_MAX) ? INT32_MAX : (int32_t)s;
+        ex->vel_lim[c] = (uint32_t)cfg->vmax[c] + 1u; /* vmax > 0 (config_ok): at most 2^31 */
     }
     (void)vsa_phase_init(&ex->phase, cfg->tick_ns);
     (void)vsa_phase_init(&ex->ramp, cfg->tick_ns);
@@ -235,13 +239,12 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
 /* Command on the path at the current phase: phi(u) + the channel's turns. */
 static void path_setpoint(vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    int32_t p[VSA_NUM_CHANNELS];
     float s[VSA_NUM_CHANNELS];
-    table_at(ex, ex->phase.q, p, s);
-    const float rate = per_tick(&ex->phase) / ex->tick_s;
+    table_at(ex, ex->phase.q, pos, s);
+    const float rate = phase_rate(ex);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        pos[c] = vsa_pos_add(p[c], ex->turn[c]);
-        vel[c] = vsa_round_i32(s[c] * rate);
+        pos[c] = vsa_pos_add(pos[c], ex->turn[c]);
+        vel[c] = vsa_round_f32(s[c] * rate);
     }
 }
 
@@ -250,8 +253,8 @@ static int ramp_done(const vsa_exec *ex) { return ex->ramp.cycles > 0u; }
 /* Command on the ramp at its current fraction. */
 static void ramp_setpoint(const vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    const float x = ramp_done(ex) ? 1.0f : (float)ex->ramp.q * TWO_POW_M64F;
-    vsa_ramp_eval(ex->ramp_from, ex->ramp_dist, x, per_tick(&ex->ramp) / ex->tick_s, pos, vel);
+    const float x = ramp_done(ex) ? 1.0f : vsa_u64_to_f32(ex->ramp.q) * TWO_POW_M64F;
+    vsa_ramp_eval(ex->ramp_from, ex->ramp_dist, x, vsa_phase_step(&ex->ramp) / ex->tick_s, pos, vel);
 }
 
 /* Nearest whole turn to d counts: round(d / 2^20), as a count of turns. */
@@ -289,7 +292,7 @@ static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int fr
         const int32_t to = vsa_pos_add(phi[c], turn[c]);
         /* winding 0: both ends absolute, the plain difference; else modulo 2^32 */
         const int64_t d = (ch->winding != 0) ? vsa_pos_diff(to, from[c]) : (int64_t)to - from[c];
-        if (abs64(d) > INT32_MAX) {
+        if (vsa_abs64(d) > INT32_MAX) {
             if (ex->fault_channel < 0) ex->fault_channel = (int32_t)c;
             return VSA_EXEC_ERR_OUT_OF_LIMITS;
         }
@@ -346,14 +349,14 @@ static void begin_quick_stop(vsa_exec *ex)
     if (ex->stop_on_ramp) {
         p = &ex->ramp;
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-            const float d = (ex->ramp_dist[c] < 0) ? -(float)ex->ramp_dist[c] : (float)ex->ramp_dist[c];
+            const float d = vsa_fabsf((float)ex->ramp_dist[c]);
             slope[c] = VSA_QUINTIC_PEAK_D * d;
         }
     } else {
         p = &ex->phase;
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) slope[c] = ex->ch[c].max_slope;
     }
-    vsa_phase_stop(p, vsa_stop_ticks(per_tick(p), slope, ex->cfg.amax, ex->tick_s));
+    vsa_phase_stop(p, vsa_stop_ticks(vsa_phase_step(p), slope, ex->cfg.amax, ex->tick_s));
     ex->mode = VSA_MODE_QUICK_STOP;
     ex->stop = VSA_STOP_QUICK;
     ex->diag.quick_stops++;
@@ -410,15 +413,18 @@ static uint32_t note_time(vsa_exec *ex, const vsa_exec_input *in)
         ex->diag.slipped_ticks += slip;
         if (slip > ex->diag.max_slip) ex->diag.max_slip = slip;
     }
+    uint8_t stale = 0u;
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
         if (in->fresh_mask & (1u << j)) {
-            ex->fb_age[j] = 0u;
+            ex->fb_age[j] = 0u; /* watchdog_ticks >= 1: never stale */
             ex->fb_seen |= (uint8_t)(1u << j);
         } else {
-            ex->fb_age[j] = sat_add(ex->fb_age[j], elapsed);
+            ex->fb_age[j] = vsa_sat_add_u32(ex->fb_age[j], elapsed);
+            if (ex->fb_age[j] > ex->watchdog_ticks) stale |= (uint8_t)(1u << j);
         }
     }
-    if (ex->mode == VSA_MODE_WAIT_FEEDBACK) ex->wait_ticks = sat_add(ex->wait_ticks, elapsed);
+    ex->fb_stale = stale;
+    if (ex->mode == VSA_MODE_WAIT_FEEDBACK) ex->wait_ticks = vsa_sat_add_u32(ex->wait_ticks, elapsed);
     return slip;
 }
 
@@ -426,10 +432,7 @@ static uint32_t note_time(vsa_exec *ex, const vsa_exec_input *in)
  * flag, or a drive not enabled. */
 static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
 {
-    uint8_t m = (uint8_t)((in->fault_mask | in->disabled_mask) & JOINTS_MASK);
-    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++)
-        if (!(ex->fb_seen & (1u << j)) || ex->fb_age[j] > ex->watchdog_ticks) m |= (uint8_t)(1u << j);
-    return m;
+    return (uint8_t)(((in->fault_mask | in->disabled_mask | ~ex->fb_seen) & JOINTS_MASK) | ex->fb_stale);
 }
 
 /* ---- step 2: monitoring --------------------------------------------------- */
@@ -453,7 +456,7 @@ static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch
         for (unsigned c = j; c < VSA_NUM_CHANNELS; c += VSA_NUM_JOINTS) {
             const int32_t e = vsa_pos_diff(in->meas[c], target[c]);
             ex->follow_err[c] = e;
-            if (ex->follow_window[c] >= 0 && abs64(e) > ex->follow_window[c]) {
+            if (ex->follow_window[c] >= 0 && vsa_abs32u(e) > (uint32_t)ex->follow_window[c]) {
                 bad = 1;
                 if (*fch < 0) *fch = (int32_t)c;
             }
@@ -467,17 +470,14 @@ static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch
  * channel of a range or following condition. */
 static uint32_t level_conditions(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
 {
-    uint32_t f = 0u;
-    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++)
-        if (ex->fb_age[j] > ex->watchdog_ticks) f |= VSA_FAULT_WATCHDOG;
+    uint32_t f = ex->fb_stale ? VSA_FAULT_WATCHDOG : 0u;
     if (in->fault_mask & JOINTS_MASK) f |= VSA_FAULT_JOINT;
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const vsa_exec_channel *ch = &ex->ch[c];
-        if (ch->winding == 0 && ((int64_t)in->meas[c] < (int64_t)ch->pos_min - ex->cfg.meas_margin ||
-                                 (int64_t)in->meas[c] > (int64_t)ch->pos_max + ex->cfg.meas_margin)) {
-            f |= VSA_FAULT_MEAS_RANGE;
-            if (*fch < 0) *fch = (int32_t)c;
-        }
+    uint32_t out_of_range = 0u; /* bit c: channel c's measurement outside meas_lo..meas_hi */
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+        if (!vsa_in_range32(in->meas[c], ex->ch[c].meas_lo, ex->ch[c].meas_hi)) out_of_range |= 1u << c;
+    if (out_of_range != 0u) {
+        f |= VSA_FAULT_MEAS_RANGE;
+        if (*fch < 0) *fch = (int32_t)vsa_lowest_bit(out_of_range);
     }
     if (is_enabled_mode(ex->mode)) check_following(ex, in, fch);
     if (ex->follow_bad) f |= VSA_FAULT_FOLLOWING;
@@ -679,7 +679,7 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
         return;
     }
     vsa_exec_channel nch[VSA_NUM_CHANNELS];
-    table_channels(nt, nch);
+    table_channels(nt, &ex->cfg, nch);
     if (check_period_ch(nch, ex->cfg.vmax, ex->cfg.tick_ns, ex->run_period_ns, NULL) != VSA_EXEC_OK) {
         reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_PERIOD_TOO_SHORT);
         return;
@@ -749,15 +749,20 @@ static void advance_phase(vsa_exec *ex, vsa_exec_output *out)
     if (vsa_phase_tick(&ex->phase)) on_wrap(ex, out);
 }
 
-static void mirror_measurement(const vsa_exec_input *in, int32_t pos[VSA_NUM_CHANNELS])
+/* Standing at `at`, speed 0. */
+static void standstill(const int32_t at[VSA_NUM_CHANNELS], int32_t pos[VSA_NUM_CHANNELS],
+                       int32_t vel[VSA_NUM_CHANNELS])
 {
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) pos[c] = in->meas[c];
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        pos[c] = at[c];
+        vel[c] = 0;
+    }
 }
 
 static void move_wait_feedback(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out, req_result *r,
                                int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    mirror_measurement(in, pos);
+    standstill(in->meas, pos, vel);
     const uint8_t missing = joints_not_ready(ex, in);
     out->missing_mask = missing;
     if (missing == 0u) {
@@ -867,12 +872,8 @@ static uint32_t mirror_disabled(const vsa_exec *ex, const vsa_exec_input *in, in
 static uint32_t move(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out, req_result *r,
                      int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        pos[c] = ex->cmd_pos[c];
-        vel[c] = 0;
-    }
     switch (ex->mode) {
-    case VSA_MODE_IDLE: mirror_measurement(in, pos); break;
+    case VSA_MODE_IDLE: standstill(in->meas, pos, vel); break;
     case VSA_MODE_WAIT_FEEDBACK: move_wait_feedback(ex, in, out, r, pos, vel); break;
     case VSA_MODE_RAMP: move_ramp(ex, pos, vel); break;
     case VSA_MODE_RUN:
@@ -886,7 +887,7 @@ static uint32_t move(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *ou
         break;
     case VSA_MODE_QUICK_STOP: move_quick_stop(ex, out, pos, vel); break;
     case VSA_MODE_HOLD:
-    default: break; /* standing at the last command */
+    default: standstill(ex->cmd_pos, pos, vel); break; /* standing at the last command */
     }
     return mirror_disabled(ex, in, pos);
 }
@@ -897,28 +898,24 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
                           int32_t vel[VSA_NUM_CHANNELS])
 {
     if (!is_enabled_mode(ex->mode)) return; /* IDLE, WAIT_FEEDBACK mirror the measurement */
-    uint32_t f = 0u;
-    int32_t fch = -1;
+    /* bit c of each mask: channel c breaks that check (vsa_exec.h, step 5) */
+    uint32_t lim = 0u, speed = 0u, step = 0u;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        if (mirrored & (1u << c)) continue;
-        const vsa_exec_channel *ch = &ex->ch[c];
+        const uint32_t bit = 1u << c;
         /* in-cycle value: absolute for winding 0 (turn 0), less the turns otherwise */
-        const int64_t v = vsa_pos_diff(pos[c], ex->turn[c]);
-        if (v < (int64_t)ch->pos_min - ex->cfg.limit_margin || v > (int64_t)ch->pos_max + ex->cfg.limit_margin) {
-            f |= VSA_FAULT_POS_LIMIT;
-            if (fch < 0) fch = (int32_t)c;
-        }
-        if (abs64(vel[c]) > (int64_t)ex->cfg.vmax[c] + 1) {
-            f |= VSA_FAULT_SPEED_LIMIT;
-            if (fch < 0) fch = (int32_t)c;
-        }
-        if (ex->enabled && abs64(vsa_pos_diff(pos[c], ex->cmd_pos[c])) > ex->step_max[c]) {
-            f |= VSA_FAULT_STEP;
-            if (fch < 0) fch = (int32_t)c;
-        }
+        const int32_t v = vsa_pos_diff(pos[c], ex->turn[c]);
+        if (!vsa_in_range32(v, ex->ch[c].cmd_lo, ex->ch[c].cmd_hi)) lim |= bit;
+        if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= bit;
+        if (vsa_abs32u(vsa_pos_diff(pos[c], ex->cmd_pos[c])) > (uint32_t)ex->step_max[c]) step |= bit;
     }
-    if (f == 0u) return;
-    latch(ex, f, fch);
+    if (!ex->enabled) step = 0u;
+    lim &= ~mirrored;
+    speed &= ~mirrored;
+    step &= ~mirrored;
+    const uint32_t any = lim | speed | step;
+    if (any == 0u) return;
+    latch(ex, (lim ? VSA_FAULT_POS_LIMIT : 0u) | (speed ? VSA_FAULT_SPEED_LIMIT : 0u) | (step ? VSA_FAULT_STEP : 0u),
+          (int32_t)vsa_lowest_bit(any));
     freeze(ex);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         if (!(mirrored & (1u << c))) pos[c] = ex->cmd_pos[c]; /* the last command that passed */
@@ -928,22 +925,21 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
 
 /* ---- step 6: outputs ------------------------------------------------------ */
 
-static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip,
-                   const int32_t pos[VSA_NUM_CHANNELS], const int32_t vel[VSA_NUM_CHANNELS], vsa_exec_output *out)
+/* Everything of *out but the fields move() sets (cycle_wrapped, table_swapped,
+ * missing_mask) and the command itself, which is already in out->pos/vel. */
+static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip, vsa_exec_output *out)
 {
     const uint8_t enable = is_enabled_mode(ex->mode) ? 1u : 0u;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        ex->cmd_pos[c] = pos[c];
-        ex->cmd_vel[c] = enable ? vel[c] : 0;
-        out->pos[c] = pos[c];
-        out->vel[c] = ex->cmd_vel[c];
+        if (!enable) out->vel[c] = 0;
+        ex->cmd_pos[c] = out->pos[c];
         out->follow_err[c] = ex->follow_err[c];
     }
     if (!enable) vsa_follow_forget(&ex->history);
-    else if (in->cmd_tick) vsa_follow_push(&ex->history, pos);
+    else if (in->cmd_tick) vsa_follow_push(&ex->history, out->pos);
     ex->enabled = enable;
-    ex->diag.requests_accepted += (uint32_t)popcount(r->accepted);
-    ex->diag.requests_rejected += (uint32_t)popcount(r->rejected);
+    ex->diag.requests_accepted += vsa_popcount32(r->accepted);
+    ex->diag.requests_rejected += vsa_popcount32(r->rejected);
     out->enable = enable;
     out->mode = ex->mode;
     out->stop = ex->stop;
@@ -953,7 +949,7 @@ static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, 
     out->cmd_seq = ex->history.seq;
     out->phase_q = ex->phase.q;
     out->cycles = ex->phase.cycles;
-    out->rate = per_tick(&ex->phase) / ex->tick_s;
+    out->rate = phase_rate(ex);
     out->accepted = r->accepted;
     out->rejected = r->rejected;
     out->reject_reason = r->reason;
@@ -962,17 +958,19 @@ static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, 
 void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
 {
     if (ex == NULL || in == NULL || out == NULL || ex->table == NULL) return;
-    uint8_t *op = (uint8_t *)out;
-    for (size_t i = 0; i < sizeof *out; i++) op[i] = 0u;
+    /* every other field of *out is written below (finish) */
+    out->cycle_wrapped = 0u;
+    out->table_swapped = 0u;
+    out->missing_mask = 0u;
     req_result r = {0u, 0u, VSA_EXEC_OK};
-    int32_t pos[VSA_NUM_CHANNELS], vel[VSA_NUM_CHANNELS];
 
     const uint32_t slip = note_time(ex, in);
     const uint32_t cond = monitor(ex, in, slip);
     handle_requests(ex, in, cond, &r);
-    const uint32_t mirrored = move(ex, in, out, &r, pos, vel);
-    check_command(ex, mirrored, pos, vel);
-    finish(ex, in, &r, slip, pos, vel, out);
+    /* the set-point is built in out->pos/vel and checked there */
+    const uint32_t mirrored = move(ex, in, out, &r, out->pos, out->vel);
+    check_command(ex, mirrored, out->pos, out->vel);
+    finish(ex, in, &r, slip, out);
 }
 
 /* ---- names ---------------------------------------------------------------- */

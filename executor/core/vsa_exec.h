@@ -393,11 +393,16 @@ typedef struct {
 } vsa_exec_diag;
 
 /* A table's per-channel figures in counts, converted once when the table is
- * taken (from the reader's own conversion, vsa_table.h). */
+ * taken (from the reader's own conversion, vsa_table.h), with the bounds the
+ * loop compares in (the limits widened by the configured margins). */
 typedef struct {
     int32_t pos_min, pos_max; /* in-cycle limits, counts */
     float max_slope;          /* max |dphi/du|, counts per unit phase */
     int32_t winding;          /* whole turns per cycle */
+    int32_t cmd_lo, cmd_hi;   /* an in-cycle command must lie within: the limits -+ limit_margin
+                                 (saturated to int32, which every in-cycle value is) */
+    int32_t meas_lo, meas_hi; /* a measurement must lie within: the limits -+ meas_margin for
+                                 winding 0, the whole int32 range (no check) for a winding channel */
 } vsa_exec_channel;
 
 /* The state; read its fields for diagnostics, change them only through the API. */
@@ -422,6 +427,10 @@ typedef struct {
     vsa_phase phase;             /* the cycle's phase */
     uint64_t run_period_ns;      /* period to run at after the ramp */
     float tick_s;
+    /* du/dt (cycles per second) of the phase increment rate_f: the rate of the
+     * last call, kept because the increment repeats from tick to tick */
+    uint64_t rate_f;
+    float rate_hz;
     int32_t turn[VSA_NUM_CHANNELS];  /* whole turns added to phi(u), counts: (k*cycles + m) * 2^20 mod 2^32 */
     /* ramp: its fraction x runs as a phase of period ramp_len ticks (x = q / 2^64) */
     vsa_phase ramp;
@@ -431,14 +440,14 @@ typedef struct {
     /* limits in ticks and counts, from cfg */
     uint32_t watchdog_ticks, overrun_ticks, start_timeout_ticks;
     int32_t step_max[VSA_NUM_CHANNELS];
+    uint32_t vel_lim[VSA_NUM_CHANNELS];      /* vmax + 1: a larger |commanded speed| is a fault */
     int32_t follow_window[VSA_NUM_CHANNELS]; /* in force; < 0 = off */
     vsa_follow_history history;
     int32_t follow_err[VSA_NUM_CHANNELS];
-    /* last command */
-    int32_t cmd_pos[VSA_NUM_CHANNELS];
-    int32_t cmd_vel[VSA_NUM_CHANNELS];
+    int32_t cmd_pos[VSA_NUM_CHANNELS];       /* the last command */
     uint32_t fb_age[VSA_NUM_JOINTS]; /* wall-clock ticks since the joint's last fresh feedback (saturating) */
     uint8_t fb_seen;                 /* bit j: joint j has sent feedback since init */
+    uint8_t fb_stale;                /* bit j: fb_age[j] > watchdog_ticks (this call) */
     uint32_t wait_ticks;             /* wall-clock ticks in WAIT_FEEDBACK */
     vsa_exec_diag diag;
 } vsa_exec;

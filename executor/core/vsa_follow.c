@@ -13,12 +13,6 @@ void vsa_follow_push(vsa_follow_history *h, const int32_t pos[VSA_NUM_CHANNELS])
     h->seq++;
 }
 
-const int32_t *vsa_follow_at(const vsa_follow_history *h, uint32_t age)
-{
-    if (age >= h->count) return NULL;
-    return h->cmd[(h->newest + VSA_FOLLOW_HISTORY - age) % VSA_FOLLOW_HISTORY];
-}
-
 int32_t vsa_follow_window(int32_t floor, uint32_t periods, float cmd_period_s, float peak_speed)
 {
     if (floor < 0) floor = 0;

@@ -32,6 +32,7 @@
 #ifndef VSA_FOLLOW_H
 #define VSA_FOLLOW_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "vsa_config.h"
@@ -59,8 +60,13 @@ void vsa_follow_forget(vsa_follow_history *h);
 void vsa_follow_push(vsa_follow_history *h, const int32_t pos[VSA_NUM_CHANNELS]);
 
 /* The command pushed `age` commands before the newest, or NULL when the history
- * does not reach back that far (age >= count). Constant time. */
-const int32_t *vsa_follow_at(const vsa_follow_history *h, uint32_t age);
+ * does not reach back that far (age >= count). Constant time; inline, as the
+ * monitor looks up every fresh joint's sample on every call. */
+static inline const int32_t *vsa_follow_at(const vsa_follow_history *h, uint32_t age)
+{
+    if (age >= h->count) return NULL;
+    return h->cmd[(h->newest + VSA_FOLLOW_HISTORY - age) % VSA_FOLLOW_HISTORY];
+}
 
 /* The default window W = floor + periods * cmd_period_s * peak_speed counts
  * (formula above), saturated to [floor, INT32_MAX]; a negative or non-finite

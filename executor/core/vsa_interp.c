@@ -149,6 +149,20 @@ static void advance(vsa_interp_cursor *cur)
     cur->advances++;
 }
 
+/* Every lane at t: the same straight-line code for each, so the loop
+ * vectorises on the host. The reader bounds each segment (|D| <= 2^28,
+ * |h M| <= 2^29 counts), so |x| < 2^29 and the conversion to int32 is exact
+ * after rounding; halves round away from zero (copysign is a sign-bit
+ * operation, no libm). */
+static inline void horner(const vsa_interp_cursor *cur, float tt, int32_t p[VSA_EVAL_LANES], float m[VSA_EVAL_LANES])
+{
+    for (unsigned c = 0; c < VSA_EVAL_LANES; c++) {
+        const float x = ((cur->c3[c] * tt + cur->c2[c]) * tt + cur->c1[c]) * tt;
+        p[c] = vsa_pos_add(cur->p0[c], (int32_t)(x + __builtin_copysignf(0.5f, x)));
+        m[c] = (cur->d3[c] * tt + cur->d2[c]) * tt + cur->d1[c];
+    }
+}
+
 void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
 {
     const uint32_t q32 = (uint32_t)(q >> 32);
@@ -163,17 +177,15 @@ void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHA
         off = q32 - cur->u0;
     }
     const float tt = (float)off * cur->inv_len;
-    /* Every lane the same straight-line code, so the loops vectorise on the host.
-     * The reader bounds each segment (|D| <= 2^28, |h M| <= 2^29 counts), so
-     * |x| < 2^29 and the conversion to int32 is exact after rounding; halves
-     * round away from zero (copysign is a sign-bit operation, no libm). */
+#if VSA_EVAL_LANES == VSA_NUM_CHANNELS
+    if (pos != NULL && slope != NULL) {
+        horner(cur, tt, pos, slope); /* no lanes to drop: straight into the caller's arrays */
+        return;
+    }
+#endif
     int32_t p[VSA_EVAL_LANES];
     float m[VSA_EVAL_LANES];
-    for (unsigned c = 0; c < VSA_EVAL_LANES; c++) {
-        const float x = ((cur->c3[c] * tt + cur->c2[c]) * tt + cur->c1[c]) * tt;
-        p[c] = vsa_pos_add(cur->p0[c], (int32_t)(x + __builtin_copysignf(0.5f, x)));
-        m[c] = (cur->d3[c] * tt + cur->d2[c]) * tt + cur->d1[c];
-    }
+    horner(cur, tt, p, m);
     if (pos != NULL)
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) pos[c] = p[c];
     if (slope != NULL)
@@ -203,7 +215,7 @@ int vsa_interp_compatible(const vsa_table *a, const vsa_table *b, uint32_t pos_t
     vsa_interp_eval_at(b, 0u, pb, mb);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const int64_t dp = vsa_abs64((int64_t)pa[c] - (int64_t)pb[c]);
-        const float dm = vsa_absf(ma[c] - mb[c]);
+        const float dm = vsa_fabsf(ma[c] - mb[c]);
         if (a->ch[c].winding != b->ch[c].winding || dp > (int64_t)pos_tol || !(dm <= slope_tol)) {
             if (channel != NULL) *channel = (int)c;
             return 0;

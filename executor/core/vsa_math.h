@@ -3,10 +3,11 @@
  * included by the core's .c files and by tests, not part of the public API).
  *
  * Everything here is integer or IEEE-754 binary32 arithmetic, or a pure bit
- * test on a binary64 pattern (no double arithmetic), so a Cortex-M4F build
- * that uses these helpers links no soft-float double routine (executor/README.md,
- * "The numeric profile"). All functions are static inline, constant time, pure
- * and defined for every input (no undefined shifts or overflows).
+ * test on a binary64 pattern (no double arithmetic; vsa_absd alone, for the
+ * host's double reference), so a Cortex-M4F build that uses these helpers
+ * links no soft-float double routine (executor/README.md, "The numeric
+ * profile"). All functions are static inline, constant time, pure and defined
+ * for every input (no undefined shifts or overflows) unless stated.
  */
 #ifndef VSA_MATH_H
 #define VSA_MATH_H
@@ -52,17 +53,147 @@ static inline int vsa_f64_bits_abs_le(uint64_t bits, uint64_t limit_bits)
     return (bits & ~(UINT64_C(1) << 63)) <= (limit_bits & ~(UINT64_C(1) << 63));
 }
 
-static inline float vsa_absf(float x) { return x < 0.0f ? -x : x; }
 static inline int64_t vsa_abs64(int64_t x) { return x < 0 ? -x : x; }
+/* |x| of a binary64 value: for the host's double reference (vsa_ref.c) only;
+ * nothing on the MCU calls it, so it generates no code there. */
+static inline double vsa_absd(double x) { return x < 0.0 ? -x : x; }
 
-/* Nearest int32 of a binary32 value, halves away from zero; saturates outside
- * the int32 range, NaN gives 0. One add and one truncating conversion where it
- * matters (|x| < 2^31), identical on every IEEE-754 binary32 target. */
+/* |x| of a binary32 value (the sign bit cleared: one instruction where the
+ * target has it; -0 gives +0, NaN stays NaN). */
+static inline float vsa_fabsf(float x)
+{
+#if defined(__GNUC__)
+    return __builtin_fabsf(x);
+#else
+    return vsa_f32_from_bits(vsa_f32_bits(x) & 0x7FFFFFFFu);
+#endif
+}
+
+/* The int32 nearest to x, halves away from zero, as sign(x) trunc(fl(|x| + 0.5)):
+ * one binary32 add and one truncating conversion, identical on every IEEE-754
+ * binary32 target. Exact whenever |x| + 0.5 is itself a binary32; where that
+ * sum rounds (x just below a half, or |x| >= 2^23) the result may be one
+ * further from zero (0.5 - 2^-25 gives 1), so the error is at most half a
+ * count plus half a binary32 spacing at |x| + 0.5 (the u |x| of the budget in
+ * vsa_interp.c). Saturates outside the int32 range (x >= 2147483520, the
+ * largest binary32 below 2^31, gives INT32_MAX; x <= -2^31 gives INT32_MIN);
+ * NaN gives 0. */
 static inline int32_t vsa_round_f32(float x)
 {
-    if (!(x < 2147483520.0f)) return (x == x) ? INT32_MAX : 0;
-    if (!(x > -2147483520.0f)) return INT32_MIN;
-    return (int32_t)(x + (x >= 0.0f ? 0.5f : -0.5f));
+    const float a = vsa_fabsf(x);
+    if (a < 2147483520.0f) { /* the common case; false for NaN */
+        const int32_t r = (int32_t)(a + 0.5f);
+        return (x < 0.0f) ? -r : r;
+    }
+    if (!(x == x)) return 0;
+    if (x > 0.0f) return INT32_MAX;
+    return (x <= -2147483648.0f) ? INT32_MIN : -(int32_t)(a + 0.5f); /* -2147483520 itself */
+}
+
+/* Bits needed for v: 0 for 0, else one more than the index of the highest bit set. */
+static inline unsigned vsa_bit_length32(uint32_t v)
+{
+#if defined(__GNUC__)
+    return (v == 0u) ? 0u : 32u - (unsigned)__builtin_clz(v);
+#else
+    unsigned n = 0u;
+    for (; v != 0u; v >>= 1) n++;
+    return n;
+#endif
+}
+
+/* (float)v, rounded to nearest even like the C conversion, without a 64-bit
+ * conversion routine: a 32-bit conversion of the top 32 significant bits with
+ * the bits shifted out folded into the lowest one (a sticky bit: it decides
+ * the rounding exactly as the discarded bits would), then an exact scaling by
+ * 2^s. Where the target converts 64-bit integers itself (x86-64, AArch64) the
+ * cast is the same value and faster. */
+static inline float vsa_u64_to_f32_sticky(uint64_t v)
+{
+    const uint32_t hi = (uint32_t)(v >> 32);
+    if (hi == 0u) return (float)(uint32_t)v;
+    const unsigned s = vsa_bit_length32(hi); /* shift v right by s: 32 significant bits left */
+    const uint32_t m = (uint32_t)(v >> s) | (((v & ((UINT64_C(1) << s) - 1u)) != 0u) ? 1u : 0u);
+    return (float)m * vsa_f32_from_bits((127u + s) << 23); /* 2^s, exact */
+}
+
+static inline float vsa_u64_to_f32(uint64_t v)
+{
+#if defined(__x86_64__) || defined(__aarch64__)
+    return (float)v;
+#else
+    return vsa_u64_to_f32_sticky(v);
+#endif
+}
+
+/* (uint64_t)x, truncating, for 0 <= x < 2^64 (the caller bounds x; NaN and
+ * negative x give 0), without a conversion through double: below 2^32 one
+ * 32-bit conversion; above, x is an integer and its bits give it exactly,
+ * the 24-bit significand shifted by the exponent. */
+static inline uint64_t vsa_f32_to_u64(float x)
+{
+    if (!(x >= 1.0f)) return 0u;
+    if (x < 4294967296.0f) return (uint64_t)(uint32_t)x;
+    const uint32_t b = vsa_f32_bits(x), e = (b >> 23) & 0xFFu; /* e >= 127 + 32 */
+    if (e >= 127u + 64u) return UINT64_MAX;
+    return (uint64_t)((b & 0x7FFFFFu) | 0x800000u) << (e - 150u);
+}
+
+/* |x| as an unsigned 32-bit magnitude, for every int32 (|INT32_MIN| = 2^31). */
+static inline uint32_t vsa_abs32u(int32_t x) { return (x < 0) ? 0u - (uint32_t)x : (uint32_t)x; }
+
+/* 1 when lo <= x <= hi, for lo <= hi: one subtraction and one unsigned compare. */
+static inline int vsa_in_range32(int32_t x, int32_t lo, int32_t hi)
+{
+    return (uint32_t)x - (uint32_t)lo <= (uint32_t)hi - (uint32_t)lo;
+}
+
+/* a + b and a * b, saturated at UINT32_MAX. */
+static inline uint32_t vsa_sat_add_u32(uint32_t a, uint32_t b) { return (a > UINT32_MAX - b) ? UINT32_MAX : a + b; }
+static inline uint32_t vsa_sat_mul_u32(uint32_t a, uint32_t b)
+{
+    const uint64_t p = (uint64_t)a * b;
+    return (p > UINT32_MAX) ? UINT32_MAX : (uint32_t)p;
+}
+
+/* a + b (a >= INT32_MIN - b allowed) saturated to the int32 range. */
+static inline int32_t vsa_sat_add_i32(int32_t a, int32_t b)
+{
+    const int64_t s = (int64_t)a + b;
+    return (s > INT32_MAX) ? INT32_MAX : (s < INT32_MIN) ? INT32_MIN : (int32_t)s;
+}
+
+/* Number of bits set. */
+static inline unsigned vsa_popcount32(uint32_t v)
+{
+    unsigned n = 0u;
+    for (; v != 0u; v &= v - 1u) n++;
+    return n;
+}
+
+/* Index of the lowest bit set of v != 0 (v == 0 gives 32). */
+static inline unsigned vsa_lowest_bit(uint32_t v)
+{
+    if (v == 0u) return 32u;
+#if defined(__GNUC__)
+    return (unsigned)__builtin_ctz(v);
+#else
+    unsigned i = 0u;
+    while (!(v & 1u)) v >>= 1, i++;
+    return i;
+#endif
+}
+
+/* Smallest r with r * r >= v, for v < 2^62 (bitwise integer square root,
+ * 32 iterations: constant time, no libm). */
+static inline uint32_t vsa_ceil_sqrt_u64(uint64_t v)
+{
+    uint64_t r = 0u;
+    for (int b = 31; b >= 0; b--) {
+        const uint64_t t = r | ((uint64_t)1u << b);
+        if (t * t <= v) r = t;
+    }
+    return (uint32_t)((r * r < v) ? r + 1u : r);
 }
 
 /* floor(x / 2^s) for 0 <= s < 63, for every int64 x (an arithmetic right shift

@@ -138,9 +138,9 @@ int vsa_phase_tick(vsa_phase *ph)
 
 uint32_t vsa_phase_u32(const vsa_phase *ph) { return (uint32_t)(ph->q >> 32); }
 
-float vsa_phase_rate_hz(const vsa_phase *ph) { return (float)ph->f * ph->rate_scale; }
+float vsa_phase_rate_hz(const vsa_phase *ph) { return vsa_u64_to_f32(ph->f) * ph->rate_scale; }
 
-float vsa_phase_step(const vsa_phase *ph) { return (float)ph->f * TWO_POW_M64_F; }
+float vsa_phase_step(const vsa_phase *ph) { return vsa_u64_to_f32(ph->f) * TWO_POW_M64_F; }
 
 #if VSA_DOUBLE_VIEW
 double vsa_phase_u(const vsa_phase *ph)

@@ -9,7 +9,7 @@
  * Units are the core's (vsa_units.h): positions in counts (int32, 2^-20 turn),
  * speeds in counts/s, accelerations in counts/s^2, times in ticks. Segment-local
  * quantities (the ramp fraction x, the profile values) are float32; nothing here
- * uses double except vsa_smoothstep(), kept for vsa_phase.c (see below).
+ * uses double.
  *
  * The ramp moves every channel c from from[c] by dist[c] counts along the same
  * quintic s(x) = 10x^3 - 15x^4 + 6x^5, x = t / T in [0,1], so all channels
@@ -61,7 +61,7 @@ uint32_t vsa_ramp_ticks(const int32_t dist[VSA_NUM_CHANNELS], const float vpeak[
 
 /* Set-point of a ramp at fraction x in [0,1] moving at dx/dt = rate (1/s):
  * pos[c] = from[c] + round(dist[c] s(x)) (modulo 2^32, vsa_pos_add) and
- * vel[c] = round(dist[c] s'(x) rate) counts/s. x >= 1 gives exactly
+ * vel[c] = round(dist[c] s'(x) rate) counts/s (vsa_round_f32 of vsa_math.h). x >= 1 gives exactly
  * from + dist with speed 0; x <= 0 gives from. pos/vel may not alias from/dist. */
 void vsa_ramp_eval(const int32_t from[VSA_NUM_CHANNELS], const int32_t dist[VSA_NUM_CHANNELS], float x, float rate,
                    int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS]);
@@ -77,14 +77,6 @@ void vsa_ramp_eval(const int32_t from[VSA_NUM_CHANNELS], const int32_t dist[VSA_
  * non-finite input gives 1 (stop at once); saturates at UINT32_MAX - 1. */
 uint32_t vsa_stop_ticks(float rate, const float slope[VSA_NUM_CHANNELS], const int32_t amax[VSA_NUM_CHANNELS],
                         float tick_s);
-
-/* Float to the nearest int32, saturating (NaN gives 0). */
-int32_t vsa_round_i32(float x);
-
-/* Smoothstep s(x) = 3x^2 - 2x^3 clamped to [0,1], in double: the shape of the
- * phase slews, used by vsa_phase.c only (that module's own numbers are double
- * until its float rewrite; nothing in the executor step calls this). */
-double vsa_smoothstep(double x);
 
 #ifdef __cplusplus
 }

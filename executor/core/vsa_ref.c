@@ -4,12 +4,11 @@
 #if VSA_DOUBLE_VIEW
 
 #include "vsa_interp.h"
+#include "vsa_math.h"
 #include "vsa_units.h"
 
 #define TWO_POW_32 4294967296.0
 #define TWO_POW_64 18446744073709551616.0
-
-static double fabs_(double x) { return x < 0.0 ? -x : x; }
 
 /* Segment i's exact data: positions P_i, P_{i+1} (counts) and slopes. */
 typedef struct {
@@ -88,8 +87,8 @@ int vsa_ref_compatible(const vsa_table *a, const vsa_table *b, double pos_tol, d
     vsa_ref_eval_q64(a, 0u, pa, ma);
     vsa_ref_eval_q64(b, 0u, pb, mb);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        if (a->ch[c].winding != b->ch[c].winding || !(fabs_(pa[c] - pb[c]) <= pos_tol) ||
-            !(fabs_(ma[c] - mb[c]) <= slope_tol)) {
+        if (a->ch[c].winding != b->ch[c].winding || !(vsa_absd(pa[c] - pb[c]) <= pos_tol) ||
+            !(vsa_absd(ma[c] - mb[c]) <= slope_tol)) {
             if (channel != NULL) *channel = (int)c;
             return 0;
         }
@@ -105,8 +104,8 @@ double vsa_ref_float_bound(const vsa_table *t, uint32_t i, unsigned c)
     load(t, i, &s);
     const double d = s.p1[c] - s.p0[c], a0 = s.h * s.m0[c], a1 = s.h * s.m1[c];
     const double c1 = a0, c2 = 3.0 * d - 2.0 * a0 - a1, c3 = a0 + a1 - 2.0 * d;
-    return u * (20.5 * fabs_(d) + 14.4 * fabs_(a0) + 8.2 * fabs_(a1) + 8.1 * fabs_(c1) + 11.1 * fabs_(c2) +
-                14.1 * fabs_(c3)) +
+    return u * (20.5 * vsa_absd(d) + 14.4 * vsa_absd(a0) + 8.2 * vsa_absd(a1) + 8.1 * vsa_absd(c1) + 11.1 * vsa_absd(c2) +
+                14.1 * vsa_absd(c3)) +
            (double)t->ch[c].max_slope / TWO_POW_32;
 }
 

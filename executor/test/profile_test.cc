@@ -119,15 +119,6 @@ TEST(Profile, StopTicksBoundTheAddedDeceleration)
     EXPECT_EQ(vsa_stop_ticks(r, slope, none, dt), 1u);
 }
 
-TEST(Profile, RoundSaturates)
-{
-    EXPECT_EQ(vsa_round_i32(2.5f), 3);
-    EXPECT_EQ(vsa_round_i32(-2.5f), -3);
-    EXPECT_EQ(vsa_round_i32(1e20f), INT32_MAX);
-    EXPECT_EQ(vsa_round_i32(-1e20f), INT32_MIN);
-    EXPECT_EQ(vsa_round_i32(NAN), 0);
-}
-
 TEST(Follow, HistoryKeepsTheLastCommands)
 {
     vsa_follow_history h = {};

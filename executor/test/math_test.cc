@@ -1,0 +1,125 @@
+// math_test.cc -- the core's small math helpers (executor/core/vsa_math.h)
+// against the C conversions and exact references they stand in for.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <random>
+
+#include "vsa_math.h"
+
+namespace {
+
+float bits_to_float(uint32_t b)
+{
+    float f;
+    std::memcpy(&f, &b, sizeof f);
+    return f;
+}
+
+// Round half away from zero, exactly (double holds every binary32 + 0.5).
+int64_t exact_round(float x) { return int64_t(std::trunc(double(x) + std::copysign(0.5, double(x)))); }
+
+TEST(Math, RoundHalvesAwayAndSaturates)
+{
+    EXPECT_EQ(vsa_round_f32(2.5f), 3);
+    EXPECT_EQ(vsa_round_f32(-2.5f), -3);
+    EXPECT_EQ(vsa_round_f32(0.49999997f), 1) << "0.5 - 2^-25 + 0.5 rounds to 1 in binary32 (documented)";
+    EXPECT_EQ(vsa_round_f32(0.4999999f), 0);
+    EXPECT_EQ(vsa_round_f32(-0.0f), 0);
+    EXPECT_EQ(vsa_round_f32(1e20f), INT32_MAX);
+    EXPECT_EQ(vsa_round_f32(-1e20f), INT32_MIN);
+    EXPECT_EQ(vsa_round_f32(INFINITY), INT32_MAX);
+    EXPECT_EQ(vsa_round_f32(-INFINITY), INT32_MIN);
+    EXPECT_EQ(vsa_round_f32(NAN), 0);
+    EXPECT_EQ(vsa_round_f32(2147483520.0f), INT32_MAX) << "the largest binary32 below 2^31 saturates";
+    EXPECT_EQ(vsa_round_f32(-2147483520.0f), -2147483520) << "its negative is an int32";
+    EXPECT_EQ(vsa_round_f32(-2147483648.0f), INT32_MIN);
+    EXPECT_EQ(vsa_round_f32(2147483392.0f), 2147483392);
+    // exact whenever |x| + 0.5 is a binary32; otherwise that sum rounds and the
+    // result may be one further from zero, never more
+    std::mt19937 rng(3);
+    int exact = 0;
+    for (int i = 0; i < 2000000; i++) {
+        const float x = bits_to_float(rng() & 0xCFFFFFFFu);  // exponents up to 2^32, both signs
+        if (!std::isfinite(x) || std::fabs(x) >= 2147483520.0f) continue;
+        const int64_t r = vsa_round_f32(x), e = exact_round(x);
+        if (double(std::fabs(x) + 0.5f) == std::fabs(double(x)) + 0.5) {
+            ASSERT_EQ(r, e) << x;
+            exact++;
+        } else {
+            ASSERT_TRUE(r == e || r == e + (x < 0 ? -1 : 1)) << x;
+        }
+    }
+    EXPECT_GT(exact, 100000);
+}
+
+TEST(Math, U64ToFloatIsTheCConversion)
+{
+    const uint64_t edge[] = {0u, 1u, 0xFFFFFFFFu, 0x100000000u, 0x100000001u, 0x1000000FFu, 0x180000000u,
+                             (UINT64_C(1) << 53) + 1u, (UINT64_C(0x1000001) << 20), (UINT64_C(0x1000003) << 20),
+                             (UINT64_C(0x1000001) << 20) + 1u, (UINT64_C(0x1000003) << 20) - 1u, UINT64_MAX,
+                             UINT64_MAX >> 1, UINT64_C(1) << 63, (UINT64_C(1) << 62) - 1u};
+    for (uint64_t v : edge) EXPECT_EQ(vsa_u64_to_f32_sticky(v), float(v)) << v;
+    std::mt19937_64 rng(5);
+    for (int i = 0; i < 2000000; i++) {
+        const uint64_t v = rng() >> (rng() % 64);  // every bit length
+        ASSERT_EQ(vsa_u64_to_f32_sticky(v), float(v)) << v;
+        ASSERT_EQ(vsa_u64_to_f32(v), float(v)) << v;
+    }
+}
+
+TEST(Math, FloatToU64IsTheCConversion)
+{
+    EXPECT_EQ(vsa_f32_to_u64(0.0f), 0u);
+    EXPECT_EQ(vsa_f32_to_u64(0.99f), 0u);
+    EXPECT_EQ(vsa_f32_to_u64(-3.0f), 0u);
+    EXPECT_EQ(vsa_f32_to_u64(NAN), 0u);
+    EXPECT_EQ(vsa_f32_to_u64(4294967296.0f), UINT64_C(4294967296));
+    EXPECT_EQ(vsa_f32_to_u64(18446742974197923840.0f), UINT64_C(18446742974197923840));  // below 2^64
+    std::mt19937 rng(7);
+    for (int i = 0; i < 2000000; i++) {
+        const float x = bits_to_float(rng() & 0x7FFFFFFFu);
+        if (!(x < 18446744073709551616.0f)) continue;  // the stated range [0, 2^64)
+        ASSERT_EQ(vsa_f32_to_u64(x), uint64_t(x)) << x;
+    }
+}
+
+TEST(Math, IntegerHelpers)
+{
+    EXPECT_EQ(vsa_abs32u(INT32_MIN), UINT32_C(2147483648));
+    EXPECT_EQ(vsa_abs32u(-5), 5u);
+    EXPECT_EQ(vsa_abs32u(INT32_MAX), uint32_t(INT32_MAX));
+    EXPECT_TRUE(vsa_in_range32(INT32_MIN, INT32_MIN, INT32_MAX));
+    EXPECT_TRUE(vsa_in_range32(-3, -3, 7));
+    EXPECT_TRUE(vsa_in_range32(7, -3, 7));
+    EXPECT_FALSE(vsa_in_range32(8, -3, 7));
+    EXPECT_FALSE(vsa_in_range32(-4, -3, 7));
+    EXPECT_FALSE(vsa_in_range32(INT32_MIN, -3, 7));
+    EXPECT_FALSE(vsa_in_range32(INT32_MAX, -3, 7));
+    EXPECT_EQ(vsa_sat_add_i32(INT32_MAX, 1), INT32_MAX);
+    EXPECT_EQ(vsa_sat_add_i32(INT32_MIN, -1), INT32_MIN);
+    EXPECT_EQ(vsa_sat_add_i32(-5, 3), -2);
+    EXPECT_EQ(vsa_sat_add_u32(UINT32_MAX - 1u, 5u), UINT32_MAX);
+    EXPECT_EQ(vsa_sat_mul_u32(65536u, 65536u), UINT32_MAX);
+    EXPECT_EQ(vsa_sat_mul_u32(65535u, 65537u), 4294967295u);
+    EXPECT_EQ(vsa_popcount32(0xF0F0u), 8u);
+    EXPECT_EQ(vsa_lowest_bit(0x28u), 3u);
+    EXPECT_EQ(vsa_lowest_bit(0u), 32u);
+    EXPECT_EQ(vsa_bit_length32(0u), 0u);
+    EXPECT_EQ(vsa_bit_length32(1u), 1u);
+    EXPECT_EQ(vsa_bit_length32(0x80000000u), 32u);
+    for (uint64_t v : {UINT64_C(0), UINT64_C(1), UINT64_C(2), UINT64_C(15), UINT64_C(16), UINT64_C(17),
+                       (UINT64_C(1) << 62) - 1u, UINT64_C(1) << 61}) {
+        const uint64_t r = vsa_ceil_sqrt_u64(v);
+        EXPECT_GE(r * r, v) << v;
+        if (r > 0) {
+            EXPECT_LT((r - 1) * (r - 1), v) << v;
+        }
+    }
+    EXPECT_EQ(std::signbit(vsa_fabsf(-0.0f)), false);
+    EXPECT_EQ(vsa_fabsf(-3.5f), 3.5f);
+}
+
+}  // namespace
