@@ -1,5 +1,5 @@
 # executor/core: the portable C11 executor core (table reader, CRC, interpolation,
-# phase, profiles, state machine, and the CAN protocol encoder in protocol.c).
+# phase, profiles, state machine, units).
 # Host library: build/lib/libvsacore.a; sanitizer build: build/asan/lib/libvsacore.a;
 # the Cortex-M4F build, its image and its checks: executor/m4/build.mk.
 

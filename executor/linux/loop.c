@@ -8,12 +8,12 @@
 #include <string.h>
 #include <time.h>
 
-#include "../core/protocol.h"
+#include "../canopen/co_402.h"
 #include "../core/vsa_interp.h"
 #include "lcm_bridge.h"
 
 #define ENABLE_TIMEOUT_PERIODS 25u
-/* A FAULT_RESET waits this long for the joints to leave FAULT after RESET. */
+/* A FAULT_RESET waits this long for the drives to be fault-free and enabled after their fault reset. */
 #define RESET_TIMEOUT_PERIODS 100u
 /* Sends failing this many command periods in a row (ENOBUFS: the TX queue is
  * full because the bus does not take frames) hold the arm: well before the
@@ -29,6 +29,8 @@
 volatile int vsa_rt_in_loop;
 static volatile sig_atomic_t g_signals;
 static void on_signal(int s) { (void)s; g_signals++; }
+
+int vx_loop_signalled(void) { return g_signals != 0; }
 
 void vx_install_signals(void)
 {
@@ -108,20 +110,37 @@ static int drives_wanted(uint8_t mode)
     return mode != VSA_MODE_IDLE;
 }
 
-/* The joints' fault and enable state into the core's input (fault_mask, disabled_mask). */
+/* The runtime's latched fault bits (exec_state_t FAULT_*) of a drive's fault causes (co_master.h CO_MF_*). */
+static uint32_t rt_bits_of_node(uint32_t nf)
+{
+    return ((nf & CO_MF_NMT) ? RT_FAULT_NMT_STATE : 0u) | ((nf & CO_MF_HEARTBEAT) ? RT_FAULT_HEARTBEAT : 0u) |
+           ((nf & CO_MF_EMCY) ? RT_FAULT_EMCY : 0u) | ((nf & (CO_MF_CONFIG | CO_MF_BOOT)) ? RT_FAULT_SDO_CONFIG : 0u);
+}
+
+/* The drives' faults and enable state into the core's input: any fault cause of
+ * a drive is a joint fault (fault_mask: quick stop), its cause latched in
+ * rt_faults for LCM; a drive whose axes are not both Operation enabled is
+ * disabled (disabled_mask: the core neither checks its following error nor
+ * restarts while it is). */
 static void supervise_joints(vsaexec *x, vsa_exec_input *in)
 {
     int enable_expected = drives_wanted(x->ex.mode);
     for (unsigned j = 0; j < 3; ++j) {
-        if (!x->io.have_fb[j]) continue;
         uint8_t bit = (uint8_t)(1u << j);
-        if (x->io.joint_state[j] == VSA_PROTO_JS_FAULT) in->fault_mask |= bit;
-        if (x->io.joint_state[j] != VSA_PROTO_JS_ENABLED) in->disabled_mask |= bit;
+        uint32_t nf = vx_can_io_node_faults(&x->io, j);
+        if (nf) {
+            in->fault_mask |= bit;
+            x->rt_faults |= rt_bits_of_node(nf);
+        }
+        if (!x->io.have_fb[j]) continue;
+        int enabled = vx_can_io_joint_enabled(&x->io, j);
+        if (!enabled) in->disabled_mask |= bit;
         if (in->fresh_mask & bit) {
-            if (enable_expected && x->io.joint_state[j] != VSA_PROTO_JS_ENABLED &&
-                x->io.joint_state[j] != VSA_PROTO_JS_FAULT) {
+            if (enable_expected && !enabled && !nf && !x->reset_pending) {
                 if (++x->not_enabled[j] == ENABLE_TIMEOUT_PERIODS)
-                    vx_event(&x->ev, "joint %u does not enable (state %u)", j + 1, x->io.joint_state[j]);
+                    vx_event(&x->ev, "joint %u does not enable (%s / %s)", j + 1,
+                             co402_state_name((co402_state)x->io.m.node[j].state[0]),
+                             co402_state_name((co402_state)x->io.m.node[j].state[1]));
             } else {
                 x->not_enabled[j] = 0;
             }
@@ -164,15 +183,21 @@ static void reset_runtime_faults(vsaexec *x)
     if (x->io.tx_fail_run == 0) x->rt_faults &= ~(uint32_t)RT_FAULT_CAN_BUS;
     if (vx_can_io_dup_periods(&x->io) == 0) x->rt_faults &= ~(uint32_t)RT_FAULT_DUPLICATE_NODE;
     x->rt_faults &= ~(uint32_t)RT_FAULT_STALE;
+    uint32_t still = 0;
+    for (unsigned j = 0; j < 3; ++j) still |= rt_bits_of_node(vx_can_io_node_faults(&x->io, j));
+    x->rt_faults &= ~((uint32_t)(RT_FAULT_NMT_STATE | RT_FAULT_HEARTBEAT | RT_FAULT_EMCY | RT_FAULT_SDO_CONFIG) & ~still);
 }
 
-/* At most one control request per call. A FAULT_RESET with joints in FAULT first
- * RESETs them (the next command periods) and goes to the core once they have
- * left FAULT, so the core sees their fault conditions gone. */
+/* At most one control request per call. A FAULT_RESET with drives faulted or
+ * not enabled first resets their faults (vx_can_io_send_targets: a drive that
+ * left OPERATIONAL is configured and started again) and enables them, holding
+ * where they are, and goes to the core once every drive is fault-free and
+ * enabled, so the core sees their fault conditions gone. A RESUME during a
+ * quick stop waits for it to stand (HOLD), then goes to the core. */
 static int take_request(vsaexec *x, rt_request *rq)
 {
     if (x->reset_pending) {
-        if (!vx_can_io_any_joint_faulted(&x->io)) {
+        if (vx_can_io_ready(&x->io)) {
             *rq = x->reset_req;
             x->reset_pending = 0;
             for (unsigned j = 0; j < 3; ++j) x->not_enabled[j] = 0;
@@ -180,13 +205,23 @@ static int take_request(vsaexec *x, rt_request *rq)
         }
         if (++x->reset_wait > RESET_TIMEOUT_PERIODS * x->io.ticks_per_cmd) {
             x->reset_pending = 0;
-            answer(x, &x->reset_req, 0, "a joint controller stays in FAULT after RESET");
+            answer(x, &x->reset_req, 0, "a drive stays faulted or does not enable after the fault reset");
         }
         return 0;
     }
+    if (x->resume_pending && x->ex.mode != VSA_MODE_QUICK_STOP) {
+        *rq = x->resume_req;
+        x->resume_pending = 0;
+        return 1;
+    }
     if (!rt_req_ring_pop(&x->req, rq)) return 0;
-    if (rq->command == RT_CMD_FAULT_RESET && vx_can_io_any_joint_faulted(&x->io)) {
-        x->reset_pending = 1; /* RESET the controllers first (vx_can_io_send_commands) */
+    if (rq->command == RT_CMD_RESUME && x->ex.mode == VSA_MODE_QUICK_STOP) {
+        x->resume_pending = 1; /* "resume" means: go on once the quick stop stands (it is bounded) */
+        x->resume_req = *rq;
+        return 0;
+    }
+    if (rq->command == RT_CMD_FAULT_RESET && !vx_can_io_ready(&x->io) && x->ex.mode != VSA_MODE_IDLE) {
+        x->reset_pending = 1; /* reset and enable the drives first (vx_can_io_send_targets) */
         x->reset_req = *rq;
         x->reset_wait = 0;
         return 0;
@@ -219,7 +254,9 @@ static void conclude_start(vsaexec *x)
 static void append_rt_fault_names(const vsaexec *x, char *buf, size_t n)
 {
     static const struct { uint32_t bit; const char *name; } rtn[] = {
-        {RT_FAULT_CAN_BUS, "CAN_BUS"}, {RT_FAULT_STALE, "STALE"}, {RT_FAULT_DUPLICATE_NODE, "DUPLICATE_NODE"}};
+        {RT_FAULT_CAN_BUS, "CAN_BUS"}, {RT_FAULT_STALE, "STALE"}, {RT_FAULT_DUPLICATE_NODE, "DUPLICATE_NODE"},
+        {RT_FAULT_NMT_STATE, "NMT_STATE"}, {RT_FAULT_HEARTBEAT, "HEARTBEAT"}, {RT_FAULT_EMCY, "EMCY"},
+        {RT_FAULT_SDO_CONFIG, "SDO_CONFIG"}};
     for (unsigned k = 0; k < sizeof rtn / sizeof rtn[0]; ++k)
         if (x->rt_faults & rtn[k].bit) snprintf(buf + strlen(buf), n - strlen(buf), "%s%s", buf[0] ? "|" : "", rtn[k].name);
 }
@@ -291,8 +328,7 @@ static void report_step(vsaexec *x, uint8_t core_mode)
     if ((o->faults & VSA_FAULT_WATCHDOG) && !(x->rt_faults & RT_FAULT_STALE) && x->io.last_stale_tick &&
         x->tick - x->io.last_stale_tick <= 2u * x->ex.watchdog_ticks) {
         x->rt_faults |= RT_FAULT_STALE;
-        vx_event(&x->ev, "feedback arrives but is stale (older than %u command periods): delayed frames",
-                 VX_FRESH_MAX_AGE);
+        vx_event(&x->ev, "feedback arrives but cannot be matched to a SYNC (stale): lost or delayed frames");
     }
     if (o->slipped_ticks > x->cfg.overrun_periods * x->cfg.cmd_period_ticks && drives_wanted(core_mode))
         vx_event(&x->ev, "loop stalled for %u ticks (%.1f ms): more than --overrun-periods %u", o->slipped_ticks,
@@ -318,22 +354,25 @@ static void report_step(vsaexec *x, uint8_t core_mode)
 }
 
 /* Per fresh joint, how many commands the core output after the one in force
- * when the joint sampled (the core's sample_age, vsa_exec.h): the feedback of
- * SYNC m was sampled while the command applied at SYNC m-1 was being followed. */
+ * when the joint sampled (the core's sample_age, vsa_exec.h). CSP
+ * (executor/protocol/PROTOCOL.md "Timing"): the targets sent after SYNC m-1
+ * are in force at SYNC m, where the drive samples its position. */
 static void sample_ages(const vsaexec *x, vsa_exec_input *in)
 {
     for (unsigned j = 0; j < 3; ++j) {
         if (!(in->fresh_mask & (1u << j))) continue;
-        uint32_t in_force = x->cmd_seq_at_sync[(uint8_t)(x->io.fb_seq[j] - 1u)];
+        uint32_t in_force = x->cmd_seq_at_sync[(uint8_t)x->io.fb_sync[j]];
         uint32_t age = x->out.cmd_seq - in_force;
         in->sample_age[j] = (uint8_t)(age > 255u ? 255u : age);
     }
 }
 
 /* One call of the core per wake-up. elapsed: wall-clock ticks since the last
- * call (1 + the ticks a stall missed); extra_req: requests from the runtime
- * itself (autostart, bounded stop, signals). */
-static void tick(vsaexec *x, uint32_t elapsed, uint32_t extra_req)
+ * call (1 + the ticks a stall missed); period_ends: this call ends a command
+ * period (its SYNC went out first thing after waking; its targets go out at
+ * the end); extra_req: requests from the runtime itself (autostart, bounded
+ * stop, signals). */
+static void tick(vsaexec *x, uint32_t elapsed, int period_ends, uint32_t extra_req)
 {
     vsa_exec_input in;
     memset(&in, 0, sizeof in);
@@ -347,8 +386,7 @@ static void tick(vsaexec *x, uint32_t elapsed, uint32_t extra_req)
     in.requests |= extra_req;
     in.elapsed_ticks = elapsed;
     uint64_t now_tick = x->tick + elapsed;
-    unsigned tpc = x->io.ticks_per_cmd;
-    in.cmd_tick = (uint8_t)(now_tick / tpc != x->tick / tpc);
+    in.cmd_tick = (uint8_t)period_ends;
 
     rt_request rq;
     int have_rq = take_request(x, &rq);
@@ -370,9 +408,10 @@ static void tick(vsaexec *x, uint32_t elapsed, uint32_t extra_req)
     if (have_rq) conclude_request(x, &rq, &in);
     conclude_start(x);
     report_step(x, core_mode);
-    if (in.cmd_tick) {
-        vx_can_io_send_commands(&x->io, x->tick, &x->out, drives_wanted(x->out.mode), x->reset_pending);
-        x->cmd_seq_at_sync[x->io.seq] = x->out.cmd_seq; /* old protocol: applied at the SYNC sent with it */
+    if (period_ends) {
+        vx_can_io_send_targets(&x->io, x->tick, &x->out, x->reset_pending);
+        /* these targets take effect at the next SYNC */
+        x->cmd_seq_at_sync[(uint8_t)(x->io.m.sync_sent + 1u)] = x->out.cmd_seq;
     }
     vx_snapshot(x);
 }
@@ -410,6 +449,12 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
             if (missed > UINT32_MAX - 1) missed = UINT32_MAX - 1;
         }
         deadline += (int64_t)missed * tick_ns;
+        /* SYNC first thing after waking when this call ends a command period: the
+         * drives sample at it (executor/protocol/PROTOCOL.md "Timing") */
+        uint32_t elapsed = (uint32_t)missed + 1u;
+        unsigned tpc = x->io.ticks_per_cmd;
+        int period_ends = (x->tick + elapsed) / tpc != x->tick / tpc;
+        if (period_ends) vx_can_io_send_sync(&x->io, x->tick);
 
         uint32_t extra = 0;
         if (!started && !o->wait_start) {
@@ -430,7 +475,7 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
             extra |= VSA_REQ_STOP;
             stop_requested = 1;
         }
-        tick(x, (uint32_t)missed + 1u, extra);
+        tick(x, elapsed, period_ends, extra);
         clock_gettime(CLOCK_MONOTONIC, &now_ts);
         prev_work = ts_ns(&now_ts) - now;
         if (prev_work > st->work_max_ns) st->work_max_ns = prev_work;

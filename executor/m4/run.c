@@ -17,7 +17,8 @@
 #include <stdint.h>
 
 #include "platform.h"
-#include "protocol.h"
+#include "co_frame.h"
+#include "co_pdo.h"
 #include "vsa_exec.h"
 #include "vsa_interp.h"
 #include "vsa_phase.h"
@@ -35,7 +36,8 @@ enum {
 };
 _Static_assert(R_SEEK < 32, "the counter has 32 regions");
 /* The command a joint receives is one channel pair of the executor's output. */
-_Static_assert(VSA_PROTO_NUM_JOINTS == VSA_NUM_JOINTS, "the protocol's joint count is the core's");
+/* PROTOCOL.md: one two-axis CiA 402 drive per joint, axis 1 the primary actuator, axis 2 the VSA actuator */
+_Static_assert(2 * VSA_NUM_JOINTS == VSA_NUM_CHANNELS, "each joint's drive carries its two channels");
 
 #define EVAL_TICKS 4000u  /* two cycles at 2000 ticks per cycle */
 #define STEP_TICKS 9000u  /* ramp from 0 (about 2.3 s), then cycles of 4 s */
@@ -87,24 +89,25 @@ static void put_region(unsigned r, const char *name, const char *suffix)
 static void begin(unsigned r) { plat_mark(2u * r); }
 static void end(unsigned r) { plat_mark(2u * r + 1u); }
 
-/* The protocol's encoder for one command period from the executor's output:
- * SYNC, then each joint's CMD with its primary and VSA channel. */
-static void encode_period(const vsa_exec_output *out, uint8_t seq, vsa_proto_frame frames[1 + VSA_NUM_JOINTS])
+/* RPDO1 of every drive (executor/protocol/PROTOCOL.md "PDO plan"): target
+ * position 0x607A of axis 1 and 0x687A of axis 2, int32 each. */
+static co_pdo_map rpdo1;
+
+/* The CANopen encoder for one command period from the executor's output: SYNC,
+ * then each joint's RPDO1 (node j + 1) with its primary and VSA channel's targets. */
+static void encode_period(const vsa_exec_output *out, co_frame frames[1 + VSA_NUM_JOINTS])
 {
-    vsa_proto_sync sync = {seq, {VSA_PROTO_REQ_NONE, VSA_PROTO_REQ_NONE, VSA_PROTO_REQ_NONE}};
-    (void)vsa_proto_encode_sync(&sync, &frames[0]);
+    co_sync_encode(0u, &frames[0]);
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
-        vsa_proto_cmd cmd;
-        cmd.pos[0] = out->pos[j];
-        cmd.pos[1] = out->pos[j + VSA_NUM_JOINTS];
-        cmd.vel[0] = out->vel[j];
-        cmd.vel[1] = out->vel[j + VSA_NUM_JOINTS];
-        (void)vsa_proto_encode_cmd(j, &cmd, &frames[1 + j]);
+        uint32_t v[CO_PDO_MAX_OBJECTS] = {(uint32_t)out->pos[j], (uint32_t)out->pos[j + VSA_NUM_JOINTS]};
+        co_pdo_encode(&rpdo1, v, CO_ID_RPDO(0u, j + 1u), &frames[1 + j]);
     }
 }
 
 int main(void)
 {
+    const uint32_t rpdo1_entries[2] = {co_pdo_entry(0x607A, 0, 32), co_pdo_entry(0x687A, 0, 32)};
+    if (co_pdo_map_set(&rpdo1, rpdo1_entries, 2) != CO_OK) return 1;
     put_region(R_EMPTY, "empty", "");
     put_region(R_NOP1000, "nop1000", "");
     put_region(R_OPEN, "vsa_table_open", "");
@@ -195,11 +198,11 @@ int main(void)
         end(r);
         runs += (out.mode == VSA_MODE_RUN);
         if (k % 2u == 0u) {
-            vsa_proto_frame frames[1 + VSA_NUM_JOINTS];
+            co_frame frames[1 + VSA_NUM_JOINTS];
             uint8_t *pf = (uint8_t *)frames; /* the padding too: the frames are compared as bytes */
             for (size_t i = 0; i < sizeof frames; i++) pf[i] = 0u;
             begin(R_ENCODE);
-            encode_period(&out, (uint8_t)(k / 2u), frames);
+            encode_period(&out, frames);
             end(R_ENCODE);
             put("F ");
             put_u32(k);
