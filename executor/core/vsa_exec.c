@@ -18,25 +18,32 @@
 /* ---- the table, through the float32 cursor (vsa_interp.h) -------------- */
 
 /* Per-channel limits, max |dphi/du| and winding of table t, in counts, as the
- * reader converted them when it opened the table, and the bounds the checks
- * compare with (cfg's margins; cfg NULL: no bounds, for the period checks). */
-static void table_channels(const vsa_table *t, const vsa_exec_config *cfg, vsa_exec_channel ch[VSA_NUM_CHANNELS])
+ * reader converted them when it opened the table. */
+static void table_channels(const vsa_table *t, vsa_exec_channel ch[VSA_NUM_CHANNELS])
 {
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        vsa_exec_channel *e = &ch[c];
-        e->pos_min = t->ch[c].lim_min;
-        e->pos_max = t->ch[c].lim_max;
-        e->max_slope = (float)t->ch[c].max_slope;
-        e->winding = t->ch[c].winding;
-        e->cmd_lo = e->meas_lo = INT32_MIN;
-        e->cmd_hi = e->meas_hi = INT32_MAX;
-        if (cfg == NULL) continue;
-        /* the margins are >= 0 (config_ok); saturating changes no comparison with an int32 */
-        e->cmd_lo = vsa_sat_add_i32(e->pos_min, -cfg->limit_margin);
-        e->cmd_hi = vsa_sat_add_i32(e->pos_max, cfg->limit_margin);
-        if (e->winding == 0) {
-            e->meas_lo = vsa_sat_add_i32(e->pos_min, -cfg->meas_margin);
-            e->meas_hi = vsa_sat_add_i32(e->pos_max, cfg->meas_margin);
+        ch[c].pos_min = t->ch[c].lim_min;
+        ch[c].pos_max = t->ch[c].lim_max;
+        ch[c].max_slope = (float)t->ch[c].max_slope;
+        ch[c].winding = t->ch[c].winding;
+    }
+}
+
+/* The range checks' bounds (vsa_exec.h, vsa_exec.cmd_base) from the running
+ * table's limits, the margins (>= 0, config_ok) and the turns. */
+static void update_bounds(vsa_exec *ex)
+{
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        const vsa_exec_channel *ch = &ex->ch[c];
+        const int32_t lo = vsa_sat_add_i32(ch->pos_min, -ex->cfg.limit_margin);
+        ex->cmd_base[c] = vsa_pos_add(ex->turn[c], lo);
+        ex->cmd_span[c] = (uint32_t)vsa_sat_add_i32(ch->pos_max, ex->cfg.limit_margin) - (uint32_t)lo;
+        if (ch->winding == 0) {
+            ex->meas_lo[c] = vsa_sat_add_i32(ch->pos_min, -ex->cfg.meas_margin);
+            ex->meas_span[c] = (uint32_t)vsa_sat_add_i32(ch->pos_max, ex->cfg.meas_margin) - (uint32_t)ex->meas_lo[c];
+        } else { /* a winding channel's limits bound its in-cycle value only */
+            ex->meas_lo[c] = INT32_MIN;
+            ex->meas_span[c] = UINT32_MAX;
         }
     }
 }
@@ -163,7 +170,7 @@ vsa_exec_status vsa_exec_check_period(const vsa_table *t, const int32_t vmax[VSA
     if (channel != NULL) *channel = -1;
     if (t == NULL || vmax == NULL || t->knots == NULL) return VSA_EXEC_ERR_NULL;
     vsa_exec_channel ch[VSA_NUM_CHANNELS];
-    table_channels(t, NULL, ch);
+    table_channels(t, ch);
     return check_period_ch(ch, vmax, tick_ns, period_ns, channel);
 }
 
@@ -171,7 +178,7 @@ uint64_t vsa_exec_min_period_ns(const vsa_table *t, const int32_t vmax[VSA_NUM_C
 {
     if (t == NULL || vmax == NULL || t->knots == NULL) return VSA_PHASE_MAX_PERIOD_NS;
     vsa_exec_channel ch[VSA_NUM_CHANNELS];
-    table_channels(t, NULL, ch);
+    table_channels(t, ch);
     uint64_t p = (uint64_t)VSA_PHASE_MIN_PERIOD_TICKS * tick_ns;
     for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
         uint64_t pc = channel_min_period_ns(ch[c].max_slope, vmax[c]);
@@ -214,7 +221,8 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
     for (size_t i = 0; i < sizeof *ex; i++) p[i] = 0u;
     ex->cfg = *cfg;
     ex->table = table;
-    table_channels(table, cfg, ex->ch);
+    table_channels(table, ex->ch);
+    update_bounds(ex); /* the turns are 0 */
     ex->mode = VSA_MODE_IDLE;
     ex->fault_channel = -1;
     ex->run_period_ns = cfg->period_ns;
@@ -310,6 +318,7 @@ static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int fr
         ex->ramp_from[c] = from[c];
         ex->ramp_dist[c] = dist[c];
     }
+    update_bounds(ex);
     ex->ramp_len = n;
     (void)vsa_phase_init(&ex->ramp, ex->cfg.tick_ns);
     (void)vsa_phase_set_period(&ex->ramp, (uint64_t)n * ex->cfg.tick_ns, 0u);
@@ -474,7 +483,7 @@ static uint32_t level_conditions(vsa_exec *ex, const vsa_exec_input *in, int32_t
     if (in->fault_mask & JOINTS_MASK) f |= VSA_FAULT_JOINT;
     uint32_t out_of_range = 0u; /* bit c: channel c's measurement outside meas_lo..meas_hi */
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-        if (!vsa_in_range32(in->meas[c], ex->ch[c].meas_lo, ex->ch[c].meas_hi)) out_of_range |= 1u << c;
+        if ((uint32_t)in->meas[c] - (uint32_t)ex->meas_lo[c] > ex->meas_span[c]) out_of_range |= 1u << c;
     if (out_of_range != 0u) {
         f |= VSA_FAULT_MEAS_RANGE;
         if (*fch < 0) *fch = (int32_t)vsa_lowest_bit(out_of_range);
@@ -679,7 +688,7 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
         return;
     }
     vsa_exec_channel nch[VSA_NUM_CHANNELS];
-    table_channels(nt, &ex->cfg, nch);
+    table_channels(nt, nch);
     if (check_period_ch(nch, ex->cfg.vmax, ex->cfg.tick_ns, ex->run_period_ns, NULL) != VSA_EXEC_OK) {
         reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_PERIOD_TOO_SHORT);
         return;
@@ -687,6 +696,7 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
     if (ex->mode == VSA_MODE_IDLE) {
         ex->table = nt;
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = nch[c];
+        update_bounds(ex);
         ex->pending_table = NULL;
         update_follow_window(ex, ex->run_period_ns, 0);
         ex->diag.table_swaps++;
@@ -740,6 +750,7 @@ static void on_wrap(vsa_exec *ex, vsa_exec_output *out)
         ex->diag.table_swaps++;
         out->table_swapped = 1u;
     }
+    update_bounds(ex);
     if (ex->stop_at == VSA_STOP_AT_AFTER_WRAP) ex->stop_at = VSA_STOP_AT_DECEL_POINT;
 }
 
@@ -902,9 +913,8 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
     uint32_t lim = 0u, speed = 0u, step = 0u;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const uint32_t bit = 1u << c;
-        /* in-cycle value: absolute for winding 0 (turn 0), less the turns otherwise */
-        const int32_t v = vsa_pos_diff(pos[c], ex->turn[c]);
-        if (!vsa_in_range32(v, ex->ch[c].cmd_lo, ex->ch[c].cmd_hi)) lim |= bit;
+        /* on the in-cycle value: cmd_base holds the turns (vsa_exec.h) */
+        if ((uint32_t)pos[c] - (uint32_t)ex->cmd_base[c] > ex->cmd_span[c]) lim |= bit;
         if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= bit;
         if (vsa_abs32u(vsa_pos_diff(pos[c], ex->cmd_pos[c])) > (uint32_t)ex->step_max[c]) step |= bit;
     }

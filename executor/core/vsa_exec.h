@@ -393,16 +393,11 @@ typedef struct {
 } vsa_exec_diag;
 
 /* A table's per-channel figures in counts, converted once when the table is
- * taken (from the reader's own conversion, vsa_table.h), with the bounds the
- * loop compares in (the limits widened by the configured margins). */
+ * taken (from the reader's own conversion, vsa_table.h). */
 typedef struct {
     int32_t pos_min, pos_max; /* in-cycle limits, counts */
     float max_slope;          /* max |dphi/du|, counts per unit phase */
     int32_t winding;          /* whole turns per cycle */
-    int32_t cmd_lo, cmd_hi;   /* an in-cycle command must lie within: the limits -+ limit_margin
-                                 (saturated to int32, which every in-cycle value is) */
-    int32_t meas_lo, meas_hi; /* a measurement must lie within: the limits -+ meas_margin for
-                                 winding 0, the whole int32 range (no check) for a winding channel */
 } vsa_exec_channel;
 
 /* The state; read its fields for diagnostics, change them only through the API. */
@@ -441,6 +436,18 @@ typedef struct {
     uint32_t watchdog_ticks, overrun_ticks, start_timeout_ticks;
     int32_t step_max[VSA_NUM_CHANNELS];
     uint32_t vel_lim[VSA_NUM_CHANNELS];      /* vmax + 1: a larger |commanded speed| is a fault */
+    /* The range checks' bounds in the form the loop compares (one subtraction
+     * modulo 2^32, one unsigned compare), set again whenever the table or the
+     * turns change: a command passes when pos - cmd_base <= cmd_span, where
+     * cmd_base is the turns plus the lower limit less limit_margin (so the
+     * comparison is on the in-cycle value); a measurement when
+     * meas - meas_lo <= meas_span (the limits -+ meas_margin; for a winding
+     * channel the whole range). The limits with their margins are saturated
+     * to int32, which changes no comparison with an int32 value. */
+    int32_t cmd_base[VSA_NUM_CHANNELS];
+    uint32_t cmd_span[VSA_NUM_CHANNELS];
+    int32_t meas_lo[VSA_NUM_CHANNELS];
+    uint32_t meas_span[VSA_NUM_CHANNELS];
     int32_t follow_window[VSA_NUM_CHANNELS]; /* in force; < 0 = off */
     vsa_follow_history history;
     int32_t follow_err[VSA_NUM_CHANNELS];

@@ -142,12 +142,6 @@ static inline uint64_t vsa_f32_to_u64(float x)
 /* |x| as an unsigned 32-bit magnitude, for every int32 (|INT32_MIN| = 2^31). */
 static inline uint32_t vsa_abs32u(int32_t x) { return (x < 0) ? 0u - (uint32_t)x : (uint32_t)x; }
 
-/* 1 when lo <= x <= hi, for lo <= hi: one subtraction and one unsigned compare. */
-static inline int vsa_in_range32(int32_t x, int32_t lo, int32_t hi)
-{
-    return (uint32_t)x - (uint32_t)lo <= (uint32_t)hi - (uint32_t)lo;
-}
-
 /* a + b and a * b, saturated at UINT32_MAX. */
 static inline uint32_t vsa_sat_add_u32(uint32_t a, uint32_t b) { return (a > UINT32_MAX - b) ? UINT32_MAX : a + b; }
 static inline uint32_t vsa_sat_mul_u32(uint32_t a, uint32_t b)

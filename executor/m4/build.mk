@@ -4,9 +4,8 @@
 #
 #   make m4          cross-compile the core, link the image (startup, vector table,
 #                    the scenario of run.c on a table in flash), report its flash
-#                    from the linker map and its RAM, check the double-precision
-#                    rules (the core's own modules: no double ever; the whole image:
-#                    reported, and refused when M4_NO_DOUBLE=1)
+#                    from the linker map and its RAM, and fail when the image links
+#                    any double-precision routine (M4_NO_DOUBLE=0: report only)
 #   make m4-test     m4, then the image in QEMU with the instruction-counting plugin,
 #                    the host build, the byte-for-byte comparison and the figures
 #                    (part of `make test`; fails on any difference)
@@ -22,12 +21,13 @@ M4_DIR    := $(BUILD)/m4
 M4_ARCH   := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
 M4_CFLAGS := -std=c11 -Os -g $(WARN) $(M4_ARCH) -ffreestanding -ffunction-sections -fdata-sections \
              $(VSACORE_FPFLAGS)
-# The double view (vsa_config.h) stays on while the state machine computes in
-# double; 0 removes it from the image (the state machine must not need it then).
-M4_DOUBLE_VIEW ?= 1
-# 1: the image must contain no soft-float double routine (__aeabi_d*, and the
-# conversions to and from double); `make m4` fails otherwise. 0: reported only.
-M4_NO_DOUBLE ?= 0
+# The double view of the table and the phase (vsa_config.h): host tools only;
+# the image's core computes in integers and binary32 and needs none of it.
+M4_DOUBLE_VIEW ?= 0
+# 1: the image must contain no soft-float double routine (__aeabi_d*, the
+# conversions to and from double, and the libgcc helpers built on them such as
+# __aeabi_f2ulz); `make m4` fails otherwise. 0: reported only.
+M4_NO_DOUBLE ?= 1
 # The table in flash for `make m4-test`: synthetic path B (two joints turn like a
 # crank), built by vsatable.
 M4_TABLE  ?= $(M4_DIR)/tableB.bin
@@ -42,29 +42,29 @@ M4_IMAGE    := $(M4_DIR)/vsa_m4.elf
 M4_HOST     := $(M4_DIR)/run_host
 M4_PLUGIN   := $(M4_DIR)/insn_count.so
 M4_FW_INC   := -Iexecutor/m4 -Iexecutor/core -Iexecutor/canopen
-# The core's own numeric modules, checked with VSA_DOUBLE_VIEW=0: never a double.
-M4_PROFILE_SRC := executor/core/vsa_table.c executor/core/vsa_interp.c executor/core/vsa_phase.c \
-                  executor/core/vsa_crc32.c executor/core/vsa_ref.c
-M4_PROFILE_OBJ := $(patsubst executor/core/%.c,$(M4_DIR)/profile/%.o,$(M4_PROFILE_SRC))
 M4_CHECK    := python3 executor/m4/m4_check.py
 
-$(M4_DIR)/obj/%.o: executor/core/%.c $(VSACORE_HDR)
+# The compiler and its flags, kept in a file that changes only when they do, so
+# that another M4_DOUBLE_VIEW (or compiler) rebuilds every object.
+M4_FLAGS_FILE := $(M4_DIR)/flags
+$(M4_FLAGS_FILE): FORCE
+	@mkdir -p $(dir $@)
+	@echo '$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW)' | cmp -s - $@ || \
+	  echo '$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW)' > $@
+
+$(M4_DIR)/obj/%.o: executor/core/%.c $(VSACORE_HDR) $(M4_FLAGS_FILE)
 	@mkdir -p $(dir $@)
 	$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW) $(VSACORE_INC) -c $< -o $@
-
-$(M4_DIR)/profile/%.o: executor/core/%.c $(VSACORE_HDR)
-	@mkdir -p $(dir $@)
-	$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=0 $(VSACORE_INC) -c $< -o $@
 
 $(M4_LIB): $(M4_CORE_OBJ)
 	@mkdir -p $(dir $@)
 	rm -f $@ && $(M4_AR) rcs $@ $^
 
-$(M4_DIR)/fw/%.o: executor/m4/%.c executor/m4/platform.h $(VSACORE_HDR)
+$(M4_DIR)/fw/%.o: executor/m4/%.c executor/m4/platform.h $(VSACORE_HDR) $(M4_FLAGS_FILE)
 	@mkdir -p $(dir $@)
 	$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW) $(M4_FW_INC) -c $< -o $@
 
-$(M4_DIR)/co/%.o: executor/canopen/%.c $(wildcard executor/canopen/*.h)
+$(M4_DIR)/co/%.o: executor/canopen/%.c $(wildcard executor/canopen/*.h) $(M4_FLAGS_FILE)
 	@mkdir -p $(dir $@)
 	$(M4_CC) $(M4_CFLAGS) -Iexecutor/canopen -c $< -o $@
 
@@ -101,11 +101,11 @@ $(M4_PLUGIN): executor/m4/insn_count.c
 	@mkdir -p $(dir $@)
 	$(CC) -std=c11 -O2 $(WARN) -D_POSIX_C_SOURCE=200809L -shared -fPIC -o $@ $<
 
-## m4: link the Cortex-M4F image, report flash and RAM, check the double-precision rules
+## m4: link the Cortex-M4F image, report flash and RAM, refuse any double-precision routine
 .PHONY: m4 m4-test bench-m4
-m4: $(M4_IMAGE) $(M4_PROFILE_OBJ)
+m4: $(M4_IMAGE)
 	@$(M4_CHECK) image --elf $(M4_IMAGE) --map $(M4_DIR)/vsa_m4.map --core-dir $(M4_DIR)/obj \
-	  --profile-objs $(M4_PROFILE_OBJ) --no-double $(M4_NO_DOUBLE) --nm $(M4_NM) --objdump $(M4_OBJDUMP)
+	  --no-double $(M4_NO_DOUBLE) --nm $(M4_NM) --objdump $(M4_OBJDUMP)
 
 ## m4-test: the image in QEMU against the host build, tick by tick; instructions per tick
 m4-test: m4 $(M4_HOST) $(M4_PLUGIN)

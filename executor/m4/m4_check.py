@@ -182,23 +182,11 @@ def cmd_image(a):
         for obj, funcs in sorted(byobj.items()):
             print("m4:   called from %s: %s" % (obj, "; ".join(funcs)))
         if a.no_double:
-            rc = fail("the image links double-precision routines (M4_NO_DOUBLE=1)")
+            rc = fail("the image links double-precision routines (M4_NO_DOUBLE=1, the default)")
         else:
-            print("m4: double precision: reported, not refused (M4_NO_DOUBLE=0; M4_NO_DOUBLE=1 refuses any)")
+            print("m4: double precision: reported, not refused (M4_NO_DOUBLE=0)")
     else:
         print("m4: double precision: none in the image (no __aeabi_d*, no conversion to or from double)")
-    # the core's numeric modules, compiled with VSA_DOUBLE_VIEW=0: never a double
-    bad = []
-    for obj in a.profile_objs:
-        for line in run_tool(a.nm, "-u", obj).splitlines():
-            parts = line.split()
-            if parts and DOUBLE_RE.match(parts[-1]):
-                bad.append("%s: %s" % (os.path.basename(obj), parts[-1]))
-    if bad:
-        rc = fail("the numeric profile's modules reference double routines: " + ", ".join(bad))
-    else:
-        print("m4: numeric profile: %s reference no double routine (VSA_DOUBLE_VIEW=0)"
-              % ", ".join(os.path.basename(o) for o in a.profile_objs))
     return rc
 
 
@@ -424,7 +412,6 @@ def main():
     im.add_argument("--elf", required=True)
     im.add_argument("--map", required=True)
     im.add_argument("--core-dir", required=True, help="directory of the core's cross-compiled objects")
-    im.add_argument("--profile-objs", nargs="+", required=True, help="objects that must reference no double")
     im.add_argument("--no-double", type=int, default=0, help="1: fail when the image links any double routine")
     im.add_argument("--nm", default="arm-none-eabi-nm")
     im.add_argument("--objdump", default="arm-none-eabi-objdump")

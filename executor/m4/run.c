@@ -3,7 +3,9 @@
  * same file: open the table in flash, evaluate it with the cursor for two cycles,
  * then run the executor's step function for a few thousand ticks (start, ramp,
  * run, a period change, a stop at the cycle boundary) with the joints following
- * the commands, encoding a command period every second tick.
+ * the commands, encoding a command period every second tick (those calls are
+ * the command ticks; every call has fresh feedback, so the following monitor
+ * checks every call).
  *
  * Spec: SYSTEM.md "Executor" (linked into a small image and run on an emulated
  * M4, compared with the host build tick by tick); executor/m4/README.md.
@@ -190,6 +192,10 @@ int main(void)
     uint32_t runs = 0;
     for (uint32_t k = 0; k < STEP_TICKS; k++) {
         in.fresh_mask = (uint8_t)((1u << VSA_NUM_JOINTS) - 1u);
+        /* every second call's output is sent (encoded below): it enters the
+         * following history, and every fresh sample is checked against the
+         * command in force, sent on the last such call (sample age 0) */
+        in.cmd_tick = (uint8_t)(k % 2u == 0u);
         in.requests = (k == 0u) ? VSA_REQ_START : (k == 5000u) ? VSA_REQ_PERIOD : (k == 6500u) ? VSA_REQ_STOP : 0u;
         in.period_ns = (k == 5000u) ? UINT64_C(3000000000) : 0u;
         const unsigned r = R_STEP + ex.mode;

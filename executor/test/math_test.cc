@@ -91,13 +91,6 @@ TEST(Math, IntegerHelpers)
     EXPECT_EQ(vsa_abs32u(INT32_MIN), UINT32_C(2147483648));
     EXPECT_EQ(vsa_abs32u(-5), 5u);
     EXPECT_EQ(vsa_abs32u(INT32_MAX), uint32_t(INT32_MAX));
-    EXPECT_TRUE(vsa_in_range32(INT32_MIN, INT32_MIN, INT32_MAX));
-    EXPECT_TRUE(vsa_in_range32(-3, -3, 7));
-    EXPECT_TRUE(vsa_in_range32(7, -3, 7));
-    EXPECT_FALSE(vsa_in_range32(8, -3, 7));
-    EXPECT_FALSE(vsa_in_range32(-4, -3, 7));
-    EXPECT_FALSE(vsa_in_range32(INT32_MIN, -3, 7));
-    EXPECT_FALSE(vsa_in_range32(INT32_MAX, -3, 7));
     EXPECT_EQ(vsa_sat_add_i32(INT32_MAX, 1), INT32_MAX);
     EXPECT_EQ(vsa_sat_add_i32(INT32_MIN, -1), INT32_MIN);
     EXPECT_EQ(vsa_sat_add_i32(-5, 3), -2);
