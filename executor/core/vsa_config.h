@@ -67,6 +67,18 @@
 #endif
 #endif
 
+/* VSA_UNROLL before a loop over the channels or joints: unroll it completely.
+ * The executor's tick runs a dozen such loops of six short iterations, where
+ * the loop's own increment, compare and branch would be a quarter of the work
+ * on the MCU (executor/m4/README.md, "Instructions per tick"). */
+#if defined(__clang__)
+#define VSA_UNROLL _Pragma("clang loop unroll(full)")
+#elif defined(__GNUC__)
+#define VSA_UNROLL _Pragma("GCC unroll 8")
+#else
+#define VSA_UNROLL
+#endif
+
 /* The double view of a table and of the phase: limits and max |dphi/du| in rad
  * in vsa_channel_info, vsa_phase_u()/vsa_phase_rate() in double, and the double
  * reference evaluation of vsa_ref.h. For host tools and tests, and for a state

@@ -423,6 +423,7 @@ static uint32_t note_time(vsa_exec *ex, const vsa_exec_input *in)
         if (slip > ex->diag.max_slip) ex->diag.max_slip = slip;
     }
     uint8_t stale = 0u;
+    VSA_UNROLL
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
         if (in->fresh_mask & (1u << j)) {
             ex->fb_age[j] = 0u; /* watchdog_ticks >= 1: never stale */
@@ -450,28 +451,33 @@ static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
  * taken; keeps ex->follow_bad (per joint) as the level condition. */
 static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
 {
+    const uint32_t disabled = in->disabled_mask & JOINTS_MASK, fresh = in->fresh_mask & ~disabled;
+    uint32_t checked = 0u, bad = 0u; /* bit j: joint j compared; bit c: channel c outside its window */
+    ex->follow_bad &= (uint8_t)~disabled; /* not following by design */
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
-        if (in->disabled_mask & (1u << j)) {
-            ex->follow_bad &= (uint8_t)~(1u << j); /* not following by design */
-            continue;
-        }
-        if (!(in->fresh_mask & (1u << j))) continue;
+        if (!(fresh & (1u << j))) continue;
         const int32_t *target = vsa_follow_at(&ex->history, in->sample_age[j]);
         if (target == NULL) {
             if (ex->history.count > 0u) ex->diag.following_unchecked++;
             continue;
         }
-        int bad = 0;
+        checked |= 1u << j;
+        VSA_UNROLL
         for (unsigned c = j; c < VSA_NUM_CHANNELS; c += VSA_NUM_JOINTS) {
             const int32_t e = vsa_pos_diff(in->meas[c], target[c]);
             ex->follow_err[c] = e;
-            if (ex->follow_window[c] >= 0 && vsa_abs32u(e) > (uint32_t)ex->follow_window[c]) {
-                bad = 1;
-                if (*fch < 0) *fch = (int32_t)c;
-            }
+            if (ex->follow_window[c] >= 0 && vsa_abs32u(e) > (uint32_t)ex->follow_window[c]) bad |= 1u << c;
         }
-        if (bad) ex->follow_bad |= (uint8_t)(1u << j);
-        else ex->follow_bad &= (uint8_t)~(1u << j);
+    }
+    if (checked == 0u) return;
+    /* a joint is outside when either of its channels is (channels j and j + 3) */
+    ex->follow_bad = (uint8_t)((ex->follow_bad & ~checked) | ((bad | (bad >> VSA_NUM_JOINTS)) & JOINTS_MASK));
+    if (bad == 0u || *fch >= 0) return;
+    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) { /* the first one in joint order */
+        if (bad & (1u << j)) *fch = (int32_t)j;
+        else if (bad & (1u << (j + VSA_NUM_JOINTS))) *fch = (int32_t)(j + VSA_NUM_JOINTS);
+        else continue;
+        return;
     }
 }
 
@@ -482,6 +488,7 @@ static uint32_t level_conditions(vsa_exec *ex, const vsa_exec_input *in, int32_t
     uint32_t f = ex->fb_stale ? VSA_FAULT_WATCHDOG : 0u;
     if (in->fault_mask & JOINTS_MASK) f |= VSA_FAULT_JOINT;
     uint32_t out_of_range = 0u; /* bit c: channel c's measurement outside meas_lo..meas_hi */
+    VSA_UNROLL
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
         if ((uint32_t)in->meas[c] - (uint32_t)ex->meas_lo[c] > ex->meas_span[c]) out_of_range |= 1u << c;
     if (out_of_range != 0u) {
@@ -713,6 +720,7 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
 static void handle_requests(vsa_exec *ex, const vsa_exec_input *in, uint32_t cond, req_result *r)
 {
     const uint32_t rq = in->requests;
+    if (rq == 0u) return; /* most calls */
     if (rq & VSA_REQ_FREEZE) req_freeze(ex, r);
     if (rq & VSA_REQ_HOLD) req_hold(ex, r);
     if (rq & VSA_REQ_STOP_NOW) req_stop(ex, VSA_REQ_STOP_NOW, r);
@@ -909,16 +917,20 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
                           int32_t vel[VSA_NUM_CHANNELS])
 {
     if (!is_enabled_mode(ex->mode)) return; /* IDLE, WAIT_FEEDBACK mirror the measurement */
-    /* bit c of each mask: channel c breaks that check (vsa_exec.h, step 5) */
+    /* bit c of each mask: channel c breaks that check (vsa_exec.h, step 5); one
+     * loop per check keeps each loop in registers */
     uint32_t lim = 0u, speed = 0u, step = 0u;
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const uint32_t bit = 1u << c;
-        /* on the in-cycle value: cmd_base holds the turns (vsa_exec.h) */
-        if ((uint32_t)pos[c] - (uint32_t)ex->cmd_base[c] > ex->cmd_span[c]) lim |= bit;
-        if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= bit;
-        if (vsa_abs32u(vsa_pos_diff(pos[c], ex->cmd_pos[c])) > (uint32_t)ex->step_max[c]) step |= bit;
+    VSA_UNROLL
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) /* on the in-cycle value: cmd_base holds the turns */
+        if ((uint32_t)pos[c] - (uint32_t)ex->cmd_base[c] > ex->cmd_span[c]) lim |= 1u << c;
+    VSA_UNROLL
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+        if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= 1u << c;
+    if (ex->enabled) {
+        VSA_UNROLL
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+            if (vsa_abs32u(vsa_pos_diff(pos[c], ex->cmd_pos[c])) > (uint32_t)ex->step_max[c]) step |= 1u << c;
     }
-    if (!ex->enabled) step = 0u;
     lim &= ~mirrored;
     speed &= ~mirrored;
     step &= ~mirrored;
@@ -940,11 +952,13 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
 static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip, vsa_exec_output *out)
 {
     const uint8_t enable = is_enabled_mode(ex->mode) ? 1u : 0u;
+    VSA_UNROLL
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        if (!enable) out->vel[c] = 0;
         ex->cmd_pos[c] = out->pos[c];
         out->follow_err[c] = ex->follow_err[c];
     }
+    if (!enable)
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) out->vel[c] = 0;
     if (!enable) vsa_follow_forget(&ex->history);
     else if (in->cmd_tick) vsa_follow_push(&ex->history, out->pos);
     ex->enabled = enable;

@@ -110,10 +110,11 @@ static inline unsigned vsa_bit_length32(uint32_t v)
  * cast is the same value and faster. */
 static inline float vsa_u64_to_f32_sticky(uint64_t v)
 {
-    const uint32_t hi = (uint32_t)(v >> 32);
-    if (hi == 0u) return (float)(uint32_t)v;
-    const unsigned s = vsa_bit_length32(hi); /* shift v right by s: 32 significant bits left */
-    const uint32_t m = (uint32_t)(v >> s) | (((v & ((UINT64_C(1) << s) - 1u)) != 0u) ? 1u : 0u);
+    const uint32_t hi = (uint32_t)(v >> 32), lo = (uint32_t)v;
+    if (hi == 0u) return (float)lo;
+    const unsigned s = vsa_bit_length32(hi); /* shift v right by s (1..32): 32 significant bits left */
+    const uint32_t m = (s == 32u) ? (hi | (lo != 0u ? 1u : 0u))
+                                  : ((hi << (32u - s)) | (lo >> s) | ((lo << (32u - s)) != 0u ? 1u : 0u));
     return (float)m * vsa_f32_from_bits((127u + s) << 23); /* 2^s, exact */
 }
 
