@@ -33,6 +33,7 @@ static void table_channels(const vsa_table *t, vsa_exec_channel ch[VSA_NUM_CHANN
  * table's limits, the margins (>= 0, config_ok) and the turns. */
 static void update_bounds(vsa_exec *ex)
 {
+    ex->proof_table = NULL; /* the segment's proofs were against the old bounds */
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_exec_channel *ch = &ex->ch[c];
         const int32_t lo = vsa_sat_add_i32(ch->pos_min, -ex->cfg.limit_margin);
@@ -48,16 +49,15 @@ static void update_bounds(vsa_exec *ex)
     }
 }
 
-/* In-cycle position phi(u) (counts) and, when slope != NULL, dphi/du (counts
- * per unit phase) of every channel at phase q (Q0.64), through the executor's
- * cursor on the running table (amortised O(1) as the phase moves forward). */
-static void table_at(vsa_exec *ex, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+/* The executor's cursor, bound to the running table (seeking q when it is
+ * bound anew); it then evaluates in amortised O(1) as the phase moves forward. */
+static vsa_interp_cursor *cursor_at(vsa_exec *ex, uint64_t q)
 {
     if (ex->cursor_table != ex->table) {
         (void)vsa_interp_init(&ex->cursor, ex->table, q);
         ex->cursor_table = ex->table;
     }
-    vsa_interp_eval(&ex->cursor, q, pos, slope);
+    return &ex->cursor;
 }
 
 /* 1 when table b may replace a at a cycle boundary, with the tolerances in
@@ -235,6 +235,12 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
         ex->step_max[c] = (s > (uint64_t)INT32_MAX) ? INT32_MAX : (int32_t)s;
         ex->vel_lim[c] = (uint32_t)cfg->vmax[c] + 1u; /* vmax > 0 (config_ok): at most 2^31 */
     }
+    /* the largest binary32 F with F + 1 <= min vel_lim, less the conversion's
+     * rounding (at most 64 below 2^31): a speed bound below it proves the check */
+    uint32_t vmin = ex->vel_lim[0];
+    for (unsigned c = 1; c < VSA_NUM_CHANNELS; c++)
+        if (ex->vel_lim[c] < vmin) vmin = ex->vel_lim[c];
+    ex->speed_proof = (vmin > 129u) ? (float)(vmin - 129u) : 0.0f;
     (void)vsa_phase_init(&ex->phase, cfg->tick_ns);
     (void)vsa_phase_init(&ex->ramp, cfg->tick_ns);
     update_follow_window(ex, ex->run_period_ns, 0);
@@ -244,16 +250,50 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
 
 /* ---- set-points ----------------------------------------------------------- */
 
-/* Command on the path at the current phase: phi(u) + the channel's turns. */
+/* Channels whose command limit check the cursor's segment proves: every
+ * position the segment yields, p0 -+ reach (vsa_interp_cursor), lies within
+ * the in-cycle limits with their margin. Computed once per segment. */
+static uint32_t segment_lim_proven(vsa_exec *ex)
+{
+    const vsa_interp_cursor *cur = &ex->cursor;
+    const uint32_t entry = cur->advances + cur->seeks;
+    if (ex->proof_table == ex->cursor_table && ex->proof_entry == entry) return ex->lim_proven;
+    uint32_t m = 0u;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        if (!(cur->reach[c] < 1073741824.0f)) continue; /* 2^30 (and NaN): no proof */
+        const int64_t r = (int64_t)(int32_t)cur->reach[c] + 1, lo = vsa_pos_diff(ex->cmd_base[c], ex->turn[c]);
+        if (cur->p0[c] - r >= lo && cur->p0[c] + r <= lo + (int64_t)ex->cmd_span[c]) m |= 1u << c;
+    }
+    ex->lim_proven = m;
+    ex->proof_table = ex->cursor_table;
+    ex->proof_entry = entry;
+    return m;
+}
+
+/* Command on the path at the current phase: phi(u) + the channel's turns, and
+ * what its bounds prove for the command checks (ex->tick_*_proven): each
+ * |slope * rate| is at most xmax = slope_max * rate (rounding is monotone), so
+ * xmax < 2147483520 needs no saturating rounding, and as rounding adds at
+ * most 1, xmax <= speed_proof <= min(vmax) puts every speed within vmax + 1. */
 static void path_setpoint(vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    float s[VSA_NUM_CHANNELS];
-    table_at(ex, ex->phase.q, pos, s);
-    const float rate = phase_rate(ex);
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        pos[c] = vsa_pos_add(pos[c], ex->turn[c]);
-        vel[c] = vsa_round_f32(s[c] * rate);
+    int32_t p[VSA_EVAL_LANES], v[VSA_EVAL_LANES];
+    float s[VSA_EVAL_LANES];
+    vsa_interp_eval_lanes(cursor_at(ex, ex->phase.q), ex->phase.q, p, s);
+    const float rate = phase_rate(ex), xmax = ex->cursor.slope_max * rate;
+    if (xmax < 2147483520.0f) {
+        VSA_UNROLL
+        for (unsigned c = 0; c < VSA_EVAL_LANES; c++) v[c] = vsa_round_f32_in_range(s[c] * rate);
+    } else {
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) v[c] = vsa_round_f32(s[c] * rate);
     }
+    VSA_UNROLL
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        pos[c] = vsa_pos_add(p[c], ex->turn[c]);
+        vel[c] = v[c];
+    }
+    ex->tick_speed_proven = (xmax <= ex->speed_proof) ? 1u : 0u;
+    ex->tick_lim_proven = segment_lim_proven(ex);
 }
 
 static int ramp_done(const vsa_exec *ex) { return ex->ramp.cycles > 0u; }
@@ -281,7 +321,7 @@ static int32_t nearest_turn(int32_t d)
 static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int from_meas)
 {
     int32_t phi[VSA_NUM_CHANNELS], turn[VSA_NUM_CHANNELS], from[VSA_NUM_CHANNELS], dist[VSA_NUM_CHANNELS];
-    table_at(ex, ex->phase.q, phi, NULL);
+    vsa_interp_eval(cursor_at(ex, ex->phase.q), ex->phase.q, phi, NULL);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_exec_channel *ch = &ex->ch[c];
         if (from_meas) {
@@ -920,12 +960,18 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
     /* bit c of each mask: channel c breaks that check (vsa_exec.h, step 5); one
      * loop per check keeps each loop in registers */
     uint32_t lim = 0u, speed = 0u, step = 0u;
-    VSA_UNROLL
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) /* on the in-cycle value: cmd_base holds the turns */
-        if ((uint32_t)pos[c] - (uint32_t)ex->cmd_base[c] > ex->cmd_span[c]) lim |= 1u << c;
-    VSA_UNROLL
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-        if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= 1u << c;
+    /* the path set-point's proofs (path_setpoint) hold while nothing changed
+     * it: mirroring happens in HOLD only, which has no path set-point */
+    if (ex->tick_lim_proven != (1u << VSA_NUM_CHANNELS) - 1u) {
+        VSA_UNROLL
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) /* on the in-cycle value: cmd_base holds the turns */
+            if ((uint32_t)pos[c] - (uint32_t)ex->cmd_base[c] > ex->cmd_span[c]) lim |= 1u << c;
+    }
+    if (!ex->tick_speed_proven) {
+        VSA_UNROLL
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+            if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= 1u << c;
+    }
     if (ex->enabled) {
         VSA_UNROLL
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
@@ -987,6 +1033,8 @@ void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
     out->table_swapped = 0u;
     out->missing_mask = 0u;
     req_result r = {0u, 0u, VSA_EXEC_OK};
+    ex->tick_lim_proven = 0u; /* set by a path set-point */
+    ex->tick_speed_proven = 0u;
 
     const uint32_t slip = note_time(ex, in);
     const uint32_t cond = monitor(ex, in, slip);

@@ -448,6 +448,15 @@ typedef struct {
     uint32_t cmd_span[VSA_NUM_CHANNELS];
     int32_t meas_lo[VSA_NUM_CHANNELS];
     uint32_t meas_span[VSA_NUM_CHANNELS];
+    /* Command checks the path set-point's own bounds prove passed, so the tick
+     * skips them (vsa_exec.c, path_setpoint): the cursor's segment bounds
+     * (vsa_interp_cursor.reach, slope_max) against the limits and vmax. */
+    const vsa_table *proof_table;  /* the segment lim_proven holds for: its table (NULL: none) */
+    uint32_t proof_entry;          /*   and cursor.advances + cursor.seeks when computed */
+    uint32_t lim_proven;           /* bit c: the whole segment lies within channel c's command limits */
+    float speed_proof;             /* slope bound x rate at most this: every |speed| <= its vmax + 1 */
+    uint32_t tick_lim_proven;      /* this call's set-point: channels whose limit check is proven */
+    uint8_t tick_speed_proven;     /*   and 1 when the speed check is */
     int32_t follow_window[VSA_NUM_CHANNELS]; /* in force; < 0 = off */
     vsa_follow_history history;
     int32_t follow_err[VSA_NUM_CHANNELS];

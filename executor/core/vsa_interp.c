@@ -91,6 +91,27 @@ uint32_t vsa_interp_segment(const vsa_table *t, uint32_t phase32)
     return lo;
 }
 
+/* The bounds of vsa_interp_cursor (reach, slope_max) from the coefficients.
+ * For t in [0,1) (t^ = fl(off fl(1/len)) < 1 - 2^-17 since off <= len - 2^16)
+ * the exact polynomials are at most S = |c1| + |c2| + |c3| and
+ * |d1| + |d2| + |d3|; Horner's five (three) roundings make the computed value
+ * at most S (1 + 6 u), u = 2^-24; the two binary32 additions forming S lose at
+ * most 2 u, so fl(S) (1 + 2^-20) rounded once more covers them with room
+ * (16 u > 6 u + 3 u). The position then rounds to a count: at most 1 more,
+ * which the + 2 covers (for a large S, where + 2 may round away, the relative
+ * margin, >= 32 counts, does). */
+static void segment_bounds(vsa_interp_cursor *cur)
+{
+    const float margin = 1.0f + 9.5367431640625e-07f; /* 1 + 2^-20 */
+    float slope_max = 0.0f;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        cur->reach[c] = ((vsa_fabsf(cur->c1[c]) + vsa_fabsf(cur->c2[c])) + vsa_fabsf(cur->c3[c])) * margin + 2.0f;
+        const float m = ((vsa_fabsf(cur->d1[c]) + vsa_fabsf(cur->d2[c])) + vsa_fabsf(cur->d3[c])) * margin;
+        if (m > slope_max || m != m) slope_max = m; /* a NaN stays: no bound */
+    }
+    cur->slope_max = slope_max;
+}
+
 /* Segment seg with its start positions p0 known: decode P_{i+1}, compute the
  * coefficients (vsa_interp.h; the operation order is part of the contract,
  * see the budget above). */
@@ -117,6 +138,7 @@ static void enter(vsa_interp_cursor *cur, uint32_t seg)
         cur->d2[c] = (2.0f * c2) * inv_h;
         cur->d3[c] = (3.0f * c3) * inv_h;
     }
+    segment_bounds(cur);
 }
 
 void vsa_interp_seek(vsa_interp_cursor *cur, uint64_t q)
@@ -151,19 +173,21 @@ static void advance(vsa_interp_cursor *cur)
 
 /* Every lane at t: the same straight-line code for each, so the loop
  * vectorises on the host. The reader bounds each segment (|D| <= 2^28,
- * |h M| <= 2^29 counts), so |x| < 2^29 and the conversion to int32 is exact
- * after rounding; halves round away from zero (copysign is a sign-bit
- * operation, no libm). */
-static inline void horner(const vsa_interp_cursor *cur, float tt, int32_t p[VSA_EVAL_LANES], float m[VSA_EVAL_LANES])
+ * |h M| <= 2^29 counts), so |x| < 2^29: in the range of the short rounding
+ * (vsa_math.h; halves away from zero, copysign a sign-bit operation). The
+ * outputs never alias the cursor (restrict), which lets the loop vectorise. */
+static inline void horner(const vsa_interp_cursor *restrict cur, float tt, int32_t p[restrict VSA_EVAL_LANES],
+                          float m[restrict VSA_EVAL_LANES])
 {
     for (unsigned c = 0; c < VSA_EVAL_LANES; c++) {
         const float x = ((cur->c3[c] * tt + cur->c2[c]) * tt + cur->c1[c]) * tt;
-        p[c] = vsa_pos_add(cur->p0[c], (int32_t)(x + __builtin_copysignf(0.5f, x)));
+        p[c] = vsa_pos_add(cur->p0[c], vsa_round_f32_in_range(x));
         m[c] = (cur->d3[c] * tt + cur->d2[c]) * tt + cur->d1[c];
     }
 }
 
-void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+/* The cursor at q (vsa_interp_eval's move) and t there. */
+static float move_to(vsa_interp_cursor *cur, uint64_t q)
 {
     const uint32_t q32 = (uint32_t)(q >> 32);
     uint32_t off = q32 - cur->u0; /* modular: below len exactly when q32 is in the segment */
@@ -176,7 +200,17 @@ void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHA
             vsa_interp_seek(cur, q);
         off = q32 - cur->u0;
     }
-    const float tt = (float)off * cur->inv_len;
+    return (float)off * cur->inv_len;
+}
+
+void vsa_interp_eval_lanes(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_EVAL_LANES], float slope[VSA_EVAL_LANES])
+{
+    horner(cur, move_to(cur, q), pos, slope);
+}
+
+void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+{
+    const float tt = move_to(cur, q);
 #if VSA_EVAL_LANES == VSA_NUM_CHANNELS
     if (pos != NULL && slope != NULL) {
         horner(cur, tt, pos, slope); /* no lanes to drop: straight into the caller's arrays */

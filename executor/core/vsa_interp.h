@@ -68,6 +68,12 @@ typedef struct {
     float d1[VSA_EVAL_LANES];       /* dphi/du = (d3 t + d2) t + d1, counts per unit phase */
     float d2[VSA_EVAL_LANES];
     float d3[VSA_EVAL_LANES];
+    /* Bounds over the segment of what the evaluation returns there (the binary32
+     * arithmetic and the rounding included; derivation in vsa_interp.c), for a
+     * caller that skips a check the bound proves passed (vsa_exec.c):
+     *     |pos[c] - p0[c]| <= reach[c] counts,  |slope[c]| <= slope_max (every c) */
+    float reach[VSA_EVAL_LANES];
+    float slope_max;
     /* counters that only go up: how the cursor moved */
     uint32_t advances;              /* entered the next segment (one knot decoded) */
     uint32_t seeks;                 /* searched the index and decoded from a checkpoint */
@@ -104,6 +110,12 @@ void vsa_interp_seek(vsa_interp_cursor *cur, uint64_t q);
  * Fails: never. Complexity: constant (see above); six Horner evaluations. */
 void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHANNELS],
                      float slope[VSA_NUM_CHANNELS]);
+
+/* vsa_interp_eval into arrays of VSA_EVAL_LANES lanes (vsa_config.h), both
+ * required: no copy; lanes past the channels hold 0. For the executor's tick,
+ * which works on the lanes too. */
+void vsa_interp_eval_lanes(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_EVAL_LANES],
+                           float slope[VSA_EVAL_LANES]);
 
 /* The same at any phase without a caller-owned cursor (tools, tests, checks at
  * u = 0): seeks a local cursor, so the result is bit-identical to a cursor's.

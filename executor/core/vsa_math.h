@@ -102,6 +102,19 @@ static inline unsigned vsa_bit_length32(uint32_t v)
 #endif
 }
 
+/* vsa_round_f32(x) for |x| < 2147483520, which the caller proves (no range
+ * test): x + copysign(0.5, x), truncated, is the same value (x + 0.5 for
+ * x >= +0; for x < 0, x - 0.5 = -(|x| + 0.5) exactly as rounding is
+ * symmetric), and straight-line code that vectorises. */
+static inline int32_t vsa_round_f32_in_range(float x)
+{
+#if defined(__GNUC__)
+    return (int32_t)(x + __builtin_copysignf(0.5f, x));
+#else
+    return (int32_t)(x + vsa_f32_from_bits(0x3F000000u | (vsa_f32_bits(x) & 0x80000000u)));
+#endif
+}
+
 /* (float)v, rounded to nearest even like the C conversion, without a 64-bit
  * conversion routine: a 32-bit conversion of the top 32 significant bits with
  * the bits shifted out folded into the lowest one (a sticky bit: it decides
