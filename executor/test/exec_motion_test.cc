@@ -5,6 +5,7 @@
 // ramps begin, following error against the target in force, watchdog and start
 // timeout in command periods. Spec: SYSTEM.md "Executor", "Motion safety".
 #include "exec_rig.h"
+#include "vsa_crc32.h"
 #include "vsa_profile.h"
 
 using namespace vsatest;
@@ -286,6 +287,80 @@ TEST(ExecStall, StepGuardFreezesOnAnImpossibleStep)
     EXPECT_EQ(r.out.pos[1], held);
     for (int c = 0; c < 6; c++) EXPECT_EQ(r.out.vel[c], 0);
     EXPECT_EQ(r.ex.diag.step_trips, 1u);
+}
+
+// The command checks on a path set-point: a table whose interpolant leaves its
+// limits between knots, and one that understates its largest slope. The tick
+// skips the checks its segment bounds prove (vsa_exec.c, path_setpoint); these
+// are the cases where they must not be skipped.
+TEST(ExecChecks, PathLeavingItsLimitsBetweenKnotsFreezes)
+{
+    // limits 1e-6 rad beyond the samples: the interpolant's overshoot (up to the
+    // 1e-4 rad tolerance) leaves them somewhere in the cycle
+    Samples s = path_samples('A');
+    double lo[6], hi[6];
+    for (int c = 0; c < 6; c++) {
+        lo[c] = 1e9, hi[c] = -1e9;
+        for (size_t k = 0; k < s.n; k++) lo[c] = std::min(lo[c], s.phi[k * 6 + c]), hi[c] = std::max(hi[c], s.phi[k * 6 + c]);
+        lo[c] -= 1e-6, hi[c] += 1e-6;
+    }
+    Rig r(build_custom(s, lo, hi), 0.0);
+    r.cfg.limit_margin = 0;
+    r.init();
+    r.start_and_run();
+    int proven = 0, ticks = 0;
+    vsa_exec_output last = r.out;
+    while (r.out.mode == VSA_MODE_RUN && ticks < 10000) {
+        last = r.out;
+        r.step();
+        proven += __builtin_popcount(r.ex.tick_lim_proven);
+        ticks++;
+    }
+    ASSERT_EQ(r.out.mode, VSA_MODE_HOLD) << "the overshoot went unnoticed for " << ticks << " ticks";
+    EXPECT_EQ(r.out.faults, VSA_FAULT_POS_LIMIT);
+    EXPECT_EQ(r.out.stop, VSA_STOP_FREEZE);
+    const int c = r.out.fault_channel;
+    ASSERT_GE(c, 0);
+    EXPECT_EQ(r.out.pos[c], last.pos[c]) << "the last command that passed";
+    const int32_t v = vsa_pos_diff(r.path_at(r.ex.phase.q, c), r.ex.turn[c]);
+    EXPECT_TRUE(v < r.ex.ch[c].pos_min || v > r.ex.ch[c].pos_max) << "the path itself is outside there";
+    EXPECT_GT(proven, 2 * ticks) << "most channels' checks were proven by their segments on the way";
+}
+
+TEST(ExecChecks, TableUnderstatingItsSlopeTripsTheSpeedLimit)
+{
+    // max |dphi/du| lowered to the largest knot slope (the interpolant's peak
+    // lies between knots), the CRC made right: the reader accepts it, the
+    // period check believes it, and the speed check must catch the real peak
+    std::vector<uint8_t> buf = build_table('A');
+    vsa_table t;
+    ASSERT_EQ(vsa_table_open(&t, buf.data(), buf.size(), nullptr), VSA_TABLE_OK);
+    int worst = -1;
+    double ratio = 1.0;
+    uint32_t knot_max[6] = {0};
+    for (int c = 0; c < 6; c++) {
+        for (uint32_t i = 0; i < t.knot_count; i++)
+            knot_max[c] = std::max<uint32_t>(knot_max[c], uint32_t(std::abs(vsa_table_slope(&t, i, unsigned(c)))));
+        const double q = double(t.ch[c].max_slope) / knot_max[c];
+        if (q > ratio) ratio = q, worst = c;
+    }
+    ASSERT_GE(worst, 0);
+    ASSERT_GT(ratio, 1.0 + 1e-4) << "the path needs a peak speed between knots";
+    vsa_put_le32(buf.data() + VSA_TABLE_FILE_HEADER_SIZE + VSA_TABLE_CHANNEL_DESC_SIZE * worst + VSA_COFF_MAX_SLOPE,
+                 knot_max[worst]);
+    vsa_put_le32(buf.data() + buf.size() - 4, vsa_crc32(buf.data(), buf.size() - 4));
+    Rig r(buf, 0.0);
+    // vmax of that channel just what the stated slope needs at the 2 s period
+    r.cfg.vmax[worst] = int32_t(std::ceil(knot_max[worst] * 0.5 * (1.0 + 1e-5)));
+    r.init();
+    r.start_and_run();
+    int ticks = 0;
+    while (r.out.mode == VSA_MODE_RUN && ticks < 10000) r.step(), ticks++;
+    ASSERT_EQ(r.out.mode, VSA_MODE_HOLD) << "a speed above vmax went unnoticed for " << ticks << " ticks";
+    EXPECT_EQ(r.out.faults, VSA_FAULT_SPEED_LIMIT);
+    EXPECT_EQ(r.out.fault_channel, worst);
+    EXPECT_EQ(r.out.stop, VSA_STOP_FREEZE);
+    for (int c = 0; c < 6; c++) EXPECT_EQ(r.out.vel[c], 0);
 }
 
 // ---- stops ----------------------------------------------------------------
