@@ -282,7 +282,7 @@ static void path_setpoint(vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t v
     vsa_interp_eval_lanes(cursor_at(ex, ex->phase.q), ex->phase.q, p, s);
     const float rate = phase_rate(ex), xmax = ex->cursor.slope_max * rate;
     if (xmax < 2147483520.0f) {
-        VSA_UNROLL
+        VSA_UNROLL_LANES
         for (unsigned c = 0; c < VSA_EVAL_LANES; c++) v[c] = vsa_round_f32_in_range(s[c] * rate);
     } else {
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) v[c] = vsa_round_f32(s[c] * rate);
@@ -492,24 +492,27 @@ static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
 static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
 {
     const uint32_t disabled = in->disabled_mask & JOINTS_MASK, fresh = in->fresh_mask & ~disabled;
-    uint32_t checked = 0u, bad = 0u; /* bit j: joint j compared; bit c: channel c outside its window */
-    ex->follow_bad &= (uint8_t)~disabled; /* not following by design */
+    const int32_t *target[VSA_NUM_JOINTS]; /* the command joint j's sample is compared with, or NULL */
+    uint32_t checked = 0u;                 /* bit j: joint j's sample is compared this call */
+    ex->follow_bad &= (uint8_t)~disabled;  /* not following by design */
+    VSA_UNROLL
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
+        target[j] = NULL;
         if (!(fresh & (1u << j))) continue;
-        const int32_t *target = vsa_follow_at(&ex->history, in->sample_age[j]);
-        if (target == NULL) {
-            if (ex->history.count > 0u) ex->diag.following_unchecked++;
-            continue;
-        }
-        checked |= 1u << j;
-        VSA_UNROLL
-        for (unsigned c = j; c < VSA_NUM_CHANNELS; c += VSA_NUM_JOINTS) {
-            const int32_t e = vsa_pos_diff(in->meas[c], target[c]);
-            ex->follow_err[c] = e;
-            if (ex->follow_window[c] >= 0 && vsa_abs32u(e) > (uint32_t)ex->follow_window[c]) bad |= 1u << c;
-        }
+        target[j] = vsa_follow_at(&ex->history, in->sample_age[j]);
+        if (target[j] != NULL) checked |= 1u << j;
+        else if (ex->history.count > 0u) ex->diag.following_unchecked++;
     }
     if (checked == 0u) return;
+    uint32_t bad = 0u; /* bit c: channel c outside its window */
+    VSA_UNROLL
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        const int32_t *t = target[c % VSA_NUM_JOINTS]; /* channel c belongs to joint c % 3 */
+        if (t == NULL) continue;
+        const int32_t e = vsa_pos_diff(in->meas[c], t[c]);
+        ex->follow_err[c] = e;
+        if (ex->follow_window[c] >= 0 && vsa_abs_exceeds32(e, (uint32_t)ex->follow_window[c])) bad |= 1u << c;
+    }
     /* a joint is outside when either of its channels is (channels j and j + 3) */
     ex->follow_bad = (uint8_t)((ex->follow_bad & ~checked) | ((bad | (bad >> VSA_NUM_JOINTS)) & JOINTS_MASK));
     if (bad == 0u || *fch >= 0) return;
@@ -975,7 +978,7 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
     if (ex->enabled) {
         VSA_UNROLL
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-            if (vsa_abs32u(vsa_pos_diff(pos[c], ex->cmd_pos[c])) > (uint32_t)ex->step_max[c]) step |= 1u << c;
+            if (vsa_abs_exceeds32(vsa_pos_diff(pos[c], ex->cmd_pos[c]), (uint32_t)ex->step_max[c])) step |= 1u << c;
     }
     lim &= ~mirrored;
     speed &= ~mirrored;

@@ -156,6 +156,11 @@ static inline uint64_t vsa_f32_to_u64(float x)
 /* |x| as an unsigned 32-bit magnitude, for every int32 (|INT32_MIN| = 2^31). */
 static inline uint32_t vsa_abs32u(int32_t x) { return (x < 0) ? 0u - (uint32_t)x : (uint32_t)x; }
 
+/* |x| > lim, for 0 <= lim < 2^31, without forming |x|: x + lim (modulo 2^32)
+ * leaves [0, 2 lim] exactly when x leaves [-lim, lim] (below, it wraps to at
+ * least 2^31 + lim > 2 lim). One add and one compare. */
+static inline int vsa_abs_exceeds32(int32_t x, uint32_t lim) { return (uint32_t)x + lim > 2u * lim; }
+
 /* a + b and a * b, saturated at UINT32_MAX. */
 static inline uint32_t vsa_sat_add_u32(uint32_t a, uint32_t b) { return (a > UINT32_MAX - b) ? UINT32_MAX : a + b; }
 static inline uint32_t vsa_sat_mul_u32(uint32_t a, uint32_t b)

@@ -2,6 +2,7 @@
 // against the C conversions and exact references they stand in for.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -91,6 +92,17 @@ TEST(Math, IntegerHelpers)
     EXPECT_EQ(vsa_abs32u(INT32_MIN), UINT32_C(2147483648));
     EXPECT_EQ(vsa_abs32u(-5), 5u);
     EXPECT_EQ(vsa_abs32u(INT32_MAX), uint32_t(INT32_MAX));
+    {
+        std::mt19937 rng(11);
+        const uint32_t lims[] = {0u, 1u, 2u, 167u, 1000000u, 0x7FFFFFFEu, 0x7FFFFFFFu};
+        for (uint32_t lim : lims)
+            for (int i = 0; i < 200000; i++) {
+                const int32_t x = (i < 8) ? std::array<int32_t, 8>{INT32_MIN, INT32_MAX, 0, -1, 1, int32_t(lim),
+                                                                     -int32_t(lim), -int32_t(lim) - 1}[size_t(i)]
+                                          : int32_t(rng());
+                ASSERT_EQ(vsa_abs_exceeds32(x, lim) != 0, std::llabs(int64_t(x)) > int64_t(lim)) << x << " " << lim;
+            }
+    }
     EXPECT_EQ(vsa_sat_add_i32(INT32_MAX, 1), INT32_MAX);
     EXPECT_EQ(vsa_sat_add_i32(INT32_MIN, -1), INT32_MIN);
     EXPECT_EQ(vsa_sat_add_i32(-5, 3), -2);
