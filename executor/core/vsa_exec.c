@@ -193,7 +193,7 @@ uint64_t vsa_exec_min_period_ns(const vsa_table *t, const int32_t vmax[VSA_NUM_C
  * period_ns, with the current ramp's peak speeds when with_ramp. */
 static void update_follow_window(vsa_exec *ex, uint64_t period_ns, int with_ramp)
 {
-    const float period_s = (float)period_ns * 1.0e-9f;
+    const float period_s = vsa_u64_to_f32(period_ns) * 1.0e-9f;
     const float cmd_s = (float)ex->cfg.cmd_period_ticks * ex->tick_s;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const int32_t w = ex->cfg.following_window[c];
@@ -231,7 +231,8 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
     ex->overrun_ticks = vsa_sat_mul_u32(cfg->overrun_periods, cfg->cmd_period_ticks);
     ex->start_timeout_ticks = vsa_sat_mul_u32(cfg->start_timeout_periods, cfg->cmd_period_ticks);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const uint64_t s = (uint64_t)cfg->vmax[c] * cfg->tick_ns / UINT64_C(1000000000) + 1u;
+        /* floor(vmax tick_ns / 10^9) + 1 (the division by shifts: vsa_math.h) */
+        const uint64_t s = vsa_muldiv_u64((uint64_t)cfg->vmax[c], cfg->tick_ns, UINT64_C(1000000000)) + 1u;
         ex->step_max[c] = (s > (uint64_t)INT32_MAX) ? INT32_MAX : (int32_t)s;
         ex->vel_lim[c] = (uint32_t)cfg->vmax[c] + 1u; /* vmax > 0 (config_ok): at most 2^31 */
     }
@@ -966,12 +967,10 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
     /* the path set-point's proofs (path_setpoint) hold while nothing changed
      * it: mirroring happens in HOLD only, which has no path set-point */
     if (ex->tick_lim_proven != (1u << VSA_NUM_CHANNELS) - 1u) {
-        VSA_UNROLL
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) /* on the in-cycle value: cmd_base holds the turns */
             if ((uint32_t)pos[c] - (uint32_t)ex->cmd_base[c] > ex->cmd_span[c]) lim |= 1u << c;
     }
     if (!ex->tick_speed_proven) {
-        VSA_UNROLL
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
             if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= 1u << c;
     }
@@ -1049,23 +1048,29 @@ void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
 }
 
 /* ---- names ---------------------------------------------------------------- */
+/* Each table an array of characters, not pointers to string literals: the
+ * literals of a file share one section, which the linker keeps whole when any
+ * is used, while each table is its own, dropped when unused (an MCU image that
+ * names only modes keeps only the modes). */
 
 const char *vsa_mode_name(unsigned mode)
 {
-    static const char *const names[VSA_MODE_COUNT] = {"IDLE",    "WAIT_FEEDBACK", "RAMP", "RUN",
-                                                      "STOPPING", "STOPPED",      "HOLD", "QUICK_STOP"};
-    return (mode < (unsigned)VSA_MODE_COUNT) ? names[mode] : "?";
+    static const char names[VSA_MODE_COUNT][14] = {"IDLE",    "WAIT_FEEDBACK", "RAMP", "RUN",
+                                                   "STOPPING", "STOPPED",      "HOLD", "QUICK_STOP"};
+    static const char unknown[] = "?";
+    return (mode < (unsigned)VSA_MODE_COUNT) ? names[mode] : unknown;
 }
 
 const char *vsa_stop_name(unsigned stop)
 {
-    static const char *const names[VSA_STOP_COUNT] = {"NONE", "NORMAL", "QUICK", "FREEZE"};
-    return (stop < (unsigned)VSA_STOP_COUNT) ? names[stop] : "?";
+    static const char names[VSA_STOP_COUNT][7] = {"NONE", "NORMAL", "QUICK", "FREEZE"};
+    static const char unknown[] = "?";
+    return (stop < (unsigned)VSA_STOP_COUNT) ? names[stop] : unknown;
 }
 
 const char *vsa_exec_strerror(vsa_exec_status s)
 {
-    static const char *const msg[VSA_EXEC_STATUS_COUNT] = {
+    static const char msg[VSA_EXEC_STATUS_COUNT + 1][56] = {
         "ok",
         "NULL argument",
         "configuration value out of range",
@@ -1079,17 +1084,19 @@ const char *vsa_exec_strerror(vsa_exec_status s)
         "no feedback from every joint within the start timeout",
         "ramp too long",
         "a joint's drive is not enabled",
+        "unknown executor status",
     };
-    return ((unsigned)s < (unsigned)VSA_EXEC_STATUS_COUNT) ? msg[s] : "unknown executor status";
+    return msg[((unsigned)s < (unsigned)VSA_EXEC_STATUS_COUNT) ? (unsigned)s : (unsigned)VSA_EXEC_STATUS_COUNT];
 }
 
 const char *vsa_fault_names(uint32_t faults, char *buf, unsigned n)
 {
-    static const char *const names[VSA_FAULT_COUNT] = {"WATCHDOG",   "JOINT",  "FOLLOWING", "POS_LIMIT",
-                                                       "SPEED_LIMIT", "STEP",  "FREEZE",    "MEAS_RANGE",
-                                                       "OVERRUN",    "START_TIMEOUT"};
+    static const char names[VSA_FAULT_COUNT][14] = {"WATCHDOG",   "JOINT",  "FOLLOWING", "POS_LIMIT",
+                                                    "SPEED_LIMIT", "STEP",  "FREEZE",    "MEAS_RANGE",
+                                                    "OVERRUN",    "START_TIMEOUT"};
+    static const char empty[] = "";
     unsigned k = 0;
-    if (buf == NULL || n == 0u) return "";
+    if (buf == NULL || n == 0u) return empty;
     for (unsigned b = 0; b < VSA_FAULT_COUNT; b++) {
         if (!(faults & (1u << b))) continue;
         const char *s = names[b];

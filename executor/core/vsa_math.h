@@ -239,7 +239,9 @@ static inline void vsa_mul_64x64(uint64_t a, uint64_t b, uint64_t *hi, uint64_t 
 
 /* floor(a * b / d) for d > 0, saturated to UINT64_MAX when it does not fit
  * (d == 0 gives UINT64_MAX too). Bitwise long division of the 128-bit product:
- * at most 128 iterations; for rare events (the start of a stop), never per tick. */
+ * 64 iterations; for rare events (init, the start of a slew or a stop), never
+ * per tick. Also the core's one 64-bit division (b = 1): a 32-bit MCU then
+ * links no 64-bit division routine (libgcc's is 700 bytes). */
 static inline uint64_t vsa_muldiv_u64(uint64_t a, uint64_t b, uint64_t d)
 {
     uint64_t hi, lo, q = 0u, r = 0u;

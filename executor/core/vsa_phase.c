@@ -56,8 +56,9 @@ static void begin_slew(vsa_phase *ph, uint64_t f_to, uint32_t slew_ticks)
     ph->slew_pos = 0u;
     ph->slew_x = 0u;
     ph->slew_xr = 0u;
-    ph->slew_dx = (slew_ticks == 0u) ? 0u : (UINT64_C(1) << 32) / slew_ticks;
-    ph->slew_dr = (slew_ticks == 0u) ? 0u : (UINT64_C(1) << 32) % slew_ticks;
+    /* 2^32 / slew_ticks and its remainder (the division by shifts: vsa_math.h) */
+    ph->slew_dx = (slew_ticks == 0u) ? 0u : vsa_muldiv_u64(UINT64_C(1) << 32, 1u, slew_ticks);
+    ph->slew_dr = (slew_ticks == 0u) ? 0u : (UINT64_C(1) << 32) - ph->slew_dx * slew_ticks;
     ph->acc_rem = 0u;
     ph->bump = 0u;
     if (slew_ticks == 0u) ph->f = f_to;
@@ -176,7 +177,7 @@ uint32_t vsa_phase_stop_exact(vsa_phase *ph, uint64_t distance)
     if (ph == NULL || ph->f == 0u) return 0u;
     const uint64_t f0 = ph->f;
     /* S = floor(2 distance / f0) + 1, so that f0 (S - 1) / 2 <= distance */
-    const uint64_t quo = distance / f0, rem = distance % f0;
+    const uint64_t quo = vsa_muldiv_u64(distance, 1u, f0), rem = distance - quo * f0;
     const uint64_t two = (quo > (UINT64_C(1) << 62)) ? UINT64_MAX : 2u * quo + ((rem >= f0 - rem) ? 1u : 0u);
     const uint32_t S = (two >= (uint64_t)UINT32_MAX - 1u) ? UINT32_MAX : (uint32_t)(two + 1u);
     vsa_phase_stop(ph, S);
