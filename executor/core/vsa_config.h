@@ -70,13 +70,16 @@
 /* VSA_UNROLL before a loop over the channels or joints: unroll it completely.
  * The executor's tick runs a dozen such loops of six short iterations, where
  * the loop's own increment, compare and branch would be a quarter of the work
- * on the MCU (executor/m4/README.md, "Instructions per tick"). */
+ * on the MCU (executor/m4/README.md, "Instructions per tick"). Define it empty
+ * for the smallest code (-DVSA_UNROLL=). */
+#ifndef VSA_UNROLL
 #if defined(__clang__)
 #define VSA_UNROLL _Pragma("clang loop unroll(full)")
 #elif defined(__GNUC__)
 #define VSA_UNROLL _Pragma("GCC unroll 8")
 #else
 #define VSA_UNROLL
+#endif
 #endif
 /* The same for a loop over the VSA_EVAL_LANES lanes: where the target has SIMD
  * lanes (more lanes than channels) the vectoriser does better than unrolling. */

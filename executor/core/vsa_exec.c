@@ -5,7 +5,6 @@
 #include "vsa_math.h"
 #include "vsa_profile.h"
 
-#define TWO_POW_M64F 5.421010862e-20f /* 2^-64 */
 #define JOINTS_MASK ((1u << VSA_NUM_JOINTS) - 1u)
 
 /* Faults by reaction (vsa_exec.h, "Faults"). */
@@ -204,7 +203,7 @@ static void update_follow_window(vsa_exec *ex, uint64_t period_ns, int with_ramp
         float v = (period_s > 0.0f) ? ex->ch[c].max_slope / period_s : 0.0f;
         if (with_ramp && ex->ramp_len > 0u) {
             const float d = vsa_fabsf((float)ex->ramp_dist[c]);
-            const float vr = VSA_QUINTIC_PEAK_D * d / ((float)ex->ramp_len * ex->tick_s);
+            const float vr = VSA_PROFILE_QUINTIC_PEAK_D * d / ((float)ex->ramp_len * ex->tick_s);
             if (vr > v) v = vr;
         }
         ex->follow_window[c] = vsa_follow_window(ex->cfg.following_floor, ex->cfg.following_periods, cmd_s, v);
@@ -302,8 +301,8 @@ static int ramp_done(const vsa_exec *ex) { return ex->ramp.cycles > 0u; }
 /* Command on the ramp at its current fraction. */
 static void ramp_setpoint(const vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    const float x = ramp_done(ex) ? 1.0f : vsa_u64_to_f32(ex->ramp.q) * TWO_POW_M64F;
-    vsa_ramp_eval(ex->ramp_from, ex->ramp_dist, x, vsa_phase_step(&ex->ramp) / ex->tick_s, pos, vel);
+    const float x = ramp_done(ex) ? 1.0f : vsa_phase_fraction(&ex->ramp);
+    vsa_profile_ramp_eval(ex->ramp_from, ex->ramp_dist, x, vsa_phase_step(&ex->ramp) / ex->tick_s, pos, vel);
 }
 
 /* Nearest whole turn to d counts: round(d / 2^20), as a count of turns. */
@@ -352,7 +351,7 @@ static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int fr
         vr[c] = (float)ex->cfg.vmax[c] * ex->cfg.ramp_speed_fraction;
         ar[c] = (float)ex->cfg.amax[c] * ex->cfg.ramp_speed_fraction;
     }
-    const uint32_t n = vsa_ramp_ticks(dist, vr, ar, ex->tick_s, ex->cfg.ramp_min_ticks);
+    const uint32_t n = vsa_profile_ramp_ticks(dist, vr, ar, ex->tick_s, ex->cfg.ramp_min_ticks);
     if (n == UINT32_MAX || (uint64_t)n * ex->cfg.tick_ns > VSA_PHASE_MAX_PERIOD_NS) return VSA_EXEC_ERR_RAMP_TOO_LONG;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         ex->turn[c] = turn[c];
@@ -388,7 +387,7 @@ static void note_hold_origin(vsa_exec *ex)
 }
 
 /* Quick stop: decelerate the moving parameter (phase, or the ramp's fraction)
- * over vsa_stop_ticks() so the added deceleration stays within amax. */
+ * over vsa_profile_stop_ticks() so the added deceleration stays within amax. */
 static void begin_quick_stop(vsa_exec *ex)
 {
     if (!is_moving_mode(ex->mode) || ex->mode == VSA_MODE_QUICK_STOP) return;
@@ -400,13 +399,13 @@ static void begin_quick_stop(vsa_exec *ex)
         p = &ex->ramp;
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
             const float d = vsa_fabsf((float)ex->ramp_dist[c]);
-            slope[c] = VSA_QUINTIC_PEAK_D * d;
+            slope[c] = VSA_PROFILE_QUINTIC_PEAK_D * d;
         }
     } else {
         p = &ex->phase;
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) slope[c] = ex->ch[c].max_slope;
     }
-    vsa_phase_stop(p, vsa_stop_ticks(vsa_phase_step(p), slope, ex->cfg.amax, ex->tick_s));
+    vsa_phase_stop(p, vsa_profile_stop_ticks(vsa_phase_step(p), slope, ex->cfg.amax, ex->tick_s));
     ex->mode = VSA_MODE_QUICK_STOP;
     ex->stop = VSA_STOP_QUICK;
     ex->diag.quick_stops++;

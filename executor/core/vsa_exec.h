@@ -92,7 +92,7 @@
  * parameter, the phase in RUN/STOPPING or the ramp fraction in RAMP,
  * decelerates to 0 along a smoothstep (vsa_phase_stop) over
  *     S = ceil(1.5 * max_c slope_c * r / (amax_c * tick_s^2)) ticks
- * (vsa_stop_ticks) where r is the parameter's rate per tick at the stop's start
+ * (vsa_profile_stop_ticks) where r is the parameter's rate per tick at the stop's start
  * and slope_c the channel's largest |d position / d parameter|: the table's
  * max|dphi/du| on the path, 1.875 |ramp distance| on the ramp. So the set-point
  * stays on the task path (or on the ramp's line) and the deceleration the stop

@@ -66,9 +66,6 @@
 #include "vsa_math.h"
 #include "vsa_units.h"
 
-/* 2^32 and 2^-32 as binary32 (exact). */
-#define TWO_POW_32_F 4294967296.0f
-#define TWO_POW_M32_F 2.3283064365386963e-10f
 
 uint32_t vsa_interp_segment(const vsa_table *t, uint32_t phase32)
 {
@@ -83,7 +80,7 @@ uint32_t vsa_interp_segment(const vsa_table *t, uint32_t phase32)
     if (hi > t->knot_count) hi = t->knot_count;
     while (hi - lo > 1u) {
         const uint32_t mid = lo + (hi - lo) / 2u;
-        if ((uint32_t)vsa_le16(t->phases + VSA_TABLE_PHASE_SIZE * mid) <= p)
+        if ((uint32_t)vsa_table_le16(t->phases + VSA_TABLE_PHASE_SIZE * mid) <= p)
             lo = mid;
         else
             hi = mid;
@@ -125,7 +122,7 @@ static void enter(vsa_interp_cursor *cur, uint32_t seg)
     vsa_table_segment_decode(t, seg, cur->p0, m0, m1, cur->p1);
     const float len = (float)cur->len; /* a multiple of 2^16 below 2^32: exact */
     cur->inv_len = 1.0f / len;
-    const float h = len * TWO_POW_M32_F, inv_h = cur->inv_len * TWO_POW_32_F;
+    const float h = len * VSA_F32_2POWM32, inv_h = cur->inv_len * VSA_F32_2POW32;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const float d = (float)(cur->p1[c] - cur->p0[c]);
         const float a0 = h * (float)m0[c];

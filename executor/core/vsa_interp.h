@@ -142,8 +142,8 @@ int vsa_interp_compatible(const vsa_table *a, const vsa_table *b, uint32_t pos_t
 #endif
 
 #if VSA_DOUBLE_VIEW
-/* Until the state machine uses the cursor: the double reference evaluation
- * under its old names (vsa_ref.h). */
+/* executor/linux/loop.c finds vsa_table_compatible (vsa_ref.h) through this
+ * header; the include goes when it calls vsa_interp_compatible. */
 #include "vsa_ref.h"
 #endif
 

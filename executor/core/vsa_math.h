@@ -14,6 +14,13 @@
 
 #include <stdint.h>
 
+/* Powers of two, exact in binary32 (and in binary64 for the host's reference). */
+#define VSA_F32_2POW32 4294967296.0f
+#define VSA_F32_2POWM32 2.3283064365386963e-10f
+#define VSA_F32_2POWM64 5.42101086242752217e-20f
+#define VSA_F64_2POW32 4294967296.0
+#define VSA_F64_2POW64 18446744073709551616.0
+
 /* Bit patterns of floating-point values. Deviation (MISRA 19.2 style): a union
  * is used for type punning; C11 defines reading another member as
  * reinterpreting the bytes (6.5.2.3 footnote 95). */

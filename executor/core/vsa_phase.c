@@ -5,8 +5,6 @@
 
 #include "vsa_math.h"
 
-/* 2^-64 as binary32 (exact). */
-#define TWO_POW_M64_F 5.42101086242752217e-20f
 
 void vsa_phase_increment(uint32_t tick_ns, uint64_t period_ns, uint64_t *inc, uint64_t *rem)
 {
@@ -44,7 +42,7 @@ vsa_phase_status vsa_phase_init(vsa_phase *ph, uint32_t tick_ns)
     ph->slew_x = ph->slew_dx = 0u;
     ph->slew_xr = ph->slew_dr = 0u;
     ph->bump = 0u;
-    ph->rate_scale = (1e9f / (float)tick_ns) * TWO_POW_M64_F;
+    ph->rate_scale = (1e9f / (float)tick_ns) * VSA_F32_2POWM64;
     return VSA_PHASE_OK;
 }
 
@@ -141,7 +139,9 @@ uint32_t vsa_phase_u32(const vsa_phase *ph) { return (uint32_t)(ph->q >> 32); }
 
 float vsa_phase_rate_hz(const vsa_phase *ph) { return vsa_u64_to_f32(ph->f) * ph->rate_scale; }
 
-float vsa_phase_step(const vsa_phase *ph) { return vsa_u64_to_f32(ph->f) * TWO_POW_M64_F; }
+float vsa_phase_step(const vsa_phase *ph) { return vsa_u64_to_f32(ph->f) * VSA_F32_2POWM64; }
+
+float vsa_phase_fraction(const vsa_phase *ph) { return vsa_u64_to_f32(ph->q) * VSA_F32_2POWM64; }
 
 #if VSA_DOUBLE_VIEW
 double vsa_phase_u(const vsa_phase *ph)

@@ -108,6 +108,10 @@ float vsa_phase_rate_hz(const vsa_phase *ph);
  * a slope in counts per unit phase times this is the step in counts per tick. */
 float vsa_phase_step(const vsa_phase *ph);
 
+/* The phase as a binary32 fraction of a cycle, q / 2^64 rounded to nearest
+ * (may round up to 1.0 just below a wrap). */
+float vsa_phase_fraction(const vsa_phase *ph);
+
 #if VSA_DOUBLE_VIEW
 /* Phase as a double in [0,1) (host tools; VSA_DOUBLE_VIEW only). */
 double vsa_phase_u(const vsa_phase *ph);

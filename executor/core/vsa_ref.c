@@ -7,8 +7,6 @@
 #include "vsa_math.h"
 #include "vsa_units.h"
 
-#define TWO_POW_32 4294967296.0
-#define TWO_POW_64 18446744073709551616.0
 
 /* Segment i's exact data: positions P_i, P_{i+1} (counts) and slopes. */
 typedef struct {
@@ -21,7 +19,7 @@ static void load(const vsa_table *t, uint32_t i, segment *s)
     int32_t p[VSA_NUM_CHANNELS];
     const uint32_t j = (i + 1u < t->knot_count) ? i + 1u : 0u;
     vsa_table_positions(t, i, p);
-    s->h = (double)vsa_table_segment_length(t, i) / TWO_POW_32;
+    s->h = (double)vsa_table_segment_length(t, i) / VSA_F64_2POW32;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         s->p0[c] = (double)p[c];
         s->p1[c] = (double)vsa_table_next_position(t, i, c, p[c]);
@@ -36,7 +34,7 @@ void vsa_ref_eval_q64(const vsa_table *t, uint64_t q, double pos[VSA_NUM_CHANNEL
     segment s;
     load(t, i, &s);
     const uint64_t u0 = (uint64_t)vsa_table_knot_phase(t, i) << 32;
-    const double tt = (double)(q - u0) / (s.h * TWO_POW_64);
+    const double tt = (double)(q - u0) / (s.h * VSA_F64_2POW64);
     const double t2 = tt * tt, t3 = t2 * tt;
     const double h00 = 2.0 * t3 - 3.0 * t2 + 1.0, h10 = t3 - 2.0 * t2 + tt, h01 = -2.0 * t3 + 3.0 * t2,
                  h11 = t3 - t2;
@@ -56,8 +54,8 @@ uint64_t vsa_ref_phase_from_double(double u)
     double f = u - (double)ip;
     if (f < 0.0) f += 1.0;
     if (!(f < 1.0)) f = 0.0;
-    const double s = f * TWO_POW_64;
-    if (s >= TWO_POW_64) return 0u;
+    const double s = f * VSA_F64_2POW64;
+    if (s >= VSA_F64_2POW64) return 0u;
     return (uint64_t)s;
 }
 
@@ -106,7 +104,7 @@ double vsa_ref_float_bound(const vsa_table *t, uint32_t i, unsigned c)
     const double c1 = a0, c2 = 3.0 * d - 2.0 * a0 - a1, c3 = a0 + a1 - 2.0 * d;
     return u * (20.5 * vsa_absd(d) + 14.4 * vsa_absd(a0) + 8.2 * vsa_absd(a1) + 8.1 * vsa_absd(c1) + 11.1 * vsa_absd(c2) +
                 14.1 * vsa_absd(c3)) +
-           (double)t->ch[c].max_slope / TWO_POW_32;
+           (double)t->ch[c].max_slope / VSA_F64_2POW32;
 }
 
 #endif /* VSA_DOUBLE_VIEW */

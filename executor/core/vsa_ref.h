@@ -1,6 +1,6 @@
 /*
  * vsa_ref.h -- the double-precision reference evaluation of a table, for host
- * tools and tests (and, until it uses the cursor, the state machine).
+ * tools and tests.
  *
  * Spec: SYSTEM.md "Executor" (the host build may keep a double reference
  * implementation for tools and tests); format in executor/TABLE_FORMAT.md.
@@ -57,14 +57,9 @@ int vsa_ref_compatible(const vsa_table *a, const vsa_table *b, double pos_tol, d
  * truncation of the phase). i < knot_count, c < VSA_NUM_CHANNELS required. */
 double vsa_ref_float_bound(const vsa_table *table, uint32_t i, unsigned c);
 
-/* Legacy names of the double evaluation, for code written before the cursor
- * (the state machine's adapter, tests); each is the vsa_ref_ function above. */
-#define vsa_table_eval_q64 vsa_ref_eval_q64
-#define vsa_table_eval vsa_ref_eval
-#define vsa_phase_from_double vsa_ref_phase_from_double
+/* The one old name still used outside the core (executor/linux/loop.c, which
+ * should call vsa_interp_compatible in counts, as the core does); goes with it. */
 #define vsa_table_compatible vsa_ref_compatible
-#define vsa_table_knot vsa_ref_knot
-#define vsa_table_segment vsa_interp_segment
 
 #ifdef __cplusplus
 }

@@ -6,38 +6,38 @@
 #include "vsa_math.h"
 #include "vsa_units.h"
 
-float vsa_le_f32(const uint8_t *p) { return vsa_f32_from_bits(vsa_le32(p)); }
+float vsa_table_le_f32(const uint8_t *p) { return vsa_f32_from_bits(vsa_table_le32(p)); }
 
-double vsa_le_f64(const uint8_t *p)
+double vsa_table_le_f64(const uint8_t *p)
 {
     vsa_pun64 x;
-    x.u = vsa_le64(p);
+    x.u = vsa_table_le64(p);
     return x.d;
 }
 
-void vsa_put_le16(uint8_t *p, uint16_t v)
+void vsa_table_put_le16(uint8_t *p, uint16_t v)
 {
     p[0] = (uint8_t)(v & 0xFFu);
     p[1] = (uint8_t)(v >> 8);
 }
 
-void vsa_put_le32(uint8_t *p, uint32_t v)
+void vsa_table_put_le32(uint8_t *p, uint32_t v)
 {
     for (unsigned i = 0; i < 4u; i++) p[i] = (uint8_t)((v >> (8u * i)) & 0xFFu);
 }
 
-void vsa_put_le64(uint8_t *p, uint64_t v)
+void vsa_table_put_le64(uint8_t *p, uint64_t v)
 {
     for (unsigned i = 0; i < 8u; i++) p[i] = (uint8_t)((v >> (8u * i)) & 0xFFu);
 }
 
-void vsa_put_le_f32(uint8_t *p, float v) { vsa_put_le32(p, vsa_f32_bits(v)); }
+void vsa_table_put_le_f32(uint8_t *p, float v) { vsa_table_put_le32(p, vsa_f32_bits(v)); }
 
-void vsa_put_le_f64(uint8_t *p, double v)
+void vsa_table_put_le_f64(uint8_t *p, double v)
 {
     vsa_pun64 x;
     x.d = v;
-    vsa_put_le64(p, x.u);
+    vsa_table_put_le64(p, x.u);
 }
 
 static const char *const status_msg[VSA_TABLE_STATUS_COUNT] = {
@@ -118,7 +118,7 @@ const char *vsa_table_channel_name(unsigned c) { return (c < VSA_NUM_CHANNELS) ?
 /* Q0.16 phase of knot i; i == n is the end of the cycle, 2^16. */
 static uint32_t phase16(const vsa_table *t, uint32_t i)
 {
-    return (i >= t->knot_count) ? 0x10000u : (uint32_t)vsa_le16(t->phases + VSA_TABLE_PHASE_SIZE * i);
+    return (i >= t->knot_count) ? 0x10000u : (uint32_t)vsa_table_le16(t->phases + VSA_TABLE_PHASE_SIZE * i);
 }
 
 static const uint8_t *record(const vsa_table *t, uint32_t i)
@@ -140,7 +140,7 @@ int32_t vsa_table_slope(const vsa_table *t, uint32_t i, unsigned c)
 {
     const vsa_channel_info *ci = &t->ch[c];
     /* |s 2^e| <= 2^31 and |k 2^20| <= 2^24: clamped only before the reader's range check */
-    const int64_t m = vsa_table_slope_counts(ci->winding, vsa_le16s(record(t, i) + 2u * c), ci->slope_shift);
+    const int64_t m = vsa_table_slope_counts(ci->winding, vsa_table_le16s(record(t, i) + 2u * c), ci->slope_shift);
     return (int32_t)(m > INT32_MAX ? INT32_MAX : (m < INT32_MIN ? INT32_MIN : m));
 }
 
@@ -149,12 +149,12 @@ int64_t vsa_table_next_position(const vsa_table *t, uint32_t i, unsigned c, int6
     const uint32_t n = t->knot_count, j = (i + 1u < n) ? i + 1u : 0u;
     const int64_t pred = vsa_table_prediction(phase16(t, i + 1u) - phase16(t, i), vsa_table_slope(t, i, c),
                                               vsa_table_slope(t, j, c));
-    return p + pred + vsa_le16s(record(t, i) + 2u * (VSA_NUM_CHANNELS + c));
+    return p + pred + vsa_table_le16s(record(t, i) + 2u * (VSA_NUM_CHANNELS + c));
 }
 
 static int64_t checkpoint(const vsa_table *t, uint32_t k, unsigned c)
 {
-    return vsa_le32s(t->checkpoints + (size_t)k * VSA_TABLE_CHECKPOINT_SIZE + 4u * c);
+    return vsa_table_le32s(t->checkpoints + (size_t)k * VSA_TABLE_CHECKPOINT_SIZE + 4u * c);
 }
 
 void vsa_table_segment_decode(const vsa_table *t, uint32_t i, const int32_t p[VSA_NUM_CHANNELS],
@@ -166,9 +166,9 @@ void vsa_table_segment_decode(const vsa_table *t, uint32_t i, const int32_t p[VS
     const uint8_t *ri = record(t, i), *rj = record(t, j);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_channel_info *ci = &t->ch[c];
-        m0[c] = (int32_t)vsa_table_slope_counts(ci->winding, vsa_le16s(ri + 2u * c), ci->slope_shift);
-        m1[c] = (int32_t)vsa_table_slope_counts(ci->winding, vsa_le16s(rj + 2u * c), ci->slope_shift);
-        p1[c] = p[c] + (int32_t)vsa_table_prediction(h16, m0[c], m1[c]) + vsa_le16s(ri + 2u * (VSA_NUM_CHANNELS + c));
+        m0[c] = (int32_t)vsa_table_slope_counts(ci->winding, vsa_table_le16s(ri + 2u * c), ci->slope_shift);
+        m1[c] = (int32_t)vsa_table_slope_counts(ci->winding, vsa_table_le16s(rj + 2u * c), ci->slope_shift);
+        p1[c] = p[c] + (int32_t)vsa_table_prediction(h16, m0[c], m1[c]) + vsa_table_le16s(ri + 2u * (VSA_NUM_CHANNELS + c));
     }
 }
 
@@ -251,25 +251,25 @@ static vsa_table_status read_channel(const uint8_t *b, uint32_t c, vsa_channel_i
     ci->slope_shift = d[VSA_COFF_SLOPE_SHIFT];
     *off = o + VSA_COFF_SLOPE_SHIFT;
     if (ci->slope_shift > VSA_TABLE_MAX_SLOPE_SHIFT) return VSA_TABLE_ERR_SCALE;
-    ci->winding = vsa_le16s(d + VSA_COFF_WINDING);
+    ci->winding = vsa_table_le16s(d + VSA_COFF_WINDING);
     *off = o + VSA_COFF_WINDING;
     if (ci->winding > VSA_MAX_WINDING || ci->winding < -VSA_MAX_WINDING) return VSA_TABLE_ERR_WINDING;
     *off = o + VSA_COFF_RESERVED;
-    if (vsa_le16(d + VSA_COFF_RESERVED) != 0u) return VSA_TABLE_ERR_RESERVED;
-    ci->lim_min = vsa_le32s(d + VSA_COFF_POS_MIN);
-    ci->lim_max = vsa_le32s(d + VSA_COFF_POS_MAX);
+    if (vsa_table_le16(d + VSA_COFF_RESERVED) != 0u) return VSA_TABLE_ERR_RESERVED;
+    ci->lim_min = vsa_table_le32s(d + VSA_COFF_POS_MIN);
+    ci->lim_max = vsa_table_le32s(d + VSA_COFF_POS_MAX);
     *off = o + VSA_COFF_POS_MIN;
     if (ci->lim_min < -VSA_MAX_ABS_POS_COUNTS || ci->lim_min > VSA_MAX_ABS_POS_COUNTS) return VSA_TABLE_ERR_LIMITS;
     *off = o + VSA_COFF_POS_MAX;
     if (ci->lim_max < -VSA_MAX_ABS_POS_COUNTS || ci->lim_max > VSA_MAX_ABS_POS_COUNTS || ci->lim_max <= ci->lim_min)
         return VSA_TABLE_ERR_LIMITS;
-    ci->max_slope = vsa_le32(d + VSA_COFF_MAX_SLOPE);
+    ci->max_slope = vsa_table_le32(d + VSA_COFF_MAX_SLOPE);
     *off = o + VSA_COFF_MAX_SLOPE;
     if (ci->max_slope > VSA_MAX_SLOPE_COUNTS) return VSA_TABLE_ERR_SPEED;
     /* A winding channel must move: k turns per unit phase on average (mean value theorem). */
     if ((uint64_t)ci->max_slope < (uint64_t)vsa_abs64(ci->winding) * (uint64_t)VSA_POS_PER_TURN)
         return VSA_TABLE_ERR_SPEED;
-    ci->max_error = vsa_le_f32(d + VSA_COFF_MAX_ERROR);
+    ci->max_error = vsa_table_le_f32(d + VSA_COFF_MAX_ERROR);
     *off = o + VSA_COFF_MAX_ERROR;
     if (!f32_in(ci->max_error, 0, 1.0f)) return VSA_TABLE_ERR_SPEED;
     return VSA_TABLE_OK;
@@ -286,23 +286,23 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
     for (unsigned i = 0; i < 8u; i++)
         if (b[i] != (uint8_t)magic[i]) FAIL(VSA_TABLE_ERR_MAGIC, VSA_TOFF_MAGIC);
     if (len < VSA_TOFF_VERSION + 2u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
-    const uint16_t version = vsa_le16(b + VSA_TOFF_VERSION);
+    const uint16_t version = vsa_table_le16(b + VSA_TOFF_VERSION);
     if (version == 1u) FAIL(VSA_TABLE_ERR_OLD_VERSION, VSA_TOFF_VERSION);
     if (version != VSA_TABLE_VERSION) FAIL(VSA_TABLE_ERR_VERSION, VSA_TOFF_VERSION);
     if (len < VSA_TOFF_HEADER_SIZE + 2u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
-    if (vsa_le16(b + VSA_TOFF_HEADER_SIZE) != VSA_TABLE_HEADER_SIZE)
+    if (vsa_table_le16(b + VSA_TOFF_HEADER_SIZE) != VSA_TABLE_HEADER_SIZE)
         FAIL(VSA_TABLE_ERR_HEADER_SIZE, VSA_TOFF_HEADER_SIZE);
     if (len < VSA_TOFF_CHANNEL_COUNT + 2u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
-    if (vsa_le16(b + VSA_TOFF_CHANNEL_COUNT) != VSA_NUM_CHANNELS)
+    if (vsa_table_le16(b + VSA_TOFF_CHANNEL_COUNT) != VSA_NUM_CHANNELS)
         FAIL(VSA_TABLE_ERR_CHANNEL_COUNT, VSA_TOFF_CHANNEL_COUNT);
     if (len < VSA_TOFF_INTERP + 2u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
-    if (vsa_le16(b + VSA_TOFF_INTERP) != (uint16_t)VSA_INTERP_HERMITE_C1_PERIODIC)
+    if (vsa_table_le16(b + VSA_TOFF_INTERP) != (uint16_t)VSA_INTERP_HERMITE_C1_PERIODIC)
         FAIL(VSA_TABLE_ERR_INTERP_KIND, VSA_TOFF_INTERP);
     if (len < VSA_TOFF_KNOT_COUNT + 4u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
-    const uint32_t n = vsa_le32(b + VSA_TOFF_KNOT_COUNT);
+    const uint32_t n = vsa_table_le32(b + VSA_TOFF_KNOT_COUNT);
     if (n < VSA_MIN_KNOTS || n > VSA_MAX_KNOTS) FAIL(VSA_TABLE_ERR_KNOT_COUNT, VSA_TOFF_KNOT_COUNT);
     if (len < VSA_TOFF_FILE_SIZE + 4u) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
-    const uint32_t file_size = vsa_le32(b + VSA_TOFF_FILE_SIZE);
+    const uint32_t file_size = vsa_table_le32(b + VSA_TOFF_FILE_SIZE);
     if (file_size != VSA_TABLE_FILE_SIZE(n)) FAIL(VSA_TABLE_ERR_FILE_SIZE, VSA_TOFF_FILE_SIZE);
     if (len < file_size) FAIL(VSA_TABLE_ERR_TRUNCATED, len);
     if (len > file_size) FAIL(VSA_TABLE_ERR_TRAILING, file_size);
@@ -310,13 +310,13 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
     /* Integrity of everything else. */
     const uint32_t body = file_size - VSA_TABLE_CRC_SIZE;
     const uint32_t crc = vsa_crc32(b, body);
-    if (crc != vsa_le32(b + body)) FAIL(VSA_TABLE_ERR_CRC, body);
+    if (crc != vsa_table_le32(b + body)) FAIL(VSA_TABLE_ERR_CRC, body);
 
     /* Header values: range checks on bit patterns and binary32 only. */
-    const uint64_t cost_bits = vsa_le64(b + VSA_TOFF_COST);
+    const uint64_t cost_bits = vsa_table_le64(b + VSA_TOFF_COST);
     if (!vsa_finite_f64_bits(cost_bits) || !vsa_f64_bits_abs_le(cost_bits, COST_LIMIT_BITS))
         FAIL(VSA_TABLE_ERR_HEADER_VALUE, VSA_TOFF_COST);
-    const float tol = vsa_le_f32(b + VSA_TOFF_TOLERANCE), maxerr = vsa_le_f32(b + VSA_TOFF_MAX_ERROR);
+    const float tol = vsa_table_le_f32(b + VSA_TOFF_TOLERANCE), maxerr = vsa_table_le_f32(b + VSA_TOFF_MAX_ERROR);
     if (!f32_in(tol, 1, 1.0f)) FAIL(VSA_TABLE_ERR_HEADER_VALUE, VSA_TOFF_TOLERANCE);
     if (!f32_in(maxerr, 0, 1.0f)) FAIL(VSA_TABLE_ERR_HEADER_VALUE, VSA_TOFF_MAX_ERROR);
 
@@ -372,7 +372,7 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
             const int64_t m0 = m_next;
             m_next = vsa_table_slope(&tmp, (i + 1u < n) ? i + 1u : 0u, c);
             const int64_t next = p + vsa_table_prediction((uint32_t)h16, m0, m_next) +
-                                 vsa_le16s(record(&tmp, i) + 2u * (VSA_NUM_CHANNELS + c));
+                                 vsa_table_le16s(record(&tmp, i) + 2u * (VSA_NUM_CHANNELS + c));
             /* the range of the cursor's evaluation: |x| < 2^29 (vsa_interp.c) */
             if (vsa_abs64(next - p) > ((int64_t)1 << 28) || h16 * vsa_abs64(m0) > ((int64_t)1 << 45) ||
                 h16 * vsa_abs64(m_next) > ((int64_t)1 << 45))
@@ -397,8 +397,8 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
     }
     tmp.version = VSA_TABLE_VERSION;
     tmp.interp = (uint16_t)VSA_INTERP_HERMITE_C1_PERIODIC;
-    tmp.task_hash = vsa_le64(b + VSA_TOFF_TASK_HASH);
-    tmp.cost = vsa_le_f64(b + VSA_TOFF_COST);
+    tmp.task_hash = vsa_table_le64(b + VSA_TOFF_TASK_HASH);
+    tmp.cost = vsa_table_le_f64(b + VSA_TOFF_COST);
     tmp.tolerance = tol;
     tmp.max_error = maxerr;
     tmp.crc = crc;

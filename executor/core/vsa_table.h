@@ -275,34 +275,41 @@ void vsa_table_segment_decode(const vsa_table *table, uint32_t i, const int32_t 
 void vsa_table_positions(const vsa_table *table, uint32_t i, int32_t p[VSA_NUM_CHANNELS]);
 
 /* Little-endian field helpers shared with the writer and the tools. */
-static inline uint16_t vsa_le16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
-static inline uint32_t vsa_le32(const uint8_t *p)
+static inline uint16_t vsa_table_le16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
+static inline uint32_t vsa_table_le32(const uint8_t *p)
 {
     return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
 }
-static inline uint64_t vsa_le64(const uint8_t *p)
+static inline uint64_t vsa_table_le64(const uint8_t *p)
 {
-    return (uint64_t)vsa_le32(p) | ((uint64_t)vsa_le32(p + 4) << 32);
+    return (uint64_t)vsa_table_le32(p) | ((uint64_t)vsa_table_le32(p + 4) << 32);
 }
 /* Two's-complement reinterpretations, defined for every bit pattern. */
-static inline int16_t vsa_le16s(const uint8_t *p)
+static inline int16_t vsa_table_le16s(const uint8_t *p)
 {
-    const uint16_t u = vsa_le16(p);
+    const uint16_t u = vsa_table_le16(p);
     return (int16_t)((int32_t)u - (int32_t)((uint32_t)(u >> 15) << 16));
 }
-static inline int32_t vsa_le32s(const uint8_t *p)
+static inline int32_t vsa_table_le32s(const uint8_t *p)
 {
     /* u - 2^32 * sign bit is within int32 range, so the conversion is defined */
-    const uint32_t u = vsa_le32(p);
+    const uint32_t u = vsa_table_le32(p);
     return (int32_t)((int64_t)u - (int64_t)((uint64_t)(u >> 31) << 32));
 }
-float vsa_le_f32(const uint8_t *p);  /* IEEE-754 binary32, little-endian (bit copy) */
-double vsa_le_f64(const uint8_t *p); /* IEEE-754 binary64, little-endian (bit copy) */
-void vsa_put_le16(uint8_t *p, uint16_t v);
-void vsa_put_le32(uint8_t *p, uint32_t v);
-void vsa_put_le64(uint8_t *p, uint64_t v);
-void vsa_put_le_f32(uint8_t *p, float v);
-void vsa_put_le_f64(uint8_t *p, double v);
+float vsa_table_le_f32(const uint8_t *p);  /* IEEE-754 binary32, little-endian (bit copy) */
+double vsa_table_le_f64(const uint8_t *p); /* IEEE-754 binary64, little-endian (bit copy) */
+void vsa_table_put_le16(uint8_t *p, uint16_t v);
+void vsa_table_put_le32(uint8_t *p, uint32_t v);
+void vsa_table_put_le64(uint8_t *p, uint64_t v);
+void vsa_table_put_le_f32(uint8_t *p, float v);
+void vsa_table_put_le_f64(uint8_t *p, double v);
+/* The writers' old names (executor/host/table_writer.c), until it uses the
+ * ones above. */
+#define vsa_put_le16 vsa_table_put_le16
+#define vsa_put_le32 vsa_table_put_le32
+#define vsa_put_le64 vsa_table_put_le64
+#define vsa_put_le_f32 vsa_table_put_le_f32
+#define vsa_put_le_f64 vsa_table_put_le_f64
 
 #ifdef __cplusplus
 }

@@ -27,6 +27,7 @@
 #include "table_writer.h"
 #include "vsa_exec.h"
 #include "vsa_interp.h"
+#include "vsa_ref.h"
 
 static uint8_t *g_buf[2];
 static vsa_table g_tab[2];
@@ -141,7 +142,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     vsa_exec_input in;
     memset(&in, 0, sizeof in);
     double p0[VSA_NUM_CHANNELS];
-    vsa_table_eval(&g_tab[0], 0.0, p0, NULL);
+    vsa_ref_eval(&g_tab[0], 0.0, p0, NULL);
     for (int c = 0; c < VSA_NUM_CHANNELS; c++) in.meas[c] = vsa_pos_from_rad(p0[c]);
     vsa_exec_output out, prev;
     memset(&prev, 0, sizeof prev);

@@ -39,19 +39,19 @@ static void exercise(const uint8_t *buf, size_t len)
     double p[VSA_NUM_CHANNELS], dp[VSA_NUM_CHANNELS];
     static const uint64_t probes[] = {0u, 1u, UINT64_C(0x8000000000000000), UINT64_MAX, UINT64_C(0x123456789abcdef)};
     for (size_t i = 0; i < sizeof probes / sizeof probes[0]; i++) {
-        vsa_table_eval_q64(&t, probes[i], p, dp);
+        vsa_ref_eval_q64(&t, probes[i], p, dp);
         for (int c = 0; c < VSA_NUM_CHANNELS; c++)
             if (!finite(p[c]) || !finite(dp[c])) abort();
     }
     for (uint32_t i = 0; i < t.knot_count && i < 64u; i++) {
         uint64_t q = (uint64_t)vsa_table_knot_phase(&t, i) << 32;
-        vsa_table_eval_q64(&t, q, p, dp);
+        vsa_ref_eval_q64(&t, q, p, dp);
         int32_t pc[VSA_NUM_CHANNELS], kc[VSA_NUM_CHANNELS];
         vsa_interp_eval_at(&t, q, pc, NULL);
         vsa_table_positions(&t, i, kc);
         for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
             double kp;
-            vsa_table_knot(&t, i, (uint32_t)c, &kp, NULL);
+            vsa_ref_knot(&t, i, (uint32_t)c, &kp, NULL);
             if (p[c] != kp) abort();     /* exact at knots: the reference */
             if (pc[c] != kc[c]) abort(); /* and the cursor */
         }
@@ -107,7 +107,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     memcpy(a, data, size);
     exercise(a, size);
     if (size >= 8u) {
-        vsa_put_le32(a + size - 4, vsa_crc32(a, size - 4));
+        vsa_table_put_le32(a + size - 4, vsa_crc32(a, size - 4));
         exercise(a, size);
     }
     free(a);

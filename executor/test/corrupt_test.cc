@@ -34,7 +34,7 @@ vsa_table_status open_(const std::vector<uint8_t> &t, vsa_table_diag *dg = nullp
 void fix_crc(std::vector<uint8_t> &t)
 {
     if (t.size() < 4) return;
-    vsa_put_le32(t.data() + t.size() - 4, vsa_crc32(t.data(), t.size() - 4));
+    vsa_table_put_le32(t.data() + t.size() - 4, vsa_crc32(t.data(), t.size() - 4));
 }
 
 bool is_structural(vsa_table_status s)
@@ -125,15 +125,15 @@ const double kInf = std::numeric_limits<double>::infinity();
 const float kNaNf = std::numeric_limits<float>::quiet_NaN();
 const float kInff = std::numeric_limits<float>::infinity();
 
-void f64(std::vector<uint8_t> &t, size_t off, double v) { vsa_put_le_f64(t.data() + off, v); }
-void f32(std::vector<uint8_t> &t, size_t off, float v) { vsa_put_le_f32(t.data() + off, v); }
-void u32(std::vector<uint8_t> &t, size_t off, uint32_t v) { vsa_put_le32(t.data() + off, v); }
-void u16(std::vector<uint8_t> &t, size_t off, uint16_t v) { vsa_put_le16(t.data() + off, v); }
+void f64(std::vector<uint8_t> &t, size_t off, double v) { vsa_table_put_le_f64(t.data() + off, v); }
+void f32(std::vector<uint8_t> &t, size_t off, float v) { vsa_table_put_le_f32(t.data() + off, v); }
+void u32(std::vector<uint8_t> &t, size_t off, uint32_t v) { vsa_table_put_le32(t.data() + off, v); }
+void u16(std::vector<uint8_t> &t, size_t off, uint16_t v) { vsa_table_put_le16(t.data() + off, v); }
 size_t ch(int c, size_t field) { return VSA_TABLE_FILE_HEADER_SIZE + c * VSA_TABLE_CHANNEL_DESC_SIZE + field; }
 
 std::vector<Mutation> mutations(const std::vector<uint8_t> &t)
 {
-    const uint32_t n = vsa_le32(t.data() + VSA_TOFF_KNOT_COUNT);
+    const uint32_t n = vsa_table_le32(t.data() + VSA_TOFF_KNOT_COUNT);
     const size_t phases = VSA_TABLE_PHASES_OFFSET, cps = VSA_TABLE_CHECKPOINTS_OFFSET(n),
                  knots = VSA_TABLE_KNOTS_OFFSET(n);
     std::vector<Mutation> m = {
@@ -170,10 +170,10 @@ std::vector<Mutation> mutations(const std::vector<uint8_t> &t)
         {"max_error NaN", [](auto &b) { f32(b, VSA_TOFF_MAX_ERROR, kNaNf); }, VSA_TABLE_ERR_HEADER_VALUE},
         {"max_error -1", [](auto &b) { f32(b, VSA_TOFF_MAX_ERROR, -1.0f); }, VSA_TABLE_ERR_HEADER_VALUE},
         {"knot phase 0 not zero", [phases](auto &b) { u16(b, phases, 1); }, VSA_TABLE_ERR_KNOT_PHASE},
-        {"knot phases equal", [phases](auto &b) { u16(b, phases + 4, vsa_le16(b.data() + phases + 2)); },
+        {"knot phases equal", [phases](auto &b) { u16(b, phases + 4, vsa_table_le16(b.data() + phases + 2)); },
          VSA_TABLE_ERR_KNOT_PHASE},
         {"knot phases decreasing",
-         [phases, n](auto &b) { u16(b, phases + 2 * (n - 1), uint16_t(vsa_le16(b.data() + phases + 2 * (n - 2)) - 1)); },
+         [phases, n](auto &b) { u16(b, phases + 2 * (n - 1), uint16_t(vsa_table_le16(b.data() + phases + 2 * (n - 2)) - 1)); },
          VSA_TABLE_ERR_KNOT_PHASE},
     };
     for (int c = 0; c < 6; c++) {
@@ -196,7 +196,7 @@ std::vector<Mutation> mutations(const std::vector<uint8_t> &t)
         add("pos_min 2^30 + 1", [C](auto &b) { u32(b, C(VSA_COFF_POS_MIN), 0x40000001u); }, VSA_TABLE_ERR_LIMITS);
         add("pos_max INT32_MAX", [C](auto &b) { u32(b, C(VSA_COFF_POS_MAX), 0x7FFFFFFFu); }, VSA_TABLE_ERR_LIMITS);
         add("pos_max = pos_min",
-            [C](auto &b) { u32(b, C(VSA_COFF_POS_MAX), vsa_le32(b.data() + C(VSA_COFF_POS_MIN))); },
+            [C](auto &b) { u32(b, C(VSA_COFF_POS_MAX), vsa_table_le32(b.data() + C(VSA_COFF_POS_MIN))); },
             VSA_TABLE_ERR_LIMITS);
         add("max_slope 2^30 + 1", [C](auto &b) { u32(b, C(VSA_COFF_MAX_SLOPE), 0x40000001u); }, VSA_TABLE_ERR_SPEED);
         add("max_slope 2^32 - 1", [C](auto &b) { u32(b, C(VSA_COFF_MAX_SLOPE), 0xFFFFFFFFu); }, VSA_TABLE_ERR_SPEED);
@@ -204,33 +204,33 @@ std::vector<Mutation> mutations(const std::vector<uint8_t> &t)
         add("max_error 2", [C](auto &b) { f32(b, C(VSA_COFF_MAX_ERROR), 2.0f); }, VSA_TABLE_ERR_SPEED);
         add("max_slope below the knots'",
             [C](auto &b) {
-                u32(b, C(VSA_COFF_MAX_SLOPE), uint32_t(0.9 * vsa_le32(b.data() + C(VSA_COFF_MAX_SLOPE))));
+                u32(b, C(VSA_COFF_MAX_SLOPE), uint32_t(0.9 * vsa_table_le32(b.data() + C(VSA_COFF_MAX_SLOPE))));
             },
             VSA_TABLE_ERR_KNOT_SLOPE);
         add("slope shift 16 (every slope far beyond max_slope)", [C](auto &b) { b[C(VSA_COFF_SLOPE_SHIFT)] = 16; },
             VSA_TABLE_ERR_KNOT_SLOPE);
         add("limits exclude the path",
-            [C](auto &b) { u32(b, C(VSA_COFF_POS_MAX), vsa_le32(b.data() + C(VSA_COFF_POS_MIN)) + 100); },
+            [C](auto &b) { u32(b, C(VSA_COFF_POS_MAX), vsa_table_le32(b.data() + C(VSA_COFF_POS_MIN)) + 100); },
             VSA_TABLE_ERR_KNOT_POSITION);
         add("checkpoint 0 absurd", [cps, c](auto &b) { u32(b, cps + 4 * c, 0x7FFFFFFFu); },
             VSA_TABLE_ERR_KNOT_POSITION);
         add("residual of knot 1 off by one count",
             [knots, c](auto &b) {
                 size_t o = knots + VSA_TABLE_KNOT_RECORD_SIZE + 2 * (6 + c);
-                u16(b, o, uint16_t(vsa_le16(b.data() + o) + 1));
+                u16(b, o, uint16_t(vsa_table_le16(b.data() + o) + 1));
             },
             VSA_TABLE_ERR_KNOT_CHAIN);
         add("closing residual off by one count",
             [knots, c, n](auto &b) {
                 size_t o = knots + VSA_TABLE_KNOT_RECORD_SIZE * (n - 1) + 2 * (6 + c);
-                u16(b, o, uint16_t(vsa_le16(b.data() + o) - 1));
+                u16(b, o, uint16_t(vsa_table_le16(b.data() + o) - 1));
             },
             VSA_TABLE_ERR_KNOT_CHAIN);
         if (n > VSA_TABLE_CHECKPOINT_KNOTS)
             add("checkpoint 1 off by one count",
                 [cps, c](auto &b) {
                     size_t o = cps + VSA_TABLE_CHECKPOINT_SIZE + 4 * c;
-                    u32(b, o, vsa_le32(b.data() + o) + 1);
+                    u32(b, o, vsa_table_le32(b.data() + o) + 1);
                 },
                 VSA_TABLE_ERR_KNOT_CHAIN);
     }
@@ -259,7 +259,7 @@ TEST(Corrupt, AbsurdFieldValuesGiveTheSpecificCode)
     }
     // a winding joint must move at least k turns per unit phase somewhere
     std::vector<uint8_t> t = valid('B');
-    ASSERT_EQ(vsa_le16s(t.data() + ch(0, VSA_COFF_WINDING)), 1);
+    ASSERT_EQ(vsa_table_le16s(t.data() + ch(0, VSA_COFF_WINDING)), 1);
     u32(t, ch(0, VSA_COFF_MAX_SLOPE), VSA_POS_PER_TURN - 1);
     fix_crc(t);
     EXPECT_EQ(open_(t), VSA_TABLE_ERR_SPEED);
@@ -275,7 +275,7 @@ TEST(Corrupt, VersionOneTableIsRefusedWithTheWayOut)
     t.resize(std::fread(t.data(), 1, t.size(), f));
     std::fclose(f);
     ASSERT_EQ(t.size(), 1128u);
-    ASSERT_EQ(vsa_le16(t.data() + VSA_TOFF_VERSION), 1u);
+    ASSERT_EQ(vsa_table_le16(t.data() + VSA_TOFF_VERSION), 1u);
     vsa_table tab;
     vsa_table_diag dg;
     EXPECT_EQ(vsa_table_open(&tab, t.data(), t.size(), &dg), VSA_TABLE_ERR_OLD_VERSION);

@@ -63,7 +63,7 @@ TEST(ExecAbsolute, StartBeyondPiTakesTheShortRouteToTheTable)
     for (bool wind : {false, true}) {
         Rig r(start_table(wind), 0.0);
         double p0[6];
-        vsa_table_eval(&r.table, 0.0, p0, nullptr);
+        vsa_ref_eval(&r.table, 0.0, p0, nullptr);
         ASSERT_NEAR(p0[0], 0.748, 1e-3);
         ASSERT_NEAR(p0[2], -1.219, 1e-3);
         r.plant[0] = C(3.5);
@@ -346,9 +346,9 @@ TEST(ExecChecks, TableUnderstatingItsSlopeTripsTheSpeedLimit)
     }
     ASSERT_GE(worst, 0);
     ASSERT_GT(ratio, 1.0 + 1e-4) << "the path needs a peak speed between knots";
-    vsa_put_le32(buf.data() + VSA_TABLE_FILE_HEADER_SIZE + VSA_TABLE_CHANNEL_DESC_SIZE * worst + VSA_COFF_MAX_SLOPE,
+    vsa_table_put_le32(buf.data() + VSA_TABLE_FILE_HEADER_SIZE + VSA_TABLE_CHANNEL_DESC_SIZE * worst + VSA_COFF_MAX_SLOPE,
                  knot_max[worst]);
-    vsa_put_le32(buf.data() + buf.size() - 4, vsa_crc32(buf.data(), buf.size() - 4));
+    vsa_table_put_le32(buf.data() + buf.size() - 4, vsa_crc32(buf.data(), buf.size() - 4));
     Rig r(buf, 0.0);
     // vmax of that channel just what the stated slope needs at the 2 s period
     r.cfg.vmax[worst] = int32_t(std::ceil(knot_max[worst] * 0.5 * (1.0 + 1e-5)));
@@ -539,7 +539,7 @@ TEST(ExecRamp, StartRampIsC2WithinTheAccelerationLimit)
     const double ar = r.cfg.amax[0] * r.cfg.ramp_speed_fraction;  // counts/s^2
     // with 0.3 rad per channel at 20 rad/s, the acceleration sets the length
     const double T = r.ex.ramp_len * r.tick_s();
-    EXPECT_NEAR(T, std::sqrt(VSA_QUINTIC_PEAK_DD * C(0.3) / ar), 3 * r.tick_s());
+    EXPECT_NEAR(T, std::sqrt(VSA_PROFILE_QUINTIC_PEAK_DD * C(0.3) / ar), 3 * r.tick_s());
     int32_t dv_first = -1, dv_max = 0;
     for (int k = 0; r.out.mode == VSA_MODE_RAMP; k++) {
         r.step();
@@ -549,7 +549,7 @@ TEST(ExecRamp, StartRampIsC2WithinTheAccelerationLimit)
     ASSERT_EQ(r.out.mode, VSA_MODE_RUN);
     // acceleration continuous: starts at 0 (a smoothstep would change the speed
     // by 6 d / T^2 per second from the first tick)
-    EXPECT_LT(dv_first, 0.1 * VSA_QUINTIC_PEAK_DD * C(0.3) / (T * T) * r.tick_s());
+    EXPECT_LT(dv_first, 0.1 * VSA_PROFILE_QUINTIC_PEAK_DD * C(0.3) / (T * T) * r.tick_s());
     EXPECT_LE(dv_max, ar * r.tick_s() * 1.001 + 2);
     EXPECT_GT(dv_max, ar * r.tick_s() * 0.95) << "the shortest ramp: at the bound";
 }

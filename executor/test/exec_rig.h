@@ -24,6 +24,7 @@
 #include "test_paths.h"
 #include "vsa_exec.h"
 #include "vsa_interp.h"
+#include "vsa_ref.h"
 #include "vsa_units.h"
 
 namespace vsatest {
@@ -78,7 +79,7 @@ struct Rig {
         cfg.period_ns = 2000000000ull;
         init();
         double p[6];
-        vsa_table_eval(&table, 0.0, p, nullptr);
+        vsa_ref_eval(&table, 0.0, p, nullptr);
         for (int c = 0; c < 6; c++) plant[c] = C(p[c] + start_offset * (c % 2 ? 1 : -1));
     }
     void init()

@@ -43,7 +43,7 @@ TEST(Exec, NominalStartRampRunFollowsTheTable)
         ASSERT_EQ(r.out.faults, 0u);
         if (i > (int)r.cfg.slew_ticks) {
             double p[6], d[6];
-            vsa_table_eval_q64(&r.table, r.ex.phase.q, p, d);
+            vsa_ref_eval_q64(&r.table, r.ex.phase.q, p, d);
             for (int c = 0; c < 6; c++) {
                 worst = std::max<int64_t>(worst, std::llabs(vsa_pos_diff(r.out.pos[c], C(p[c]))));
                 // period 2 s: du/dt = 0.5; the speed is rounded to whole counts/s
@@ -172,7 +172,7 @@ TEST(Exec, ControlledStopAtTheCycleBoundary)
     EXPECT_EQ(r.out.cycles, landing) << "stops on the predicted boundary";
     EXPECT_EQ(r.ex.phase.q, 0u) << "exactly at u = 0";
     double p0[6];
-    vsa_table_eval(&r.table, 0.0, p0, nullptr);
+    vsa_ref_eval(&r.table, 0.0, p0, nullptr);
     for (int c = 0; c < 6; c++) EXPECT_EQ(r.out.pos[c], C(p0[c]));
     EXPECT_LT(r.max_dvel, C(0.05));
     for (int c = 0; c < 6; c++) EXPECT_EQ(r.out.vel[c], 0);

@@ -17,30 +17,30 @@ int32_t C(double rad) { return vsa_pos_from_rad(rad); }
 
 TEST(Profile, QuinticIsC2AtBothEnds)
 {
-    EXPECT_EQ(vsa_quintic(0.0f), 0.0f);
-    EXPECT_EQ(vsa_quintic(1.0f), 1.0f);
-    EXPECT_EQ(vsa_quintic(-1.0f), 0.0f);
-    EXPECT_EQ(vsa_quintic(2.0f), 1.0f);
-    EXPECT_EQ(vsa_quintic(NAN), 0.0f);
-    EXPECT_NEAR(vsa_quintic(0.5f), 0.5f, 1e-7);
+    EXPECT_EQ(vsa_profile_quintic(0.0f), 0.0f);
+    EXPECT_EQ(vsa_profile_quintic(1.0f), 1.0f);
+    EXPECT_EQ(vsa_profile_quintic(-1.0f), 0.0f);
+    EXPECT_EQ(vsa_profile_quintic(2.0f), 1.0f);
+    EXPECT_EQ(vsa_profile_quintic(NAN), 0.0f);
+    EXPECT_NEAR(vsa_profile_quintic(0.5f), 0.5f, 1e-7);
     // speed and acceleration vanish at both ends; peaks as documented
     const float h = 1e-3f;
     double peak_d = 0, peak_dd = 0;
     for (int i = 1; i < 1000; i++) {
         float x = i * h;
-        double d = vsa_quintic_d(x);
-        double dd = (double(vsa_quintic_d(x + h / 2)) - vsa_quintic_d(x - h / 2)) / h;
+        double d = vsa_profile_quintic_d(x);
+        double dd = (double(vsa_profile_quintic_d(x + h / 2)) - vsa_profile_quintic_d(x - h / 2)) / h;
         peak_d = std::max(peak_d, d);
         peak_dd = std::max(peak_dd, std::fabs(dd));
         // s' is the derivative of s
-        double num = (double(vsa_quintic(x + h / 2)) - vsa_quintic(x - h / 2)) / h;
+        double num = (double(vsa_profile_quintic(x + h / 2)) - vsa_profile_quintic(x - h / 2)) / h;
         ASSERT_NEAR(num, d, 2e-3) << x;
     }
-    EXPECT_NEAR(peak_d, VSA_QUINTIC_PEAK_D, 1e-4);
-    EXPECT_NEAR(peak_dd, VSA_QUINTIC_PEAK_DD, 2e-2);
-    EXPECT_LT(vsa_quintic_d(1e-3f), 1e-4f) << "starts with zero speed";
-    EXPECT_LT((vsa_quintic_d(2e-3f) - vsa_quintic_d(1e-3f)) / 1e-3f, 0.1f) << "and zero acceleration";
-    EXPECT_LT(vsa_quintic_d(1.0f - 1e-3f), 1e-4f);
+    EXPECT_NEAR(peak_d, VSA_PROFILE_QUINTIC_PEAK_D, 1e-4);
+    EXPECT_NEAR(peak_dd, VSA_PROFILE_QUINTIC_PEAK_DD, 2e-2);
+    EXPECT_LT(vsa_profile_quintic_d(1e-3f), 1e-4f) << "starts with zero speed";
+    EXPECT_LT((vsa_profile_quintic_d(2e-3f) - vsa_profile_quintic_d(1e-3f)) / 1e-3f, 0.1f) << "and zero acceleration";
+    EXPECT_LT(vsa_profile_quintic_d(1.0f - 1e-3f), 1e-4f);
 }
 
 TEST(Profile, RampRespectsSpeedAndAccelerationAndEndsAtRest)
@@ -50,14 +50,14 @@ TEST(Profile, RampRespectsSpeedAndAccelerationAndEndsAtRest)
     const float vmax[6] = {float(C(2)), float(C(1)), float(C(2)), float(C(1)), float(C(1.5)), float(C(3))};
     const float amax[6] = {float(C(5)), float(C(5)), float(C(2)), float(C(50)), float(C(50)), float(C(50))};
     const float dt = 1e-3f;
-    const uint32_t n = vsa_ramp_ticks(dist, vmax, amax, dt, 10);
+    const uint32_t n = vsa_profile_ramp_ticks(dist, vmax, amax, dt, 10);
     ASSERT_GT(n, 10u);
     int32_t pos[6], vel[6], prev[6], prevv[6];
-    vsa_ramp_eval(from, dist, 0.0f, 1.0f / (n * dt), prev, prevv);
+    vsa_profile_ramp_eval(from, dist, 0.0f, 1.0f / (n * dt), prev, prevv);
     for (int c = 0; c < 6; c++) EXPECT_EQ(prev[c], from[c]);
     double peak_v[6] = {0}, peak_a[6] = {0};
     for (uint32_t k = 1; k <= n; k++) {
-        vsa_ramp_eval(from, dist, float(k) / float(n), 1.0f / (n * dt), pos, vel);
+        vsa_profile_ramp_eval(from, dist, float(k) / float(n), 1.0f / (n * dt), pos, vel);
         for (int c = 0; c < 6; c++) {
             ASSERT_LE(std::abs(vel[c]), vmax[c] * (1 + 1e-6) + 1);
             ASSERT_LE(std::abs(vsa_pos_diff(pos[c], prev[c])), vmax[c] * dt + 1);
@@ -80,11 +80,11 @@ TEST(Profile, RampRespectsSpeedAndAccelerationAndEndsAtRest)
     // channel 2 is acceleration-bound (2.3 rad at 2 rad/s^2 would take 1.16 s at 2 rad/s, 2.58 s at 2 rad/s^2)
     EXPECT_NEAR(n * dt, std::sqrt(5.7735 * 2.3 / 2.0), 2e-3);
     float bad[6] = {1, 1, 1, 1, 1, 0};
-    EXPECT_EQ(vsa_ramp_ticks(dist, bad, amax, dt, 1), UINT32_MAX);
-    EXPECT_EQ(vsa_ramp_ticks(dist, vmax, bad, dt, 1), UINT32_MAX);
-    EXPECT_EQ(vsa_ramp_ticks(dist, vmax, amax, 0.0f, 1), UINT32_MAX);
+    EXPECT_EQ(vsa_profile_ramp_ticks(dist, bad, amax, dt, 1), UINT32_MAX);
+    EXPECT_EQ(vsa_profile_ramp_ticks(dist, vmax, bad, dt, 1), UINT32_MAX);
+    EXPECT_EQ(vsa_profile_ramp_ticks(dist, vmax, amax, 0.0f, 1), UINT32_MAX);
     const int32_t zero[6] = {0, 0, 0, 0, 0, 0};
-    EXPECT_EQ(vsa_ramp_ticks(zero, vmax, amax, dt, 100), 101u) << "min_ticks plus the rounding tick";
+    EXPECT_EQ(vsa_profile_ramp_ticks(zero, vmax, amax, dt, 100), 101u) << "min_ticks plus the rounding tick";
 }
 
 TEST(Profile, RampAcrossTheCounterWrap)
@@ -94,10 +94,10 @@ TEST(Profile, RampAcrossTheCounterWrap)
     const int32_t from[6] = {INT32_MAX - 100, 0, 0, 0, 0, 0};
     const int32_t dist[6] = {1000, 0, 0, 0, 0, 0};
     int32_t pos[6], vel[6];
-    vsa_ramp_eval(from, dist, 1.0f, 1.0f, pos, vel);
+    vsa_profile_ramp_eval(from, dist, 1.0f, 1.0f, pos, vel);
     EXPECT_EQ(pos[0], INT32_MIN + 899);
     EXPECT_EQ(vsa_pos_diff(pos[0], from[0]), 1000);
-    vsa_ramp_eval(from, dist, 0.5f, 1.0f, pos, vel);
+    vsa_profile_ramp_eval(from, dist, 0.5f, 1.0f, pos, vel);
     EXPECT_EQ(vsa_pos_diff(pos[0], from[0]), 500);
 }
 
@@ -109,14 +109,14 @@ TEST(Profile, StopTicksBoundTheAddedDeceleration)
     const float dt = 1e-3f, r = 1.0f / 2000.0f;  // a 2 s cycle at 1 kHz
     const float slope[6] = {float(C(6.0)), float(C(2.0)), 0, 0, 0, float(C(1.0))};
     const int32_t amax[6] = {C(30), C(30), C(30), C(30), C(30), C(1)};
-    uint32_t S = vsa_stop_ticks(r, slope, amax, dt);
+    uint32_t S = vsa_profile_stop_ticks(r, slope, amax, dt);
     // channel 5: 1 rad/unit * 0.5 unit/s = 0.5 rad/s at 1 rad/s^2: 1.5 * 0.5 / 1 = 0.75 s
     EXPECT_NEAR(S, 750, 1);
     for (int c = 0; c < 6; c++)
         EXPECT_LE(slope[c] * 1.5 * r / (S * dt * dt), amax[c] * (1 + 1e-5)) << c;
-    EXPECT_EQ(vsa_stop_ticks(0.0f, slope, amax, dt), 1u) << "standing: nothing to decelerate";
+    EXPECT_EQ(vsa_profile_stop_ticks(0.0f, slope, amax, dt), 1u) << "standing: nothing to decelerate";
     const int32_t none[6] = {C(30), 0, C(30), C(30), C(30), C(30)};
-    EXPECT_EQ(vsa_stop_ticks(r, slope, none, dt), 1u);
+    EXPECT_EQ(vsa_profile_stop_ticks(r, slope, none, dt), 1u);
 }
 
 TEST(Follow, HistoryKeepsTheLastCommands)

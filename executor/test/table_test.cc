@@ -78,10 +78,10 @@ TEST_P(RoundTrip, C1AcrossTheWrapAndExactAtKnots)
     vsa_table tab;
     ASSERT_EQ(vsa_table_open(&tab, t.data(), t.size(), nullptr), VSA_TABLE_OK);
     double p0[6], d0[6];
-    vsa_table_eval_q64(&tab, 0, p0, d0);
+    vsa_ref_eval_q64(&tab, 0, p0, d0);
     for (uint64_t back : {uint64_t(1) << 20, uint64_t(1) << 30, uint64_t(1) << 40}) {
         double p1[6], d1[6];
-        vsa_table_eval_q64(&tab, 0 - back, p1, d1);  // just before the wrap
+        vsa_ref_eval_q64(&tab, 0 - back, p1, d1);  // just before the wrap
         double eps = double(back) / 18446744073709551616.0;
         for (int c = 0; c < 6; c++) {
             double closing = p0[c] + kTwoPi * tab.ch[c].winding;
@@ -96,11 +96,11 @@ TEST_P(RoundTrip, C1AcrossTheWrapAndExactAtKnots)
     for (uint32_t i = 0; i < tab.knot_count; i++) {
         uint64_t q = uint64_t(vsa_table_knot_phase(&tab, i)) << 32;
         double p[6], d[6], pl[6], dl[6];
-        vsa_table_eval_q64(&tab, q, p, d);
-        vsa_table_eval_q64(&tab, q - 1024, pl, dl);
+        vsa_ref_eval_q64(&tab, q, p, d);
+        vsa_ref_eval_q64(&tab, q - 1024, pl, dl);
         for (int c = 0; c < 6; c++) {
             double kp, km;
-            vsa_table_knot(&tab, i, c, &kp, &km);
+            vsa_ref_knot(&tab, i, c, &kp, &km);
             EXPECT_EQ(p[c], kp) << "knot " << i << " channel " << c;
             EXPECT_NEAR(d[c], km, 1e-9 * (1 + std::fabs(km)));
             double wrap = (i == 0) ? kTwoPi * tab.ch[c].winding : 0.0;
@@ -141,7 +141,7 @@ TEST_P(RoundTrip, MaxSlopeBoundsTheInterpolantAndHeaderFields)
     for (int i = 0; i < 100000; i++) {
         double p[6], d[6];
         float m[6];
-        vsa_table_eval(&tab, i / 100000.0, p, d);
+        vsa_ref_eval(&tab, i / 100000.0, p, d);
         vsa_interp_eval(&cur, vsa_ref_phase_from_double(i / 100000.0), nullptr, m);
         for (int c = 0; c < 6; c++) {
             seen[c] = std::max(seen[c], std::fabs(d[c]) * VSA_COUNTS_PER_RAD);
@@ -228,7 +228,7 @@ TEST(Writer, PathRestingOnALimitIsWrittenInsideIt)
     ASSERT_EQ(vsa_table_open(&t, buf, len, nullptr), VSA_TABLE_OK);
     double lo = 1, hi = 0, pp[6];
     for (int k = 0; k < 20000; k++) {
-        vsa_table_eval(&t, k / 20000.0, pp, nullptr);
+        vsa_ref_eval(&t, k / 20000.0, pp, nullptr);
         lo = std::min(lo, pp[4]);
         hi = std::max(hi, pp[4]);
     }
@@ -343,7 +343,7 @@ TEST(Writer, NonUniformRowsAndFileOutput)
     for (int i = 0; i < 50000; i++) {
         double uu = (i + 0.77) / 50000, p[6], d[6], q[6];
         path_eval('B', uu, p, d);
-        vsa_table_eval(&t, uu, q, nullptr);
+        vsa_ref_eval(&t, uu, q, nullptr);
         for (int c = 0; c < 6; c++) worst = std::max(worst, std::fabs(q[c] - p[c]));
     }
     EXPECT_LE(worst, 1.001e-4);

@@ -12,6 +12,7 @@
 
 #include "table_writer.h"
 #include "vsa_interp.h"
+#include "vsa_ref.h"
 #include "vsa_table.h"
 
 namespace vsatest {
