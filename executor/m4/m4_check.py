@@ -167,7 +167,13 @@ def cmd_image(a):
           % (core, gcc, core + gcc, "met" if core + gcc <= 8192 else "MISSED", img, core + gcc + img))
     for part in ("core", "libgcc"):
         items = sorted(((v, k) for k, v in flash.items() if k[0] == part), reverse=True)
-        print("m4:   %s: %s" % (part, ", ".join("%s %d" % (k[1], v) for v, k in items)))
+        print("m4:   %s: %s" % (part, ", ".join("%s %d" % (k[1], v) for v, k in items) or "none"))
+    # what takes the space: the core's largest input sections (one per function
+    # and per constant table with -ffunction-sections -fdata-sections)
+    funcs = sorted(((size, "%s:%s" % (part_of(obj, a.core_dir)[1], re.sub(r"^\.(text|rodata)\.", "", name)))
+                    for out, name, _addr, size, obj in sections
+                    if out in FLASH_OUT and size > 0 and part_of(obj, a.core_dir)[0] == "core"), reverse=True)
+    print("m4:   core's largest: %s" % ", ".join("%s %d" % (n, sz) for sz, n in funcs[:14]))
     core_ram = tot(ram, "core")
     print("m4: RAM: the core's static data %d B (everything else lives in the caller's structs); "
           "the image's .data+.bss %d B" % (core_ram, tot(ram, "image") + tot(ram, "libgcc")))
@@ -197,53 +203,16 @@ def compared(text):
     return [l for l in text.splitlines() if l[:2] in ("E ", "T ", "F ") or l.startswith("table ")]
 
 
-# Largest difference allowed between the M4 and the host in a binary64 output
-# (the state machine's commands while it computes in double): libgcc's soft-float
-# __aeabi_dadd on the M4 is not always correctly rounded (README.md, "The bound"),
-# so each addition may be one unit in the last place off; the command is a
-# fixed expression of a few tens of operations on exact inputs, with no double
-# state carried from tick to tick in RUN. Integer and binary32 values (the numeric
-# profile, the modes, the encoded frames) must be bit-identical.
-F64_ULP_BOUND = 64
-
-
-def f64_ulps(a_hex, b_hex):
-    """Per 8-byte little-endian binary64 field: the distance in units in the last place."""
-    worst = 0
-    for k in range(0, len(a_hex), 16):
-        x = int.from_bytes(bytes.fromhex(a_hex[k:k + 16]), "little")
-        y = int.from_bytes(bytes.fromhex(b_hex[k:k + 16]), "little")
-        if (x >> 63) != (y >> 63):
-            return None  # different signs: beyond any ulp bound (unless both are zeros)
-        worst = max(worst, abs(x - y))
-    return worst
-
-
-def tick_fields(line):
-    """'T k mode pos vel' -> (k, mode, pos hex, vel hex)."""
-    p = line.split()
-    return p[1], p[2], p[3], p[4]
-
-
 def compare(cm, ch):
-    """(ok, max ulps of binary64 tick fields, message): M4 and host outputs line by line."""
+    """(ok, message): M4 and host outputs line by line, bit for bit. Every value the
+    scenario prints is an integer or binary32, computed by the same IEEE-754
+    operations in the same order on both (README.md, "The bound"): the bound is 0."""
     if len(cm) != len(ch):
-        return False, None, "%d lines against %d" % (len(cm), len(ch))
-    worst = 0
+        return False, "%d lines against %d" % (len(cm), len(ch))
     for i, (x, y) in enumerate(zip(cm, ch)):
-        if x == y:
-            continue
-        if x.startswith("T ") and y.startswith("T "):
-            kx, mx, px, vx = tick_fields(x)
-            ky, my, py, vy = tick_fields(y)
-            # binary64 outputs: 6 x 8 bytes per field
-            if (kx, mx) == (ky, my) and len(px) == len(py) == 96 and len(vx) == len(vy) == 96:
-                d = max(f64_ulps(px, py) or 10**9, 0), max(f64_ulps(vx, vy) or 0, 0)
-                if f64_ulps(px, py) is not None and f64_ulps(vx, vy) is not None and max(d) <= F64_ULP_BOUND:
-                    worst = max(worst, *d)
-                    continue
-        return False, worst, "line %d:\n  m4:   %s\n  host: %s" % (i, x[:200], y[:200])
-    return True, worst, ""
+        if x != y:
+            return False, "line %d:\n  m4:   %s\n  host: %s" % (i, x[:200], y[:200])
+    return True, ""
 
 
 def cmd_run(a):
@@ -277,18 +246,13 @@ def cmd_run(a):
     # tick by tick: bit-identical is the bound (executor/m4/README.md)
     cm, ch = compared(m4.stdout), compared(host.stdout)
     kinds = {k: sum(1 for l in cm if l.startswith(k)) for k in ("E ", "T ", "F ")}
-    ok, ulps, why = compare(cm, ch)
+    ok, why = compare(cm, ch)
     if ok and kinds["T "] > 0:
-        ticks_f64 = any(len(tick_fields(l)[2]) == 96 for l in cm if l.startswith("T "))
-        print("m4: M4 against host, line by line: %d evaluations (int32 counts, binary32 slopes) and %d encoded "
-              "command periods bit-identical; %d executor ticks (mode, positions, speeds) %s"
-              % (kinds["E "], kinds["F "], kinds["T "],
-                 ("bit-identical" if ulps == 0 else "within %d units in the last place of binary64 "
-                  "(bound %d; libgcc's soft-float double on the M4)" % (ulps, F64_ULP_BOUND))
-                 if ticks_f64 else "bit-identical"))
+        print("m4: M4 against host, line by line: %d evaluations (int32 counts, binary32 slopes), %d executor "
+              "ticks (mode, positions, speeds) and %d encoded command periods bit-identical"
+              % (kinds["E "], kinds["T "], kinds["F "]))
     else:
-        rc = fail("M4 and host differ beyond the bound (bit-identical; binary64 state-machine outputs within %d "
-                  "ulps): %s" % (F64_ULP_BOUND, why))
+        rc = fail("M4 and host differ (the bound is bit-identical): %s" % why)
     for line in m4.stdout.splitlines():
         if line.startswith(("sizes:", "stack used", "modes:")):
             print("m4: " + line)
