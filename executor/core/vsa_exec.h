@@ -64,7 +64,9 @@
  * 5. Command checks (enabled modes; not on channels mirroring a disabled
  *    drive), last: position limits, speed limit, and the step bound. A
  *    violation latches the fault, freezes (HOLD, stop FREEZE) and sends the
- *    last command that passed.
+ *    last command that passed. (A limit or speed check that the path
+ *    set-point's segment bounds prove passed is not evaluated: same result,
+ *    less work per tick; vsa_exec.c, path_setpoint.)
  * 6. Outputs; the command enters the following history when in->cmd_tick.
  *
  * ---- The step bound (an invariant of the output) --------------------------
