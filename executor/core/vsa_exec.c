@@ -235,8 +235,9 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
         ex->step_max[c] = (s > (uint64_t)INT32_MAX) ? INT32_MAX : (int32_t)s;
         ex->vel_lim[c] = (uint32_t)cfg->vmax[c] + 1u; /* vmax > 0 (config_ok): at most 2^31 */
     }
-    /* the largest binary32 F with F + 1 <= min vel_lim, less the conversion's
-     * rounding (at most 64 below 2^31): a speed bound below it proves the check */
+    /* (float)(vmin - 129) is at most vmin - 65 (the conversion rounds by at
+     * most 64 below 2^31): a bound xmax at most this gives |speed| <= xmax + 1
+     * < every vel_lim (path_setpoint) */
     uint32_t vmin = ex->vel_lim[0];
     for (unsigned c = 1; c < VSA_NUM_CHANNELS; c++)
         if (ex->vel_lim[c] < vmin) vmin = ex->vel_lim[c];
