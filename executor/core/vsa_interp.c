@@ -183,18 +183,25 @@ static inline void horner(const vsa_interp_cursor *restrict cur, float tt, int32
     }
 }
 
-/* The cursor at q (vsa_interp_eval's move) and t there. */
-static float move_to(vsa_interp_cursor *cur, uint64_t q)
+/* The cursor into the segment holding q (q32 its top bits), q not in the
+ * current one: the next segment, or a seek. */
+static void move_into(vsa_interp_cursor *cur, uint64_t q, uint32_t q32)
+{
+    const vsa_table *t = cur->table;
+    const uint32_t next = (cur->seg + 1u < t->knot_count) ? cur->seg + 1u : 0u;
+    if ((uint32_t)(q32 - vsa_table_knot_phase(t, next)) < vsa_table_segment_length(t, next))
+        advance(cur);
+    else
+        vsa_interp_seek(cur, q);
+}
+
+/* The cursor at q (vsa_interp_eval's move) and t there; inline, the move not. */
+static inline float move_to(vsa_interp_cursor *cur, uint64_t q)
 {
     const uint32_t q32 = (uint32_t)(q >> 32);
     uint32_t off = q32 - cur->u0; /* modular: below len exactly when q32 is in the segment */
     if (off >= cur->len) {
-        const vsa_table *t = cur->table;
-        const uint32_t next = (cur->seg + 1u < t->knot_count) ? cur->seg + 1u : 0u;
-        if ((uint32_t)(q32 - vsa_table_knot_phase(t, next)) < vsa_table_segment_length(t, next))
-            advance(cur);
-        else
-            vsa_interp_seek(cur, q);
+        move_into(cur, q, q32);
         off = q32 - cur->u0;
     }
     return (float)off * cur->inv_len;
