@@ -60,6 +60,7 @@ static inline int vsa_f64_bits_abs_le(uint64_t bits, uint64_t limit_bits)
     return (bits & ~(UINT64_C(1) << 63)) <= (limit_bits & ~(UINT64_C(1) << 63));
 }
 
+/* |x| for x > INT64_MIN. */
 static inline int64_t vsa_abs64(int64_t x) { return x < 0 ? -x : x; }
 /* |x| of a binary64 value: for the host's double reference (vsa_ref.c) only;
  * nothing on the MCU calls it, so it generates no code there. */

@@ -54,6 +54,14 @@ TEST(Math, RoundHalvesAwayAndSaturates)
         }
     }
     EXPECT_GT(exact, 100000);
+    // the short form for a range the caller proves gives the same integers
+    for (int i = 0; i < 2000000; i++) {
+        const float x = bits_to_float(rng() & 0xCFFFFFFFu);
+        if (!std::isfinite(x) || std::fabs(x) >= 2147483520.0f) continue;
+        ASSERT_EQ(vsa_round_f32_in_range(x), vsa_round_f32(x)) << x;
+    }
+    EXPECT_EQ(vsa_round_f32_in_range(-0.0f), 0);
+    EXPECT_EQ(vsa_round_f32_in_range(-2.5f), -3);
 }
 
 TEST(Math, U64ToFloatIsTheCConversion)
