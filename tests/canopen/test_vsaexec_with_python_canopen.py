@@ -74,7 +74,10 @@ class Recorder:
 
 
 def vsaexec(spec, table, *args):
+    # margins against host stalls (tests/runtime/test_runtime_loop.py's Run): these checks are about
+    # the frames, not the watchdogs
     return Proc([VSAEXEC, "--table", table, "--can", spec, "--lcm", "none", "--no-rt", "--watchdog-ms", "400",
+                 "--overrun-periods", "200", "--following-window", "1.0",
                  "--drive-timeout-ms", "400", "--drive-follow-window", "1.0", *args])
 
 
