@@ -94,6 +94,20 @@ step d_start_again $C send start
 kill -TERM $EX; wait $EX; echo "execD_exit=$?" >> "$OUT/steps.env"
 kill -TERM $FW; wait $FW
 
+# E: --wait-start with joint 2's drive in fault from power-up: START is answered only when the
+# start has an outcome, refused after --start-timeout with the joint named; the executor stays READY
+"$BIN/vsafw" --can loop:lcmE --duration 60 --fault-flag 2:0 > "$OUT/fwE.txt" 2>&1 &
+FW=$!
+sleep 0.2
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmE --lcm "$LCM" --name rt1 $MARGINS --period 0.5 --wait-start \
+    --start-timeout 1 > "$OUT/execE.txt" 2> "$OUT/execE.err" &
+EX=$!
+step e_ready $C wait --mode READY
+step e_start $C send start
+step e_after $C state
+kill -TERM $EX; wait $EX; echo "execE_exit=$?" >> "$OUT/steps.env"
+kill -TERM $FW; wait $FW
+
 # C: a URL that raises the TTL is warned about
 "$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmC --lcm 'udpm://239.255.76.67:7667?ttl=1' --name rtc \
     --duration 0.3 --boot-timeout 0.1 > "$OUT/execC.txt" 2>&1

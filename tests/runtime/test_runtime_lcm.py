@@ -196,6 +196,17 @@ def test_period_change_and_swap_without_a_jump_on_the_bus(out, dbc):
     assert big_vel <= 2 * over
 
 
+def test_start_is_answered_with_the_joint_that_was_not_ready(out):
+    """A drive in fault from power-up: the START over LCM is not answered 'ok' when the core
+    takes it, but once WAIT_FEEDBACK gives up, refused with the joint named (--start-timeout)."""
+    st = steps(out)
+    assert st["e_ready_rc"] == 0, text(out, "e_ready")
+    assert st["e_start_rc"] == 1, text(out, "e_start")
+    assert "joint(s) 2 not ready" in text(out, "e_start") and "1 s" in text(out, "e_start"), text(out, "e_start")
+    assert "mode=READY" in text(out, "e_after") and "fault_bits=0x" in text(out, "e_after")
+    assert "start refused: joint(s) 2 not ready" in (out / "execE.err").read_text()
+
+
 def test_wait_start_waits_for_an_lcm_start(out):
     st = steps(out)
     assert st["d_ready_rc"] == 0 and "mode=READY" in text(out, "d_still_ready")

@@ -398,6 +398,41 @@ def test_cli(tables):
     assert "WARNING" in w.stderr and "bus load" in w.stderr
 
 
+def test_new_options_refuse_bad_values(tables):
+    base = ["--table", str(tables["nominal"]), "--can", "loop:x"]
+    for extra in (["--amax", "0"], ["--amax", "1,2"], ["--amax", "20000"], ["--watchdog-periods", "0"],
+                  ["--following-window", "-1"], ["--following-window", "nope"], ["--overrun-periods", "0"],
+                  ["--start-timeout", "0"], ["--cpu", "-1"], ["--vmax", " 3"]):
+        r = subprocess.run([str(VSAEXEC), *base, *extra], capture_output=True, text=True, timeout=10)
+        assert r.returncode == 2 and "bad option or value" in r.stderr, (extra, r.stderr)
+
+
+def test_real_time_set_up_failures_are_fatal(tables):
+    """A loop thread that cannot be set up as asked does not run (exit 1, nothing on the bus
+    moved), with or without --no-rt for what --no-rt does not cover (--cpu); a set-up that
+    works says what it holds, including whether the kernel is PREEMPT_RT."""
+    for rt in ([], ["--no-rt"]):
+        r = Run(tables["nominal"], ["--period", "0.5", "--cycles", "1", "--cpu", "1023", *rt], dump=False)
+        assert r.rc == 1 and "real-time set-up failed" in r.err and "--cpu 1023" in r.err, r.err
+        assert "nothing runs" in r.err
+    r = Run(tables["nominal"], ["--period", "0.5", "--duration", "0.3", "--cpu", "0"], dump=False)
+    assert "SCHED_FIFO 80, memory locked, CPU DMA latency 0 us held, loop on CPU 0" in r.err, r.err
+    assert "PREEMPT_RT" in r.err
+
+
+def test_a_drive_in_fault_at_power_up_ends_the_start_with_its_joint_named(tables):
+    """WAIT_FEEDBACK gives up after --start-timeout (it used to wait forever): a bounded run
+    exits with 4, naming the joint, instead of never ending."""
+    r = Run(tables["nominal"], ["--period", "0.5", "--cycles", "1", "--start-timeout", "1"],
+            ["--fault-flag", "2:0"], dump=False)
+    assert r.rc == 4, r.out + r.err
+    assert "refusing to start: joint(s) 2 not ready" in r.err and "--start-timeout 1 s" in r.err, r.err
+    s = r.summary
+    assert s["end"] == "start_timeout" and s["mode"] == "IDLE" and int(s["faults"], 16) & 131072, s
+    # given up after the timeout (1 s = 1000 ticks at 1 kHz), not before, nor much after
+    assert 1000 <= int(s["ticks"]) <= 1100, s
+
+
 def test_socketcan_failure_is_reported(tables):
     r = subprocess.run([str(VSAEXEC), "--table", str(tables["nominal"]), "--can", "vsanx0",
                         "--lcm", "none", "--duration", "1"], capture_output=True, text=True, timeout=10)
