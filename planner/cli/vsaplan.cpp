@@ -37,6 +37,7 @@ const char* kUsage =
     "  plan      everything: analysis, roadmap, optimisation of every homotopy class,\n"
     "            the dynamic-programming certificate and the baseline; writes\n"
     "            DIR/report.json, DIR/path.csv, DIR/table.bin and the pictures\n"
+    "            (surface.png, roadmap.svg, cycle.gif: the arm over one cycle)\n"
     "  baseline  the classic instantaneous planner (min actuator-velocity norm, SNS for\n"
     "            limits) from the best start of each feasible self-motion path at t=0\n"
     "\n"
@@ -48,6 +49,7 @@ const char* kUsage =
     "  --boundary B  periodic (default, or the task file's), free or fixed\n"
     "  --tolerance T table error tolerance in rad (default 1e-4)\n"
     "  --no-certificate  skip the DP certificate (plan)\n"
+    "  --all-classes     optimise every class, culling none (plan; to study local optima)\n"
     "  -h, --help    this text\n"
     "\n"
     "examples:\n"
@@ -61,8 +63,9 @@ const char* kUsage =
 
 struct Args {
   std::string command, task, out = "out";
-  bool quiet = false, plot = true, out_given = false, certificate = true;
-  std::string boundary;
+  bool quiet = false, plot = true, out_given = false, certificate = true, all_classes = false;
+  bool boundary_given = false;
+  Boundary boundary = Boundary::kPeriodic;
   double tolerance = 1e-4;
 };
 
@@ -89,15 +92,15 @@ Args parse(int argc, char** argv) {
     }
     else if (s == "--quiet") a.quiet = true;
     else if (s == "--boundary") {
-      a.boundary = value();
-      if (a.boundary != "periodic" && a.boundary != "free" && a.boundary != "fixed")
-        usage_error("--boundary must be periodic, free or fixed");
+      if (!parse_boundary(value(), &a.boundary)) usage_error("--boundary must be periodic, free or fixed");
+      a.boundary_given = true;
     } else if (s == "--tolerance") {
       const std::string v = value();
       char* end = nullptr;
       a.tolerance = std::strtod(v.c_str(), &end);
       if (!end || *end || !(a.tolerance > 0) || !(a.tolerance < 1)) usage_error("--tolerance must be a number in (0, 1) rad");
     } else if (s == "--no-certificate") a.certificate = false;
+    else if (s == "--all-classes") a.all_classes = true;
     else if (s == "--no-plot") a.plot = false;
     else if (!s.empty() && s[0] == '-') usage_error("unknown option " + s);
     else if (a.command.empty()) a.command = s;
@@ -158,7 +161,7 @@ int cmd_roadmap(const Args& args, const TaskFile& tf) {
   std::cout << "wrote " << args.out << "/analysis.json, " << args.out << "/roadmap.dot\n";
   if (args.plot) {
     const std::string err =
-        run_command("dot -Kneato -n2 -Tsvg '" + args.out + "/roadmap.dot' -o '" + args.out + "/roadmap.svg'");
+        run_program({"dot", "-Kneato", "-n2", "-Tsvg", args.out + "/roadmap.dot", "-o", args.out + "/roadmap.svg"});
     if (err.empty()) std::cout << "wrote " << args.out << "/roadmap.svg\n";
     else std::fprintf(stderr, "vsaplan: warning: roadmap.svg not written: %s\n", err.c_str());
   }
@@ -169,6 +172,7 @@ int cmd_roadmap(const Args& args, const TaskFile& tf) {
 int cmd_plan(const Args& args, const TaskFile& tf) {
   PlanOptions po;
   po.certificate = args.certificate;
+  po.optimizer.cull = !args.all_classes;
   po.table_tolerance = args.tolerance;
   const Plan p = run_plan(tf, po, progress_of(args));
   // Outputs go to a fresh temporary directory renamed into place at the end, so a
@@ -185,20 +189,23 @@ int cmd_plan(const Args& args, const TaskFile& tf) {
   write_surface_npy(tmp + "/surface_grid.npy", p.analysis.surface);
   write_file_atomic(tmp + "/roadmap.dot", roadmap_dot(p.roadmap, p.analysis.registry, tf.planner.name));
   write_path_csv(tf.robot, p.dense, tmp + "/path.csv");
+  write_file_atomic(tmp + "/cycle_frames.json", cycle_frames_json(tf, p.dense, 48).dump());
   nlohmann::json tj;
   const std::string table_line = write_table(tf, p, args.tolerance, tmp + "/table.bin", &tj);
   rep["table"] = tj;
   write_file_atomic(tmp + "/report.json", rep.dump(1));
   if (args.plot) {
-    std::string err = run_command("dot -Kneato -n2 -Tsvg '" + tmp + "/roadmap.dot' -o '" + tmp + "/roadmap.svg'");
+    std::string err = run_program({"dot", "-Kneato", "-n2", "-Tsvg", tmp + "/roadmap.dot", "-o", tmp + "/roadmap.svg"});
     if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: roadmap.svg not written: %s\n", err.c_str());
     err = run_plot("plot_surface.py", tmp);
     if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: surface.png not written: %s\n", err.c_str());
+    err = run_plot("plot_cycle.py", tmp);
+    if (!err.empty()) std::fprintf(stderr, "vsaplan: warning: cycle.gif not written: %s\n", err.c_str());
   }
   fs::remove_all(args.out);
   fs::rename(tmp, args.out);
   std::cout << plan_summary(tf, p) << table_line << "\n";
-  std::cout << "wrote " << args.out << "/{report.json, path.csv, table.bin, analysis.json, roadmap.svg, surface.png}\n";
+  std::cout << "wrote " << args.out << "/{report.json, path.csv, table.bin, analysis.json, roadmap.svg, surface.png, cycle.gif}\n";
   if (!p.certificate.empty() && !p.certificate_confirms) {
     std::fprintf(stderr, "vsaplan: the certificate does not confirm the optimum: %s\n", p.certificate_verdict.c_str());
     return 1;
@@ -230,7 +237,7 @@ int main(int argc, char** argv) {
   const Args args = parse(argc, argv);
   try {
     TaskFile tf = load_task_file(args.task);
-    if (!args.boundary.empty()) tf.planner.boundary = args.boundary;
+    if (args.boundary_given) tf.planner.boundary = args.boundary;
     if (args.command == "analyze") return cmd_analyze(args, tf);
     if (args.command == "roadmap") return cmd_roadmap(args, tf);
     if (args.command == "baseline") return cmd_baseline(args, tf);

@@ -57,17 +57,29 @@ def test_mirror_symmetry_gives_both_elbows_the_same_cost(plan):
 
 
 def test_every_class_is_accounted_for_and_culled_only_on_its_bound(plan):
-    _, _, rep, _ = plan
+    name, _, rep, _ = plan
     best = rep["optimum"]["cost"]
     cyclic = rep["roadmap"]["up"]["cyclic_routes"] + rep["roadmap"]["down"]["cyclic_routes"]
     assert len(rep["classes"]) == cyclic
     for c in rep["classes"]:
+        assert c["culled"] != c["optimised"], c
+        # Each level's value is a bound; the class keeps the largest (levels are not nested).
+        assert c["lower_bound"] == max(c["bounds"]), c
         if c["culled"]:
             assert c["lower_bound"] > best
         else:
-            assert c["cost"] is not None, c
-            assert c["lower_bound"] <= c["cost"] * (1 + 1e-9), c
+            assert c["cost"] is not None and c["true_cost"] is not None, c
+            # The bound is below the true cost of a feasible path of the class, and
+            # below the discretised optimum up to that optimum's own grid error.
+            assert c["lower_bound"] <= c["true_cost"] * (1 + 1e-9), c
+            assert c["lower_bound"] <= c["cost"] + (c["true_cost"] - c["cost"]) + 1e-9, c
+            assert c["true_cost"] >= c["cost"] * (1 - 1e-9), c
             assert c["cost"] >= best * (1 - 1e-12)
+    # The bound culls nearly every class: at most one optimised class per elbow on
+    # gamma = 2 (both elbows hold the optimum), at most eight on gamma = 10.
+    limit = {"gamma2": 2, "gamma10": 8}[name]
+    assert rep["search"]["optimised"] <= limit, rep["search"]
+    assert rep["search"]["optimised"] + rep["search"]["culled"] == len(rep["classes"])
     conv = [x["cost"] for x in min((c for c in rep["classes"] if c["cost"]), key=lambda c: c["cost"])["convergence"]]
     assert len(conv) >= 3
     # Second-order convergence of the discretised cost: successive changes shrink.
@@ -124,6 +136,29 @@ def test_table_validates_and_meets_its_tolerance(plan):
     for pic in ("surface.png", "roadmap.svg"):
         assert os.path.getsize(os.path.join(out, pic)) > 1000
     assert "table.bin:" in stdout and "optimum: cost" in stdout
+
+
+def test_cycle_animation_shows_the_planned_arm_over_one_cycle(plan):
+    from PIL import Image
+
+    _, out, rep, _ = plan
+    gif = Image.open(os.path.join(out, "cycle.gif"))
+    assert gif.format == "GIF" and gif.n_frames >= 24
+    frames = json.load(open(os.path.join(out, "cycle_frames.json")))
+    assert len(frames["frames"]) == gif.n_frames
+    assert len(frames["actuator_range"]) == 6
+    ts = [f["t"] for f in frames["frames"]]
+    assert ts[0] == 0 and all(b > a for a, b in zip(ts, ts[1:])) and ts[-1] > 0.9
+    for f in frames["frames"]:
+        # The hand's compliance ellipse is the one the joints realise: it must be the task's.
+        assert np.abs(np.array(f["hand_C"]) - np.array(f["task_C"])).max() < 1e-7
+        # The hand is on the crank, and the arm's links have the robot's lengths.
+        p = np.array(f["points"])
+        assert np.allclose(np.linalg.norm(np.diff(p, axis=0), axis=1), [0.46, 0.43, 0.11])
+        w = 2 * math.pi * f["t"]
+        assert np.abs(p[3] - [0.5 + 0.2 * math.cos(w), 0.2 * math.sin(w)]).max() < 1e-7
+        for v, r in zip(f["phi"], frames["actuator_range"]):
+            assert r["lo"] - 1e-9 <= v <= r["hi"] + 1e-9
 
 
 def test_free_boundary_is_a_relaxation_of_periodic():
@@ -208,6 +243,16 @@ def test_path_resting_on_a_limit_is_planned_into_a_valid_table(tmp_path):
     assert q[:, 1].min() >= -1e-12 and q[:, 1].max() <= 1.2 + 1e-12      # qp1 column
     print("resting on a limit: cost %.6f, largest step back onto a limit %.2e rad"
           % (rep["optimum"]["cost"], clamped))
+
+
+def test_pictures_are_drawn_into_a_directory_whose_name_has_quotes_and_spaces(tmp_path):
+    # Graphviz and the plot scripts are started without a shell: the path is an argument.
+    out = tmp_path / "it's a \"dir\"" / "out"
+    r = vsaplan("roadmap", "--task", TASKS["gamma2"], "--out", str(out), "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "warning" not in r.stderr, r.stderr
+    for pic in ("roadmap.svg", "surface.png"):
+        assert os.path.getsize(out / pic) > 1000
 
 
 def test_usage_errors():
