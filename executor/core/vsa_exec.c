@@ -2,9 +2,9 @@
 #include "vsa_exec.h"
 
 #include "vsa_interp.h"
+#include "vsa_math.h"
 #include "vsa_profile.h"
 
-#define TWO_POW_M64F 5.421010862e-20f /* 2^-64 */
 #define JOINTS_MASK ((1u << VSA_NUM_JOINTS) - 1u)
 
 /* Faults by reaction (vsa_exec.h, "Faults"). */
@@ -28,16 +28,35 @@ static void table_channels(const vsa_table *t, vsa_exec_channel ch[VSA_NUM_CHANN
     }
 }
 
-/* In-cycle position phi(u) (counts) and, when slope != NULL, dphi/du (counts
- * per unit phase) of every channel at phase q (Q0.64), through the executor's
- * cursor on the running table (amortised O(1) as the phase moves forward). */
-static void table_at(vsa_exec *ex, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+/* The range checks' bounds (vsa_exec.h, vsa_exec.cmd_base) from the running
+ * table's limits, the margins (>= 0, config_ok) and the turns. */
+static void update_bounds(vsa_exec *ex)
+{
+    ex->proof_table = NULL; /* the segment's proofs were against the old bounds */
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        const vsa_exec_channel *ch = &ex->ch[c];
+        const int32_t lo = vsa_sat_add_i32(ch->pos_min, -ex->cfg.limit_margin);
+        ex->cmd_base[c] = vsa_pos_add(ex->turn[c], lo);
+        ex->cmd_span[c] = (uint32_t)vsa_sat_add_i32(ch->pos_max, ex->cfg.limit_margin) - (uint32_t)lo;
+        if (ch->winding == 0) {
+            ex->meas_lo[c] = vsa_sat_add_i32(ch->pos_min, -ex->cfg.meas_margin);
+            ex->meas_span[c] = (uint32_t)vsa_sat_add_i32(ch->pos_max, ex->cfg.meas_margin) - (uint32_t)ex->meas_lo[c];
+        } else { /* a winding channel's limits bound its in-cycle value only */
+            ex->meas_lo[c] = INT32_MIN;
+            ex->meas_span[c] = UINT32_MAX;
+        }
+    }
+}
+
+/* The executor's cursor, bound to the running table (seeking q when it is
+ * bound anew); it then evaluates in amortised O(1) as the phase moves forward. */
+static vsa_interp_cursor *cursor_at(vsa_exec *ex, uint64_t q)
 {
     if (ex->cursor_table != ex->table) {
         (void)vsa_interp_init(&ex->cursor, ex->table, q);
         ex->cursor_table = ex->table;
     }
-    vsa_interp_eval(&ex->cursor, q, pos, slope);
+    return &ex->cursor;
 }
 
 /* 1 when table b may replace a at a cycle boundary, with the tolerances in
@@ -47,27 +66,16 @@ static int table_compatible(const vsa_table *a, const vsa_table *b, int32_t pos_
     return vsa_interp_compatible(a, b, (uint32_t)pos_tol, slope_tol, NULL);
 }
 
-
-static int finite_f(float x) { return x == x && x < 3.0e38f && x > -3.0e38f; }
-static int64_t abs64(int64_t v) { return (v < 0) ? -v : v; }
-
-static unsigned popcount(uint32_t v)
+/* du/dt of the cycle's phase, cycles per second, from its last increment:
+ * vsa_phase_step / tick_s, computed again only when the increment changed. */
+static float phase_rate(vsa_exec *ex)
 {
-    unsigned n = 0u;
-    for (; v != 0u; v &= v - 1u) n++;
-    return n;
+    if (ex->phase.f != ex->rate_f) {
+        ex->rate_f = ex->phase.f;
+        ex->rate_hz = vsa_phase_step(&ex->phase) / ex->tick_s;
+    }
+    return ex->rate_hz;
 }
-
-static uint32_t sat_add(uint32_t a, uint32_t b) { return (a > UINT32_MAX - b) ? UINT32_MAX : a + b; }
-
-static uint32_t sat_mul(uint32_t a, uint32_t b)
-{
-    uint64_t p = (uint64_t)a * b;
-    return (p > UINT32_MAX) ? UINT32_MAX : (uint32_t)p;
-}
-
-/* Rate of a phase, in units of its parameter per tick. */
-static float per_tick(const vsa_phase *p) { return (float)p->f * TWO_POW_M64F; }
 
 /* m whole turns as a position difference in counts (modulo 2^32). */
 static int32_t turns(int32_t m) { return (int32_t)((uint32_t)m << VSA_POS_TURN_BITS); }
@@ -116,7 +124,7 @@ static int config_ok(const vsa_exec_config *cfg)
         return 0;
     if (!(cfg->ramp_speed_fraction > 0.0f) || !(cfg->ramp_speed_fraction <= 1.0f)) return 0;
     if (cfg->following_floor < 0 || cfg->limit_margin < 0 || cfg->meas_margin < 0 || cfg->swap_pos_tol < 0 ||
-        !(cfg->swap_slope_tol >= 0.0f) || !finite_f(cfg->swap_slope_tol))
+        !(cfg->swap_slope_tol >= 0.0f) || !vsa_finite_f32(cfg->swap_slope_tol))
         return 0;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
         if (cfg->vmax[c] <= 0 || cfg->amax[c] <= 0) return 0;
@@ -126,15 +134,16 @@ static int config_ok(const vsa_exec_config *cfg)
 
 /* ---- periods ------------------------------------------------------------ */
 
-/* Shortest period of one channel: max|dphi/du| (1 + 2^-20) / vmax, rounded up. */
+/* Shortest period of one channel: max|dphi/du| (1 + 2^-20) / vmax, rounded up
+ * (binary32; 0 < p < 2^50 when converted, so the conversions are exact). */
 static uint64_t channel_min_period_ns(float max_slope, int32_t vmax)
 {
-    if (vmax <= 0 || !finite_f(max_slope)) return VSA_PHASE_MAX_PERIOD_NS;
+    if (vmax <= 0 || !vsa_finite_f32(max_slope)) return VSA_PHASE_MAX_PERIOD_NS;
     const float p = max_slope * 1.0e9f / (float)vmax * (1.0f + 9.5367431640625e-07f);
     if (!(p < (float)VSA_PHASE_MAX_PERIOD_NS)) return VSA_PHASE_MAX_PERIOD_NS;
     if (!(p > 0.0f)) return 0u;
-    uint64_t r = (uint64_t)p;
-    return ((float)r < p) ? r + 1u : r;
+    const uint64_t r = vsa_f32_to_u64(p);
+    return (vsa_u64_to_f32(r) < p) ? r + 1u : r;
 }
 
 static vsa_exec_status check_period_ch(const vsa_exec_channel ch[VSA_NUM_CHANNELS],
@@ -183,7 +192,7 @@ uint64_t vsa_exec_min_period_ns(const vsa_table *t, const int32_t vmax[VSA_NUM_C
  * period_ns, with the current ramp's peak speeds when with_ramp. */
 static void update_follow_window(vsa_exec *ex, uint64_t period_ns, int with_ramp)
 {
-    const float period_s = (float)period_ns * 1.0e-9f;
+    const float period_s = vsa_u64_to_f32(period_ns) * 1.0e-9f;
     const float cmd_s = (float)ex->cfg.cmd_period_ticks * ex->tick_s;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const int32_t w = ex->cfg.following_window[c];
@@ -193,8 +202,8 @@ static void update_follow_window(vsa_exec *ex, uint64_t period_ns, int with_ramp
         }
         float v = (period_s > 0.0f) ? ex->ch[c].max_slope / period_s : 0.0f;
         if (with_ramp && ex->ramp_len > 0u) {
-            const float d = (ex->ramp_dist[c] < 0) ? -(float)ex->ramp_dist[c] : (float)ex->ramp_dist[c];
-            const float vr = VSA_QUINTIC_PEAK_D * d / ((float)ex->ramp_len * ex->tick_s);
+            const float d = vsa_fabsf((float)ex->ramp_dist[c]);
+            const float vr = VSA_PROFILE_QUINTIC_PEAK_D * d / ((float)ex->ramp_len * ex->tick_s);
             if (vr > v) v = vr;
         }
         ex->follow_window[c] = vsa_follow_window(ex->cfg.following_floor, ex->cfg.following_periods, cmd_s, v);
@@ -212,17 +221,27 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
     ex->cfg = *cfg;
     ex->table = table;
     table_channels(table, ex->ch);
+    update_bounds(ex); /* the turns are 0 */
     ex->mode = VSA_MODE_IDLE;
     ex->fault_channel = -1;
     ex->run_period_ns = cfg->period_ns;
     ex->tick_s = (float)cfg->tick_ns * 1.0e-9f;
-    ex->watchdog_ticks = sat_mul(cfg->watchdog_periods, cfg->cmd_period_ticks);
-    ex->overrun_ticks = sat_mul(cfg->overrun_periods, cfg->cmd_period_ticks);
-    ex->start_timeout_ticks = sat_mul(cfg->start_timeout_periods, cfg->cmd_period_ticks);
+    ex->watchdog_ticks = vsa_sat_mul_u32(cfg->watchdog_periods, cfg->cmd_period_ticks);
+    ex->overrun_ticks = vsa_sat_mul_u32(cfg->overrun_periods, cfg->cmd_period_ticks);
+    ex->start_timeout_ticks = vsa_sat_mul_u32(cfg->start_timeout_periods, cfg->cmd_period_ticks);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const uint64_t s = (uint64_t)cfg->vmax[c] * cfg->tick_ns / UINT64_C(1000000000) + 1u;
+        /* floor(vmax tick_ns / 10^9) + 1 (the division by shifts: vsa_math.h) */
+        const uint64_t s = vsa_muldiv_u64((uint64_t)cfg->vmax[c], cfg->tick_ns, UINT64_C(1000000000)) + 1u;
         ex->step_max[c] = (s > (uint64_t)INT32_MAX) ? INT32_MAX : (int32_t)s;
+        ex->vel_lim[c] = (uint32_t)cfg->vmax[c] + 1u; /* vmax > 0 (config_ok): at most 2^31 */
     }
+    /* (float)(vmin - 129) is at most vmin - 65 (the conversion rounds by at
+     * most 64 below 2^31): a bound xmax at most this gives |speed| <= xmax + 1
+     * < every vel_lim (path_setpoint) */
+    uint32_t vmin = ex->vel_lim[0];
+    for (unsigned c = 1; c < VSA_NUM_CHANNELS; c++)
+        if (ex->vel_lim[c] < vmin) vmin = ex->vel_lim[c];
+    ex->speed_proof = (vmin > 129u) ? (float)(vmin - 129u) : 0.0f;
     (void)vsa_phase_init(&ex->phase, cfg->tick_ns);
     (void)vsa_phase_init(&ex->ramp, cfg->tick_ns);
     update_follow_window(ex, ex->run_period_ns, 0);
@@ -232,17 +251,50 @@ vsa_exec_status vsa_exec_init(vsa_exec *ex, const vsa_exec_config *cfg, const vs
 
 /* ---- set-points ----------------------------------------------------------- */
 
-/* Command on the path at the current phase: phi(u) + the channel's turns. */
+/* Channels whose command limit check the cursor's segment proves: every
+ * position the segment yields, p0 -+ reach (vsa_interp_cursor), lies within
+ * the in-cycle limits with their margin. Computed once per segment. */
+static uint32_t segment_lim_proven(vsa_exec *ex)
+{
+    const vsa_interp_cursor *cur = &ex->cursor;
+    const uint32_t entry = cur->advances + cur->seeks;
+    if (ex->proof_table == ex->cursor_table && ex->proof_entry == entry) return ex->lim_proven;
+    uint32_t m = 0u;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        if (!(cur->reach[c] < 1073741824.0f)) continue; /* 2^30 (and NaN): no proof */
+        const int64_t r = (int64_t)(int32_t)cur->reach[c] + 1, lo = vsa_pos_diff(ex->cmd_base[c], ex->turn[c]);
+        if (cur->p0[c] - r >= lo && cur->p0[c] + r <= lo + (int64_t)ex->cmd_span[c]) m |= 1u << c;
+    }
+    ex->lim_proven = m;
+    ex->proof_table = ex->cursor_table;
+    ex->proof_entry = entry;
+    return m;
+}
+
+/* Command on the path at the current phase: phi(u) + the channel's turns, and
+ * what its bounds prove for the command checks (ex->tick_*_proven): each
+ * |slope * rate| is at most xmax = slope_max * rate (rounding is monotone), so
+ * xmax < 2147483520 needs no saturating rounding, and as rounding adds at
+ * most 1, xmax <= speed_proof <= min(vmax) puts every speed within vmax + 1. */
 static void path_setpoint(vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    int32_t p[VSA_NUM_CHANNELS];
-    float s[VSA_NUM_CHANNELS];
-    table_at(ex, ex->phase.q, p, s);
-    const float rate = per_tick(&ex->phase) / ex->tick_s;
+    int32_t p[VSA_EVAL_LANES], v[VSA_EVAL_LANES];
+    float s[VSA_EVAL_LANES];
+    vsa_interp_eval_lanes(cursor_at(ex, ex->phase.q), ex->phase.q, p, s);
+    const float rate = phase_rate(ex), xmax = ex->cursor.slope_max * rate;
+    if (xmax < 2147483520.0f) {
+        VSA_UNROLL_LANES
+        for (unsigned c = 0; c < VSA_EVAL_LANES; c++) v[c] = vsa_round_f32_in_range(s[c] * rate);
+    } else {
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) v[c] = vsa_round_f32(s[c] * rate);
+    }
+    VSA_UNROLL
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         pos[c] = vsa_pos_add(p[c], ex->turn[c]);
-        vel[c] = vsa_round_i32(s[c] * rate);
+        vel[c] = v[c];
     }
+    ex->tick_speed_proven = (xmax <= ex->speed_proof) ? 1u : 0u;
+    ex->tick_lim_proven = segment_lim_proven(ex);
 }
 
 static int ramp_done(const vsa_exec *ex) { return ex->ramp.cycles > 0u; }
@@ -250,8 +302,8 @@ static int ramp_done(const vsa_exec *ex) { return ex->ramp.cycles > 0u; }
 /* Command on the ramp at its current fraction. */
 static void ramp_setpoint(const vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    const float x = ramp_done(ex) ? 1.0f : (float)ex->ramp.q * TWO_POW_M64F;
-    vsa_ramp_eval(ex->ramp_from, ex->ramp_dist, x, per_tick(&ex->ramp) / ex->tick_s, pos, vel);
+    const float x = ramp_done(ex) ? 1.0f : vsa_phase_fraction(&ex->ramp);
+    vsa_profile_ramp_eval(ex->ramp_from, ex->ramp_dist, x, vsa_phase_step(&ex->ramp) / ex->tick_s, pos, vel);
 }
 
 /* Nearest whole turn to d counts: round(d / 2^20), as a count of turns. */
@@ -270,7 +322,7 @@ static int32_t nearest_turn(int32_t d)
 static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int from_meas)
 {
     int32_t phi[VSA_NUM_CHANNELS], turn[VSA_NUM_CHANNELS], from[VSA_NUM_CHANNELS], dist[VSA_NUM_CHANNELS];
-    table_at(ex, ex->phase.q, phi, NULL);
+    vsa_interp_eval(cursor_at(ex, ex->phase.q), ex->phase.q, phi, NULL);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_exec_channel *ch = &ex->ch[c];
         if (from_meas) {
@@ -289,7 +341,7 @@ static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int fr
         const int32_t to = vsa_pos_add(phi[c], turn[c]);
         /* winding 0: both ends absolute, the plain difference; else modulo 2^32 */
         const int64_t d = (ch->winding != 0) ? vsa_pos_diff(to, from[c]) : (int64_t)to - from[c];
-        if (abs64(d) > INT32_MAX) {
+        if (vsa_abs64(d) > INT32_MAX) {
             if (ex->fault_channel < 0) ex->fault_channel = (int32_t)c;
             return VSA_EXEC_ERR_OUT_OF_LIMITS;
         }
@@ -300,13 +352,14 @@ static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int fr
         vr[c] = (float)ex->cfg.vmax[c] * ex->cfg.ramp_speed_fraction;
         ar[c] = (float)ex->cfg.amax[c] * ex->cfg.ramp_speed_fraction;
     }
-    const uint32_t n = vsa_ramp_ticks(dist, vr, ar, ex->tick_s, ex->cfg.ramp_min_ticks);
+    const uint32_t n = vsa_profile_ramp_ticks(dist, vr, ar, ex->tick_s, ex->cfg.ramp_min_ticks);
     if (n == UINT32_MAX || (uint64_t)n * ex->cfg.tick_ns > VSA_PHASE_MAX_PERIOD_NS) return VSA_EXEC_ERR_RAMP_TOO_LONG;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         ex->turn[c] = turn[c];
         ex->ramp_from[c] = from[c];
         ex->ramp_dist[c] = dist[c];
     }
+    update_bounds(ex);
     ex->ramp_len = n;
     (void)vsa_phase_init(&ex->ramp, ex->cfg.tick_ns);
     (void)vsa_phase_set_period(&ex->ramp, (uint64_t)n * ex->cfg.tick_ns, 0u);
@@ -335,7 +388,7 @@ static void note_hold_origin(vsa_exec *ex)
 }
 
 /* Quick stop: decelerate the moving parameter (phase, or the ramp's fraction)
- * over vsa_stop_ticks() so the added deceleration stays within amax. */
+ * over vsa_profile_stop_ticks() so the added deceleration stays within amax. */
 static void begin_quick_stop(vsa_exec *ex)
 {
     if (!is_moving_mode(ex->mode) || ex->mode == VSA_MODE_QUICK_STOP) return;
@@ -346,14 +399,14 @@ static void begin_quick_stop(vsa_exec *ex)
     if (ex->stop_on_ramp) {
         p = &ex->ramp;
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-            const float d = (ex->ramp_dist[c] < 0) ? -(float)ex->ramp_dist[c] : (float)ex->ramp_dist[c];
-            slope[c] = VSA_QUINTIC_PEAK_D * d;
+            const float d = vsa_fabsf((float)ex->ramp_dist[c]);
+            slope[c] = VSA_PROFILE_QUINTIC_PEAK_D * d;
         }
     } else {
         p = &ex->phase;
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) slope[c] = ex->ch[c].max_slope;
     }
-    vsa_phase_stop(p, vsa_stop_ticks(per_tick(p), slope, ex->cfg.amax, ex->tick_s));
+    vsa_phase_stop(p, vsa_profile_stop_ticks(vsa_phase_step(p), slope, ex->cfg.amax, ex->tick_s));
     ex->mode = VSA_MODE_QUICK_STOP;
     ex->stop = VSA_STOP_QUICK;
     ex->diag.quick_stops++;
@@ -410,15 +463,19 @@ static uint32_t note_time(vsa_exec *ex, const vsa_exec_input *in)
         ex->diag.slipped_ticks += slip;
         if (slip > ex->diag.max_slip) ex->diag.max_slip = slip;
     }
+    uint8_t stale = 0u;
+    VSA_UNROLL
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
         if (in->fresh_mask & (1u << j)) {
-            ex->fb_age[j] = 0u;
+            ex->fb_age[j] = 0u; /* watchdog_ticks >= 1: never stale */
             ex->fb_seen |= (uint8_t)(1u << j);
         } else {
-            ex->fb_age[j] = sat_add(ex->fb_age[j], elapsed);
+            ex->fb_age[j] = vsa_sat_add_u32(ex->fb_age[j], elapsed);
+            if (ex->fb_age[j] > ex->watchdog_ticks) stale |= (uint8_t)(1u << j);
         }
     }
-    if (ex->mode == VSA_MODE_WAIT_FEEDBACK) ex->wait_ticks = sat_add(ex->wait_ticks, elapsed);
+    ex->fb_stale = stale;
+    if (ex->mode == VSA_MODE_WAIT_FEEDBACK) ex->wait_ticks = vsa_sat_add_u32(ex->wait_ticks, elapsed);
     return slip;
 }
 
@@ -426,10 +483,7 @@ static uint32_t note_time(vsa_exec *ex, const vsa_exec_input *in)
  * flag, or a drive not enabled. */
 static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
 {
-    uint8_t m = (uint8_t)((in->fault_mask | in->disabled_mask) & JOINTS_MASK);
-    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++)
-        if (!(ex->fb_seen & (1u << j)) || ex->fb_age[j] > ex->watchdog_ticks) m |= (uint8_t)(1u << j);
-    return m;
+    return (uint8_t)(((in->fault_mask | in->disabled_mask | ~ex->fb_seen) & JOINTS_MASK) | ex->fb_stale);
 }
 
 /* ---- step 2: monitoring --------------------------------------------------- */
@@ -438,28 +492,36 @@ static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
  * taken; keeps ex->follow_bad (per joint) as the level condition. */
 static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
 {
+    const uint32_t disabled = in->disabled_mask & JOINTS_MASK, fresh = in->fresh_mask & ~disabled;
+    const int32_t *target[VSA_NUM_JOINTS]; /* the command joint j's sample is compared with, or NULL */
+    uint32_t checked = 0u;                 /* bit j: joint j's sample is compared this call */
+    ex->follow_bad &= (uint8_t)~disabled;  /* not following by design */
+    VSA_UNROLL
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
-        if (in->disabled_mask & (1u << j)) {
-            ex->follow_bad &= (uint8_t)~(1u << j); /* not following by design */
-            continue;
-        }
-        if (!(in->fresh_mask & (1u << j))) continue;
-        const int32_t *target = vsa_follow_at(&ex->history, in->sample_age[j]);
-        if (target == NULL) {
-            if (ex->history.count > 0u) ex->diag.following_unchecked++;
-            continue;
-        }
-        int bad = 0;
-        for (unsigned c = j; c < VSA_NUM_CHANNELS; c += VSA_NUM_JOINTS) {
-            const int32_t e = vsa_pos_diff(in->meas[c], target[c]);
-            ex->follow_err[c] = e;
-            if (ex->follow_window[c] >= 0 && abs64(e) > ex->follow_window[c]) {
-                bad = 1;
-                if (*fch < 0) *fch = (int32_t)c;
-            }
-        }
-        if (bad) ex->follow_bad |= (uint8_t)(1u << j);
-        else ex->follow_bad &= (uint8_t)~(1u << j);
+        target[j] = NULL;
+        if (!(fresh & (1u << j))) continue;
+        target[j] = vsa_follow_at(&ex->history, in->sample_age[j]);
+        if (target[j] != NULL) checked |= 1u << j;
+        else if (ex->history.count > 0u) ex->diag.following_unchecked++;
+    }
+    if (checked == 0u) return;
+    uint32_t bad = 0u; /* bit c: channel c outside its window */
+    VSA_UNROLL
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        const int32_t *t = target[c % VSA_NUM_JOINTS]; /* channel c belongs to joint c % 3 */
+        if (t == NULL) continue;
+        const int32_t e = vsa_pos_diff(in->meas[c], t[c]);
+        ex->follow_err[c] = e;
+        if (ex->follow_window[c] >= 0 && vsa_abs_exceeds32(e, (uint32_t)ex->follow_window[c])) bad |= 1u << c;
+    }
+    /* a joint is outside when either of its channels is (channels j and j + 3) */
+    ex->follow_bad = (uint8_t)((ex->follow_bad & ~checked) | ((bad | (bad >> VSA_NUM_JOINTS)) & JOINTS_MASK));
+    if (bad == 0u || *fch >= 0) return;
+    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) { /* the first one in joint order */
+        if (bad & (1u << j)) *fch = (int32_t)j;
+        else if (bad & (1u << (j + VSA_NUM_JOINTS))) *fch = (int32_t)(j + VSA_NUM_JOINTS);
+        else continue;
+        return;
     }
 }
 
@@ -467,17 +529,15 @@ static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch
  * channel of a range or following condition. */
 static uint32_t level_conditions(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
 {
-    uint32_t f = 0u;
-    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++)
-        if (ex->fb_age[j] > ex->watchdog_ticks) f |= VSA_FAULT_WATCHDOG;
+    uint32_t f = ex->fb_stale ? VSA_FAULT_WATCHDOG : 0u;
     if (in->fault_mask & JOINTS_MASK) f |= VSA_FAULT_JOINT;
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const vsa_exec_channel *ch = &ex->ch[c];
-        if (ch->winding == 0 && ((int64_t)in->meas[c] < (int64_t)ch->pos_min - ex->cfg.meas_margin ||
-                                 (int64_t)in->meas[c] > (int64_t)ch->pos_max + ex->cfg.meas_margin)) {
-            f |= VSA_FAULT_MEAS_RANGE;
-            if (*fch < 0) *fch = (int32_t)c;
-        }
+    uint32_t out_of_range = 0u; /* bit c: channel c's measurement outside meas_lo..meas_hi */
+    VSA_UNROLL
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+        if ((uint32_t)in->meas[c] - (uint32_t)ex->meas_lo[c] > ex->meas_span[c]) out_of_range |= 1u << c;
+    if (out_of_range != 0u) {
+        f |= VSA_FAULT_MEAS_RANGE;
+        if (*fch < 0) *fch = (int32_t)vsa_lowest_bit(out_of_range);
     }
     if (is_enabled_mode(ex->mode)) check_following(ex, in, fch);
     if (ex->follow_bad) f |= VSA_FAULT_FOLLOWING;
@@ -687,6 +747,7 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
     if (ex->mode == VSA_MODE_IDLE) {
         ex->table = nt;
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = nch[c];
+        update_bounds(ex);
         ex->pending_table = NULL;
         update_follow_window(ex, ex->run_period_ns, 0);
         ex->diag.table_swaps++;
@@ -703,6 +764,7 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
 static void handle_requests(vsa_exec *ex, const vsa_exec_input *in, uint32_t cond, req_result *r)
 {
     const uint32_t rq = in->requests;
+    if (rq == 0u) return; /* most calls */
     if (rq & VSA_REQ_FREEZE) req_freeze(ex, r);
     if (rq & VSA_REQ_HOLD) req_hold(ex, r);
     if (rq & VSA_REQ_STOP_NOW) req_stop(ex, VSA_REQ_STOP_NOW, r);
@@ -740,6 +802,7 @@ static void on_wrap(vsa_exec *ex, vsa_exec_output *out)
         ex->diag.table_swaps++;
         out->table_swapped = 1u;
     }
+    update_bounds(ex);
     if (ex->stop_at == VSA_STOP_AT_AFTER_WRAP) ex->stop_at = VSA_STOP_AT_DECEL_POINT;
 }
 
@@ -749,15 +812,20 @@ static void advance_phase(vsa_exec *ex, vsa_exec_output *out)
     if (vsa_phase_tick(&ex->phase)) on_wrap(ex, out);
 }
 
-static void mirror_measurement(const vsa_exec_input *in, int32_t pos[VSA_NUM_CHANNELS])
+/* Standing at `at`, speed 0. */
+static void standstill(const int32_t at[VSA_NUM_CHANNELS], int32_t pos[VSA_NUM_CHANNELS],
+                       int32_t vel[VSA_NUM_CHANNELS])
 {
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) pos[c] = in->meas[c];
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        pos[c] = at[c];
+        vel[c] = 0;
+    }
 }
 
 static void move_wait_feedback(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out, req_result *r,
                                int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    mirror_measurement(in, pos);
+    standstill(in->meas, pos, vel);
     const uint8_t missing = joints_not_ready(ex, in);
     out->missing_mask = missing;
     if (missing == 0u) {
@@ -867,12 +935,8 @@ static uint32_t mirror_disabled(const vsa_exec *ex, const vsa_exec_input *in, in
 static uint32_t move(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out, req_result *r,
                      int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
 {
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        pos[c] = ex->cmd_pos[c];
-        vel[c] = 0;
-    }
     switch (ex->mode) {
-    case VSA_MODE_IDLE: mirror_measurement(in, pos); break;
+    case VSA_MODE_IDLE: standstill(in->meas, pos, vel); break;
     case VSA_MODE_WAIT_FEEDBACK: move_wait_feedback(ex, in, out, r, pos, vel); break;
     case VSA_MODE_RAMP: move_ramp(ex, pos, vel); break;
     case VSA_MODE_RUN:
@@ -886,7 +950,7 @@ static uint32_t move(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *ou
         break;
     case VSA_MODE_QUICK_STOP: move_quick_stop(ex, out, pos, vel); break;
     case VSA_MODE_HOLD:
-    default: break; /* standing at the last command */
+    default: standstill(ex->cmd_pos, pos, vel); break; /* standing at the last command */
     }
     return mirror_disabled(ex, in, pos);
 }
@@ -897,28 +961,31 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
                           int32_t vel[VSA_NUM_CHANNELS])
 {
     if (!is_enabled_mode(ex->mode)) return; /* IDLE, WAIT_FEEDBACK mirror the measurement */
-    uint32_t f = 0u;
-    int32_t fch = -1;
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        if (mirrored & (1u << c)) continue;
-        const vsa_exec_channel *ch = &ex->ch[c];
-        /* in-cycle value: absolute for winding 0 (turn 0), less the turns otherwise */
-        const int64_t v = vsa_pos_diff(pos[c], ex->turn[c]);
-        if (v < (int64_t)ch->pos_min - ex->cfg.limit_margin || v > (int64_t)ch->pos_max + ex->cfg.limit_margin) {
-            f |= VSA_FAULT_POS_LIMIT;
-            if (fch < 0) fch = (int32_t)c;
-        }
-        if (abs64(vel[c]) > (int64_t)ex->cfg.vmax[c] + 1) {
-            f |= VSA_FAULT_SPEED_LIMIT;
-            if (fch < 0) fch = (int32_t)c;
-        }
-        if (ex->enabled && abs64(vsa_pos_diff(pos[c], ex->cmd_pos[c])) > ex->step_max[c]) {
-            f |= VSA_FAULT_STEP;
-            if (fch < 0) fch = (int32_t)c;
-        }
+    /* bit c of each mask: channel c breaks that check (vsa_exec.h, step 5); one
+     * loop per check keeps each loop in registers */
+    uint32_t lim = 0u, speed = 0u, step = 0u;
+    /* the path set-point's proofs (path_setpoint) hold while nothing changed
+     * it: mirroring happens in HOLD only, which has no path set-point */
+    if (ex->tick_lim_proven != (1u << VSA_NUM_CHANNELS) - 1u) {
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) /* on the in-cycle value: cmd_base holds the turns */
+            if ((uint32_t)pos[c] - (uint32_t)ex->cmd_base[c] > ex->cmd_span[c]) lim |= 1u << c;
     }
-    if (f == 0u) return;
-    latch(ex, f, fch);
+    if (!ex->tick_speed_proven) {
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+            if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= 1u << c;
+    }
+    if (ex->enabled) {
+        VSA_UNROLL
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+            if (vsa_abs_exceeds32(vsa_pos_diff(pos[c], ex->cmd_pos[c]), (uint32_t)ex->step_max[c])) step |= 1u << c;
+    }
+    lim &= ~mirrored;
+    speed &= ~mirrored;
+    step &= ~mirrored;
+    const uint32_t any = lim | speed | step;
+    if (any == 0u) return;
+    latch(ex, (lim ? VSA_FAULT_POS_LIMIT : 0u) | (speed ? VSA_FAULT_SPEED_LIMIT : 0u) | (step ? VSA_FAULT_STEP : 0u),
+          (int32_t)vsa_lowest_bit(any));
     freeze(ex);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         if (!(mirrored & (1u << c))) pos[c] = ex->cmd_pos[c]; /* the last command that passed */
@@ -928,22 +995,23 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
 
 /* ---- step 6: outputs ------------------------------------------------------ */
 
-static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip,
-                   const int32_t pos[VSA_NUM_CHANNELS], const int32_t vel[VSA_NUM_CHANNELS], vsa_exec_output *out)
+/* Everything of *out but the fields move() sets (cycle_wrapped, table_swapped,
+ * missing_mask) and the command itself, which is already in out->pos/vel. */
+static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip, vsa_exec_output *out)
 {
     const uint8_t enable = is_enabled_mode(ex->mode) ? 1u : 0u;
+    VSA_UNROLL
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        ex->cmd_pos[c] = pos[c];
-        ex->cmd_vel[c] = enable ? vel[c] : 0;
-        out->pos[c] = pos[c];
-        out->vel[c] = ex->cmd_vel[c];
+        ex->cmd_pos[c] = out->pos[c];
         out->follow_err[c] = ex->follow_err[c];
     }
+    if (!enable)
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) out->vel[c] = 0;
     if (!enable) vsa_follow_forget(&ex->history);
-    else if (in->cmd_tick) vsa_follow_push(&ex->history, pos);
+    else if (in->cmd_tick) vsa_follow_push(&ex->history, out->pos);
     ex->enabled = enable;
-    ex->diag.requests_accepted += (uint32_t)popcount(r->accepted);
-    ex->diag.requests_rejected += (uint32_t)popcount(r->rejected);
+    ex->diag.requests_accepted += vsa_popcount32(r->accepted);
+    ex->diag.requests_rejected += vsa_popcount32(r->rejected);
     out->enable = enable;
     out->mode = ex->mode;
     out->stop = ex->stop;
@@ -953,7 +1021,7 @@ static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, 
     out->cmd_seq = ex->history.seq;
     out->phase_q = ex->phase.q;
     out->cycles = ex->phase.cycles;
-    out->rate = per_tick(&ex->phase) / ex->tick_s;
+    out->rate = phase_rate(ex);
     out->accepted = r->accepted;
     out->rejected = r->rejected;
     out->reject_reason = r->reason;
@@ -962,37 +1030,47 @@ static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, 
 void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
 {
     if (ex == NULL || in == NULL || out == NULL || ex->table == NULL) return;
-    uint8_t *op = (uint8_t *)out;
-    for (size_t i = 0; i < sizeof *out; i++) op[i] = 0u;
+    /* every other field of *out is written below (finish) */
+    out->cycle_wrapped = 0u;
+    out->table_swapped = 0u;
+    out->missing_mask = 0u;
     req_result r = {0u, 0u, VSA_EXEC_OK};
-    int32_t pos[VSA_NUM_CHANNELS], vel[VSA_NUM_CHANNELS];
+    ex->tick_lim_proven = 0u; /* set by a path set-point */
+    ex->tick_speed_proven = 0u;
 
     const uint32_t slip = note_time(ex, in);
     const uint32_t cond = monitor(ex, in, slip);
     handle_requests(ex, in, cond, &r);
-    const uint32_t mirrored = move(ex, in, out, &r, pos, vel);
-    check_command(ex, mirrored, pos, vel);
-    finish(ex, in, &r, slip, pos, vel, out);
+    /* the set-point is built in out->pos/vel and checked there */
+    const uint32_t mirrored = move(ex, in, out, &r, out->pos, out->vel);
+    check_command(ex, mirrored, out->pos, out->vel);
+    finish(ex, in, &r, slip, out);
 }
 
 /* ---- names ---------------------------------------------------------------- */
+/* Each table an array of characters, not pointers to string literals: the
+ * literals of a file share one section, which the linker keeps whole when any
+ * is used, while each table is its own, dropped when unused (an MCU image that
+ * names only modes keeps only the modes). */
 
 const char *vsa_mode_name(unsigned mode)
 {
-    static const char *const names[VSA_MODE_COUNT] = {"IDLE",    "WAIT_FEEDBACK", "RAMP", "RUN",
-                                                      "STOPPING", "STOPPED",      "HOLD", "QUICK_STOP"};
-    return (mode < (unsigned)VSA_MODE_COUNT) ? names[mode] : "?";
+    static const char names[VSA_MODE_COUNT][14] = {"IDLE",    "WAIT_FEEDBACK", "RAMP", "RUN",
+                                                   "STOPPING", "STOPPED",      "HOLD", "QUICK_STOP"};
+    static const char unknown[] = "?";
+    return (mode < (unsigned)VSA_MODE_COUNT) ? names[mode] : unknown;
 }
 
 const char *vsa_stop_name(unsigned stop)
 {
-    static const char *const names[VSA_STOP_COUNT] = {"NONE", "NORMAL", "QUICK", "FREEZE"};
-    return (stop < (unsigned)VSA_STOP_COUNT) ? names[stop] : "?";
+    static const char names[VSA_STOP_COUNT][7] = {"NONE", "NORMAL", "QUICK", "FREEZE"};
+    static const char unknown[] = "?";
+    return (stop < (unsigned)VSA_STOP_COUNT) ? names[stop] : unknown;
 }
 
 const char *vsa_exec_strerror(vsa_exec_status s)
 {
-    static const char *const msg[VSA_EXEC_STATUS_COUNT] = {
+    static const char msg[VSA_EXEC_STATUS_COUNT + 1][56] = {
         "ok",
         "NULL argument",
         "configuration value out of range",
@@ -1006,17 +1084,19 @@ const char *vsa_exec_strerror(vsa_exec_status s)
         "no feedback from every joint within the start timeout",
         "ramp too long",
         "a joint's drive is not enabled",
+        "unknown executor status",
     };
-    return ((unsigned)s < (unsigned)VSA_EXEC_STATUS_COUNT) ? msg[s] : "unknown executor status";
+    return msg[((unsigned)s < (unsigned)VSA_EXEC_STATUS_COUNT) ? (unsigned)s : (unsigned)VSA_EXEC_STATUS_COUNT];
 }
 
 const char *vsa_fault_names(uint32_t faults, char *buf, unsigned n)
 {
-    static const char *const names[VSA_FAULT_COUNT] = {"WATCHDOG",   "JOINT",  "FOLLOWING", "POS_LIMIT",
-                                                       "SPEED_LIMIT", "STEP",  "FREEZE",    "MEAS_RANGE",
-                                                       "OVERRUN",    "START_TIMEOUT"};
+    static const char names[VSA_FAULT_COUNT][14] = {"WATCHDOG",   "JOINT",  "FOLLOWING", "POS_LIMIT",
+                                                    "SPEED_LIMIT", "STEP",  "FREEZE",    "MEAS_RANGE",
+                                                    "OVERRUN",    "START_TIMEOUT"};
+    static const char empty[] = "";
     unsigned k = 0;
-    if (buf == NULL || n == 0u) return "";
+    if (buf == NULL || n == 0u) return empty;
     for (unsigned b = 0; b < VSA_FAULT_COUNT; b++) {
         if (!(faults & (1u << b))) continue;
         const char *s = names[b];

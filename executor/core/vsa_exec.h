@@ -64,7 +64,9 @@
  * 5. Command checks (enabled modes; not on channels mirroring a disabled
  *    drive), last: position limits, speed limit, and the step bound. A
  *    violation latches the fault, freezes (HOLD, stop FREEZE) and sends the
- *    last command that passed.
+ *    last command that passed. (A limit or speed check that the path
+ *    set-point's segment bounds prove passed is not evaluated: same result,
+ *    less work per tick; vsa_exec.c, path_setpoint.)
  * 6. Outputs; the command enters the following history when in->cmd_tick.
  *
  * ---- The step bound (an invariant of the output) --------------------------
@@ -92,7 +94,7 @@
  * parameter, the phase in RUN/STOPPING or the ramp fraction in RAMP,
  * decelerates to 0 along a smoothstep (vsa_phase_stop) over
  *     S = ceil(1.5 * max_c slope_c * r / (amax_c * tick_s^2)) ticks
- * (vsa_stop_ticks) where r is the parameter's rate per tick at the stop's start
+ * (vsa_profile_stop_ticks) where r is the parameter's rate per tick at the stop's start
  * and slope_c the channel's largest |d position / d parameter|: the table's
  * max|dphi/du| on the path, 1.875 |ramp distance| on the ramp. So the set-point
  * stays on the task path (or on the ramp's line) and the deceleration the stop
@@ -422,6 +424,10 @@ typedef struct {
     vsa_phase phase;             /* the cycle's phase */
     uint64_t run_period_ns;      /* period to run at after the ramp */
     float tick_s;
+    /* du/dt (cycles per second) of the phase increment rate_f: the rate of the
+     * last call, kept because the increment repeats from tick to tick */
+    uint64_t rate_f;
+    float rate_hz;
     int32_t turn[VSA_NUM_CHANNELS];  /* whole turns added to phi(u), counts: (k*cycles + m) * 2^20 mod 2^32 */
     /* ramp: its fraction x runs as a phase of period ramp_len ticks (x = q / 2^64) */
     vsa_phase ramp;
@@ -431,14 +437,35 @@ typedef struct {
     /* limits in ticks and counts, from cfg */
     uint32_t watchdog_ticks, overrun_ticks, start_timeout_ticks;
     int32_t step_max[VSA_NUM_CHANNELS];
+    uint32_t vel_lim[VSA_NUM_CHANNELS];      /* vmax + 1: a larger |commanded speed| is a fault */
+    /* The range checks' bounds in the form the loop compares (one subtraction
+     * modulo 2^32, one unsigned compare), set again whenever the table or the
+     * turns change: a command passes when pos - cmd_base <= cmd_span, where
+     * cmd_base is the turns plus the lower limit less limit_margin (so the
+     * comparison is on the in-cycle value); a measurement when
+     * meas - meas_lo <= meas_span (the limits -+ meas_margin; for a winding
+     * channel the whole range). The limits with their margins are saturated
+     * to int32, which changes no comparison with an int32 value. */
+    int32_t cmd_base[VSA_NUM_CHANNELS];
+    uint32_t cmd_span[VSA_NUM_CHANNELS];
+    int32_t meas_lo[VSA_NUM_CHANNELS];
+    uint32_t meas_span[VSA_NUM_CHANNELS];
+    /* Command checks the path set-point's own bounds prove passed, so the tick
+     * skips them (vsa_exec.c, path_setpoint): the cursor's segment bounds
+     * (vsa_interp_cursor.reach, slope_max) against the limits and vmax. */
+    const vsa_table *proof_table;  /* the segment lim_proven holds for: its table (NULL: none) */
+    uint32_t proof_entry;          /*   and cursor.advances + cursor.seeks when computed */
+    uint32_t lim_proven;           /* bit c: the whole segment lies within channel c's command limits */
+    float speed_proof;             /* slope bound x rate at most this: every |speed| <= its vmax + 1 */
+    uint32_t tick_lim_proven;      /* this call's set-point: channels whose limit check is proven */
+    uint8_t tick_speed_proven;     /*   and 1 when the speed check is */
     int32_t follow_window[VSA_NUM_CHANNELS]; /* in force; < 0 = off */
     vsa_follow_history history;
     int32_t follow_err[VSA_NUM_CHANNELS];
-    /* last command */
-    int32_t cmd_pos[VSA_NUM_CHANNELS];
-    int32_t cmd_vel[VSA_NUM_CHANNELS];
+    int32_t cmd_pos[VSA_NUM_CHANNELS];       /* the last command */
     uint32_t fb_age[VSA_NUM_JOINTS]; /* wall-clock ticks since the joint's last fresh feedback (saturating) */
     uint8_t fb_seen;                 /* bit j: joint j has sent feedback since init */
+    uint8_t fb_stale;                /* bit j: fb_age[j] > watchdog_ticks (this call) */
     uint32_t wait_ticks;             /* wall-clock ticks in WAIT_FEEDBACK */
     vsa_exec_diag diag;
 } vsa_exec;

@@ -66,9 +66,6 @@
 #include "vsa_math.h"
 #include "vsa_units.h"
 
-/* 2^32 and 2^-32 as binary32 (exact). */
-#define TWO_POW_32_F 4294967296.0f
-#define TWO_POW_M32_F 2.3283064365386963e-10f
 
 uint32_t vsa_interp_segment(const vsa_table *t, uint32_t phase32)
 {
@@ -83,12 +80,33 @@ uint32_t vsa_interp_segment(const vsa_table *t, uint32_t phase32)
     if (hi > t->knot_count) hi = t->knot_count;
     while (hi - lo > 1u) {
         const uint32_t mid = lo + (hi - lo) / 2u;
-        if ((uint32_t)vsa_le16(t->phases + VSA_TABLE_PHASE_SIZE * mid) <= p)
+        if ((uint32_t)vsa_table_le16(t->phases + VSA_TABLE_PHASE_SIZE * mid) <= p)
             lo = mid;
         else
             hi = mid;
     }
     return lo;
+}
+
+/* The bounds of vsa_interp_cursor (reach, slope_max) from the coefficients.
+ * For t in [0,1) (t^ = fl(off fl(1/len)) < 1 - 2^-17 since off <= len - 2^16)
+ * the exact polynomials are at most S = |c1| + |c2| + |c3| and
+ * |d1| + |d2| + |d3|; Horner's five (three) roundings make the computed value
+ * at most S (1 + 6 u), u = 2^-24; the two binary32 additions forming S lose at
+ * most 2 u, so fl(S) (1 + 2^-20) rounded once more covers them with room
+ * (16 u > 6 u + 3 u). The position then rounds to a count: at most 1 more,
+ * which the + 2 covers (for a large S, where + 2 may round away, the relative
+ * margin, >= 32 counts, does). */
+static void segment_bounds(vsa_interp_cursor *cur)
+{
+    const float margin = 1.0f + 9.5367431640625e-07f; /* 1 + 2^-20 */
+    float slope_max = 0.0f;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
+        cur->reach[c] = ((vsa_fabsf(cur->c1[c]) + vsa_fabsf(cur->c2[c])) + vsa_fabsf(cur->c3[c])) * margin + 2.0f;
+        const float m = ((vsa_fabsf(cur->d1[c]) + vsa_fabsf(cur->d2[c])) + vsa_fabsf(cur->d3[c])) * margin;
+        if (m > slope_max || m != m) slope_max = m; /* a NaN stays: no bound */
+    }
+    cur->slope_max = slope_max;
 }
 
 /* Segment seg with its start positions p0 known: decode P_{i+1}, compute the
@@ -104,7 +122,7 @@ static void enter(vsa_interp_cursor *cur, uint32_t seg)
     vsa_table_segment_decode(t, seg, cur->p0, m0, m1, cur->p1);
     const float len = (float)cur->len; /* a multiple of 2^16 below 2^32: exact */
     cur->inv_len = 1.0f / len;
-    const float h = len * TWO_POW_M32_F, inv_h = cur->inv_len * TWO_POW_32_F;
+    const float h = len * VSA_F32_2POWM32, inv_h = cur->inv_len * VSA_F32_2POW32;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const float d = (float)(cur->p1[c] - cur->p0[c]);
         const float a0 = h * (float)m0[c];
@@ -117,6 +135,7 @@ static void enter(vsa_interp_cursor *cur, uint32_t seg)
         cur->d2[c] = (2.0f * c2) * inv_h;
         cur->d3[c] = (3.0f * c3) * inv_h;
     }
+    segment_bounds(cur);
 }
 
 void vsa_interp_seek(vsa_interp_cursor *cur, uint64_t q)
@@ -149,31 +168,62 @@ static void advance(vsa_interp_cursor *cur)
     cur->advances++;
 }
 
-void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+/* Every lane at t: the same straight-line code for each, so the loop
+ * vectorises on the host. The reader bounds each segment (|D| <= 2^28,
+ * |h M| <= 2^29 counts), so |x| < 2^29: in the range of the short rounding
+ * (vsa_math.h; halves away from zero, copysign a sign-bit operation). The
+ * outputs never alias the cursor (restrict), which lets the loop vectorise. */
+static inline void horner(const vsa_interp_cursor *restrict cur, float tt, int32_t p[restrict VSA_EVAL_LANES],
+                          float m[restrict VSA_EVAL_LANES])
+{
+    for (unsigned c = 0; c < VSA_EVAL_LANES; c++) {
+        const float x = ((cur->c3[c] * tt + cur->c2[c]) * tt + cur->c1[c]) * tt;
+        p[c] = vsa_pos_add(cur->p0[c], vsa_round_f32_in_range(x));
+        m[c] = (cur->d3[c] * tt + cur->d2[c]) * tt + cur->d1[c];
+    }
+}
+
+/* The cursor into the segment holding q (q32 its top bits), q not in the
+ * current one: the next segment, or a seek. */
+static void move_into(vsa_interp_cursor *cur, uint64_t q, uint32_t q32)
+{
+    const vsa_table *t = cur->table;
+    const uint32_t next = (cur->seg + 1u < t->knot_count) ? cur->seg + 1u : 0u;
+    if ((uint32_t)(q32 - vsa_table_knot_phase(t, next)) < vsa_table_segment_length(t, next))
+        advance(cur);
+    else
+        vsa_interp_seek(cur, q);
+}
+
+/* The cursor at q (vsa_interp_eval's move) and t there; inline, the move not. */
+static inline float move_to(vsa_interp_cursor *cur, uint64_t q)
 {
     const uint32_t q32 = (uint32_t)(q >> 32);
     uint32_t off = q32 - cur->u0; /* modular: below len exactly when q32 is in the segment */
     if (off >= cur->len) {
-        const vsa_table *t = cur->table;
-        const uint32_t next = (cur->seg + 1u < t->knot_count) ? cur->seg + 1u : 0u;
-        if ((uint32_t)(q32 - vsa_table_knot_phase(t, next)) < vsa_table_segment_length(t, next))
-            advance(cur);
-        else
-            vsa_interp_seek(cur, q);
+        move_into(cur, q, q32);
         off = q32 - cur->u0;
     }
-    const float tt = (float)off * cur->inv_len;
-    /* Every lane the same straight-line code, so the loops vectorise on the host.
-     * The reader bounds each segment (|D| <= 2^28, |h M| <= 2^29 counts), so
-     * |x| < 2^29 and the conversion to int32 is exact after rounding; halves
-     * round away from zero (copysign is a sign-bit operation, no libm). */
+    return (float)off * cur->inv_len;
+}
+
+void vsa_interp_eval_lanes(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_EVAL_LANES], float slope[VSA_EVAL_LANES])
+{
+    horner(cur, move_to(cur, q), pos, slope);
+}
+
+void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
+{
+    const float tt = move_to(cur, q);
+#if VSA_EVAL_LANES == VSA_NUM_CHANNELS
+    if (pos != NULL && slope != NULL) {
+        horner(cur, tt, pos, slope); /* no lanes to drop: straight into the caller's arrays */
+        return;
+    }
+#endif
     int32_t p[VSA_EVAL_LANES];
     float m[VSA_EVAL_LANES];
-    for (unsigned c = 0; c < VSA_EVAL_LANES; c++) {
-        const float x = ((cur->c3[c] * tt + cur->c2[c]) * tt + cur->c1[c]) * tt;
-        p[c] = vsa_pos_add(cur->p0[c], (int32_t)(x + __builtin_copysignf(0.5f, x)));
-        m[c] = (cur->d3[c] * tt + cur->d2[c]) * tt + cur->d1[c];
-    }
+    horner(cur, tt, p, m);
     if (pos != NULL)
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) pos[c] = p[c];
     if (slope != NULL)
@@ -203,7 +253,7 @@ int vsa_interp_compatible(const vsa_table *a, const vsa_table *b, uint32_t pos_t
     vsa_interp_eval_at(b, 0u, pb, mb);
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const int64_t dp = vsa_abs64((int64_t)pa[c] - (int64_t)pb[c]);
-        const float dm = vsa_absf(ma[c] - mb[c]);
+        const float dm = vsa_fabsf(ma[c] - mb[c]);
         if (a->ch[c].winding != b->ch[c].winding || dp > (int64_t)pos_tol || !(dm <= slope_tol)) {
             if (channel != NULL) *channel = (int)c;
             return 0;

@@ -8,6 +8,8 @@
   m4_check.py run ...     the image in QEMU with the instruction-counting plugin,
                           the host build of the same scenario, the comparison of
                           their outputs byte for byte, instructions per region.
+  m4_check.py profile ... where one region's instructions go: per function, per
+                          call of the region (the plugin's per-address counts).
 
 Standard library only; called from executor/m4/build.mk. Exit status 0 when every
 check passed, 1 otherwise, 2 on bad usage.
@@ -165,7 +167,13 @@ def cmd_image(a):
           % (core, gcc, core + gcc, "met" if core + gcc <= 8192 else "MISSED", img, core + gcc + img))
     for part in ("core", "libgcc"):
         items = sorted(((v, k) for k, v in flash.items() if k[0] == part), reverse=True)
-        print("m4:   %s: %s" % (part, ", ".join("%s %d" % (k[1], v) for v, k in items)))
+        print("m4:   %s: %s" % (part, ", ".join("%s %d" % (k[1], v) for v, k in items) or "none"))
+    # what takes the space: the core's largest input sections (one per function
+    # and per constant table with -ffunction-sections -fdata-sections)
+    funcs = sorted(((size, "%s:%s" % (part_of(obj, a.core_dir)[1], re.sub(r"^\.(text|rodata)\.", "", name)))
+                    for out, name, _addr, size, obj in sections
+                    if out in FLASH_OUT and size > 0 and part_of(obj, a.core_dir)[0] == "core"), reverse=True)
+    print("m4:   core's largest: %s" % ", ".join("%s %d" % (n, sz) for sz, n in funcs[:14]))
     core_ram = tot(ram, "core")
     print("m4: RAM: the core's static data %d B (everything else lives in the caller's structs); "
           "the image's .data+.bss %d B" % (core_ram, tot(ram, "image") + tot(ram, "libgcc")))
@@ -180,23 +188,11 @@ def cmd_image(a):
         for obj, funcs in sorted(byobj.items()):
             print("m4:   called from %s: %s" % (obj, "; ".join(funcs)))
         if a.no_double:
-            rc = fail("the image links double-precision routines (M4_NO_DOUBLE=1)")
+            rc = fail("the image links double-precision routines (M4_NO_DOUBLE=1, the default)")
         else:
-            print("m4: double precision: reported, not refused (M4_NO_DOUBLE=0; M4_NO_DOUBLE=1 refuses any)")
+            print("m4: double precision: reported, not refused (M4_NO_DOUBLE=0)")
     else:
         print("m4: double precision: none in the image (no __aeabi_d*, no conversion to or from double)")
-    # the core's numeric modules, compiled with VSA_DOUBLE_VIEW=0: never a double
-    bad = []
-    for obj in a.profile_objs:
-        for line in run_tool(a.nm, "-u", obj).splitlines():
-            parts = line.split()
-            if parts and DOUBLE_RE.match(parts[-1]):
-                bad.append("%s: %s" % (os.path.basename(obj), parts[-1]))
-    if bad:
-        rc = fail("the numeric profile's modules reference double routines: " + ", ".join(bad))
-    else:
-        print("m4: numeric profile: %s reference no double routine (VSA_DOUBLE_VIEW=0)"
-              % ", ".join(os.path.basename(o) for o in a.profile_objs))
     return rc
 
 
@@ -207,53 +203,16 @@ def compared(text):
     return [l for l in text.splitlines() if l[:2] in ("E ", "T ", "F ") or l.startswith("table ")]
 
 
-# Largest difference allowed between the M4 and the host in a binary64 output
-# (the state machine's commands while it computes in double): libgcc's soft-float
-# __aeabi_dadd on the M4 is not always correctly rounded (README.md, "The bound"),
-# so each addition may be one unit in the last place off; the command is a
-# fixed expression of a few tens of operations on exact inputs, with no double
-# state carried from tick to tick in RUN. Integer and binary32 values (the numeric
-# profile, the modes, the encoded frames) must be bit-identical.
-F64_ULP_BOUND = 64
-
-
-def f64_ulps(a_hex, b_hex):
-    """Per 8-byte little-endian binary64 field: the distance in units in the last place."""
-    worst = 0
-    for k in range(0, len(a_hex), 16):
-        x = int.from_bytes(bytes.fromhex(a_hex[k:k + 16]), "little")
-        y = int.from_bytes(bytes.fromhex(b_hex[k:k + 16]), "little")
-        if (x >> 63) != (y >> 63):
-            return None  # different signs: beyond any ulp bound (unless both are zeros)
-        worst = max(worst, abs(x - y))
-    return worst
-
-
-def tick_fields(line):
-    """'T k mode pos vel' -> (k, mode, pos hex, vel hex)."""
-    p = line.split()
-    return p[1], p[2], p[3], p[4]
-
-
 def compare(cm, ch):
-    """(ok, max ulps of binary64 tick fields, message): M4 and host outputs line by line."""
+    """(ok, message): M4 and host outputs line by line, bit for bit. Every value the
+    scenario prints is an integer or binary32, computed by the same IEEE-754
+    operations in the same order on both (README.md, "The bound"): the bound is 0."""
     if len(cm) != len(ch):
-        return False, None, "%d lines against %d" % (len(cm), len(ch))
-    worst = 0
+        return False, "%d lines against %d" % (len(cm), len(ch))
     for i, (x, y) in enumerate(zip(cm, ch)):
-        if x == y:
-            continue
-        if x.startswith("T ") and y.startswith("T "):
-            kx, mx, px, vx = tick_fields(x)
-            ky, my, py, vy = tick_fields(y)
-            # binary64 outputs: 6 x 8 bytes per field
-            if (kx, mx) == (ky, my) and len(px) == len(py) == 96 and len(vx) == len(vy) == 96:
-                d = max(f64_ulps(px, py) or 10**9, 0), max(f64_ulps(vx, vy) or 0, 0)
-                if f64_ulps(px, py) is not None and f64_ulps(vx, vy) is not None and max(d) <= F64_ULP_BOUND:
-                    worst = max(worst, *d)
-                    continue
-        return False, worst, "line %d:\n  m4:   %s\n  host: %s" % (i, x[:200], y[:200])
-    return True, worst, ""
+        if x != y:
+            return False, "line %d:\n  m4:   %s\n  host: %s" % (i, x[:200], y[:200])
+    return True, ""
 
 
 def cmd_run(a):
@@ -287,18 +246,13 @@ def cmd_run(a):
     # tick by tick: bit-identical is the bound (executor/m4/README.md)
     cm, ch = compared(m4.stdout), compared(host.stdout)
     kinds = {k: sum(1 for l in cm if l.startswith(k)) for k in ("E ", "T ", "F ")}
-    ok, ulps, why = compare(cm, ch)
+    ok, why = compare(cm, ch)
     if ok and kinds["T "] > 0:
-        ticks_f64 = any(len(tick_fields(l)[2]) == 96 for l in cm if l.startswith("T "))
-        print("m4: M4 against host, line by line: %d evaluations (int32 counts, binary32 slopes) and %d encoded "
-              "command periods bit-identical; %d executor ticks (mode, positions, speeds) %s"
-              % (kinds["E "], kinds["F "], kinds["T "],
-                 ("bit-identical" if ulps == 0 else "within %d units in the last place of binary64 "
-                  "(bound %d; libgcc's soft-float double on the M4)" % (ulps, F64_ULP_BOUND))
-                 if ticks_f64 else "bit-identical"))
+        print("m4: M4 against host, line by line: %d evaluations (int32 counts, binary32 slopes), %d executor "
+              "ticks (mode, positions, speeds) and %d encoded command periods bit-identical"
+              % (kinds["E "], kinds["T "], kinds["F "]))
     else:
-        rc = fail("M4 and host differ beyond the bound (bit-identical; binary64 state-machine outputs within %d "
-                  "ulps): %s" % (F64_ULP_BOUND, why))
+        rc = fail("M4 and host differ (the bound is bit-identical): %s" % why)
     for line in m4.stdout.splitlines():
         if line.startswith(("sizes:", "stack used", "modes:")):
             print("m4: " + line)
@@ -345,6 +299,76 @@ def cmd_run(a):
     return rc
 
 
+def region_names(text):
+    """{region number: name} from the firmware's "region R NAME" lines."""
+    names = {}
+    for line in text.splitlines():
+        p = line.split(None, 2)
+        if len(p) == 3 and p[0] == "region":
+            names[int(p[1])] = p[2]
+    return names
+
+
+def cmd_profile(a):
+    """Instructions of one region per function (mean per call), from the plugin's
+    per-address counts; the region is named as the firmware names it."""
+    os.makedirs(a.out, exist_ok=True)
+    syms = []  # (start, end, name) of the functions, from nm
+    base = None
+    for line in run_tool(a.nm, "-S", "--defined-only", a.elf).splitlines():
+        p = line.split()
+        if len(p) == 4 and p[2] in "tTwW":
+            start = int(p[0], 16) & ~1
+            syms.append((start, start + int(p[1], 16), p[3]))
+        if len(p) >= 3 and p[-1] == "vsa_m4_marks":
+            base = int(p[0], 16) & ~1
+    names = region_names(subprocess.run([a.host], capture_output=True, text=True, timeout=900).stdout)
+    r = {n: k for k, n in names.items()}.get(a.region)
+    if r is None or base is None:
+        return fail("no region named %r (the firmware's regions: %s)" % (a.region, ", ".join(names.values())))
+    counts, prof = os.path.join(a.out, "icount.txt"), os.path.join(a.out, "profile.txt")
+    qemu = [a.qemu, "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+            "-semihosting-config", "enable=on,target=native", "-kernel", a.elf, "-plugin",
+            "%s,base=0x%x,out=%s,prof=%s,prof_region=%d" % (os.path.abspath(a.plugin), base, counts, prof, r)]
+    m4 = subprocess.run(qemu, capture_output=True, text=True, timeout=1800)
+    if m4.returncode != 0 or not os.path.exists(prof):
+        return fail("the profiled run failed (exit %d)" % m4.returncode)
+    calls = 0
+    for line in open(counts):
+        p = line.split()
+        if p[0] == "region" and int(p[1]) == r:
+            calls = int(p[3])
+    per = {}
+    for line in open(prof):
+        p = line.split()
+        pc, n = int(p[1], 16), int(p[3])
+        name = next((s[2] for s in syms if s[0] <= pc < s[1]), "0x%x" % pc)
+        per[name] = per.get(name, 0) + n
+    total = sum(per.values())
+    print("m4: profile of region %r: %d calls, %.1f instructions per call (markers included)"
+          % (a.region, calls, total / max(calls, 1)))
+    for name, n in sorted(per.items(), key=lambda kv: -kv[1]):
+        if n >= calls * a.min:
+            print("m4:   %8.1f  %5.1f %%  %s" % (n / max(calls, 1), 100.0 * n / max(total, 1), name))
+    if a.addr2line:
+        # per source line, the innermost line of the inlining chain
+        hits = [(l.split()[1], int(l.split()[3])) for l in open(prof)]
+        lines = run_tool(a.addr2line, "-e", a.elf, "-a", "-i", *[h[0] for h in hits]).splitlines()
+        per_line, k, first = {}, -1, False
+        for l in lines:
+            if l.startswith("0x"):
+                k, first = k + 1, True
+            elif first:
+                key = os.path.basename(l.split(" (")[0])
+                per_line[key] = per_line.get(key, 0) + hits[k][1]
+                first = False
+        print("m4: per source line (innermost of the inlining chain):")
+        for key, n in sorted(per_line.items(), key=lambda kv: -kv[1]):
+            if n >= calls * a.min:
+                print("m4:   %8.1f  %s" % (n / max(calls, 1), key))
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -352,7 +376,6 @@ def main():
     im.add_argument("--elf", required=True)
     im.add_argument("--map", required=True)
     im.add_argument("--core-dir", required=True, help="directory of the core's cross-compiled objects")
-    im.add_argument("--profile-objs", nargs="+", required=True, help="objects that must reference no double")
     im.add_argument("--no-double", type=int, default=0, help="1: fail when the image links any double routine")
     im.add_argument("--nm", default="arm-none-eabi-nm")
     im.add_argument("--objdump", default="arm-none-eabi-objdump")
@@ -363,8 +386,18 @@ def main():
     rn.add_argument("--qemu", default="qemu-system-arm")
     rn.add_argument("--nm", default="arm-none-eabi-nm")
     rn.add_argument("--out", required=True)
+    pr = sub.add_parser("profile", help="one region's instructions per function")
+    pr.add_argument("--elf", required=True)
+    pr.add_argument("--host", required=True, help="the host build, for the region names")
+    pr.add_argument("--plugin", required=True)
+    pr.add_argument("--region", required=True, help='the region as the firmware names it ("step RUN")')
+    pr.add_argument("--qemu", default="qemu-system-arm")
+    pr.add_argument("--nm", default="arm-none-eabi-nm")
+    pr.add_argument("--addr2line", default="", help="also per source line, with this addr2line")
+    pr.add_argument("--min", type=float, default=1.0, help="list only what takes at least this many per call")
+    pr.add_argument("--out", required=True)
     a = ap.parse_args()
-    return cmd_image(a) if a.cmd == "image" else cmd_run(a)
+    return {"image": cmd_image, "run": cmd_run, "profile": cmd_profile}[a.cmd](a)
 
 
 if __name__ == "__main__":
