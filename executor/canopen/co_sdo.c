@@ -60,17 +60,24 @@ int co_sdoc_upload(co_sdo_client *c, uint16_t index, uint8_t sub, uint64_t now_u
     return 0;
 }
 
+/* The next segment of a segmented transfer (CiA 301 7.2.4.3.3, at most 7 bytes
+ * each): data[*pos..] into m, the last flag set on the final one, *pos moved on. */
+static void next_segment(co_sdo_msg *m, uint8_t toggle, const uint8_t *data, uint8_t len, uint8_t *pos)
+{
+    uint8_t n = (uint8_t)(len - *pos);
+    if (n > 7u) n = 7u;
+    m->toggle = toggle;
+    m->len = n;
+    m->last = (uint8_t)(*pos + n == len);
+    for (uint8_t i = 0; i < n; ++i) m->data[i] = data[*pos + i];
+    *pos = (uint8_t)(*pos + n);
+}
+
 static void send_download_segment(co_sdo_client *c, co_txq *q)
 {
     co_sdo_msg m = {0};
-    uint8_t n = (uint8_t)(c->len - c->pos);
-    if (n > 7u) n = 7u;
     m.cmd = CO_SDO_REQ_DOWNLOAD_SEG;
-    m.toggle = c->toggle;
-    m.len = n;
-    m.last = (uint8_t)(c->pos + n == c->len);
-    for (uint8_t i = 0; i < n; ++i) m.data[i] = c->data[c->pos + i];
-    c->pos = (uint8_t)(c->pos + n);
+    next_segment(&m, c->toggle, c->data, c->len, &c->pos);
     send_msg(CO_ID_SDO_RX(c->node), &m, q);
 }
 
@@ -312,14 +319,8 @@ int co_sdos_on_frame(co_sdo_server *s, const co_frame *f, uint64_t now_us, co_tx
     case CO_SDO_REQ_UPLOAD_SEG: {
         if (s->state != 2) { server_abort(s, 0, 0, CO_ABORT_COMMAND, q); return 0; }
         if (m.toggle != s->toggle) { server_abort(s, s->index, s->sub, CO_ABORT_TOGGLE, q); return 0; }
-        uint8_t n = (uint8_t)(s->len - s->pos);
-        if (n > 7u) n = 7u;
         r.cmd = CO_SDO_RSP_UPLOAD_SEG;
-        r.toggle = s->toggle;
-        r.len = n;
-        r.last = (uint8_t)(s->pos + n == s->len);
-        for (uint8_t i = 0; i < n; ++i) r.data[i] = s->data[s->pos + i];
-        s->pos = (uint8_t)(s->pos + n);
+        next_segment(&r, s->toggle, s->data, s->len, &s->pos);
         s->toggle ^= 1u;
         if (r.last) s->state = 0;
         send_msg(id, &r, q);
