@@ -370,6 +370,14 @@ struct Pair {
   std::vector<int> rlo, rhi;  // window in `from` of each `to` sample
 };
 
+// The samples b = l .. h of the other strip proven within the window bound of one
+// sample (make_windows), except `unproven` (its nearest sample, kept in the range
+// when merely within reach).
+struct WindowRun {
+  int l = 1, h = 0, unproven = -1;
+  bool has(int b) const { return b >= l && b <= h && b != unproven; }
+};
+
 struct Point {  // a point on a strip polyline: node j (relative) + sigma toward j+1
   int strip = 0, j = 0;
   double sigma = 0;
@@ -421,7 +429,8 @@ class ElbowSolver {
   void build_slice(Slice* s);
   void add_polyline_strip(Slice* s, Strip st, const std::function<bool(double, Vec6*)>& cfg);
   void build_pairs();
-  void make_windows(const Strip& A, const Strip& B, double Bd, std::vector<int>* lo, std::vector<int>* hi) const;
+  void make_windows(const Strip& A, const Strip& B, double Bd, std::vector<int>* lo, std::vector<int>* hi,
+                    std::vector<WindowRun>* runs, const std::vector<WindowRun>* known) const;
 
   using Values = std::vector<std::vector<double>>;
   void backward(Values* V, const Values* F, const Values* Bk, double ub, int only_start) const;
@@ -703,12 +712,19 @@ void ElbowSolver::build_slice(Slice* s) {
 // Window of each sample of A in B: the contiguous range around its nearest sample
 // (local descent from the previous sample's nearest) with |dphi|_inf <= Bd, plus
 // one bordering segment each side. Empty (lo > hi) when nothing is within reach.
+// `runs` (if given) receives, per sample of A, the samples of B proven within Bd
+// (WindowRun); `known` (if given) is the runs of the reverse call (B in A), whose
+// pairs need no evaluation: |dphi|_inf is symmetric, bit for bit (Wrap::diff of
+// the negated difference has the same magnitude), so the windows are the same.
 void ElbowSolver::make_windows(const Strip& A, const Strip& B, double Bd, std::vector<int>* lo,
-                               std::vector<int>* hi) const {
+                               std::vector<int>* hi, std::vector<WindowRun>* runs,
+                               const std::vector<WindowRun>* known) const {
   lo->assign(A.n, 1);
   hi->assign(A.n, 0);
+  if (runs) runs->assign(A.n, WindowRun{});
   auto d2 = [&](int a, int b) { return wrap_.diff(phi_[B.first + b], phi_[A.first + a]).squaredNorm(); };
   auto dinf = [&](int a, int b) { return wrap_.diff(phi_[B.first + b], phi_[A.first + a]).cwiseAbs().maxCoeff(); };
+  auto within = [&](int a, int b) { return (known && (*known)[b].has(a)) || dinf(a, b) <= Bd; };
   auto scan = [&](int a) {
     int best = 0;
     double bd = kInfD;
@@ -739,15 +755,18 @@ void ElbowSolver::make_windows(const Strip& A, const Strip& B, double Bd, std::v
   const double reach = Bd + 2 * opt_.dphi;
   for (int a = 0; a < A.n; ++a) {
     j = descend(a, j);
-    if (dinf(a, j) > reach) {
+    double dj = dinf(a, j);
+    if (dj > reach) {
       j = descend(a, scan(a));
-      if (dinf(a, j) > reach) continue;
+      dj = dinf(a, j);
+      if (dj > reach) continue;
     }
     int l = j, h = j;
-    while (l > 0 && dinf(a, l - 1) <= Bd) --l;
-    while (h + 1 < B.n && dinf(a, h + 1) <= Bd) ++h;
+    while (l > 0 && within(a, l - 1)) --l;
+    while (h + 1 < B.n && within(a, h + 1)) ++h;
     (*lo)[a] = std::max(0, l - 1);
     (*hi)[a] = std::min(B.n - 1, h + 1);
+    if (runs) (*runs)[a] = WindowRun{l, h, dj <= Bd ? -1 : j};
   }
 }
 
@@ -823,6 +842,7 @@ std::set<std::pair<int, int>> ElbowSolver::line_reach(int kline, const Strip& li
 void ElbowSolver::build_pairs() {
   pairs_.assign(N(), {});
   edges_ = 0;
+  std::vector<WindowRun> runs;
   for (int k = 0; k < N(); ++k) {
     const Slice& s0 = slice(k);
     const Slice& s1 = slice(k + 1);
@@ -858,8 +878,8 @@ void ElbowSolver::build_pairs() {
         Pair P;
         P.from = a;
         P.to = b;
-        make_windows(A, B, Bd, &P.lo, &P.hi);
-        make_windows(B, A, Bd, &P.rlo, &P.rhi);
+        make_windows(A, B, Bd, &P.lo, &P.hi, &runs, nullptr);
+        make_windows(B, A, Bd, &P.rlo, &P.rhi, nullptr, &runs);
         for (int i = 0; i < A.n; ++i) edges_ += std::max(0, P.hi[i] - P.lo[i]) + 1;
         pairs_[k].push_back(std::move(P));
       }
@@ -878,8 +898,11 @@ void ElbowSolver::build_pairs() {
   }
   const Vec6 e = d1 - d0;
   const double ee = e.squaredNorm();
+  // clamp(num / ee, 0, 1), dividing only when the minimum is inside the segment
+  // (most segments of a window end clamped; the same numbers either way).
   double s = 0;
-  if (ee > 0) s = std::clamp(-(d0.dot(e) + (v1 - v0) * dt) / ee, 0.0, 1.0);
+  const double num = -(d0.dot(e) + (v1 - v0) * dt);
+  if (ee > 0 && num > 0) s = num >= ee ? 1.0 : std::min(num / ee, 1.0);
   *sig = s;
   const Vec6 d = d0 + s * e;
   return 0.5 * d.squaredNorm() / dt + v0 + s * (v1 - v0);
@@ -890,15 +913,22 @@ void ElbowSolver::build_pairs() {
 // node itself when the window is one node wide; +inf when nothing is reachable.
 // The one relaxation both passes use (backward: p in slice k, the polyline in k+1;
 // forward: the reverse).
+// A segment with +inf at both ends costs +inf (seg_min): it is skipped without
+// computing its differences, which in a pass pruned to the tube (backward() with
+// F, Bk) is most of a window; the minimum over the rest is the same number.
 double ElbowSolver::window_min(const Vec6& p, int first, int lo, int hi, const double* val, double dt) const {
+  if (lo == hi) return val[lo] < kInfD ? 0.5 * wrap_.diff(phi_[first + lo], p).squaredNorm() / dt + val[lo] : kInfD;
   double best = kInfD;
-  Vec6 dprev = wrap_.diff(phi_[first + lo], p);
-  if (lo == hi && val[lo] < kInfD) best = 0.5 * dprev.squaredNorm() / dt + val[lo];
+  Vec6 dprev = Vec6::Zero();
+  int have = -1;  // the node whose difference dprev holds
   for (int j = lo; j < hi; ++j) {
+    if (!(val[j] < kInfD) && !(val[j + 1] < kInfD)) continue;
+    if (have != j) dprev = wrap_.diff(phi_[first + j], p);
     const Vec6 dnext = wrap_.diff(phi_[first + j + 1], p);
     double sg;
     best = std::min(best, seg_min(dprev, dnext, val[j], val[j + 1], dt, &sg));
     dprev = dnext;
+    have = j + 1;
   }
   return best;
 }
