@@ -724,7 +724,25 @@ void ElbowSolver::make_windows(const Strip& A, const Strip& B, double Bd, std::v
   if (runs) runs->assign(A.n, WindowRun{});
   auto d2 = [&](int a, int b) { return wrap_.diff(phi_[B.first + b], phi_[A.first + a]).squaredNorm(); };
   auto dinf = [&](int a, int b) { return wrap_.diff(phi_[B.first + b], phi_[A.first + a]).cwiseAbs().maxCoeff(); };
-  auto within = [&](int a, int b) { return (known && (*known)[b].has(a)) || dinf(a, b) <= Bd; };
+  // Upper bounds on dinf(a, b) carried from the sample a0 of A where it was last
+  // evaluated, by the triangle inequality (the wrapped difference is a metric in
+  // each component): dinf(a, b) <= dinf(a0, b) + S[a] - S[a0], S the running sum of
+  // A's own steps. A pair bounded below Bd by a margin far above the rounding of
+  // these sums (1e-9 against ~1e-14) is within Bd without evaluation; the verdict
+  // is the evaluation's. Any other pair is evaluated, and its bound restarts there.
+  std::vector<double> S(A.n, 0.0), bound_at(B.n, kInfD);
+  std::vector<int> at(B.n, 0);
+  for (int a = 1; a < A.n; ++a)
+    S[a] = S[a - 1] + wrap_.diff(phi_[A.first + a], phi_[A.first + a - 1]).cwiseAbs().maxCoeff();
+  const double proven = Bd - 1e-9;
+  auto within = [&](int a, int b) {
+    if (known && (*known)[b].has(a)) return true;
+    if (bound_at[b] + (S[a] - S[at[b]]) <= proven) return true;
+    const double d = dinf(a, b);
+    bound_at[b] = d;
+    at[b] = a;
+    return d <= Bd;
+  };
   auto scan = [&](int a) {
     int best = 0;
     double bd = kInfD;
