@@ -915,12 +915,16 @@ void ElbowSolver::build_pairs() {
     return 0.5 * d0.squaredNorm() / dt + v0;
   }
   const Vec6 e = d1 - d0;
-  const double ee = e.squaredNorm();
-  // clamp(num / ee, 0, 1), dividing only when the minimum is inside the segment
-  // (most segments of a window end clamped; the same numbers either way).
-  double s = 0;
+  // sigma = clamp(num / ee, 0, 1), dividing only when the minimum is inside the
+  // segment (most segments of a window end clamped). At sigma = 0 the general
+  // formula below gives 0.5 |d0|^2 / dt + v0 exactly (it adds signed zeros only).
   const double num = -(d0.dot(e) + (v1 - v0) * dt);
-  if (ee > 0 && num > 0) s = num >= ee ? 1.0 : std::min(num / ee, 1.0);
+  if (!(num > 0)) {
+    *sig = 0;
+    return 0.5 * d0.squaredNorm() / dt + v0;
+  }
+  const double ee = e.squaredNorm();
+  const double s = ee > 0 ? (num >= ee ? 1.0 : std::min(num / ee, 1.0)) : 0.0;
   *sig = s;
   const Vec6 d = d0 + s * e;
   return 0.5 * d.squaredNorm() / dt + v0 + s * (v1 - v0);
