@@ -935,9 +935,9 @@ void ElbowSolver::build_pairs() {
 // node itself when the window is one node wide; +inf when nothing is reachable.
 // The one relaxation both passes use (backward: p in slice k, the polyline in k+1;
 // forward: the reverse).
-// A segment with +inf at both ends costs +inf (seg_min): it is skipped without
-// computing its differences, which in a pass pruned to the tube (backward() with
-// F, Bk) is most of a window; the minimum over the rest is the same number.
+// A segment with +inf at both ends (unreachable, or outside the tube of a pruned
+// pass) costs +inf (seg_min): it is skipped without computing its differences;
+// the minimum over the rest is the same number.
 double ElbowSolver::window_min(const Vec6& p, int first, int lo, int hi, const double* val, double dt) const {
   if (lo == hi) return val[lo] < kInfD ? 0.5 * wrap_.diff(phi_[first + lo], p).squaredNorm() / dt + val[lo] : kInfD;
   double best = kInfD;
