@@ -14,6 +14,11 @@ $(OBJ)/planner/%.o: planner/src/%.cpp $(wildcard planner/include/vsaplan/*.hpp)
 	@mkdir -p $(@D)
 	$(CXX) $(CXXFLAGS) $(PLANNER_INC) -c $< -o $@
 
+# The certificate's DP and window loops take about 7 % less CPU at -O3 (make bench);
+# -O3 keeps IEEE semantics (no fast-math, no contraction in ISO C++), so its
+# numbers are the same bit for bit (checked on both reference tasks).
+$(OBJ)/planner/certificate.o: CXXFLAGS += -O3
+
 $(PLANNER_LIB): $(PLANNER_OBJ)
 	@mkdir -p $(@D)
 	ar rcs $@ $^
