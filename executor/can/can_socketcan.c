@@ -3,7 +3,11 @@
  * interface by name (spec SYSTEM.md "CAN"). Non-blocking; kernel-side ID filters
  * (CAN_RAW_FILTER); error frames enabled (CAN_RAW_ERR_FILTER = CAN_ERR_MASK) when
  * asked. Own frames are received only with VSA_CAN_OWN_ECHO
- * (CAN_RAW_RECV_OWN_MSGS = 1), told apart by recvmsg's MSG_DONTROUTE flag.
+ * (CAN_RAW_RECV_OWN_MSGS = 1), told apart by recvmsg's MSG_CONFIRM flag: the
+ * kernel sets MSG_CONFIRM on a frame this very socket sent, and MSG_DONTROUTE
+ * on every frame any socket of this host sent (Linux
+ * Documentation/networking/can.rst, "RAW socket option CAN_RAW_RECV_OWN_MSGS"),
+ * so on vcan every peer's frame carries MSG_DONTROUTE too.
  */
 #include "can_transport.h"
 
@@ -99,7 +103,7 @@ static int sc_recv(vsa_can *c, struct can_frame *f)
         mh.msg_iov = &iov;
         mh.msg_iovlen = 1;
         ssize_t n = recvmsg(c->fd, &mh, MSG_DONTWAIT);
-        if (n == (ssize_t)sizeof *f) return (mh.msg_flags & MSG_DONTROUTE) ? 2 : 1;
+        if (n == (ssize_t)sizeof *f) return (mh.msg_flags & MSG_CONFIRM) ? 2 : 1;
         if (n < 0) {
             if (errno == EAGAIN || errno == EWOULDBLOCK) return 0;
             if (errno == EINTR) continue;

@@ -11,11 +11,16 @@ $(HIL_BUILD)/canpingpong: $(HIL_SRC)/src/canpingpong.c
 
 .PHONY: hil-selftest
 ## hil-selftest: the harness itself: CAN_RAW sockets, candump, LCM, and python-canopen (host Python) on vcan0 (in the VM here)
-hil-selftest: $(HIL_BUILD)/canpingpong $(HIL_BUILD)/hilctl lcmtypes
+hil-selftest: $(HIL_BUILD)/canpingpong $(HIL_BUILD)/canecho $(HIL_BUILD)/hilctl lcmtypes
 	@$(HIL_PYTEST) $(HIL_SRC)/test_selftest.py; rc=$$?; \
 	  $(PY) $(HIL_SRC)/hil.py --summaries $(HIL_BUILD)/selftest $(HIL_BUILD)/selftest-canopen; exit $$rc
 
-ALL_TARGETS  += $(HIL_BUILD)/canpingpong
+# The project's SocketCAN transport (executor/can) on vcan0: own echo told from a peer's frame.
+$(HIL_BUILD)/canecho: $(HIL_SRC)/src/canecho.c $(CAN_SRC) $(CAN_HDRS)
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -static -o $@ $< $(CAN_SRC)
+
+ALL_TARGETS  += $(HIL_BUILD)/canpingpong $(HIL_BUILD)/canecho
 HIL_TARGETS  += hil-selftest
 TEST_TARGETS += hil-selftest
 

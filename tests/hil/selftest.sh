@@ -16,6 +16,9 @@ for i in 0 1 2 3 4 5 6 7 8 9; do
 done
 canpingpong "$HIL_IFACE" 20000 7f0 > "$out/pingpong.txt"
 echo "pingpong_rc=$?" >> "$out/pingpong.txt"
+# the project's transport (executor/can): a peer's frame is not an own echo
+canecho "$HIL_IFACE" 200 > "$out/canecho.txt" 2>&1
+echo "canecho_rc=$?" >> "$out/canecho.txt"
 # The end marker, once logged, makes the host's count exact (logged + dropped == sent).
 hilmark "$tmp/candump.log" || echo "hilmark failed"
 kill "$dump"
@@ -31,5 +34,5 @@ echo "hilctl_rc=$?" >> "$out/hilctl.txt"
 sleep 1
 kill -INT "$logger"
 wait "$logger"
-cat "$out/pingpong.txt" "$out/hilctl.txt"
+cat "$out/pingpong.txt" "$out/canecho.txt" "$out/hilctl.txt"
 echo "candump lines: $(wc -l < "$out/candump.log")"

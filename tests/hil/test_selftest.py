@@ -20,6 +20,8 @@ import selftest_canopen as co
 REPO = hil.REPO
 OUT = os.path.join(REPO, "build", "hil", "selftest")
 PINGPONG = os.path.join(REPO, "build", "hil", "canpingpong")
+CANECHO = os.path.join(REPO, "build", "hil", "canecho")
+ECHO_ROUNDS = 200
 HILCTL = os.path.join(REPO, "build", "hil", "hilctl")
 PING_COUNT = 20000
 LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\w+) ([0-9A-F]{3})#([0-9A-F]*)$")
@@ -27,10 +29,10 @@ LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\w+) ([0-9A-F]{3})#([0-9A-F]*)$")
 
 @pytest.fixture(scope="module")
 def run():
-    for b in (PINGPONG, HILCTL):
+    for b in (PINGPONG, CANECHO, HILCTL):
         assert os.path.isfile(b), "build it first: make %s" % os.path.relpath(b, REPO)
     s = hil.run(os.path.join(hil.HERE, "selftest.sh"), OUT,
-                bins=[PINGPONG, HILCTL, "/usr/bin/lcm-logger"], timeout=180)
+                bins=[PINGPONG, CANECHO, HILCTL, "/usr/bin/lcm-logger"], timeout=180)
     print("harness summary:", json.dumps(s))
     return s
 
@@ -74,6 +76,20 @@ def test_pingpong_moved_every_frame(run):
     sent, received, mismatched, lost, echo = map(int, m.groups())
     assert (sent, received, mismatched, lost, echo) == (PING_COUNT, PING_COUNT, 0, 0, 0)
     assert "pingpong_rc=0" in txt
+
+
+def test_transport_tells_own_echo_from_peer_frames(run):
+    """The project's SocketCAN transport (executor/can/can_socketcan.c), as vsaexec
+    (filters, own echo) and vsafw (everything, no echo) open it: every frame the
+    other socket sent arrives as a peer's, the master's own SYNC as its echo, the
+    frame outside its filters not at all (src/canecho.c)."""
+    txt = open(os.path.join(OUT, "canecho.txt")).read()
+    m = re.search(r"rounds=(\d+) d_peer=(\d+) d_own=(\d+) m_own=(\d+) m_peer=(\d+) extra=(\d+) wrong=(\d+)", txt)
+    assert m, txt
+    n, d_peer, d_own, m_own, m_peer, extra, wrong = map(int, m.groups())
+    assert (n, d_peer, d_own, m_own, m_peer, extra, wrong) == (ECHO_ROUNDS, 2 * ECHO_ROUNDS, 0, ECHO_ROUNDS,
+                                                               ECHO_ROUNDS, 0, 0), txt
+    assert "canecho_rc=0" in txt
 
 
 def test_candump_accounts_for_every_frame(run):
