@@ -518,7 +518,11 @@ static co_mrx on_positions(co_master *m, co_master_node *d, const co_frame *f, u
         d->pos_late--;
         r = CO_MRX_LATE;
     } else {
+        /* the SYNCs it missed before, up to CO_MASTER_LATE_CARRY, stay to its credit: a
+         * drive one SYNC behind for a while answers one per interval, then two to catch up */
         uint32_t missed = d->pos_seen ? m->sync_echoed - d->pos_sync - 1u : 0u;
+        uint32_t carried = d->pos_late < CO_MASTER_LATE_CARRY ? d->pos_late : CO_MASTER_LATE_CARRY;
+        missed += carried;
         d->pos_late = (uint8_t)(missed > 255u ? 255u : missed);
     }
     for (unsigned a = 0; a < m->cfg.axes; ++a) d->pos[a] = (int32_t)co_get_u32(&f->data[4u * a]);

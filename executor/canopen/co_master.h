@@ -55,7 +55,11 @@
  * loop transport's echo), so the number is exact whenever the loop reads;
  * a drive that answers k SYNCs late (after the next ones) shows as k intervals
  * without its TPDO1 and one with up to k + 1: the newest is taken (LATE),
- * whereas a TPDO1 beyond that is a second node with its id (DUPLICATE);
+ * whereas a TPDO1 beyond that is a second node with its id (DUPLICATE); the
+ * SYNCs a drive missed stay to its credit (up to CO_MASTER_LATE_CARRY of them
+ * carried from interval to interval) until it catches up, so a drive that
+ * stays one SYNC behind for a while and then answers two in one interval is
+ * late, not a second node;
  * co_master_sync_sent(echo_lost = 1) says an echo will not come, and TPDO1s
  * are then reported STALE until the next echo. Without own_echo the number is
  * that of the last SYNC sent when the TPDO1 is read.
@@ -86,6 +90,10 @@ extern "C" {
 
 #define CO_MASTER_AXES 2u            /* axes per drive the master handles at most (axis 2 at +0x800) */
 #define CO_MASTER_NMT_UNKNOWN 0xFFu  /* co_master_node.nmt before the first heartbeat */
+/* Missed SYNCs a drive keeps to its credit from one interval to the next: it may
+ * catch up that many late answers later (a lost TPDO1 also counts: so a second
+ * node is masked for at most this many of its extra frames). */
+#define CO_MASTER_LATE_CARRY 4u
 
 typedef struct {
     uint8_t  master_id;             /* our node id: heartbeat 0x700 + id (default 127) */
@@ -179,8 +187,9 @@ typedef struct {
     int32_t  pos[CO_MASTER_AXES];   /* position actual values of the last TPDO1, counts */
     uint32_t pos_sync;              /* the SYNC number (co_master.sync_echoed) that TPDO1 belongs to */
     uint8_t  pos_seen;
-    uint8_t  pos_late;              /* SYNCs before this interval's that the node did not answer in
-                                     * theirs: as many more TPDO1 here are late answers */
+    uint8_t  pos_late;              /* SYNCs the node has not answered yet (missed intervals, up to
+                                     * CO_MASTER_LATE_CARRY carried on): as many more TPDO1 in one
+                                     * interval are late answers */
     /* start sequence */
     uint8_t  step;                  /* configuration step (CONFIG) */
     uint8_t  reading;               /* 1: the read-back of the step is under way */

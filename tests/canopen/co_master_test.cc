@@ -637,6 +637,38 @@ TEST(CoMaster, FeedbackBelongsToTheSyncBeforeItOnTheBus)
     EXPECT_EQ(b.m.node[2].pos_sync, 10u);
 }
 
+TEST(CoMaster, ADriveOneSyncBehindForAWhileCatchesUpWithoutADuplicate)
+{
+    // A drive whose host stalls answers each SYNC one interval late for a while,
+    // then two in one interval to catch up: late answers, not a second node. The
+    // SYNC it missed stays to its credit until the catch-up uses it (seen on vcan
+    // in the HIL VM: vsafw one SYNC behind for a few periods, then caught up,
+    // counted a duplicate in 3 of 16 periods: a quick stop with DUPLICATE_NODE).
+    Bus b;
+    ASSERT_TRUE(b.start_all());
+    for (int i = 0; i < 5; ++i) b.period();
+    co_frame tp{};
+    for (const Sent &s : b.log)
+        if (s.from == 1 && s.f.id == CO_ID_TPDO(0, 2)) tp = s.f;
+    ASSERT_EQ(tp.id, CO_ID_TPDO(0, 2));
+    unsigned k;
+    uint32_t dup0 = b.m.duplicate;
+    b.drop = [](int j, const co_frame &f) { return j == 1 && f.id == CO_ID_TPDO(0, 2); };
+    b.period();                                // SYNC 6: no answer of drive 2 in its interval
+    for (int i = 0; i < 3; ++i) {              // SYNCs 7..9: only the answer to the SYNC before
+        b.period();
+        EXPECT_EQ(co_master_on_frame(&b.m, &tp, 0, b.t_us, &b.mq, &k), CO_MRX_POSITION);
+    }
+    b.drop = nullptr;
+    b.period();                                // SYNC 10: its own answer, and the one to SYNC 9
+    EXPECT_EQ(co_master_on_frame(&b.m, &tp, 0, b.t_us, &b.mq, &k), CO_MRX_LATE);
+    EXPECT_EQ(b.m.duplicate, dup0);
+    EXPECT_EQ(b.m.node[1].pos_sync, 10u);
+    // caught up, the credit used: a second TPDO1 in one interval is a second node again
+    b.period();
+    EXPECT_EQ(co_master_on_frame(&b.m, &tp, 0, b.t_us, &b.mq, &k), CO_MRX_DUPLICATE);
+}
+
 TEST(CoMaster, FramesOfAnotherMasterAndMalformedFramesAreNamed)
 {
     Bus b;
