@@ -1,9 +1,10 @@
-"""The fault matrix of issue 7: every fault the executor handles, how it is
-detected, the reaction, the bound on the time from fault to reaction, and what
-LCM reports. ROWS below is the one definition. Each row is checked by one HIL
-test in test_scenarios.py (real vsaexec against vsafw on vcan0), which measures
-the reaction, records it here (record()) and fails when the reaction or its bound
-is missed. After the run
+"""The fault matrix: every fault the executor handles, how it is injected in the
+HIL, how the executor detects it, the reaction, the bound on the time from fault
+to reaction, and what LCM reports. ROWS below is the one definition. Each row
+is checked by one HIL test in test_scenarios.py (real vsaexec, the CANopen
+master, against vsafw's CiA 402 drives on vcan0), which measures the reaction,
+records it here (record()) and fails when the reaction or its bound is missed.
+After the run
 
     python3 tests/hil/fault_matrix.py --results build/hil/fault_matrix --out FILE
 
@@ -12,10 +13,14 @@ build/hil/FAULT_MATRIX.md and `make fault-matrix` copies the last run's table to
 executor/FAULT_MATRIX.md (the copy in the docs). A row without a passing result
 is printed as such and the script exits 1.
 
-Times: command periods are counted on the bus (SYNC sequence numbers in candump's
-log), loop ticks from the executor's own event log, wall-clock times are VM time
-(CLOCK_REALTIME in the guest) and only meaningful as upper bounds there: the
-emulated VM runs the protocol at 250 Hz / 125 Hz (tests/hil/README.md).
+Reactions (executor/core/vsa_exec.h "Stops"): a quick stop (bounded
+deceleration along the path, 1.5 v / amax long, then HOLD standing with the
+drives enabled) where the bus works; a freeze (the set-point stops at once)
+where it does not; a refused start where nothing may run. Times: command
+periods are counted on the bus (SYNCs in candump's log), loop ticks from the
+executor's own event log; wall-clock times are VM time and only meaningful as
+upper bounds there: the emulated VM runs the protocol at 250 Hz / 125 Hz
+(tests/hil/README.md).
 """
 import argparse
 import collections
@@ -25,76 +30,124 @@ import sys
 
 Row = collections.namedtuple("Row", "key fault injected detection reaction bound lcm")
 
+# the quick stop's own length and deceleration (executor/core/vsa_exec.h "Stops")
+QS_STOP = ("standing within ceil(1.5 v / amax / T) + 1 command periods of its first decelerated SYNC (16 here: v "
+           "3.77 rad/s, amax 50 rad/s^2, T 8 ms; + one per late SYNC meanwhile), deceleration at most amax + the "
+           "path's own")
+QS = ("quick stop within 2 command periods of the fault on the bus (read by the next call, its target in force at "
+      "the next SYNC or the one after); " + QS_STOP)
 ROWS = [
-    Row("silent", "Joint controller silent",
-        "`vsafw --silence-after 6@2`: joint 2 stops sending and listening",
-        "feedback watchdog: no fresh FB_J2 for `--watchdog-ms` (100 ticks here)",
-        "HOLD (set-point frozen, speed 0), exit status 5",
-        "ceil((W + 1 + n) / n) + 1 command periods after its last fresh feedback (W watchdog ticks, n ticks per "
-        "command period: 53 here)",
-        "mode HOLD, `fault_bits` FEEDBACK_TIMEOUT, `last_event`"),
+    Row("silent", "Drive silent",
+        "`vsafw --silence-after 7@2`: drive 2 stops sending and listening",
+        "feedback watchdog: no TPDO1 of drive 2 for `--watchdog-periods` (50 here)",
+        "quick stop of the other drives, HOLD; exit status 5",
+        "quick stop within W + 2 command periods of its last TPDO1 (W = 50); " + QS_STOP,
+        "mode QUICK_STOP, HOLD; `fault_bits` FEEDBACK_TIMEOUT; `stop_kind` QUICK"),
     Row("delayed", "Feedback delayed",
-        "`vsafw --delay 60@1 --faults-after 6`: joint 1's frames 60 ms (7.5 command periods) late",
-        "`seq_echo` older than 2 command periods: stale, counted, not fresh; the watchdog trips",
-        "HOLD, exit status 5",
-        "as silent, from the last fresh FB_J1",
-        "mode HOLD, `fault_bits` FEEDBACK_TIMEOUT + STALE, `can_rx_stale`"),
+        "`vsafw --delay 600@1 --faults-after 7`: drive 1's TPDOs and heartbeats 600 ms late",
+        "the gap the delay opens in drive 1's TPDO1s (a TPDO1 late by whole periods cannot be told from a timely "
+        "one, PROTOCOL.md \"Timing\"): the feedback watchdog",
+        "quick stop, HOLD; exit status 5",
+        "as silent, from its last timely TPDO1",
+        "mode HOLD, `fault_bits` FEEDBACK_TIMEOUT"),
     Row("drop", "Feedback frames dropped at a rate",
-        "`vsafw --drop 0.2@2`: 20 % of joint 2's frames lost",
-        "fewer fresh frames; the watchdog only trips on a gap of 100 ticks",
+        "`vsafw --drop 0.2@2`: 20 % of drive 2's TPDOs and heartbeats lost",
+        "fewer TPDO1s; the watchdog trips only on a gap of 50 command periods",
         "keep running, counted",
-        "no hold while the longest gap stays below the watchdog",
-        "mode RUN, `fault_bits` 0, `can_rx` lower"),
+        "no fault while the longest gap stays below the watchdog",
+        "mode RUN, `fault_bits` 0"),
     Row("stuck", "Stuck actuator",
-        "`vsafw --stuck 1:6 --follow-limit 0.5`: channel 1 stops moving",
-        "the joint reports FAULT (following error) in FB_J1",
-        "HOLD, exit status 5",
-        "3 command periods after the FB reporting FAULT",
-        "mode HOLD, `fault_bits` JOINT_FAULT, `joint_state`, `joint_faults`"),
-    Row("flag", "Joint fault flag",
-        "`vsafw --fault-flag 3:6`: joint 3 raises its fault flag",
-        "FB_J3 `state` FAULT, fault bit 0",
-        "HOLD, exit status 5",
-        "3 command periods after the FB reporting FAULT",
-        "mode HOLD, `fault_bits` JOINT_FAULT, `joint_faults`"),
+        "`vsafw --stuck 1:7`, the drive's following error window 0.5 rad (`--drive-follow-window`): channel 1 "
+        "stops moving",
+        "the drive's own following error monitor (0x6065/0x6066): EMCY 0x8611, axis in Fault",
+        "quick stop of the other drives, HOLD; exit status 5",
+        QS,
+        "mode HOLD, `fault_bits` JOINT_FAULT + EMCY, `emcy_code`/`emcy_name` FOLLOWING_ERROR, `axis_state` FAULT"),
+    Row("flag", "Drive fault (then fault reset, resume)",
+        "`vsafw --fault-flag 3:7:1.5`: drive 3 reports an error (EMCY 0x5000) for 1.5 s",
+        "the EMCY, both axes in Fault (statusword)",
+        "quick stop, HOLD; RESUME refused while latched, FAULT_RESET refused while the cause persists, accepted "
+        "after (nothing moves), then RESUME ramps back and runs",
+        QS,
+        "mode HOLD, `fault_bits` JOINT_FAULT + EMCY, `emcy_name` DEVICE_HARDWARE, `control_reply` reasons"),
+    Row("emcy", "EMCY received",
+        "`vsafw --emcy 1:7:0x4210`: drive 1 sends EMCY 0x4210 (temperature), for good",
+        "the EMCY frame (0x081): the drive's fault cause, its axes in Fault",
+        "quick stop of the other drives, HOLD; exit status 5",
+        QS,
+        "mode HOLD, `fault_bits` JOINT_FAULT + EMCY, `emcy_code` 0x4210, `emcy_name` TEMPERATURE_DEVICE, "
+        "`emcy_register`"),
+    Row("nmt_loss", "NMT state lost",
+        "`vsafw --nmt-loss 2:7`: node 2 leaves OPERATIONAL by itself (to PRE-OPERATIONAL; its PDOs stop)",
+        "its heartbeat's NMT state, or its EMCY 0x8100 (the drive's reaction, 0x6007 = 1), whichever comes first",
+        "quick stop of the other drives, HOLD; exit status 5",
+        QS,
+        "mode HOLD, `fault_bits` JOINT_FAULT + NMT_STATE, `nmt_state`"),
+    Row("hb_loss", "Heartbeat lost",
+        "`vsafw --hb-loss 3:7`: node 3's heartbeat stops, its PDOs go on",
+        "heartbeat consumer: none for 3 heartbeat periods or `--drive-timeout-ms`, whichever is longer (400 ms here)",
+        "quick stop, HOLD; exit status 5",
+        "quick stop within ceil(400 ms / T) + 2 = 52 command periods of its last heartbeat (not before the "
+        "consumer time); " + QS_STOP,
+        "mode HOLD, `fault_bits` JOINT_FAULT + HEARTBEAT, `joint_faults`"),
     Row("duplicate", "Duplicated node",
-        "a second `vsafw --joints 2` joins the running bus: two controllers answer as joint 2",
-        "two FB_J2 for one SYNC in 3 of the last 16 command periods (one alone is CAN's double reception); "
-        "SYNC/CMD of a second executor count the same way (tests/runtime)",
-        "HOLD, exit status 5",
-        "4 command periods after the first duplicated FB",
-        "mode HOLD, `fault_bits` DUPLICATE_NODE, `last_event`"),
+        "a second `vsafw --joints 2` joins the running bus: a second node 2",
+        "its boot-up message: node 2 booted while OPERATIONAL (NMT state); two TPDO1 per SYNC in 3 of 16 command "
+        "periods and SYNCs of another master count as DUPLICATE_NODE (tests/runtime)",
+        "quick stop, HOLD; exit status 5",
+        QS,
+        "mode HOLD, `fault_bits` JOINT_FAULT + NMT_STATE, `last_event`"),
+    Row("range", "Feedback out of range",
+        "`vsafw --fb-offset 5:7:1.5`: VSA actuator 2 reports 1.5 rad off (the table limits it to its path range "
+        "+- 0.3 rad)",
+        "a measured position beyond the table's limits + `--meas-margin` (0.05 rad)",
+        "quick stop, HOLD; exit status 5",
+        QS,
+        "mode HOLD, `fault_bits` FEEDBACK_RANGE, `last_event`"),
+    Row("overrun", "Loop stall",
+        "SIGSTOP/SIGCONT of vsaexec for 500 ms (and 20, 100 ms), `--overrun-periods 25`, `--vmax 4`",
+        "one core call per wake-up: a call that lost more than `--overrun-periods` command periods latches OVERRUN; "
+        "a shorter stall slips the phase (`slipped_ticks`)",
+        "quick stop, HOLD (shorter stalls: run on, late); no target step beyond vmax x T ever",
+        "quick stop within 2 command periods of the first SYNC after the stall; " + QS_STOP,
+        "mode HOLD, `fault_bits` OVERRUN, `slipped_ticks`, `last_event`"),
     Row("bus_errors", "Bus errors (error frames)",
         "`cansend` of error frames: controller problem (RX warning), protocol violation",
         "CAN_RAW_ERR_FILTER: every error frame received, counted, the first of each class named",
         "keep running, counted",
-        "no hold; every injected frame counted",
+        "no fault; every injected frame counted",
         "mode RUN, `can_err_frames`, `last_event`"),
     Row("bus_off", "Bus-off",
         "`cansend` of a bus-off error frame (class 0x040)",
         "error frame with CAN_ERR_BUSOFF",
-        "HOLD, exit status 5",
-        "2 command periods after the error frame",
-        "mode HOLD, `fault_bits` CAN_BUS, `can_err_frames`, `last_event`"),
+        "freeze (the bus does not work: no controlled stop reaches the drives), HOLD; exit status 5",
+        "standing 2 command periods after the error frame, no deceleration",
+        "mode HOLD, `stop_kind` FREEZE, `fault_bits` CAN_BUS, `can_err_frames`, `last_event`"),
     Row("tx_full", "TX queue full (ENOBUFS)",
-        "`tc qdisc add dev vcan0 root plug limit 160`: the bus takes no frames, 10 queue, then every send "
-        "fails with ENOBUFS; removed after 0.3 s",
-        "40 failed sends in a row (10 command periods of 4 frames), each counted in `can_tx_fail`",
-        "HOLD, exit status 5",
-        "10 command periods + 1 tick after the first failed send (executor ticks; plus the ticks a stall "
-        "skipped, counted as overruns)",
-        "mode HOLD, `fault_bits` CAN_BUS, `can_tx_fail`, `last_event`"),
-    Row("range", "Feedback out of range",
-        "`vsafw --fb-offset 5:6:1.5`: VSA actuator 2 reports 1.5 rad off (the table limits it to its "
-        "path range +- 0.3 rad)",
-        "a measured position beyond the table's limits + `--meas-margin` (0.05 rad)",
-        "HOLD, exit status 5",
-        "3 command periods after the first FB out of range",
-        "mode HOLD, `fault_bits` FEEDBACK_RANGE, `last_event`"),
+        "`tc qdisc add dev vcan0 root plug limit 160`: the bus takes no frames, 10 queue, then every send fails "
+        "with ENOBUFS; removed after 0.2 s",
+        "40 failed sends in a row, each counted in `can_tx_fail`",
+        "freeze, HOLD; exit status 5",
+        "ceil(40 / 7) command periods (SYNC, 3 RPDO1, 3 RPDO3 each) + 1 tick after the first failed send "
+        "(executor ticks; plus the ticks a stall skipped, counted as overruns)",
+        "mode HOLD, `stop_kind` FREEZE, `fault_bits` CAN_BUS, `can_tx_fail`, `last_event`"),
+    Row("sdo_refused", "SDO configuration refused",
+        "`vsafw --sdo-refuse 2:0x6065:0:0x06090030`: node 2 aborts the write of its following error window",
+        "the SDO abort answering the write (PROTOCOL.md \"Start-up\")",
+        "start refused: exit status 4, the node, object, value and abort code named; nothing enabled",
+        "no NMT start, no SYNC, no PDO after the abort; the drives PRE-OPERATIONAL, Switch on disabled",
+        "none (the start ends before LCM runs); the message on stderr"),
+    Row("start_outside_limits", "Start position outside the limits",
+        "`vsafw --init 4.2,...` with abs_limits.bin (phi1 in [-3.8, 3.8] rad)",
+        "the absolute measured position against the table's limits + `--meas-margin` at the ramp's start",
+        "start refused: exit status 4; the drives held where they stand",
+        "no target moves",
+        "START refused; the message on stderr"),
     Row("period_too_fast", "Period too fast",
         "`--period 0.2` at start; `period 0.2` over LCM while running (the table needs 0.377 s at `--vmax` 10)",
         "max abs(dphi/du) / period > `--vmax` on some channel",
-        "refused: at start nothing runs (exit status 4, not one frame sent); running: the period is kept",
+        "refused: at start nothing runs (exit status 4, not one frame of the master sent); running: the period is "
+        "kept",
         "control reply within 0.5 s of the request (VM); the period target unchanged",
         "`control_reply` accepted=false with the reason, `ctrl_rejected`"),
     Row("swap_discontinuous", "Table swap not continuous",
@@ -103,12 +156,12 @@ ROWS = [
         "refused, the running table kept",
         "control reply within 0.5 s of the request (VM); `table_crc` unchanged",
         "`control_reply` accepted=false with the channel, `table_swaps_refused`"),
-    Row("lcm_hold", "Emergency hold over LCM",
+    Row("lcm_hold", "Operator hold over LCM",
         "`hold` on `<name>.control` with the executor's run id",
         "control message accepted (name and run id match)",
-        "HOLD at once (set-point frozen, speed 0); `resume` ramps back",
-        "HOLD on the bus within 0.25 s of the request's `utime` (VM: LCM delivery and scheduling)",
-        "mode HOLD, `fault_bits` HOLD_REQUEST, `control_reply`"),
+        "quick stop, HOLD standing enabled; `resume` (no FAULT_RESET needed) ramps back",
+        "quick stop within 0.25 s of the request's `utime` (VM: LCM delivery and scheduling); " + QS_STOP,
+        "mode QUICK_STOP, HOLD; `fault_bits` HOLD_REQUEST; `stop_kind` QUICK; `control_reply`"),
 ]
 KEYS = [r.key for r in ROWS]
 
@@ -152,9 +205,12 @@ def table(results, source=""):
              "Generated by `tests/hil/fault_matrix.py` from the results of the vcan HIL tests "
              "(`make hil-scenarios`, tests/hil/test_scenarios.py)%s. Each row is one test that fails "
              "when the reaction or its bound is missed. Command periods are counted on the bus "
-             "(SYNC sequence numbers), ticks in the executor; the VM runs the loop at 250 Hz "
-             "and commands at 125 Hz (8 ms per command period), and wall-clock figures are VM time, "
-             "so they are upper bounds, not real-time evidence (tests/hil/README.md)." % source, "",
+             "(SYNCs in candump's log), ticks in the executor; the VM runs the loop at 250 Hz "
+             "and SYNC at 125 Hz (8 ms per command period, T), and wall-clock figures are VM time, "
+             "so they are upper bounds, not real-time evidence (tests/hil/README.md). Where the bus "
+             "works a fault ends in a quick stop (bounded deceleration along the path, then HOLD "
+             "standing, the drives enabled); where it does not, in a freeze; a start that may not "
+             "run is refused." % source, "",
              "| fault | injected (HIL) | detection | reaction | bound | measured | reported on LCM | test |",
              "|---|---|---|---|---|---|---|---|"]
     for r in ROWS:

@@ -12,6 +12,7 @@ Variants:
   bump     nominal plus a bump that vanishes with its slope at u = 0 (and 1):
            continuous with nominal at the cycle boundary, so a hot swap is accepted
   offset   nominal shifted by 0.4 rad on phi1: not continuous, a swap is refused
+  crank    phi1 turns once per cycle (winding 1, like the crank task), the rest nominal
 
 usage: make_path.py [--variant V] [--rows N] OUT.csv
 """
@@ -26,7 +27,7 @@ import paths  # noqa: E402
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--variant", choices=["nominal", "bump", "offset"], default="nominal")
+    ap.add_argument("--variant", choices=["nominal", "bump", "offset", "crank"], default="nominal")
     ap.add_argument("--rows", type=int, default=201)
     ap.add_argument("out")
     a = ap.parse_args()

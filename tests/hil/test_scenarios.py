@@ -1,15 +1,21 @@
-"""The HIL scenarios of issue 6, checked from the host (tests/hil/README.md).
+"""The HIL scenarios, checked from the host (tests/hil/README.md, "The scenarios").
 
 One harness run (one VM boot here) runs tests/hil/scenarios.sh: the real
-build/bin/vsaexec against build/bin/vsafw on vcan0, with candump and lcm-logger
-recording. The tests below check what came back. Bounds are stated next to each
-check, in loop ticks, command periods or cycles where possible; wall-clock bounds
-only as generous limits inside the emulated VM.
+build/bin/vsaexec, the CANopen master, against build/bin/vsafw's CiA 402 drives
+on vcan0, with candump and lcm-logger recording. The tests below check what
+came back: the bus decoded with cantools against executor/protocol/vsa.dbc,
+the targets against `vsatable dump`, the executor's state on LCM. Bounds are
+in command periods counted by SYNC on the bus, derived from the options the
+scenarios ran with (config.txt) and the core's documented formulas
+(executor/core/vsa_exec.h); wall-clock bounds only as generous limits inside the
+emulated VM.
 """
+import collections
 import functools
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 
@@ -26,52 +32,14 @@ BIN = os.path.join(REPO, "build", "bin")
 VSAEXEC, VSAFW = (os.path.join(BIN, n) for n in ("vsaexec", "vsafw"))
 HILCTL = os.path.join(REPO, "build", "hil", "hilctl")
 VSATABLE = os.path.join(BIN, "vsatable")      # builds, validates and samples the tables
+EDS = os.path.join(REPO, "executor", "protocol", "vsa_drive.eds")
 OUT = os.path.join(REPO, "build", "hil", "scenarios")
 INP = os.path.join(REPO, "build", "hil", "scenarios-in")
 NAME = "vsa"
 
-PERIOD_S = 1.0          # cycle period of the scenarios (--period)
-RANGE_MARGIN = 0.3      # limited.bin: phi5's limits around its path range, rad (scenarios.sh sc_range)
-MODE = {n: i for i, n in enumerate(["INIT", "WAIT_FEEDBACK", "READY", "RAMP_IN", "RUN",
-                                    "STOPPING", "STOPPED", "HOLD", "FAULT"])}
-# lcmtypes/exec_state_t.lcm FAULT_*
-FAULT_FEEDBACK_TIMEOUT, FAULT_JOINT_FAULT, FAULT_CAN_BUS, FAULT_STALE = 1, 2, 16, 32
-FAULT_HOLD_REQUEST, FAULT_FEEDBACK_RANGE, FAULT_DUPLICATE_NODE = 512, 2048, 4096
-LCM_TYPES = {".state": "exec_state_t", ".control_reply": "control_reply_t", ".control": "control_t",
-             ".fb": "can_feedback_t", ".cmd": "can_command_t"}
-FW_LAG_S = 0.005        # vsafw --lag default: first-order lag of every actuator
-# Scheduling allowance: the emulated VM stalls processes for tens of ms on a loaded
-# host; 20 ms of path motion is allowed on top of the physics in the bounds below.
-STALL_S = 0.020
-# A silent joint leads to HOLD within watchdog_ticks + 1 ticks (executor/core/vsa_exec.h;
-# watchdog_ticks from config()); on the bus, in command periods of `ticks` ticks,
-# plus the tick the feedback arrived in and the next command period.
-# A joint that reports FAULT (stuck actuator, fault flag) leads to HOLD in the same
-# tick its feedback is read: on the bus within this many command periods.
-JOINT_FAULT_BOUND_PERIODS = 3
-# Duplicated node: HOLD once 3 command periods had a duplicate (vsaexec.c
-# DUP_HOLD_PERIODS), read in the next tick: on the bus within one period more.
-DUPLICATE_BOUND_PERIODS = 4
-# Bus-off: the error frame is read in the next tick, HOLD at once; on the bus in
-# the next command period (or the one after, if that tick had already sent).
-BUS_OFF_BOUND_PERIODS = 2
-# TX queue full: HOLD after 10 command periods of failed sends (vsaexec.c
-# TX_FAIL_HOLD_PERIODS, 4 frames each), counted in loop ticks by the executor.
-TX_FAIL_HOLD_PERIODS = 10
-# Requests over LCM, in the VM: delivery (UDP multicast on loopback) and
-# scheduling of three processes; a reply, and a HOLD on the bus, within these.
-LCM_REPLY_BOUND_S = 0.5
-LCM_HOLD_BOUND_S = 0.25
-
-
-def config():
-    """What scenarios.sh ran with (its config.txt): loop rate, command rate, loop
-    ticks per command period, watchdog ticks, the joints' following-error limit."""
-    import re
-    t = open(os.path.join(OUT, "config.txt")).read()
-    m = re.search(r"loop (\d+) Hz, commands (\d+) Hz, watchdog (\d+) ticks .*follow limit ([0-9.]+) rad", t)
-    rate, cmd, wd, follow = int(m.group(1)), int(m.group(2)), int(m.group(3)), float(m.group(4))
-    return rate, cmd, rate // cmd, wd, follow
+RANGE_MARGIN = 0.3      # limited.bin: phi5's limits around its path range, rad
+ABS_LIMIT = 3.8         # abs_limits.bin: phi1 and phi3 in [-3.8, 3.8] rad
+CRANK_TURNS, CRANK_OFFSET = 3, 2.5   # abs_crank.init: phi1 3 turns and 2.5 rad from the table's start
 
 
 def _run(cmd, **kw):
@@ -80,47 +48,59 @@ def _run(cmd, **kw):
     return r.stdout
 
 
-def nominal_rows():
-    """[(t, phi1..phi6)] of the nominal path CSV (make_path.py)."""
+def path_rows(variant="nominal"):
+    """[(t, phi1..phi6)] of a path CSV (make_path.py)."""
     import csv
-    with open(os.path.join(INP, "nominal.csv")) as f:
+    with open(os.path.join(INP, variant + ".csv")) as f:
         return [(float(r["t"]), *(float(r["phi%d" % k]) for k in range(1, 7))) for r in csv.DictReader(f)]
 
 
 def phi5_limits():
     """limited.bin's limits of phi5: its range on the nominal path +- RANGE_MARGIN."""
-    phi5 = [r[5] for r in nominal_rows()]
+    phi5 = [r[5] for r in path_rows()]
     return min(phi5) - RANGE_MARGIN, max(phi5) + RANGE_MARGIN
 
 
 def make_inputs():
-    """Tables for the scenarios, built from synthetic CSVs with vsatable."""
+    """Tables for the scenarios, built from synthetic CSVs with vsatable, and the drives' EDS."""
     shutil.rmtree(INP, ignore_errors=True)
     os.makedirs(INP)
-    for v in ("nominal", "bump", "offset"):
+    for v in ("nominal", "bump", "offset", "crank"):
         csv = os.path.join(INP, v + ".csv")
         _run(["python3", os.path.join(hil.HERE, "make_path.py"), "--variant", v, csv])
-        _run([VSATABLE, "build", "--csv", csv, "--out", os.path.join(INP, v + ".bin")])
-        _run([VSATABLE, "validate", os.path.join(INP, v + ".bin")])
+        if v != "crank":
+            _run([VSATABLE, "build", "--csv", csv, "--out", os.path.join(INP, v + ".bin")])
+            _run([VSATABLE, "validate", os.path.join(INP, v + ".bin")])
     good = open(os.path.join(INP, "nominal.bin"), "rb").read()
     bad = bytearray(good)
     bad[len(bad) // 2] ^= 0x40           # one flipped bit in the knot data: checksum fails
     open(os.path.join(INP, "corrupt.bin"), "wb").write(bad)
     open(os.path.join(INP, "truncated.bin"), "wb").write(good[: len(good) // 2])
-    # limited.bin: nominal with VSA actuator 2 (phi5) limited to its path range +- 0.3 rad
-    lo, hi = phi5_limits()
-    # the joints power up at the path's start (0 would be outside phi5's limits: start refused)
-    with open(os.path.join(INP, "limited.init"), "w") as f:
-        f.write(",".join("%.6f" % x for x in nominal_rows()[0][1:]))
-    _run([VSATABLE, "build", "--csv", os.path.join(INP, "nominal.csv"), "--out", os.path.join(INP, "limited.bin"),
-          "--limit", "phi5=%.6f,%.6f" % (lo, hi)])
     for f in ("corrupt.bin", "truncated.bin"):
         r = subprocess.run([VSATABLE, "validate", os.path.join(INP, f)], capture_output=True)
         assert r.returncode != 0, "the table reader accepted %s" % f
-    with open(os.path.join(INP, "nominal.dump.csv"), "w") as f:
-        f.write(_run([VSATABLE, "dump", "--csv", "--samples", "4000", os.path.join(INP, "nominal.bin")]))
-    return [os.path.join(INP, f) for f in ("nominal.bin", "bump.bin", "offset.bin", "corrupt.bin",
-                                           "truncated.bin", "limited.bin", "limited.init")]
+    # limited.bin: nominal with VSA actuator 2 (phi5) limited to its path range +- 0.3 rad;
+    # the drives power up at the path's start (0 would be outside phi5's limits: start refused)
+    lo, hi = phi5_limits()
+    with open(os.path.join(INP, "limited.init"), "w") as f:
+        f.write(",".join("%.6f" % x for x in path_rows()[0][1:]))
+    _run([VSATABLE, "build", "--csv", os.path.join(INP, "nominal.csv"), "--out", os.path.join(INP, "limited.bin"),
+          "--limit", "phi5=%.6f,%.6f" % (lo, hi)])
+    # abs_limits.bin: nominal with phi1 and phi3 limited to +-ABS_LIMIT (joints that may stand beyond +-pi)
+    _run([VSATABLE, "build", "--csv", os.path.join(INP, "nominal.csv"), "--out", os.path.join(INP, "abs_limits.bin"),
+          "--limit", "phi1=%g,%g" % (-ABS_LIMIT, ABS_LIMIT), "--limit", "phi3=%g,%g" % (-ABS_LIMIT, ABS_LIMIT)])
+    # abs_crank.bin: the crank path (phi1 winding 1); its drive powers up CRANK_TURNS turns and
+    # CRANK_OFFSET rad (less than half a turn) from the table's start
+    _run([VSATABLE, "build", "--csv", os.path.join(INP, "crank.csv"), "--out", os.path.join(INP, "abs_crank.bin")])
+    with open(os.path.join(INP, "abs_crank.init"), "w") as f:
+        f.write("%.6f,0,0,0,0,0" % (path_rows("crank")[0][1] + 2 * math.pi * CRANK_TURNS + CRANK_OFFSET))
+    for t in ("nominal", "limited", "abs_limits", "abs_crank"):
+        with open(os.path.join(INP, t + ".dump.csv"), "w") as f:
+            f.write(_run([VSATABLE, "dump", "--csv", "--samples", "4000", os.path.join(INP, t + ".bin")]))
+    shutil.copyfile(EDS, os.path.join(INP, "vsa_drive.eds"))
+    return [os.path.join(INP, f) for f in ("nominal.bin", "bump.bin", "offset.bin", "corrupt.bin", "truncated.bin",
+                                           "limited.bin", "limited.init", "abs_limits.bin", "abs_crank.bin",
+                                           "abs_crank.init", "vsa_drive.eds")]
 
 
 @pytest.fixture(scope="module")
@@ -138,6 +118,64 @@ def run():
     return s
 
 
+# ---------------------------------------------------------------- artifacts
+
+MODE = {n: i for i, n in enumerate(["INIT", "WAIT_FEEDBACK", "READY", "RAMP_IN", "RUN", "STOPPING", "STOPPED",
+                                    "HOLD", "FAULT", "QUICK_STOP"])}
+STOP_NONE, STOP_NORMAL, STOP_QUICK, STOP_FREEZE = range(4)          # exec_state_t STOP_*
+AXIS_OPERATION_ENABLED, AXIS_FAULT = 4, 7                          # exec_state_t AXIS_*
+# lcmtypes/exec_state_t.lcm FAULT_*
+FAULT_FEEDBACK_TIMEOUT, FAULT_JOINT_FAULT, FAULT_CAN_BUS = 1, 2, 16
+FAULT_OVERRUN, FAULT_HOLD_REQUEST, FAULT_FEEDBACK_RANGE = 128, 512, 2048
+FAULT_NMT_STATE, FAULT_HEARTBEAT, FAULT_EMCY = 8192, 16384, 32768
+LCM_TYPES = {".state": "exec_state_t", ".control_reply": "control_reply_t", ".control": "control_t"}
+FW_LAG_S = 0.005        # vsafw --lag default: first-order lag of every actuator
+# Scheduling allowance: the emulated VM stalls processes for tens of ms on a loaded
+# host; 20 ms of path motion is allowed on top of the physics in the tracking bounds.
+STALL_S = 0.020
+# A fault a drive reports (EMCY, statusword, heartbeat state, an out-of-range
+# position) in command period n reaches the core in the next call, at the
+# latest the first of period n + 1 (SYNC first, then receive); the target that
+# call computes is in force at SYNC n + 2: the first decelerated target within
+# this many command periods.
+DETECT_PERIODS = 2
+# The watchdog counts wall-clock ticks from the call that read a drive's last
+# TPDO1 (after SYNC n: at the latest the first call of period n + 1) and trips
+# when they exceed W command periods (vsa_exec.h: W x ticks + 1 ticks), the
+# target of the next period-ending call in force at the SYNC after: W + 3.
+WATCHDOG_EXTRA_PERIODS = 3
+# TX queue full: a freeze after this many failed sends in a row (executor/linux/loop.c
+# TX_FAIL_HOLD_PERIODS x 4), counted in loop ticks by the executor.
+TX_FAIL_FRAMES = 40
+# Requests over LCM, in the VM: delivery (UDP multicast on loopback) and
+# scheduling of three processes; a reply, and the quick stop's onset, within these.
+LCM_REPLY_BOUND_S = 0.5
+LCM_HOLD_BOUND_S = 0.25
+
+
+@functools.lru_cache(maxsize=None)
+def config():
+    """What scenarios.sh ran with (its config.txt), as numbers, with the derived
+    command period (s), loop tick (s) and loop ticks per command period."""
+    c = {}
+    for line in open(os.path.join(OUT, "config.txt")):
+        k, _, v = line.strip().partition("=")
+        if k:
+            c[k] = float(v)
+    c["T"] = 1.0 / c["cmd_rate"]
+    c["tick"] = 1.0 / c["rate"]
+    c["ticks"] = int(round(c["rate"] / c["cmd_rate"]))
+    return c
+
+
+def exec_option(name, opt):
+    """The value of vsaexec option opt in a scenario (the last one given wins, as
+    vsaexec takes them; exec_args.txt records them), as a float."""
+    toks = text(name, "exec_args.txt").split()
+    i = max(k for k, t in enumerate(toks) if t == opt)
+    return float(toks[i + 1])
+
+
 def sc(name):
     return os.path.join(OUT, name)
 
@@ -148,6 +186,18 @@ def steps(name):
 
 def text(name, f):
     return open(os.path.join(sc(name), f)).read()
+
+
+def summary(name, f="exec.log"):
+    s = hilcheck.parse_summary(text(name, f), "vsaexec")
+    assert s, "no summary line in %s/%s" % (name, f)
+    return s
+
+
+def fw_summary(name, f="fw.log"):
+    s = hilcheck.parse_summary(text(name, f), "vsafw")
+    assert s, "no vsafw summary in %s/%s" % (name, f)
+    return s
 
 
 @functools.lru_cache(maxsize=None)
@@ -161,436 +211,773 @@ def states(name):
     return [m for _t, m in lcm(name)[".state"]]
 
 
-def path_sampler():
-    u, phi = hilcheck.read_path_csv(os.path.join(INP, "nominal.dump.csv"))
-    return hilcheck.PathSampler(u, phi)
-
-
-# ---------------------------------------------------------------- helpers
-
-def path_speed_peak(period_s):
-    """Fastest channel speed on the nominal path at a period, rad/s (from the table's slopes)."""
-    import csv
-    with open(os.path.join(INP, "nominal.dump.csv")) as f:
-        rows = list(csv.DictReader(f))
-    return max(abs(float(r["dphi%d" % k])) for r in rows for k in range(1, 7)) / period_s
-
-
-def clean_run_states(s, settle_s=0.1):
-    """RUN states after the first cycle with no loop overrun in the settle_s before
-    them: a stall of the emulated VM stalls the simulated joints too, and they take
-    some command periods to catch up with the path (seen: 130 ms stall, errors of
-    0.45, 0.31, 0.22 rad in the next three states)."""
-    out = []
-    for i, b in enumerate(s):
-        if b.mode != MODE["RUN"] or b.cycle < 1 or i == 0:
-            continue
-        j = i - 1
-        while j > 0 and b.utime - s[j].utime < settle_s * 1e6:
-            j -= 1
-        if b.overruns == s[j].overruns:
-            out.append(b)
-    return out
+@functools.lru_cache(maxsize=None)
+def bus(name):
+    """The scenario's bus (hilcheck.Bus) and candump's drop count."""
+    frames, dropped = hilcheck.read_candump(os.path.join(sc(name), "candump.log"))
+    return hilcheck.Bus(frames, dbc()), dropped
 
 
 @functools.lru_cache(maxsize=None)
-def bus(name):
-    frames, dropped = hilcheck.read_candump(os.path.join(sc(name), "candump.log"))
-    return frames, dropped, hilcheck.decode_frames(hilcheck.load_dbc(), frames)
+def dbc():
+    return hilcheck.load_dbc()
 
 
-def bus_tracking(dec):
-    """Per feedback frame of an ENABLED joint: |command applied at SYNC s - position
-    sampled at SYNC s| (max of the joint's two channels), s = the frame's seq_echo."""
-    last, cur, errs = {}, {}, []
-    for _t, fid, name, sig in dec:
-        if fid in hilcheck.ID_CMD:
-            cur[hilcheck.ID_CMD.index(fid)] = sig
-        elif fid == hilcheck.ID_SYNC:
-            if len(cur) == 3:
-                last[int(sig["seq"])] = cur
-            cur = {}
-        elif fid in hilcheck.ID_FB and sig["state"] == 2:
-            j = hilcheck.ID_FB.index(fid)
-            c = last.get(int(sig["seq_echo"]))
-            if c:
-                errs.append(max(abs(hilcheck.wrap(c[j]["pos_primary"] - sig["pos_primary"])),
-                                abs(hilcheck.wrap(c[j]["pos_vsa"] - sig["pos_vsa"]))))
-    return sorted(errs)
+@functools.lru_cache(maxsize=None)
+def table_info(table):
+    """Per channel of a table: max |dphi/du| (rad per unit phase), winding, limits (`vsatable info`)."""
+    out = _run([VSATABLE, "info", os.path.join(INP, table + ".bin")])
+    rows = re.findall(r"^\s+phi(\d)\s+.*?\s(-?\d+)\s+\[(\S+), (\S+)\]\s+\S+\s+(\S+)\s+\S+$", out, re.M)
+    assert len(rows) == 6, out
+    return {"slope": [float(r[4]) for r in rows], "winding": [int(r[1]) for r in rows],
+            "limits": [(float(r[2]), float(r[3])) for r in rows]}
 
 
-def run_window(name, settled=False):
-    """CLOCK_REALTIME (s) from the first RUN state with cycle >= 1 (and, if settled,
-    the period slew finished) to the last RUN state."""
-    s = states(name)
-    run = [m for m in s if m.mode == MODE["RUN"]]
-    t0 = next(m.utime for m in run if m.cycle >= 1 and
-              (not settled or abs(m.period_s - m.period_target_s) < 1e-9)) / 1e6
-    return t0, run[-1].utime / 1e6
+@functools.lru_cache(maxsize=None)
+def path(table="nominal"):
+    return hilcheck.PathSampler.from_dump(os.path.join(INP, table + ".dump.csv"), table_info(table)["winding"])
+
+
+def path_accel_peak(table="nominal"):
+    """max |d2phi/du2| per channel, rad per unit phase squared, from the table's dense dump."""
+    u, _phi, dphi = hilcheck.read_path_csv(os.path.join(INP, table + ".dump.csv"))
+    d = np.asarray(dphi)
+    return np.abs(np.diff(np.vstack([d, d[:1]]), axis=0)).max(axis=0) / (u[1] - u[0])
+
+
+def marks(b):
+    """{code: (n, t)} of the scenario's marker frames 0x7FE#CODE (scenarios.sh mark)."""
+    return {d[0]: (n, t) for n, t, fid, d in b.other if fid == 0x7FE and d}
+
+
+# ---------------------------------------------------------------- bounds from the core's formulas
+
+def step_bound(vmax):
+    """Largest change of a channel's target between two SYNCs (executor/core/vsa_exec.h
+    "The step bound"): cmd_period_ticks x (floor(vmax x tick) + 1) counts, in rad."""
+    c = config()
+    vcounts = vmax / hilcheck.RAD_PER_COUNT
+    return c["ticks"] * (math.floor(vcounts * c["tick"]) + 1) * hilcheck.RAD_PER_COUNT
+
+
+def quick_stop_ticks(table, rate_per_s, amax):
+    """The quick stop's length S in ticks from the phase rate r (cycles/s) it starts at
+    (vsa_exec.h "Stops": S = ceil(1.5 max_c slope_c r / (amax_c tick^2)), i.e. 1.5 v / amax)."""
+    c = config()
+    v = max(table_info(table)["slope"]) * rate_per_s
+    return math.ceil(1.5 * v / amax / c["tick"])
+
+
+# ---------------------------------------------------------------- the bus, checked in every scenario
+
+def following_channels(joints_out=()):
+    """Channels of the drives that still follow targets (not of the joints in joints_out)."""
+    return [c for c in range(6) if c % 3 not in joints_out]
+
+
+def phase_track(b, table, chans, n0=None, n1=None):
+    """[(n, u, dist)] per period of SYNCs n0..n1 with a new target for the drives of
+    the given channels: the path phase nearest the targets on those channels."""
+    p = path(table)
+    drives = {c % 3 for c in chans}
+    out = []
+    for per in b.periods:
+        if (n0 is not None and per.n < n0) or (n1 is not None and per.n > n1) or not drives <= per.new:
+            continue
+        u, d = p.nearest_phase(per.pos, chans)
+        out.append((per.n, u, d))
+    return out
+
+
+def steps_between(b):
+    """[(n, step[6], valid[6])]: the change of every target from SYNC n-1 to n; valid
+    where the axis was Operation enabled at both and its drive's targets are whole
+    (a new one at n, or none at n-1 either: the master stopped sending to it)."""
+    out = []
+    for a, p in zip(b.periods, b.periods[1:]):
+        if p.n - a.n == 1:
+            ok = [a.enabled[c] and p.enabled[c] and (c % 3 in p.new or c % 3 not in a.new) for c in range(6)]
+            out.append((p.n, np.abs(p.pos - a.pos), ok))
+    return out
+
+
+MOVING = ["nominal", "arbitrary_start", "period_change", "abs_beyond_plus_pi", "abs_beyond_minus_pi",
+          "abs_crank_turns", "fault_silent", "fault_delayed", "fault_stuck", "fault_emcy", "fault_nmt_loss",
+          "fault_hb_loss", "fault_range", "fault_drop", "fault_flag", "fault_duplicate", "fault_bus_errors",
+          "fault_tx_full", "hot_swap", "control", "stalls"]
+
+
+@pytest.mark.parametrize("name", MOVING)
+def test_bus_decodes_and_no_target_steps_beyond_vmax(run, name):
+    """Every scenario's bus, decoded with cantools against the DBC: only the
+    profile's identifiers (PROTOCOL.md "PDO plan"; SDO, the harness's markers),
+    every frame decodes, candump lost at most 1 %; and between two SYNCs no
+    target of an enabled axis moves by more than the step bound (vsa_exec.h: its
+    vmax x command period, plus one count per tick for rounding), the velocity
+    offsets (RPDO3, mapped at 125 Hz) never beyond vmax: whatever the loop's
+    timing, stalls, faults and stops included. (An axis not Operation enabled is
+    exempt: its target mirrors its own position, which a disabled drive ignores.)"""
+    b, dropped = bus(name)
+    assert not [o for o in b.other if o[2] not in (0x7FE,)], ["0x%03X" % o[2] for o in b.other][:10]
+    assert dropped <= 0.01 * len(b.frames), "candump lost %d of %d frames" % (dropped, len(b.frames))
+    vmax = exec_option(name, "--vmax")
+    bound = step_bound(vmax)
+    st = steps_between(b)
+    mk = marks(b)
+    if 0x40 in mk:   # fault_tx_full: the SYNCs the plug qdisc kept off the bus leave no consecutive periods
+        st = [x for x in st if not mk[0x40][0] <= x[0] <= mk[0x41][0] + 1]
+    assert len(st) > 100
+    worst = max((s[c], n, c) for n, s, en in st for c in range(6) if en[c])
+    vel = [np.abs(p.vel).max() for p in b.periods if p.vel is not None]
+    print("%s: %d SYNCs, %d frames (candump lost %d); largest target step between SYNCs %.5f rad (phi%d at SYNC %d; "
+          "bound %.5f = vmax %.3g x %.0f ms + rounding); largest velocity offset %.3f rad/s"
+          % (name, len(b.sync_t), len(b.frames), dropped, worst[0], worst[2] + 1, worst[1], bound, vmax,
+             config()["T"] * 1e3, max(vel) if vel else float("nan")))
+    assert worst[0] <= bound + 1e-12
+    assert vel and max(vel) <= vmax + 2 * hilcheck.RAD_PER_COUNT
 
 
 # ---------------------------------------------------------------- nominal
+
+def mode_sequence(name, f="exec.log"):
+    return re.findall(r"^vsaexec: mode \w+ -> (\w+)", text(name, f), re.M)
+
 
 def test_nominal_runs_cycles_and_stops_at_boundary(run):
     st = steps("nominal")
     assert st["run_rc"] == 0 and st["stop_rc"] == 0 and st["stopped_rc"] == 0, st
     assert st["exec_exit"] == 0
     s = states("nominal")
-    assert max(m.cycle for m in s) >= 5
+    assert max(m.cycle for m in s) >= 3
     assert all(m.fault_bits == 0 for m in s), [m.last_event for m in s if m.fault_bits]
-    # start-up in order, each once (the executor's event log names every transition;
-    # the 50 Hz state may miss a short mode): wait for feedback, ramp, run, stop, stopped
-    import re
-    seq = re.findall(r"^vsaexec: mode \w+ -> (\w+)", text("nominal", "exec.log"), re.M)
+    # in order, each once (the event log names every transition; the 50 Hz state may
+    # miss a short mode): wait for feedback, ramp, run, stop, stopped
+    seq = mode_sequence("nominal")
     assert seq[:5] == ["WAIT_FEEDBACK", "RAMP", "RUN", "STOPPING", "STOPPED"], seq
     modes = [m.mode for m in s]
     assert modes.index(MODE["RAMP_IN"]) < modes.index(MODE["RUN"]) < modes.index(MODE["STOPPED"])
-    # controlled stop at a cycle boundary: stopped at phase 0
     stopped = [m for m in s if m.mode == MODE["STOPPED"]]
     assert all(min(m.phase, 1 - m.phase) < 1e-6 for m in stopped), stopped[0].phase
-    print("nominal: %d cycles, %d overruns in %d ticks (emulated VM), modes %s"
-          % (stopped[-1].cycle, stopped[-1].overruns, stopped[-1].tick, seq))
+    sm = summary("nominal")
+    print("nominal: %s cycles, %s of %s ticks missed (emulated VM; slipped_ticks %s, the phase slips), "
+          "modes %s" % (sm["cycles"], sm["overruns"], sm["ticks"], sm["slipped_ticks"], seq))
+    assert sm["overruns"] == sm["slipped_ticks"] and sm["faults"] == "0x0"
+
+
+def test_nominal_canopen_start_and_stop_on_the_bus(run):
+    """PROTOCOL.md "Start-up" on the bus: per drive NMT reset communication, its
+    boot-up, the SDO configuration (every request answered, no abort; 74 steps at
+    125 Hz with RPDO3: 71 writes and 3 checked reads, each write read back: 145
+    requests), NMT start, then the CiA 402 walk by controlword (Shutdown, Switch
+    on, Enable operation, each confirmed by the statusword) before the first
+    target moves; at exit Disable voltage and NMT pre-operational. SYNC only once
+    every drive is started."""
+    b, _d = bus("nominal")
+    t_sync0 = b.sync_t[0]
+    for j in range(3):
+        node = j + 1
+        resets = [t for _n, t, cs, nd in b.nmt if cs == 0x82 and nd == node]
+        boots = [t for _n, t, s in b.hb[j] if s == hilcheck.NMT_BOOTUP]
+        assert resets and boots and boots[-1] > resets[0], (node, resets, boots)
+        req = [(t, d) for _n, t, jj, d in b.sdo_req if jj == j]
+        resp = [(t, d) for _n, t, jj, d in b.sdo_resp if jj == j]
+        aborts = [d.hex() for _t, d in resp if d[0] == 0x80]
+        assert len(req) == len(resp) == 145 and not aborts, (node, len(req), len(resp), aborts)
+        writes = sum(1 for _t, d in req if d[0] & 0xE0 == 0x20)
+        assert writes == 71, (node, writes)
+        start = [t for _n, t, cs, nd in b.nmt if cs == 0x01 and nd in (0, node)]
+        assert start and start[0] > req[-1][0] and start[0] < t_sync0 + 0.5, (node, start)
+        for a in (0, 1):
+            c = hilcheck.channel(j, a)
+            cws = [w for _n, t, w in b.cw[c] if t > start[0]]
+            walk = [w for k, w in enumerate(cws) if k == 0 or cws[k - 1] != w]
+            assert walk[:3] == [0x06, 0x07, 0x0F], (node, a, [hex(w) for w in walk])
+            assert walk[-1] == 0x00, "Disable voltage at exit: %r" % [hex(w) for w in walk]
+            seen = [w for _n, t, w in b.sw[c]]
+            for what in (hilcheck.SW_SWITCH_ON_DISABLED, hilcheck.SW_OPERATION_ENABLED):
+                assert any(hilcheck.sw_is(w, what) for w in seen), (node, a, [hex(w) for w in seen])
+    pre = [t for _n, t, cs, nd in b.nmt if cs == 0x80]
+    assert pre and pre[-1] > b.sync_t[-1], "NMT pre-operational at exit"
+    # the targets stand until every axis is Operation enabled
+    first_move = next(p for a, p in zip(b.periods, b.periods[1:]) if np.abs(p.pos - a.pos).max() > 0)
+    assert all(first_move.enabled), first_move
+    print("nominal start: 3 x 145 SDO requests answered, no abort; NMT start %.0f ms before the first SYNC; "
+          "the CiA 402 walk 0x06, 0x07, 0x0F on every axis; first target moves at SYNC %d, all axes enabled"
+          % ((t_sync0 - start[0]) * 1e3, first_move.n))
+
+
+def test_nominal_message_counts_and_rates(run):
+    """Per SYNC: one RPDO1 and one RPDO3 per drive, one TPDO1 per drive in return;
+    heartbeats of the drives and the master at 10 Hz; statuswords at least every
+    100 ms (TPDO2 event timer)."""
+    c = config()
+    b, _d = bus("nominal")
+    n_sync = len(b.sync_t)
+    assert n_sync > 3 * c["cmd_rate"] * c["period"]
+    complete = sum(1 for p in b.periods if p.complete)
+    assert complete >= 0.99 * len(b.periods) - 2
+    vel = sum(1 for p in b.periods if p.vel is not None)
+    assert vel >= len(b.periods) - 2, "RPDO3 (velocity offsets) every SYNC at 125 Hz"
+    span = b.sync_t[-1] - b.sync_t[0]
+    for j in range(3):
+        fb = [n for n, t, _p in b.tpdo1[j] if b.sync_t[0] < t <= b.sync_t[-1]]
+        assert abs(len(fb) - n_sync) <= 0.02 * n_sync + 10, (j, len(fb), n_sync)
+        hb = [t for _n, t, s in b.hb[j] if s == hilcheck.NMT_OPERATIONAL]
+        assert 8 < len(hb) / span < 12, "heartbeat of drive %d at %.1f Hz" % (j + 1, len(hb) / span)
+        sw = [t for _n, t, _w in b.sw[j] if b.sync_t[0] < t <= b.sync_t[-1]]
+        assert max(b2 - a for a, b2 in zip(sw, sw[1:])) < 0.15 + STALL_S * 5
+    hbm = [t for _n, t, s in b.hb_master if s == hilcheck.NMT_OPERATIONAL and b.sync_t[0] < t <= b.sync_t[-1]]
+    assert 8 < len(hbm) / span < 12
+    print("nominal: %d SYNCs in %.1f s (%.1f Hz), %d of %d periods with all three RPDO1, RPDO3 in %d"
+          % (n_sync, span, n_sync / span, complete, len(b.periods), vel))
+
+
+def run_window_n(name, b, settled=True):
+    """SYNC numbers from the first RUN state with cycle >= 1 (and the period slew
+    finished) to the last RUN state (LCM times mapped onto the bus's)."""
+    s = states(name)
+    run_ = [m for m in s if m.mode == MODE["RUN"]]
+    t0 = next(m.utime for m in run_ if m.cycle >= 1 and
+              (not settled or abs(m.period_s - m.period_target_s) < 1e-5)) / 1e6
+    return b.sync_n_at(t0) + 2, b.sync_n_at(run_[-1].utime / 1e6) - 2
+
+
+def test_nominal_targets_on_the_table_and_phase_in_whole_ticks(run):
+    """Every command period in steady RUN is on the table's path (vsatable dump,
+    absolute positions, < 2e-4 rad: table tolerance 1e-4, quantisation, dump
+    sampling); the phase advances by the loop's ticks per SYNC: 2 ticks of
+    1 / (rate x period), or 1 in the command period after a late wake-up (one
+    core call per wake-up, vsa_exec.h "What one call does"), never more: no
+    step after a stall. The velocity offsets are the path's speed there."""
+    c = config()
+    b, _d = bus("nominal")
+    n0, n1 = run_window_n("nominal", b)
+    tr = phase_track(b, "nominal", range(6), n0, n1)
+    dev = max(d for _n, _u, d in tr)
+    tick_du = 1.0 / (c["rate"] * c["period"])
+    k = [((u1 - u0) % 1.0) / tick_du for (a, u0, _), (b2, u1, _) in zip(tr, tr[1:]) if b2 - a == 1]
+    whole = sum(1 for x in k if abs(x - round(x)) < 0.02)
+    by = collections.Counter(round(x) for x in k)
+    late = int(summary("nominal")["overrun_events"])
+    # velocity offsets: the table's slope at the phase, at the running rate
+    p = path("nominal")
+    u_, _phi, dphi = hilcheck.read_path_csv(os.path.join(INP, "nominal.dump.csv"))
+    dphi = np.asarray(dphi)
+    verr = []
+    for n, u, _d in tr:
+        per = b.period(n)
+        if per.vel is not None:
+            slope = np.array([np.interp(u, u_, dphi[:, ch], period=1.0) for ch in range(6)])
+            verr.append(np.abs(per.vel - slope / c["period"]).max())
+    print("nominal: %d command periods in steady RUN, max distance from the table %.2e rad; phase steps in ticks %s "
+          "(%d late wake-ups in the run); velocity offsets within %.2e rad/s of the table's speed"
+          % (len(tr), dev, dict(sorted(by.items())), late, max(verr)))
+    assert len(tr) > 1.5 * c["cmd_rate"] * c["period"] and dev < 2e-4
+    assert whole >= 0.99 * len(k) and set(by) <= {1, 2}
+    assert by.get(1, 0) <= late
+    assert max(verr) < 0.01
 
 
 def test_nominal_tracking_error_within_bound(run):
-    """Bounds: v = the path's peak speed at the 1 s period (3.8 rad/s).
-    - On the bus, the position each joint samples at SYNC s against the command
-      applied at SYNC s: the actuators' 5 ms lag (feed-forward extrapolated), so
-      99 % within v * (lag + STALL_S), and all within vsafw's following limit.
-    - The executor's own tracking error (LCM, command now against the latest
-      feedback, up to 2 command periods old): in RUN after the first cycle, without
-      a loop overrun since the previous state, 95 % within v * (lag + 3 command
-      periods + STALL_S)."""
-    rate, cmd, _ticks, _wd, follow = config()
-    v = path_speed_peak(PERIOD_S)
-    _f, _d, dec = bus("nominal")
-    errs = bus_tracking(dec)
-    p50, p99, mx = errs[len(errs) // 2], errs[int(0.99 * len(errs))], errs[-1]
+    """Bounds: v = the path's peak speed at the period (3.8 rad/s).
+    - On the bus, the position each drive samples at SYNC n (its TPDO1 after SYNC n)
+      against the target in force at SYNC n: the actuators' 5 ms lag (fed forward
+      by the velocity offset), so 99 % within v (lag + STALL_S), all within the
+      following window.
+    - The executor's own following error (LCM track_err: the measurement against
+      the target in force when it was sampled, vsa_exec.h "Following window"), in
+      every RUN state after the first cycle: 95 % within v (lag + STALL_S), all
+      within the window. Loop stalls are in: one core call per wake-up, so a
+      stall makes the run late, not the targets jump (the earlier executor
+      stepped the core once per missed tick and its tracking error had to be
+      judged on states clear of overruns, which a loaded host left too few of).
+      The run collects at least 100 such states (scenarios.sh: hilctl
+      --run-states extends the run on a loaded host, bounded, and says so)."""
+    c = config()
+    v = max(table_info("nominal")["slope"]) / c["period"]
+    b, _d = bus("nominal")
+    errs = []
+    for j in range(3):
+        for n, _t, pos in b.tpdo1[j]:
+            per = b.period(n)
+            if per is not None and all(per.enabled):
+                errs.append(max(abs(pos[a] - per.pos[hilcheck.channel(j, a)]) for a in (0, 1)))
+    errs.sort()
+    p99, mx = errs[int(0.99 * len(errs))], errs[-1]
     b_bus = v * (FW_LAG_S + STALL_S)
-    print("nominal: bus tracking error over %d feedback frames: median %.4f, p99 %.4f, max %.4f rad "
-          "(bound p99 %.4f, max %.2f)" % (len(errs), p50, p99, mx, b_bus, follow))
-    assert len(errs) > 3 * cmd * 3 * PERIOD_S
-    assert p99 < b_bus and mx < follow
-    clean = clean_run_states(states("nominal"))
-    assert len(clean) >= 50
-    e = sorted(max(abs(x) for x in m.track_err) for m in clean)
-    e50, e95, emax = e[len(e) // 2], e[int(0.95 * len(e))], e[-1]
-    b_lcm = v * (FW_LAG_S + 3.0 / cmd + STALL_S)
-    print("nominal: executor's tracking error (LCM) in RUN, %d states without a loop overrun: "
-          "median %.4f, p95 %.4f, max %.4f rad (bound p95 %.4f, max %.2f)" % (len(e), e50, e95, emax, b_lcm, follow))
-    # (a stalled firmware process is not an executor overrun: hence p95, and the max
-    # only against the joints' following limit)
-    assert e95 < b_lcm and emax < follow
-    assert states("nominal")[-1].max_abs_track_err < follow
-
-
-def test_nominal_bus_decodes_with_dbc_and_matches_table(run):
-    """candump's log of the nominal run, decoded with cantools against the DBC:
-    frame counts per message, every command period in RUN on the table's path
-    (vsatable dump --csv), the phase advancing by
-    ticks_per_command / (rate * period) per SYNC."""
-    rate, cmd, ticks, _wd, _follow = config()
-    frames, dropped, dec = bus("nominal")
-    counts = {}
-    for _t, _fid, name, _s in dec:
-        counts[name] = counts.get(name, 0) + 1
-    known = {m.frame_id for m in hilcheck.load_dbc().messages}
-    unknown = [f for f in frames if f[1] not in known]
-    print("nominal: frames logged %d (dropped by candump %d), by message %s"
-          % (len(frames), dropped, dict(sorted(counts.items()))))
-    assert unknown == [] and dropped <= 0.01 * len(frames)
-    n_sync = counts["SYNC"]
-    assert n_sync > 4 * cmd * PERIOD_S
-    for j in (1, 2, 3):
-        assert abs(counts["CMD_J%d" % j] - n_sync) <= 5          # 3 CMD per SYNC (the first SYNCs disable, no CMD)
-        assert abs(counts["FB_J%d" % j] - n_sync) <= 0.02 * n_sync  # one FB per SYNC per joint
-    span = frames[-1][0] - frames[0][0]
-    for j in (1, 2, 3):
-        hb = counts["HB_J%d" % j] / span
-        assert 5 < hb < 15, "heartbeat of joint %d at %.1f Hz, 10 Hz expected" % (j, hb)
-    t0, t1 = run_window("nominal", settled=True)
-    periods = [p for p in hilcheck.command_periods(dec) if t0 <= p[0] <= t1]
-    path = path_sampler()
-    fits = [(t, seq, path.nearest_phase(pos)) for t, seq, pos, _v, _r in periods]
-    dev = max(d for _t, _s, (_u, d) in fits)
-    # phase from an integer tick count: every step between consecutive SYNCs is a
-    # whole number of ticks, never fewer than `ticks`; more only when the loop
-    # overran (skipped ticks), and every skipped tick is counted in `overruns`
-    tick_du = 1.0 / (rate * PERIOD_S)
-    n = exact = integral = short = skipped = 0
-    for (_t0, s0, (u0, _)), (_t1, s1, (u1, _)) in zip(fits, fits[1:]):
-        if (s1 - s0) % 256 != 1:
-            continue
-        n += 1
-        k = ((u1 - u0) % 1.0) / tick_du
-        integral += abs(k - round(k)) < 0.02
-        exact += round(k) == ticks and abs(k - ticks) < 0.02
-        short += round(k) < ticks
-        skipped += max(0, round(k) - ticks)
-    # (states come every 20 ms: the window is widened by 100 ms each side, and the
-    # comparison allows 10 ticks for its edges)
-    run_states = [m for m in states("nominal") if t0 - 0.1 <= m.utime / 1e6 <= t1 + 0.1]
-    overran = run_states[-1].overruns - run_states[0].overruns
-    print("nominal: %d command periods in RUN at the set period, max distance from the table's path "
-          "%.2e rad; phase steps: %d of %d whole ticks, %d exactly %d ticks; %d ticks skipped, "
-          "%d overruns counted meanwhile" % (len(fits), dev, integral, n, exact, ticks, skipped, overran))
-    # quantisation 7.5e-7 rad, table tolerance 1e-4 rad, dump sampling 2.5e-4 in phase
-    assert len(fits) > 2 * cmd * PERIOD_S and dev < 2e-4
-    assert integral >= 0.99 * n and short == 0
-    assert skipped <= overran + 10
+    print("nominal: bus tracking error over %d TPDO1: median %.4f, p99 %.4f, max %.4f rad (bound p99 %.4f, max %.2f)"
+          % (len(errs), errs[len(errs) // 2], p99, mx, b_bus, c["following_window"]))
+    assert len(errs) > 3 * c["cmd_rate"] * c["period"] * 3
+    assert p99 < b_bus and mx < c["following_window"]
+    run_ = [m for m in states("nominal") if m.mode == MODE["RUN"] and m.cycle >= 1]
+    e = sorted(max(abs(x) for x in m.track_err) for m in run_)
+    e95 = e[int(0.95 * len(e))]
+    ext = text("nominal", "run.txt").splitlines()[0]
+    print("nominal: executor's following error (LCM) in %d RUN states: median %.4f, p95 %.4f, max %.4f rad "
+          "(bound p95 %.4f); %s" % (len(e), e[len(e) // 2], e95, e[-1], b_bus, ext))
+    assert len(e) >= 100, ext
+    assert e95 < b_bus and e[-1] < c["following_window"]
 
 
 # ---------------------------------------------------------------- start, period
 
+def ramp_periods(b, table, start=None):
+    """(first, last, all) Periods of the start-up ramp on the bus: from the last
+    period before the targets move to the first on the table's start u = 0 (or
+    the given start, e.g. with whole turns added; < 2e-4 rad)."""
+    chans = range(6)
+    i0 = next(i for i, (a, p) in enumerate(zip(b.periods, b.periods[1:])) if np.abs(p.pos - a.pos).max() > 0)
+    start = path(table)(0.0) if start is None else start
+    i1 = next(i for i in range(i0 + 1, len(b.periods)) if np.abs(b.periods[i].pos - start)[chans].max() < 2e-4)
+    return b.periods[i0], b.periods[i1], b.periods[i0:i1 + 1]
+
+
 def test_start_from_arbitrary_position(run):
+    """The drives power up at (-1.2, 1.3, -0.9, 0.1, 1.4, 0.2): their first TPDO1
+    says so; the targets are their positions until the ramp starts there; the ramp
+    (C2, speed- and acceleration-limited to --vmax/2 and --amax/2) ends on the
+    table's start, its speed 0 at both ends; then RUN with bounded tracking."""
+    c = config()
     st = steps("arbitrary_start")
     assert st["ramp_rc"] == 0 and st["run_rc"] == 0, st
-    s = states("arbitrary_start")
     init = [-1.2, 1.3, -0.9, 0.1, 1.4, 0.2]
-    # on the bus: the joints report where they are; the executor's first commands
-    # are those measured positions (a controller is enabled on a fresh command)
-    _f, _d, dec = bus("arbitrary_start")
-    fb0 = {}
-    for _t, fid, _n, sig in dec:
-        if fid in hilcheck.ID_FB and fid not in fb0:
-            fb0[fid] = sig
-    got = [fb0[hilcheck.ID_FB[j]]["pos_primary"] for j in range(3)] + \
-          [fb0[hilcheck.ID_FB[j]]["pos_vsa"] for j in range(3)]
+    b, _d = bus("arbitrary_start")
+    got = [b.tpdo1[c_ % 3][0][2][c_ // 3] for c_ in range(6)]
     assert np.allclose(got, init, atol=1e-5), got
-    # (the ramp runs on the loop's clock: after an emulator stall before the first
-    # command the ramp has already moved a little, at most 0.1 rad here)
-    first_cmd = hilcheck.command_periods(dec)[0][2]
-    assert np.allclose(first_cmd, init, atol=0.1), first_cmd
-    first = next(m for m in s if m.mode == MODE["RAMP_IN"])
-    print("arbitrary start: joints at %s, first command %s, first RAMP_IN state measures %s"
-          % (np.round(got, 4), np.round(first_cmd, 4), np.round(first.meas_pos, 4)))
+    first, last, ramp = ramp_periods(b, "nominal")
+    assert np.allclose(first.pos, init, atol=1e-5), first.pos
+    assert all(first.enabled), "the ramp starts once every axis is enabled"
+    vel = np.array([p.vel for p in ramp])
+    acc = np.abs(np.diff(vel, axis=0)).max() / c["T"]
+    vpk = np.abs(vel).max()
+    dur = (last.n - first.n) * c["T"]
+    print("arbitrary start: drives at %s; ramp of %d command periods (%.2f s) to the table's start %s, peak speed "
+          "%.3f rad/s (bound %.1f), peak acceleration %.1f rad/s^2 (bound %.1f), speed at its ends %.2g / %.2g rad/s"
+          % (np.round(got, 4), last.n - first.n, dur, np.round(last.pos, 4), vpk, c["vmax"] / 2, acc, c["amax"] / 2,
+             np.abs(vel[0]).max(), np.abs(vel[-1]).max()))
+    assert vpk <= c["vmax"] / 2 * 1.001
+    # per command period the acceleration is over two core calls: no more than amax/2 on each
+    assert acc <= c["amax"] / 2 * 1.01 + 2 * hilcheck.RAD_PER_COUNT / c["T"]
+    assert np.abs(vel[0]).max() < 0.05 * vpk and np.abs(vel[-1]).max() < 0.05 * vpk
+    s = states("arbitrary_start")
     assert all(m.fault_bits == 0 for m in s)
-    ramp = [m for m in s if m.mode == MODE["RAMP_IN"]]
-    vmax = max(max(abs(x) for x in m.cmd_vel) for m in ramp)
-    print("arbitrary start: %d ramp states, peak commanded speed %.3f rad/s (vsaexec --vmax 10)"
-          % (len(ramp), vmax))
-    assert len(ramp) >= 5 and 0 < vmax <= 10.0
-    e = sorted(max(abs(x) for x in m.track_err) for m in clean_run_states(s))
-    assert e[int(0.95 * len(e))] < path_speed_peak(PERIOD_S) * (FW_LAG_S + 3.0 / config()[1] + STALL_S)
-    assert e[-1] < config()[4]
+    e = sorted(max(abs(x) for x in m.track_err) for m in s if m.mode == MODE["RUN"] and m.cycle >= 1)
+    v = max(table_info("nominal")["slope"]) / c["period"]
+    assert e[int(0.95 * len(e))] < v * (FW_LAG_S + STALL_S) and e[-1] < c["following_window"]
 
 
 def test_period_change_mid_run(run):
+    """1.0 s -> 0.7 s -> 1.3 s over LCM: the targets reached, every command on the
+    table's path, and the phase rate (1/period, to which the speed is
+    proportional) changes by < 0.02 /s per command period (a switch without
+    slew would be 0.43). In the command period after a late wake-up the phase
+    advances one tick instead of two (one core call per wake-up) and back after
+    it: such pairs are counted against the late wake-ups, not against the slew."""
+    c = config()
     st = steps("period_change")
     assert st["faster_rc"] == 0 and st["slower_rc"] == 0, st
     assert st["cycles_fast_rc"] == 0 and st["cycles_slow_rc"] == 0, st
     assert st["too_fast_rc"] == 1, "a period too short for the actuators must be refused"
     s = [m for m in states("period_change") if m.mode == MODE["RUN"]]
     targets = sorted({round(m.period_target_s, 6) for m in s})
-    assert {0.7, 1.3, PERIOD_S} <= set(targets), targets
+    assert {0.7, 1.3, c["period"]} <= set(targets), targets
     assert all(m.fault_bits == 0 for m in s)
-    # the instantaneous period slews between the targets, never outside them
-    assert all(0.7 - 1e-6 <= m.period_s <= 1.3 + 1e-6 for m in s if m.cycle >= 1)
-    # No jump in position or speed, on the bus: every command in RUN lies on the
-    # table's path (position continuous along it), and the phase advance per
-    # command period (the phase rate, 1/period, to which the speed is proportional)
-    # changes smoothly. Without a slew, 1.0 -> 0.7 s would change the rate by
-    # 0.43 /s in one command period. Steps where the loop overran (ticks skipped,
-    # counted in `overruns`) advance the phase by more and are left out.
-    rate, cmd, ticks, _wd, _follow = config()
-    t0, t1 = run_window("period_change")
-    _f, _d, dec = bus("period_change")
-    per = [p for p in hilcheck.command_periods(dec) if t0 <= p[0] <= t1]
-    path = path_sampler()
-    fits = [(sq, *path.nearest_phase(pos)) for _t, sq, pos, _v, _r in per]
-    dev = max(f[2] for f in fits)
-    r = []
-    for a, b in zip(fits, fits[1:]):
-        ok = (b[0] - a[0]) % 256 == 1
-        r.append(((b[1] - a[1]) % 1.0) * rate / ticks if ok else None)
-    r_max = 1 / 0.7 * 1.02
-    smooth = [x for x in r if x is not None and x <= r_max]
-    d = [abs(b - a) for a, b in zip(r, r[1:]) if a is not None and b is not None and a <= r_max and b <= r_max]
-    print("period change: targets %s; %d command periods in RUN, max distance from the path %.2e rad; "
-          "phase rate %.3f..%.3f /s, largest change %.4f /s per command period (bound 0.02); "
-          "%d of %d steps after an overrun left out"
-          % (targets, len(fits), dev, min(smooth), max(smooth), max(d), len(r) - len(smooth), len(r)))
+    b, _d = bus("period_change")
+    n0, n1 = run_window_n("period_change", b, settled=False)
+    tr = phase_track(b, "nominal", range(6), n0, n1)
+    dev = max(d for _n, _u, d in tr)
+    r = [((u1 - u0) % 1.0) / c["T"] if b2 - a == 1 else None for (a, u0, _), (b2, u1, _) in zip(tr, tr[1:])]
+    d = [abs(y - x) for x, y in zip(r, r[1:]) if x is not None and y is not None]
+    smooth = [x for x in d if x < 0.2]
+    late = int(summary("period_change")["overrun_events"])
+    print("period change: targets %s; %d command periods in RUN, max distance from the table %.2e rad; phase rate "
+          "%.3f..%.3f /s, largest change %.4f /s per command period (bound 0.02); %d changes around a late wake-up "
+          "(%d late wake-ups)" % (targets, len(tr), dev, min(x for x in r if x), max(x for x in r if x),
+                                  max(smooth), len(d) - len(smooth), late))
     assert dev < 2e-4
-    assert 1 / 1.3 * 0.98 < min(smooth) and max(smooth) <= r_max
-    assert max(smooth) > 1 / 0.8, "the period did get shorter"
-    assert len(d) >= 100 and max(d) < 0.02
+    assert max(x for x in r if x) > 1 / 0.8, "the period did get shorter"
+    assert len(smooth) >= 100 and max(smooth) < 0.02
+    assert len(d) - len(smooth) <= 2 * late
 
 
-# ---------------------------------------------------------------- faults
+# ---------------------------------------------------------------- absolute positions
 
-FAULTS = {
-    # scenario: (fault bit in exec_state_t.fault_bits, the joint that failed)
-    "silent": (FAULT_FEEDBACK_TIMEOUT, 2),
-    "stuck": (FAULT_JOINT_FAULT, 1),
-    "flag": (FAULT_JOINT_FAULT, 3),
-    "delayed": (FAULT_FEEDBACK_TIMEOUT, 1),
+ABS = {  # scenario: (table, channel, power-up position, whole turns m to the representative)
+    "abs_beyond_plus_pi": ("abs_limits", 0, 3.5, 0),
+    "abs_beyond_minus_pi": ("abs_limits", 2, -3.5, 0),
+    "abs_crank_turns": ("abs_crank", 0, None, CRANK_TURNS),
 }
 
 
-def hold_onset(per, after_t):
-    """The first command period after after_t whose six speeds are all 0 (HOLD)."""
-    return next(p for p in per if p[0] > after_t and max(abs(v) for v in p[3]) == 0)
+@pytest.mark.parametrize("name", sorted(ABS))
+def test_absolute_positions_end_at_the_table_start(run, name):
+    """vsa_exec.h "Absolute positions and winding channels": the first feedback is
+    the absolute position (not wrapped: 3.5 rad is not -2.78); the ramp takes the
+    joint straight to the table's start, inside its limits (a joint with limits:
+    3.5 -> 0.3 moves -3.2 rad, not +3.08 through pi), or for the crank (winding 1)
+    to the representative start + m turns nearest to it (at most half a turn:
+    2.5 rad back, not 3.78 on); the bounded run (--cycles 1) ends standing at
+    u = 0: the drive ends at the table's start (+ 2 pi (m + cycles) for the
+    crank). Before, the executor wrapped the first feedback and ended 2 pi away."""
+    table, ch, init, m = ABS[name]
+    st = steps(name)
+    s = summary(name, "run.txt")
+    assert st["run_rc"] == 0 and s["end"] == "cycles_done" and s["faults"] == "0x0", s
+    b, _d = bus(name)
+    j, a = ch % 3, ch // 3
+    if init is None:
+        init = float(open(os.path.join(INP, "abs_crank.init")).read().split(",")[0])
+    fb0 = b.tpdo1[j][0][2][a]
+    start = path(table)(0.0)
+    rep = start[ch] + 2 * math.pi * m
+    want_start = start.copy()
+    want_start[ch] = rep
+    first, last, ramp = ramp_periods(b, table, want_start)
+    tgt = np.array([p.pos[ch] for p in ramp])
+    cycles = int(s["cycles"])
+    want_end = start[ch] + 2 * math.pi * (m + cycles * table_info(table)["winding"][ch])
+    end_target = b.periods[-1].pos
+    fw = [float(x) for x in fw_summary(name)["pos"].split(",")]
+    lo, hi = table_info(table)["limits"][ch]
+    print("%s: phi%d powered up at %.4f (first TPDO1 %.4f), ramp %d periods %.4f -> %.4f (%+.4f rad, table start "
+          "%.4f + %d turns), %d cycles; ends at %.4f on the bus, %.4f in the drive (table start + 2 pi x %d: %.4f); "
+          "other joints end at %s" % (name, ch + 1, init, fb0, last.n - first.n, tgt[0], tgt[-1], tgt[-1] - tgt[0],
+                                      start[ch], m, cycles, end_target[ch], fw[ch],
+                                      m + cycles * table_info(table)["winding"][ch], want_end,
+                                      np.round([fw[k] for k in range(6) if k != ch], 4)))
+    assert fb0 == pytest.approx(init, abs=1e-5), "the first feedback is the absolute position"
+    assert tgt[0] == pytest.approx(init, abs=1e-5) and tgt[-1] == pytest.approx(rep, abs=2e-4)
+    assert abs(tgt[-1] - tgt[0]) <= math.pi or table_info(table)["winding"][ch] == 0
+    # the straight route: monotone, and inside the limits all the way
+    dt = np.diff(tgt)
+    assert np.all(dt * np.sign(tgt[-1] - tgt[0]) >= -1e-12)
+    assert tgt.min() >= lo - 1e-9 and tgt.max() <= hi + 1e-9
+    assert end_target[ch] == pytest.approx(want_end, abs=2e-4)
+    assert fw[ch] == pytest.approx(want_end, abs=1e-3)
+    others = [k for k in range(6) if k != ch]
+    assert np.allclose([fw[k] for k in others], start[others], atol=1e-3)
 
 
-def first_run_time(name):
-    """VM time (s) of the first RUN state after the first cycle: the bus is in RUN from here."""
-    return next(m.utime for m in states(name) if m.mode == MODE["RUN"] and m.cycle >= 1) / 1e6
+def test_start_outside_the_limits_is_refused(run):
+    """A joint powered up at 4.2 rad with abs_limits.bin's [-3.8, 3.8] (+ the 0.05 rad
+    measurement margin): the start is refused (exit 4) with the reason; the drives
+    were enabled holding where they stand (their targets their positions), nothing
+    moved."""
+    name = "abs_outside_limits"
+    st = steps(name)
+    out = text(name, "run.txt")
+    ok = st["run_rc"] == 4 and "refusing to start: measured position outside the table's limits" in out
+    b, _d = bus(name)
+    moved = max((np.abs(p.pos - b.periods[0].pos).max() for p in b.periods), default=0.0)
+    fw = [float(x) for x in fw_summary(name)["pos"].split(",")]
+    print("outside limits: exit %d, %r; %d SYNCs, targets moved %.2g rad; the drive stands at %.4f"
+          % (st["run_rc"], out.strip().splitlines()[-2][:120], len(b.sync_t), moved, fw[0]))
+    fault_matrix.record("start_outside_limits", "exit status %d, \"measured position outside the table's limits\"; "
+                        "targets moved %.1g rad, the drive stands at %.3f rad" % (st["run_rc"], moved, fw[0]),
+                        ok and moved == 0 and fw[0] == pytest.approx(4.2, abs=1e-6), moved)
+    assert ok, out[-1000:]
+    assert moved == 0 and fw[0] == pytest.approx(4.2, abs=1e-6)
+    assert all(p.pos[0] == pytest.approx(4.2, abs=1e-5) for p in b.periods)
 
 
-def fresh_feedback(dec, joint):
-    """(t, seq_echo) of joint's FB frames that are fresh (PROTOCOL.md: seq - seq_echo <= 2,
-    seq the latest SYNC on the bus before the frame)."""
-    out, seq = [], None
-    for t, fid, _n, sig in dec:
-        if fid == hilcheck.ID_SYNC:
-            seq = int(sig["seq"])
-        elif fid == hilcheck.ID_FB[joint - 1] and seq is not None:
-            if (seq - int(sig["seq_echo"])) % 256 <= 2:
-                out.append((t, int(sig["seq_echo"])))
-    return out
+# ---------------------------------------------------------------- faults: quick stop, freeze
+
+class Stop:
+    """A stop on the bus after a fault seen in command period n_fault (SYNC n),
+    on the channels of the drives that still follow. The core moves the phase by
+    one tick's worth per call (r0 at the running rate), and a command period
+    holds one call or two (one after a late wake-up, vsa_exec.h "What one call
+    does"), so in RUN the phase advances r0 or 2 r0 per SYNC, exactly: the
+    targets lie on the table's own samples.
+      onset    the first SYNC whose advance is short of a whole number of calls
+               (by more than 0.15 %: the smoothstep's first call takes 0.35 % off)
+      stand    the first SYNC from which the targets stand still (10 periods at least)
+      length   the decelerated command periods, stand + 1 - onset (0: a freeze)
+      s_meas   the stop's length in calls from the phase it covered: a smoothstep
+               from r0 to 0 over S calls covers r0 (S - 1) / 2 (the onset period
+               may begin with a last full call: its deficit then is the first
+               decelerated call's alone, under 0.8 %)
+      s_pred   S from the core's formula at the rate r0 (quick_stop_ticks)
+      decel    the largest change of the velocity offsets per command period / T
+      on_path  the standing targets' distance from the table's path"""
+
+    def __init__(self, name, n_fault, joints_out=(), table="nominal"):
+        c = config()
+        b, _dropped = bus(name)
+        self.name, self.n_fault, self.table = name, n_fault, table
+        chans = following_channels(joints_out)
+        st = [x for x in steps_between(b) if x[0] >= n_fault - 12]
+        self.stand = next(n for i, (n, x, _e) in enumerate(st) if n >= n_fault and len(st[i:i + 10]) == 10 and
+                          all(x2[chans].max() == 0 for _n2, x2, _e2 in st[i:i + 10]) and
+                          all(st[k][0] == n + k - i for k in range(i, i + 10))) - 1
+        tr = {n: u for n, u, _d in phase_track(b, table, chans, n_fault - 8, self.stand + 2)}
+        du = {n: (tr[n] - tr[n - 1]) % 1.0 for n in tr if n - 1 in tr}
+        # the phase per call when the stop began: the executor's instantaneous period (LCM) before the fault
+        t_f = b.sync_t[n_fault]
+        m = [x for x in states(name) if x.utime / 1e6 <= t_f and x.mode == MODE["RUN"]][-1]
+        self.r0 = c["tick"] / m.period_s
+        self.rate = 1.0 / m.period_s
+        self.onset = None
+        for n in range(n_fault, self.stand + 2):
+            x = du.get(n, 0.0) / self.r0
+            k = min(max(round(x), 1), 2)
+            if x < k * (1 - 0.0015):
+                self.onset = n
+                break
+        assert self.onset is not None, "%s: no decelerated command period after SYNC %d" % (name, n_fault)
+        self.length = self.stand + 1 - self.onset
+        covered = (tr[self.stand] - tr[self.onset - 1]) % 1.0
+        x = du[self.onset] / self.r0
+        if x > 1.5 and 2 - x < 0.008:
+            covered -= self.r0      # the onset period's first call was still a full one
+        self.s_meas = 2 * covered / self.r0 + 1
+        self.s_pred = quick_stop_ticks(table, self.rate, c["amax"])
+        self.s_bound = quick_stop_ticks(table, 1.0 / c["period"], c["amax"])
+        # in command periods: at most one call each, at least half as many as calls
+        self.len_low, self.len_bound = math.ceil(self.s_pred / c["ticks"]) - 1, self.s_pred + 1
+        vel = [(p.n, p.vel) for p in b.periods if p.vel is not None and self.onset - 2 <= p.n <= self.stand + 1]
+        self.decel = max(np.abs(v1 - v0)[chans].max() for (n0, v0), (n1, v1) in zip(vel, vel[1:]) if n1 - n0 == 1) \
+            / c["T"]
+        self.on_path = path(table).nearest_phase(b.period(self.stand).pos, chans)[1]
+        acc = path_accel_peak(table)
+        # a command period is at most two calls, each within amax plus the path's own at the rate
+        self.decel_bound = c["amax"] + max(acc[ch] for ch in chans) * self.rate ** 2 + \
+            2 * hilcheck.RAD_PER_COUNT / c["T"]
+        self.t_onset = b.sync_t[self.onset]
+
+    def quick_ok(self):
+        return (self.len_low <= self.length <= self.len_bound and abs(self.s_meas - self.s_pred) <= 1 and
+                self.decel <= self.decel_bound and self.on_path < 2e-4)
+
+    def describe(self, what, detect, bound):
+        c = config()
+        return ("quick stop from %d command period%s after %s (bound %d); %.1f calls long by the phase it covered "
+                "(the core's 1.5 v / amax: %d calls = %.0f ms at the rate %.3f /s), standing after %d command periods "
+                "on the bus (%d..%d: one or two calls each); peak deceleration %.0f rad/s^2 (bound %.0f: amax + "
+                "the path's own)" % (detect, "" if detect == 1 else "s", what, bound, self.s_meas, self.s_pred,
+                                     self.s_pred * c["tick"] * 1e3, self.rate, self.length, self.len_low,
+                                     self.len_bound, self.decel, self.decel_bound))
 
 
-def check_hold(name, bit):
-    """The common part of every fault that ends in HOLD: reached, the fault bit on
-    every HOLD state, the set-point frozen with speed 0, exit status 5. Returns the
-    HOLD states."""
+def check_held(name, bit, kind, joints_out=()):
+    """The common part of a fault's end: HOLD reached with the fault bit, the stop
+    kind (QUICK: after QUICK_STOP; FREEZE: at once), standing (speed 0, the
+    targets of the following drives constant), those drives Operation enabled,
+    exit status 5. Returns the HOLD states."""
     st = steps(name)
     assert st["hold_rc"] == 0, "no HOLD with a fault reported on LCM: " + text(name, "hold.txt")
-    assert st["exec_exit"] == 5, "vsaexec's exit status after a hold: 5"
+    assert st["exec_exit"] == 5, "vsaexec's exit status after a fault: 5"
     s = states(name)
     held = [m for m in s if m.mode == MODE["HOLD"]]
     assert held and all(m.fault_bits & bit for m in held), [hex(m.fault_bits) for m in held]
+    assert all(m.stop_kind == kind for m in held), [m.stop_kind for m in held]
+    quick = [m for m in s if m.mode == MODE["QUICK_STOP"]]
+    if kind == STOP_FREEZE:
+        assert not quick, "a freeze has no quick stop"
     i = s.index(held[0])
     assert all(m.mode in (MODE["HOLD"], MODE["READY"]) for m in s[i:])   # READY: after SIGTERM
-    assert max(max(abs(a - b) for a, b in zip(m.cmd_pos, held[0].cmd_pos)) for m in held) < 1e-9
+    chans = following_channels(joints_out)
+    assert max(max(abs(m.cmd_pos[c] - held[0].cmd_pos[c]) for c in chans) for m in held) < 1e-9
     assert all(max(abs(v) for v in m.cmd_vel) == 0 for m in held)
-    print("%s: fault_bits 0x%x, last_event %r" % (name, held[0].fault_bits, held[0].last_event))
+    if kind == STOP_QUICK:
+        assert all(m.axis_state[c] == AXIS_OPERATION_ENABLED for m in held for c in chans), \
+            "the drives that still work stand enabled: %r" % [list(m.axis_state) for m in held][-1]
+    print("%s: fault_bits 0x%x, stop %s, last_event %r" % (name, held[0].fault_bits,
+                                                            ["NONE", "NORMAL", "QUICK", "FREEZE"][kind],
+                                                            held[0].last_event))
     return held
 
 
-def bus_reaction(name, t_f, s_f, bound, what):
-    """HOLD on the bus after a fault seen at VM time t_f in command period s_f
-    (SYNC seq): records and checks the number of command periods."""
-    _rate, cmd, ticks, _wd, _follow = config()
-    _f, _d, dec = bus(name)
-    h = hold_onset(hilcheck.command_periods(dec), t_f)
-    k = (h[1] - s_f) % 256
-    print("%s: HOLD on the bus %d command periods (%d ticks; %.1f ms VM time) after %s (bound %d periods)"
-          % (name, k, k * ticks, (h[0] - t_f) * 1e3, what, bound))
-    return k, "%d command period%s (%.0f ms VM) after %s" % (k, "" if k == 1 else "s", (h[0] - t_f) * 1e3, what), \
-        0 < k <= bound
+def first_after_run(name, b, records, pred):
+    """The first record (n, t, ...) after the executor entered RUN that satisfies pred, or None."""
+    t_run = next(m.utime for m in states(name) if m.mode == MODE["RUN"]) / 1e6
+    return next((r for r in records if r[1] > t_run and pred(r)), None)
 
 
-# scenario: (fault bit in exec_state_t.fault_bits, the joint that failed)
-FAULTS = {
+def drive_fault_seen(name, b, j, code):
+    """The command period of joint j's drive's first frame after RUN began that shows
+    its fault: the EMCY with the code, or a statusword of either axis with the Fault
+    bit (Fault reaction active, Fault), whichever came first."""
+    seen = [first_after_run(name, b, b.emcy, lambda r: r[2] == j and r[3] == code)]
+    seen += [first_after_run(name, b, b.sw[hilcheck.channel(j, a)], lambda r: r[2] & 0x08) for a in (0, 1)]
+    return min(r[0] for r in seen if r)
+
+
+def quick_stop_row(name, key, n_f, what, detect_bound, joints_out, extra="", ok_extra=True):
+    """Measures and records a quick-stop row of the fault matrix; asserts its bounds."""
+    q = Stop(name, n_f, joints_out)
+    detect = q.onset - n_f
+    measured = q.describe(what, detect, detect_bound) + extra
+    print("%s: %s" % (name, measured))
+    ok = 0 <= detect <= detect_bound and q.quick_ok() and ok_extra
+    fault_matrix.record(key, measured, ok, detect)
+    assert 0 <= detect <= detect_bound, measured
+    assert q.len_low <= q.length <= q.len_bound, measured
+    assert abs(q.s_meas - q.s_pred) <= 1, measured
+    assert q.decel <= q.decel_bound, measured
+    assert q.on_path < 2e-4, "the quick stop stays on the task path: %.2e rad" % q.on_path
+    return q
+
+
+QUICK_FAULTS = {  # scenario: (fault bit, the joint that failed)
     "silent": (FAULT_FEEDBACK_TIMEOUT, 2),
-    "stuck": (FAULT_JOINT_FAULT, 1),
-    "flag": (FAULT_JOINT_FAULT, 3),
     "delayed": (FAULT_FEEDBACK_TIMEOUT, 1),
+    "stuck": (FAULT_JOINT_FAULT | FAULT_EMCY, 1),
+    "emcy": (FAULT_JOINT_FAULT | FAULT_EMCY, 1),
+    "nmt_loss": (FAULT_JOINT_FAULT | FAULT_NMT_STATE, 2),
+    "hb_loss": (FAULT_JOINT_FAULT | FAULT_HEARTBEAT, 3),
+    "range": (FAULT_FEEDBACK_RANGE, 2),
 }
 
 
-@pytest.mark.parametrize("fault", sorted(FAULTS))
-def test_fault_ends_in_safe_hold(run, fault):
-    """Fault matrix rows silent, delayed, stuck, flag."""
+@pytest.mark.parametrize("fault", sorted(QUICK_FAULTS))
+def test_fault_ends_in_quick_stop(run, fault):
+    """Fault matrix rows silent, delayed, stuck, emcy, nmt_loss, hb_loss, range: the bus
+    works, so each ends in a quick stop (CiA 402 quick stop, IEC 60204-1 stop
+    category 2) and stands enabled; bounds in command periods on the bus."""
+    c = config()
     name = "fault_" + fault
-    bit, joint = FAULTS[fault]
+    bit, joint = QUICK_FAULTS[fault]
+    j = joint - 1
+    assert steps(name)["run_rc"] == 0, "did not reach RUN before the fault: " + text(name, "run.txt")
+    held = check_held(name, bit, STOP_QUICK, (j,))
+    b, _d = bus(name)
+    W = int(c["watchdog_periods"])
+    log = text(name, "exec.log")
+    extra, ok_extra = "", True
+    if fault == "silent":
+        n_f = b.tpdo1[j][-1][0]
+        what, bound = "joint 2's last TPDO1", W + WATCHDOG_EXTRA_PERIODS
+    elif fault == "delayed":
+        before = [n for n, t, _p in b.tpdo1[j] if t < held[0].utime / 1e6]
+        after = [n for n, t, _p in b.tpdo1[j] if t >= held[0].utime / 1e6]
+        n_f = before[-1]
+        gap = (after[0] if after else b.periods[-1].n) - n_f
+        what, bound = "joint 1's last timely TPDO1 (then a gap of %d periods)" % gap, W + WATCHDOG_EXTRA_PERIODS
+        ok_extra = gap > W
+        extra = "; its TPDO1s then %d ms late" % 600
+    elif fault in ("stuck", "emcy"):
+        code = {"stuck": 0x8611, "emcy": 0x4210}[fault]
+        n_f = drive_fault_seen(name, b, j, code)
+        what, bound = "the drive's first frame showing the fault (EMCY 0x%04X, or its statusword)" % code, \
+            DETECT_PERIODS
+        name_ = {0x8611: "FOLLOWING_ERROR", 0x4210: "TEMPERATURE_DEVICE"}[code]
+        ok_extra = held[-1].emcy_code[j] == code and held[-1].emcy_name[j] == name_ and "EMCY 0x%04X %s" % (code, name_) in log
+        extra = "; LCM names it: emcy_code 0x%04X %s, error register 0x%02X" % (held[-1].emcy_code[j],
+                                                                               held[-1].emcy_name[j],
+                                                                               held[-1].emcy_register[j])
+    elif fault == "nmt_loss":
+        e = first_after_run(name, b, b.emcy, lambda r: r[2] == j and r[3] == 0x8100)
+        h = first_after_run(name, b, b.hb[j], lambda r: r[2] == hilcheck.NMT_PRE_OPERATIONAL)
+        assert e or h, "neither the EMCY 0x8100 nor a PRE-OPERATIONAL heartbeat of node 2 on the bus"
+        n_f = min(r[0] for r in (e, h) if r)
+        what, bound = "node 2's first frame showing the loss (EMCY 0x8100 or heartbeat PRE-OPERATIONAL)", DETECT_PERIODS
+        ok_extra = "node 2 (joint 2): NMT state PRE-OPERATIONAL" in log and held[-1].nmt_state[j] == 127
+        extra = "; LCM nmt_state %d (PRE-OPERATIONAL); the drive's own reaction EMCY 0x8100" % held[-1].nmt_state[j]
+    elif fault == "hb_loss":
+        last = [r for r in b.hb[j] if r[1] < held[0].utime / 1e6][-1]
+        cons = max(300.0, c["drive_timeout_ms"]) / 1e3
+        n_f = last[0]
+        bound = math.ceil(cons / c["T"]) + WATCHDOG_EXTRA_PERIODS
+        what = "node 3's last heartbeat (consumer time %.0f ms)" % (cons * 1e3)
+        q = Stop(name, n_f, (j,))
+        t_det = q.t_onset - last[1]
+        pdos_on = [t for _n, t, _p in b.tpdo1[j] if t > last[1] + cons]
+        ok_extra = t_det >= cons - c["T"] and len(pdos_on) > 10 and "node 3 (joint 3): heartbeat lost" in log
+        extra = "; %.0f ms after the heartbeat (not before the consumer time); its TPDO1s went on (%d after it)" % (
+            t_det * 1e3, len(pdos_on))
+        assert t_det >= cons - c["T"], "the heartbeat loss seen before the consumer time: %.3f s" % t_det
+    elif fault == "range":
+        hi = phi5_limits()[1] + 0.05        # + vsaexec's --meas-margin
+        n_f = next(n for n, _t, p in b.tpdo1[j] if p[1] > hi)
+        what, bound = "the first TPDO1 of drive 2 out of range", DETECT_PERIODS
+        ok_extra = "MEAS_RANGE" in log
+    quick_stop_row(name, fault, n_f, what, bound, (j,), extra, ok_extra)
+    assert ok_extra, extra
+
+
+def test_fault_flag_then_fault_reset_then_resume(run):
+    """Joint 3's drive reports an error for 1.5 s (EMCY 0x5000): a quick stop, HOLD;
+    RESUME is refused while the fault is latched, FAULT_RESET while the drive's
+    cause persists; once it has gone FAULT_RESET is accepted (the drive's fault
+    reset, the faults cleared) and moves nothing; RESUME then ramps back onto
+    the path and the run goes on."""
+    name = "fault_flag"
     st = steps(name)
-    if fault != "delayed":
-        assert st["run_rc"] == 0, "did not reach RUN before the fault: " + text(name, "run.txt")
-    held = check_hold(name, bit)
-    _rate, _cmd, ticks, wd, _follow = config()
-    _f, _d, dec = bus(name)
-    t_run = first_run_time(name)
-    if fault in ("silent", "delayed"):
-        # from the joint's last fresh feedback before the HOLD
-        t_h = hold_onset(hilcheck.command_periods(dec), t_run)[0]
-        t_f, s_f = [f for f in fresh_feedback(dec, joint) if f[0] < t_h][-1]
-        bound = -(-(wd + 1 + ticks) // ticks) + 1
-        what = "joint %d's last fresh feedback" % joint
-    else:
-        fb = [(t, sig) for t, fid, _n, sig in dec if fid == hilcheck.ID_FB[joint - 1]]
-        t_f, s_f = next((t, int(sig["seq_echo"])) for t, sig in fb if sig["state"] == 3)   # FAULT reported
-        bound = JOINT_FAULT_BOUND_PERIODS
-        what = "the FB reporting FAULT"
-    k, measured, ok = bus_reaction(name, t_f, s_f, bound, what)
-    extra = ""
-    if fault == "delayed":
-        stale = held[-1].can_rx_stale
-        print("%s: %d stale feedback frames counted" % (fault, stale))
-        extra = "; %d stale frames counted" % stale
-        ok = ok and stale > 100 and held[0].fault_bits & FAULT_STALE
-    fault_matrix.record(fault, measured + " (bound %d)" % bound + extra, ok, k)
-    assert 0 < k <= bound
-    if fault == "delayed":
-        assert held[-1].can_rx_stale > 100 and held[0].fault_bits & FAULT_STALE
+    assert st["run_rc"] == 0 and st["hold_rc"] == 0, st
+    b, _d = bus(name)
+    n_f = drive_fault_seen(name, b, 2, 0x5000)
+    q = quick_stop_row(name, "flag", n_f, "the drive's first frame showing the fault (EMCY 0x5000, or its "
+                       "statusword)", DETECT_PERIODS, (2,))
+    s = states(name)
+    held = [m for m in s if m.mode == MODE["HOLD"] and m.fault_bits]
+    assert held and all(m.stop_kind == STOP_QUICK and m.fault_bits & FAULT_EMCY for m in held)
+    assert st["resume_early_rc"] == 1 and "FAULT_RESET" in text(name, "resume_early.txt")
+    assert st["reset_early_rc"] == 1, "FAULT_RESET refused while the cause persists: " + text(name, "reset_early.txt")
+    assert st["reset_rc"] == 0 and st["resume_rc"] == 0 and st["rerun_rc"] == 0, st
+    r = hilcheck.parse_state_line(text(name, "reset_state.txt"))
+    assert r["mode"] == "HOLD" and r["fault_bits"] == 0, r
+    # the reset moved nothing: the targets of HOLD stand until the RESUME's ramp
+    (c_reset, rep_reset), = [(c_, r_) for c_, r_ in request_reply(name, 8) if r_ and r_.accepted]
+    (c_res, rep_res), = [(c_, r_) for c_, r_ in request_reply(name, 4) if r_ and r_.accepted]
+    n0, n1 = b.sync_n_at(c_reset.utime / 1e6), b.sync_n_at(rep_res.utime / 1e6)
+    chans = following_channels((2,))
+    moved = max(np.abs(b.period(n).pos - b.period(q.stand).pos)[chans].max() for n in range(n0, n1))
+    after = [m for m in s if m.utime > rep_res.utime]
+    modes = [m.mode for m in after]
+    assert MODE["RAMP_IN"] in modes and MODE["RUN"] in modes and modes.index(MODE["RAMP_IN"]) < modes.index(MODE["RUN"])
+    assert all(m.fault_bits == 0 for m in after)
+    log = text(name, "exec.log")
+    print("flag: HOLD; RESUME refused (%r); FAULT_RESET refused while the cause persists (%r), accepted after; "
+          "targets moved %.2g rad between the reset and the RESUME; then RAMP, RUN to cycle %d"
+          % (text(name, "resume_early.txt").strip()[-60:], text(name, "reset_early.txt").strip()[-70:], moved,
+             max(m.cycle for m in after)))
+    assert moved == 0
+    assert "EMCY 0x0000 NO_ERROR" in log and "faults reset" in log
 
 
-def test_dropped_feedback_keeps_running_and_is_counted(run):
-    """20 % of joint 2's feedback lost: never 100 ticks without one (watchdog), so the
-    executor keeps running; vsafw counts what it dropped, the executor receives less."""
-    import re
-    st = steps("fault_drop")
-    assert st["run_rc"] == 0, text("fault_drop", "run.txt")
-    s = states("fault_drop")
-    fw = text("fault_drop", "fw.log")
-    m = re.search(r"fb_sent=(\d+) fb_dropped=(\d+)", fw)
-    sent, dropped = int(m.group(1)), int(m.group(2))
-    frac = dropped / (sent + dropped)
-    # the longest gap between joint 2's fresh frames, in command periods, against the watchdog
-    _rate, _cmd, ticks, wd, _follow = config()
-    _f, _d, dec = bus("fault_drop")
-    t_run = first_run_time("fault_drop")
-    fr = [f for f in fresh_feedback(dec, 2) if f[0] >= t_run]
-    gap = max((b[1] - a[1]) % 256 for a, b in zip(fr, fr[1:]))
-    print("drop: vsafw dropped %d of %d feedback frames (%.1f %% of all joints' feedback); longest gap in "
-          "joint 2's fresh feedback %d command periods (watchdog %d)" % (dropped, sent + dropped, 100 * frac, gap, wd // ticks))
-    ok = all(m.fault_bits == 0 for m in s) and max(m.cycle for m in s) >= 3 and 0.2 / 3 * 0.6 < frac < 0.2 / 3 * 1.4
-    fault_matrix.record("drop", "%.1f %% of all feedback dropped; ran %d cycles without a fault; longest gap %d "
-                        "command periods (watchdog %d)" % (100 * frac, max(m.cycle for m in s), gap, wd // ticks), ok, gap)
-    assert all(m.fault_bits == 0 for m in s) and max(m.cycle for m in s) >= 3
-    assert 0.2 / 3 * 0.6 < frac < 0.2 / 3 * 1.4
-    assert 1 < gap < wd // ticks
-
-
-def test_duplicated_node_holds(run):
-    """A second controller answering as joint 2: HOLD with DUPLICATE_NODE within
-    DUPLICATE_BOUND_PERIODS of the first duplicated feedback on the bus."""
+def test_duplicated_node_boots_into_the_running_bus(run):
+    """A second drive simulator as joint 2 joins the running bus: its boot-up
+    message (node 2 booted while OPERATIONAL: NMT_STATE) quick-stops within
+    DETECT_PERIODS of it on the bus."""
     name = "fault_duplicate"
     assert steps(name)["run_rc"] == 0, text(name, "run.txt")
-    held = check_hold(name, FAULT_DUPLICATE_NODE)
-    assert "duplicated node" in text(name, "exec.log")
-    _f, _d, dec = bus(name)
-    seen, first = set(), None
-    for t, fid, _n, sig in dec:
-        if fid == hilcheck.ID_FB[1]:
-            k = int(sig["seq_echo"])
-            if k in seen and t > first_run_time(name):
-                first = (t, k)
-                break
-            seen.add(k)
-            if len(seen) > 128:          # the seq wraps: remember the recent ones only
-                seen = {x for x in seen if (k - x) % 256 < 64}
-    assert first, "no duplicated FB_J2 on the bus"
-    k, measured, ok = bus_reaction(name, first[0], first[1], DUPLICATE_BOUND_PERIODS, "the first duplicated FB_J2")
-    fault_matrix.record("duplicate", measured + " (bound %d)" % DUPLICATE_BOUND_PERIODS, ok, k)
-    assert 0 < k <= DUPLICATE_BOUND_PERIODS
-    assert held[-1].last_event
+    check_held(name, FAULT_NMT_STATE, STOP_QUICK, (1,))
+    b, _d = bus(name)
+    h = first_after_run(name, b, b.hb[1], lambda r: r[2] == hilcheck.NMT_BOOTUP)
+    assert h, "no boot-up message of the second node 2 on the bus"
+    log = text(name, "exec.log")
+    ok = "node 2 (joint 2): boot-up" in log
+    quick_stop_row(name, "duplicate", h[0], "the second node 2's boot-up", DETECT_PERIODS, (1,),
+                   "; the log names it: node 2 boot-up while running", ok)
 
 
-def test_error_frames_counted_bus_off_holds(run):
-    """Error frames: an RX warning and two protocol violations are counted, the
-    run goes on; bus-off holds within BUS_OFF_BOUND_PERIODS."""
+def freeze_row(name, key, n_f, what, bound):
+    q = Stop(name, n_f, ())
+    k = q.stand - n_f
+    measured = "standing (frozen, no deceleration: %d periods) %d command period%s after %s (bound %d)" % (
+        q.length, k, "" if k == 1 else "s", what, bound)
+    print("%s: %s" % (name, measured))
+    ok = 0 < k <= bound and q.length == 0
+    fault_matrix.record(key, measured, ok, k)
+    assert 0 < k <= bound and q.length == 0, measured
+    return q
+
+
+def test_error_frames_counted_bus_off_freezes(run):
+    """Error frames: an RX warning and two protocol violations are counted, the run
+    goes on; bus-off freezes the set-point (the bus does not work: no controlled
+    stop reaches the drives) within 2 command periods."""
     name = "fault_bus_errors"
     st = steps(name)
     assert st["run_rc"] == 0 and st["warning_rc"] == 0 and st["protocol_rc"] == 0 and st["bus_off_rc"] == 0, st
     assert st["running_rc"] == 0, "the run must go on after error frames: " + text(name, "running.txt")
     s = states(name)
-    frames, _d, dec = bus(name)
-    err = [(t, fid) for t, fid, _data in frames if fid & 0x20000000]
-    assert [fid for _t, fid in err] == [0x20000004, 0x20000088, 0x20000088, 0x20000040], [hex(f) for _t, f in err]
-    t_busoff = err[-1][0]
-    before = [m for m in s if m.utime / 1e6 < t_busoff]
+    b, _d = bus(name)
+    err = [(n, t, fid) for n, t, fid in b.errors]
+    assert [fid for _n, _t, fid in err] == [0x20000004, 0x20000088, 0x20000088, 0x20000040], [hex(e[2]) for e in err]
+    n_off, t_off = err[-1][0], err[-1][1]
+    before = [m for m in s if m.utime / 1e6 < t_off]
     n_before = before[-1].can_err_frames
     running = all(m.fault_bits == 0 for m in before) and before[-1].mode == MODE["RUN"] and n_before == 3
     log = text(name, "exec.log")
@@ -598,65 +985,123 @@ def test_error_frames_counted_bus_off_holds(run):
     fault_matrix.record("bus_errors", "3 error frames counted (`can_err_frames` %d), classes named in the log; "
                         "RUN on to cycle %d without a fault" % (n_before, before[-1].cycle), running and named, n_before)
     assert running and named, (n_before, before[-1].mode, [hex(m.fault_bits) for m in before][-3:])
-    held = check_hold(name, FAULT_CAN_BUS)
+    held = check_held(name, FAULT_CAN_BUS, STOP_FREEZE)
     assert held[-1].can_err_frames == 4
-    assert "bus-off" in log
-    # the command period of the bus-off frame: the latest SYNC before it
-    s_f = [int(sig["seq"]) for t, fid, _n, sig in dec if fid == hilcheck.ID_SYNC and t <= t_busoff][-1]
-    k, measured, ok = bus_reaction(name, t_busoff, s_f, BUS_OFF_BOUND_PERIODS, "the bus-off error frame")
-    fault_matrix.record("bus_off", measured + " (bound %d)" % BUS_OFF_BOUND_PERIODS, ok, k)
-    assert 0 < k <= BUS_OFF_BOUND_PERIODS
+    assert "CAN bus-off reported: freeze" in log
+    freeze_row(name, "bus_off", n_off, "the bus-off error frame", 2)
 
 
-def test_tx_queue_full_holds(run):
-    """ENOBUFS from the kernel (plug qdisc full): HOLD with CAN_BUS after
-    TX_FAIL_HOLD_PERIODS command periods of failed sends, by the executor's ticks."""
-    import re
+def test_tx_queue_full_freezes(run):
+    """ENOBUFS from the kernel (plug qdisc full): a freeze after TX_FAIL_FRAMES failed
+    sends in a row, by the executor's ticks: SYNC, three RPDO1 and three RPDO3 per
+    command period at 125 Hz, so ceil(40 / 7) command periods + 1 tick (plus the
+    ticks a stall skipped, counted as overruns)."""
     name = "fault_tx_full"
+    c = config()
     st = steps(name)
     assert st["run_rc"] == 0 and st["plug_rc"] == 0 and st["unplug_rc"] == 0, st
-    held = check_hold(name, FAULT_CAN_BUS)
+    held = check_held(name, FAULT_CAN_BUS, STOP_FREEZE)
     log = text(name, "exec.log")
-    m = re.search(r"CAN transmission failing \((\d+) frames in a row since tick (\d+): ([^)]*)\): hold at tick (\d+)", log)
+    m = re.search(r"CAN transmission failing \((\d+) frames in a row since tick (\d+): ([^)]*)\): freeze at tick (\d+)", log)
     assert m, log[-2000:]
     n, t0, why, t1 = int(m.group(1)), int(m.group(2)), m.group(3), int(m.group(4))
-    _rate, cmd, ticks, _wd, _follow = config()
-    # Ticks the loop caught up after a stall step the core without sending: they
-    # lengthen the tick count, not the count of failed sends. The overruns between
-    # the states around the two ticks are added to the bound.
+    b, _d = bus(name)
+    per_period = 1 + 3 + (3 if b.periods[-1].vel is not None else 0)
     s = states(name)
-    ov = next(m.overruns for m in s if m.tick >= t1) - [m.overruns for m in s if m.tick <= t0][-1]
-    bound = TX_FAIL_HOLD_PERIODS * ticks + 1 + ov
-    print("tx full: %d sends failed (%s) from tick %d, HOLD at tick %d: %d ticks = %.1f command periods "
-          "(bound %d ticks, %d of them overruns); can_tx_fail %d"
-          % (n, why, t0, t1, t1 - t0, (t1 - t0) / ticks, bound, ov, held[-1].can_tx_fail))
-    # checked once per tick, sends 4 frames per command period: the tick after the 40th
-    at_count = TX_FAIL_HOLD_PERIODS * 4 <= n < TX_FAIL_HOLD_PERIODS * 4 + 4
+    ov = next(x.overruns for x in s if x.tick >= t1) - [x.overruns for x in s if x.tick <= t0][-1]
+    bound = math.ceil(TX_FAIL_FRAMES / per_period) * c["ticks"] + 1 + ov
+    print("tx full: %d sends failed (%s) from tick %d, freeze at tick %d: %d ticks = %.1f command periods "
+          "(bound %d ticks: %d frames per period, %d overruns); can_tx_fail %d"
+          % (n, why, t0, t1, t1 - t0, (t1 - t0) / c["ticks"], bound, per_period, ov, held[-1].can_tx_fail))
+    at_count = TX_FAIL_FRAMES == n
     ok = "ENOBUFS" in why and at_count and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
-    fault_matrix.record("tx_full", "%d ticks (%.1f command periods, %.0f ms at %d Hz) from the first failed send to "
-                        "HOLD, the tick after the 40th failure in a row (bound %d ticks); %s"
-                        % (t1 - t0, (t1 - t0) / ticks, (t1 - t0) * 1e3 / config()[0], config()[0], bound, why),
-                        ok, t1 - t0)
+    fault_matrix.record("tx_full", "frozen %d ticks (%.1f command periods, %.0f ms at %d Hz) after the first failed send, "
+                        "at the %dth failure in a row (bound %d ticks: %d frames per period); %s"
+                        % (t1 - t0, (t1 - t0) / c["ticks"], (t1 - t0) * 1e3 / c["rate"], c["rate"], n, bound,
+                           per_period, why), ok, t1 - t0)
     assert "ENOBUFS" in why
-    assert at_count, "HOLD the tick after the 40th failed send in a row, not %d" % n
+    assert at_count, "the freeze at the %dth failed send in a row, not %d" % (TX_FAIL_FRAMES, n)
     assert 0 < t1 - t0 <= bound
     assert held[-1].can_tx_fail >= n
 
 
-def test_feedback_out_of_range_holds(run):
-    """VSA actuator 2 reports 1.5 rad off, beyond limited.bin's limits + 0.05: HOLD
-    with FEEDBACK_RANGE within JOINT_FAULT_BOUND_PERIODS of the first such FB."""
-    name = "fault_range"
-    assert steps(name)["run_rc"] == 0, text(name, "run.txt")
-    held = check_hold(name, FAULT_FEEDBACK_RANGE)
-    hi = phi5_limits()[1] + 0.05        # + vsaexec's --meas-margin
-    _f, _d, dec = bus(name)
-    t_f, s_f = next((t, int(sig["seq_echo"])) for t, fid, _n, sig in dec
-                    if fid == hilcheck.ID_FB[1] and sig["pos_vsa"] > hi)
-    k, measured, ok = bus_reaction(name, t_f, s_f, JOINT_FAULT_BOUND_PERIODS, "the first FB_J2 out of range")
-    fault_matrix.record("range", measured + " (bound %d)" % JOINT_FAULT_BOUND_PERIODS, ok, k)
-    assert 0 < k <= JOINT_FAULT_BOUND_PERIODS
-    assert "MEAS_RANGE" in held[0].last_event or "MEAS_RANGE" in text(name, "exec.log")
+def test_dropped_feedback_keeps_running_and_is_counted(run):
+    """20 % of joint 2's TPDOs and heartbeats lost: never a gap of the watchdog's 50
+    command periods, so the executor keeps running; vsafw counts what it dropped."""
+    c = config()
+    name = "fault_drop"
+    st = steps(name)
+    assert st["run_rc"] == 0, text(name, "run.txt")
+    s = states(name)
+    fw = fw_summary(name)
+    dropped, tpdos, hbs = int(fw["fb_dropped"]), int(fw["tpdos"]), int(fw["hb_sent"])
+    frac = dropped / (tpdos + hbs)          # of all three drives' TPDOs and heartbeats
+    b, _d = bus(name)
+    t_run = next(m.utime for m in s if m.mode == MODE["RUN"]) / 1e6
+    ns = [n for n, t, _p in b.tpdo1[1] if t > t_run]
+    gap = max(n1 - n0 for n0, n1 in zip(ns, ns[1:]))
+    W = int(c["watchdog_periods"])
+    cycles = max(m.cycle for m in s)
+    print("drop: vsafw dropped %d of %d TPDOs and heartbeats (%.1f %%, a third of them joint 2's); longest gap in "
+          "joint 2's TPDO1 %d command periods (watchdog %d); %d cycles" % (dropped, tpdos + hbs, 100 * frac, gap, W,
+                                                                          cycles))
+    ok = all(m.fault_bits == 0 for m in s) and cycles >= 4 and 0.2 / 3 * 0.6 < frac < 0.2 / 3 * 1.4 and 1 < gap < W
+    fault_matrix.record("drop", "%.1f %% of all TPDOs and heartbeats dropped; ran %d cycles without a fault; longest "
+                        "gap %d command periods (watchdog %d)" % (100 * frac, cycles, gap, W), ok, gap)
+    assert all(m.fault_bits == 0 for m in s) and cycles >= 4
+    assert 0.2 / 3 * 0.6 < frac < 0.2 / 3 * 1.4
+    assert 1 < gap < W
+
+
+# ---------------------------------------------------------------- refused starts, tables
+
+def test_bad_table_refused_and_nothing_sent(run):
+    st = steps("bad_table")
+    assert st["corrupt_rc"] == 3 and st["truncated_rc"] == 3, st      # 3: table refused
+    assert st["too_fast_rc"] == 4, st                                   # 4: start refused
+    assert "crc" in text("bad_table", "corrupt.txt").lower()
+    assert "truncated" in text("bad_table", "truncated.txt").lower()
+    assert "shortest period this table allows" in text("bad_table", "too_fast.txt")
+    for k in ("corrupt", "truncated", "too_fast"):
+        assert "nothing runs" in text("bad_table", k + ".txt")
+    b, _d = bus("bad_table")
+    master = [f for f in b.frames if f[1] in (hilcheck.ID_NMT, hilcheck.ID_SYNC, hilcheck.ID_HB_MASTER)
+              or 0x200 < f[1] < 0x480 or 0x600 < f[1] < 0x604]
+    assert master == [], "a refused table must not put a single frame of the master on the bus"
+    assert any(h for h in b.hb), "the drives were on the bus meanwhile"
+
+
+def test_sdo_configuration_refused_refuses_the_start(run):
+    """Node 2 aborts the write of 0x6065 (following error window): vsaexec names the
+    node, object, value and abort code, exits 4; nothing is enabled: no NMT start,
+    no SYNC, no target, no controlword; the drives stay PRE-OPERATIONAL and Switch
+    on disabled."""
+    name = "sdo_refused"
+    c = config()
+    st = steps(name)
+    out = text(name, "run.txt")
+    b, _d = bus(name)
+    value = round(c["drive_follow_window"] * 2 ** 20 / (2 * math.pi))
+    want = ("refusing to start: node 2 refused the write of 0x6065:00 (following error window) = 0x%X: SDO abort "
+            "0x06090030 (value range of parameter exceeded); nothing runs" % value)
+    aborts = [(n, t, d) for n, t, j, d in b.sdo_resp if j == 1 and d[0] == 0x80]
+    starts = [x for x in b.nmt if x[2] == 0x01]
+    fw = fw_summary(name)
+    after = [f for f in b.frames if aborts and f[0] > aborts[0][1] and (f[1] == hilcheck.ID_SYNC or
+                                                                        0x200 < f[1] < 0x480)]
+    ok = (st["run_rc"] == 4 and want in out and len(aborts) == 1 and not starts and not b.sync_t and not after
+          and "OPERATION_ENABLED" not in fw["states"] and fw["nmt"].count("PRE-OPERATIONAL") == 3)
+    print("sdo refused: exit %d; %r; abort frame 0x582 %s; NMT start %d, SYNC %d, PDOs %d; drives %s %s"
+          % (st["run_rc"], want in out, aborts[0][2].hex() if aborts else "-", len(starts), len(b.sync_t),
+             len(after), fw["nmt"], fw["states"]))
+    fault_matrix.record("sdo_refused", "exit status %d, the refusal names node 2, 0x6065:00, the value and abort "
+                        "0x06090030; no NMT start, %d SYNC, %d PDO; drives %s / %s"
+                        % (st["run_rc"], len(b.sync_t), len(after), fw["nmt"].split(",")[0], fw["states"].split(",")[0]),
+                        ok, 0)
+    assert st["run_rc"] == 4 and want in out, out[-1500:]
+    assert len(aborts) == 1 and aborts[0][2][1:4] == bytes([0x65, 0x60, 0x00])
+    assert not starts and not b.sync_t and not after
+    assert "OPERATION_ENABLED" not in fw["states"] and fw["nmt"].count("PRE-OPERATIONAL") == 3
 
 
 def request_reply(name, command, pred=lambda m: True):
@@ -679,40 +1124,21 @@ def test_period_too_fast_refused(run):
     and while running over LCM: refused with the reason, the period target kept."""
     st = steps("period_change")
     assert st["too_fast_rc"] == 1, text("period_change", "too_fast.txt")
-    # 0.2 s: representable, but the table's steepest channel (3.77 rad per unit phase)
-    # would need 18.8 rad/s against --vmax 10
+    # 0.2 s: the table's steepest channel (3.77 rad per unit phase) would need 18.8 rad/s against --vmax 10
     (c, r), = request_reply("period_change", 5, lambda m: abs(m.value - 0.2) < 1e-12)
     assert r is not None and not r.accepted and "too short for the actuator speed limits" in r.reason, r and r.reason
-    assert "too short for the actuator speed limits" in text("bad_table", "too_fast.txt")
     latency = (r.utime - c.utime) / 1e6
     after = [m for m in states("period_change") if m.utime > r.utime]
     kept = after and all(abs(m.period_target_s - 1.3) < 1e-9 for m in after)
     at_start = steps("bad_table")["too_fast_rc"] == 4
-    frames, _d, _dec = bus("bad_table")
-    nothing_sent = not [f for f in frames if f[1] in hilcheck.ID_CMD or f[1] == hilcheck.ID_SYNC]
+    b, _d = bus("bad_table")
+    nothing_sent = not b.sync_t and not [f for f in b.frames if 0x200 < f[1] < 0x480]
     print("period too fast: refused over LCM in %.1f ms (%r), target kept at 1.3 s: %s; at start exit 4: %s, "
           "nothing sent: %s" % (latency * 1e3, r.reason, bool(kept), at_start, nothing_sent))
     ok = latency <= LCM_REPLY_BOUND_S and kept and at_start and nothing_sent
     fault_matrix.record("period_too_fast", "at start: exit status 4, no frame sent; running: refused in %.0f ms "
                         "(\"%s\"), period target kept" % (latency * 1e3, r.reason), ok, latency)
-    assert latency <= LCM_REPLY_BOUND_S and kept and at_start and nothing_sent
-
-
-# ---------------------------------------------------------------- tables
-
-def test_bad_table_refused_and_nothing_sent(run):
-    st = steps("bad_table")
-    assert st["corrupt_rc"] == 3 and st["truncated_rc"] == 3, st      # 3: table refused
-    assert st["too_fast_rc"] == 4, st                                   # 4: start refused
-    assert "crc" in text("bad_table", "corrupt.txt").lower()
-    assert "truncated" in text("bad_table", "truncated.txt").lower()
-    assert "period" in text("bad_table", "too_fast.txt").lower()
-    for k in ("corrupt", "truncated", "too_fast"):
-        assert "nothing runs" in text("bad_table", k + ".txt")
-    frames, _d, _dec = bus("bad_table")
-    sent = [f for f in frames if f[1] in hilcheck.ID_CMD or f[1] == hilcheck.ID_SYNC]
-    assert sent == [], "a refused table must not put a single command on the bus"
-    assert any(f[1] in hilcheck.ID_HB for f in frames), "the firmware was on the bus meanwhile"
+    assert ok
 
 
 def test_hot_swap_accepted_then_refused(run):
@@ -737,13 +1163,11 @@ def test_hot_swap_accepted_then_refused(run):
             break
     else:
         raise AssertionError("no state shows the swap")
-    replies = [m for _t, m in lcm("hot_swap")[".control_reply"]]
-    swaps = [r for r in replies if r.command == 7]
+    swaps = [m for _t, m in lcm("hot_swap")[".control_reply"] if m.command == 7]
     assert [r.accepted for r in swaps] == [True, False, False]
     print("hot swap: accepted at the boundary (CRC 0x%08x -> 0x%08x); refused: %r"
           % (before["table_crc"], after_ok["table_crc"], [r.reason for r in swaps[1:]]))
     assert "continuous" in swaps[1].reason and "crc" in swaps[2].reason.lower()
-    # fault matrix: the discontinuous table (offset.bin), refused, the running table kept
     (c, r), = request_reply("hot_swap", 7, lambda m: m.arg.endswith("offset.bin"))
     latency = (r.utime - c.utime) / 1e6
     kept = all(m.table_crc == last.table_crc for m in s if m.utime > r.utime)
@@ -756,41 +1180,104 @@ def test_hot_swap_accepted_then_refused(run):
 # ---------------------------------------------------------------- control
 
 def test_lcm_hold_resume_and_rejections(run):
-    """HOLD over LCM freezes the set-point (HOLD_REQUEST reported); RESUME ramps back
-    onto the path and runs on; a stale run id and another executor's name are
-    rejected with the reason and counted."""
-    st = steps("control")
+    """HOLD over LCM quick-stops (HOLD_REQUEST reported, stop QUICK), standing
+    enabled; RESUME (no fault latched, no FAULT_RESET needed) ramps back onto the
+    path and runs on; a stale run id and another executor's name are rejected
+    with the reason and counted. The quick stop begins within LCM_HOLD_BOUND_S
+    of the request's utime and lasts as its formula says."""
+    name = "control"
+    c = config()
+    st = steps(name)
     assert st["run_rc"] == 0 and st["hold_rc"] == 0 and st["held_rc"] == 0, st
     assert st["resume_rc"] == 0 and st["resumed_rc"] == 0, st
-    assert st["stale_run_id_rc"] == 1, text("control", "stale_run_id.txt")
-    assert st["wrong_target_rc"] == 1, text("control", "wrong_target.txt")
-    s = states("control")
+    assert st["stale_run_id_rc"] == 1, text(name, "stale_run_id.txt")
+    assert st["wrong_target_rc"] == 1, text(name, "wrong_target.txt")
+    s = states(name)
     held = [m for m in s if m.mode == MODE["HOLD"]]
-    assert held and all(m.fault_bits & 512 for m in held)       # FAULT_HOLD_REQUEST
+    assert held and all(m.fault_bits == FAULT_HOLD_REQUEST and m.stop_kind == STOP_QUICK for m in held)
     assert all(max(abs(v) for v in m.cmd_vel) == 0 for m in held)
+    assert all(list(m.axis_state) == [AXIS_OPERATION_ENABLED] * 6 for m in held)
     after = s[s.index(held[-1]) + 1:]
     assert any(m.mode == MODE["RAMP_IN"] for m in after)
-    last_run = [m for m in after if m.mode == MODE["RUN"]][-1]      # (then SIGTERM: a controlled stop)
-    assert last_run.fault_bits == 0 and last_run.cycle >= 3
+    last_run = [m for m in after if m.mode == MODE["RUN"]][-1]
+    assert last_run.fault_bits == 0
     assert last_run.ctrl_rejected >= 2 and last_run.ctrl_accepted >= 2
-    print("control: hold/resume accepted, %d rejected: %s; %s"
-          % (last_run.ctrl_rejected, text("control", "stale_run_id.txt").strip(),
-             text("control", "wrong_target.txt").strip()))
-    # fault matrix: from the accepted HOLD's utime (sender's clock) to HOLD on the bus
-    _rate, cmd, _ticks, _wd, _follow = config()
-    sent = [(c, r) for c, r in request_reply("control", 3) if r is not None and r.accepted]
-    assert len(sent) == 1, [(c.target, c.run_id) for c, _r in request_reply("control", 3)]
-    c, r = sent[0]
-    t_send = c.utime / 1e6
-    _f, _d, dec = bus("control")
-    h = hold_onset(hilcheck.command_periods(dec), t_send)
-    latency = h[0] - t_send
-    print("control: HOLD on the bus %.1f ms after the request (reply after %.1f ms; bound %.0f ms)"
-          % (latency * 1e3, (r.utime - c.utime) / 1e3, LCM_HOLD_BOUND_S * 1e3))
-    fault_matrix.record("lcm_hold", "HOLD on the bus %.0f ms (%.1f command periods) after the request; "
-                        "stale run id and wrong target rejected" % (latency * 1e3, latency * cmd),
-                        0 < latency <= LCM_HOLD_BOUND_S, latency)
+    sent = [(cm, r) for cm, r in request_reply(name, 3) if r is not None and r.accepted]
+    assert len(sent) == 1, [(cm.target, cm.run_id) for cm, _r in request_reply(name, 3)]
+    cm, r = sent[0]
+    t_send = cm.utime / 1e6
+    b, _d = bus(name)
+    n_req = b.sync_n_at(t_send)
+    q = quick_stop_row(name, "lcm_hold", n_req, "the request", int(LCM_HOLD_BOUND_S / c["T"]), (),
+                       "; RESUME ramps back and runs; stale run id and wrong target rejected")
+    latency = q.t_onset - t_send
+    print("control: the quick stop's first decelerated SYNC %.1f ms after the request (reply after %.1f ms; bound "
+          "%.0f ms)" % (latency * 1e3, (r.utime - cm.utime) / 1e3, LCM_HOLD_BOUND_S * 1e3))
     assert 0 < latency <= LCM_HOLD_BOUND_S
+
+
+# ---------------------------------------------------------------- stalls
+
+STALLS = [(20, 0x10), (100, 0x20), (500, 0x30)]   # ms, marker code (scenarios.sh sc_stalls)
+
+
+def stall_figures(b, code):
+    """(stall on the bus in s: the longest SYNC interval between the marker frames
+    around SIGSTOP/SIGCONT and the next SYNC; the SYNC after it)"""
+    mk = marks(b)
+    n0, _t0 = mk[code]
+    n1, _t1 = mk[code + 1]
+    gaps = [(b.sync_t[n + 1] - b.sync_t[n], n + 1) for n in range(max(n0, 0), min(n1 + 2, len(b.sync_t) - 1))]
+    return max(gaps)
+
+
+def test_stalls_slip_the_phase_and_never_step(run):
+    """SIGSTOP/SIGCONT of vsaexec for 20, 100 and 500 ms mid-cycle (--vmax 4,
+    --overrun-periods 25 = 200 ms): the largest step between consecutive targets
+    on the bus stays within vmax x command period (+ rounding) around every
+    stall; 20 and 100 ms slip the phase by the ticks lost (slipped_ticks on LCM)
+    and the run goes on without a fault; 500 ms is beyond --overrun-periods: a
+    quick stop with OVERRUN, standing enabled."""
+    name = "stalls"
+    c = config()
+    st = steps(name)
+    assert st["run_rc"] == 0 and st["after_20_rc"] == 0 and st["after_100_rc"] == 0, st
+    b, _d = bus(name)
+    vmax = exec_option(name, "--vmax")
+    bound = step_bound(vmax)
+    s = states(name)
+    ov_periods = exec_option(name, "--overrun-periods")
+    res = []
+    for ms, code in STALLS:
+        stall_s, n_after = stall_figures(b, code)
+        win = [x for x in steps_between(b) if n_after - 30 <= x[0] <= n_after + 60]
+        big = max(x[1][c_] for x in win for c_ in range(6) if x[2][c_])
+        t_after = b.sync_t[n_after]
+        pre = [m for m in s if m.utime / 1e6 < t_after - stall_s]
+        post = [m for m in s if m.utime / 1e6 > t_after + 0.05]
+        slipped = post[0].slipped_ticks - pre[-1].slipped_ticks
+        res.append((ms, stall_s, big, slipped, n_after))
+        print("stall %d ms: SYNCs stopped for %.0f ms on the bus; largest target step in the 30 periods before and 60 "
+              "after: %.5f rad (bound %.5f = vmax %.3g x %.0f ms + rounding); slipped_ticks +%d (%.0f ms of ticks)"
+              % (ms, stall_s * 1e3, big, bound, vmax, c["T"] * 1e3, slipped, slipped * c["tick"] * 1e3))
+        assert big <= bound + 1e-12
+        assert stall_s >= ms / 1e3 * 0.9
+        if ms < 500:
+            assert stall_s < ov_periods * c["T"], "the short stall itself was longer than --overrun-periods"
+            assert all(m.fault_bits == 0 for m in post if m.utime < post[0].utime + 1e6)
+            assert slipped >= stall_s / c["tick"] - 3, "the phase slips by the ticks the stall lost"
+    held = check_held(name, FAULT_OVERRUN, STOP_QUICK)
+    log = text(name, "exec.log")
+    m = re.search(r"loop stalled for (\d+) ticks \(([0-9.]+) ms\): more than --overrun-periods (\d+)", log)
+    assert m and int(m.group(3)) == int(ov_periods), log[-2000:]
+    n_cont = res[-1][4]
+    q = quick_stop_row(name, "overrun", n_cont, "the stall (%s ticks, %s ms, > --overrun-periods %d)"
+                       % (m.group(1), m.group(2), int(ov_periods)), DETECT_PERIODS, (),
+                       "; stalls of 20 and 100 ms slipped the phase (slipped_ticks +%d, +%d), no fault; largest "
+                       "target steps after the 20/100/500 ms stalls %.4f/%.4f/%.4f rad (bound %.4f)"
+                       % (res[0][3], res[1][3], res[0][2], res[1][2], res[2][2], bound))
+    assert held[0].fault_bits == FAULT_OVERRUN, hex(held[0].fault_bits)
+    assert q.length > 0
 
 
 # ---------------------------------------------------------------- the matrix

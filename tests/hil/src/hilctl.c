@@ -8,7 +8,8 @@
  *
  * Usage:
  *   hilctl [--lcm URL] [--name NAME] [--timeout S] state
- *   hilctl [...] wait [--mode M] [--cycle-ge N] [--tick-ge N] [--fault]
+ *   hilctl [...] wait [--mode M] [--cycle-ge N] [--cycles-more K] [--run-states N] [--tick-ge N]
+ *                     [--fault | --no-fault]
  *   hilctl [...] send CMD [VALUE [ARG]] [--run-id ID] [--target T]
  *     CMD: start stop hold resume period stop_now swap fault_reset, or a number (-128..127)
  * Examples:
@@ -18,10 +19,16 @@
  *   hilctl --name vsa send hold --run-id 1      # a stale run id: must be rejected
  *
  * Prints the state it saw ("state tick=... mode=RUN ...") or the reply
- * ("reply command=5 accepted=1 reason=ok"). Exit status: 0 when the wait
- * condition held or the command was accepted; 1 when the command was rejected;
- * 3 on timeout (no state, condition not met, or no reply); 2 on usage errors or
- * when LCM cannot be opened.
+ * ("reply command=5 accepted=1 reason=ok"). wait --cycles-more K: K cycles
+ * more than the first state seen; --run-states N: also N states in RUN with
+ * cycle >= 1 seen during the wait (on a loaded host the executor's LCM thread
+ * publishes fewer: the run goes on until it has them, at most --timeout, and
+ * prints how many and how much longer it took); --no-fault: the condition also needs
+ * fault_bits 0, and a state with a fault ends the wait at once (exit 4).
+ * Exit status: 0 when the wait condition held or the command was accepted; 1
+ * when the command was rejected; 3 on timeout (no state, condition not met, or
+ * no reply); 4 when a wait --no-fault saw a fault; 2 on usage errors or when
+ * LCM cannot be opened.
  */
 #include <errno.h>
 #include <stdio.h>
@@ -36,8 +43,11 @@
 #include "vsa_control_t.h"
 #include "vsa_exec_state_t.h"
 
+/* exec_state_t MODE_* in order of their codes */
 static const char *const MODE_NAMES[] = { "INIT", "WAIT_FEEDBACK", "READY", "RAMP_IN", "RUN",
-                                          "STOPPING", "STOPPED", "HOLD", "FAULT" };
+                                          "STOPPING", "STOPPED", "HOLD", "FAULT", "QUICK_STOP" };
+/* exec_state_t STOP_* */
+static const char *const STOP_NAMES[] = { "NONE", "NORMAL", "QUICK", "FREEZE" };
 #define N_MODES ((int)(sizeof MODE_NAMES / sizeof MODE_NAMES[0]))
 
 static const struct { const char *name; int code; } COMMANDS[] = {
@@ -50,6 +60,7 @@ static const struct { const char *name; int code; } COMMANDS[] = {
 typedef struct {
     int have_state;
     vsa_exec_state_t *state; /* latest, owned (vsa_exec_state_t_copy) */
+    long long run_states;    /* states in RUN with cycle >= 1 seen (--run-states) */
     int have_reply;
     int reply_command;
     int reply_accepted;
@@ -76,6 +87,11 @@ static const char *mode_name(int m)
     return (m >= 0 && m < N_MODES) ? MODE_NAMES[m] : "?";
 }
 
+static const char *stop_name(int k)
+{
+    return (k >= 0 && k < (int)(sizeof STOP_NAMES / sizeof STOP_NAMES[0])) ? STOP_NAMES[k] : "?";
+}
+
 static void on_state(const lcm_recv_buf_t *rbuf, const char *channel, const vsa_exec_state_t *msg, void *user)
 {
     (void)rbuf;
@@ -85,6 +101,8 @@ static void on_state(const lcm_recv_buf_t *rbuf, const char *channel, const vsa_
         vsa_exec_state_t_destroy(c->state);
     c->state = vsa_exec_state_t_copy(msg);
     c->have_state = 1;
+    if (msg->mode == VSA_EXEC_STATE_T_MODE_RUN && msg->cycle >= 1)
+        c->run_states++;
 }
 
 static void on_reply(const lcm_recv_buf_t *rbuf, const char *channel, const vsa_control_reply_t *msg, void *user)
@@ -102,12 +120,13 @@ static void on_reply(const lcm_recv_buf_t *rbuf, const char *channel, const vsa_
 
 static void print_state(const vsa_exec_state_t *s)
 {
-    printf("state tick=%lld mode=%s cycle=%lld phase=%.6f period=%.6f period_target=%.6f "
-           "fault_bits=0x%x max_abs_track_err=%.6g overruns=%lld can_tx=%lld can_rx=%lld "
+    printf("state tick=%lld mode=%s stop=%s cycle=%lld phase=%.6f period=%.6f period_target=%.6f "
+           "fault_bits=0x%x max_abs_track_err=%.6g overruns=%lld slipped_ticks=%lld can_tx=%lld can_rx=%lld "
            "ctrl_accepted=%lld ctrl_rejected=%lld table_crc=0x%08x table_swaps=%lld "
            "table_swaps_refused=%lld run_id=%lld last_event=\"%s\"\n",
-           (long long)s->tick, mode_name(s->mode), (long long)s->cycle, s->phase, s->period_s,
+           (long long)s->tick, mode_name(s->mode), stop_name(s->stop_kind), (long long)s->cycle, s->phase, s->period_s,
            s->period_target_s, (unsigned)s->fault_bits, s->max_abs_track_err, (long long)s->overruns,
+           (long long)s->slipped_ticks,
            (long long)s->can_tx, (long long)s->can_rx, (long long)s->ctrl_accepted,
            (long long)s->ctrl_rejected, (unsigned)s->table_crc, (long long)s->table_swaps,
            (long long)s->table_swaps_refused, (long long)s->run_id, s->last_event ? s->last_event : "");
@@ -146,23 +165,38 @@ typedef struct {
     int mode;          /* -1: any */
     long long cycle_ge; /* -1: any */
     long long tick_ge;  /* -1: any */
-    int fault;         /* 1: fault_bits != 0 */
+    int fault;         /* 1: fault_bits != 0; -1: fault_bits == 0, and a fault ends the wait */
+    long long cycles_more; /* -1: any; else cycle_ge = the first state's cycle + this */
+    long long run_states;  /* -1: any; else this many RUN states with cycle >= 1 seen */
+    double others_met;     /* when the other conditions first held (mono_s), 0: not yet */
 } wait_cond;
 
 static int pred_wait(const ctx_t *c, const void *arg)
 {
-    const wait_cond *w = arg;
+    wait_cond *w = (wait_cond *)arg;
     if (!c->have_state)
         return 0;
     const vsa_exec_state_t *s = c->state;
+    if (w->cycles_more >= 0) {
+        w->cycle_ge = s->cycle + w->cycles_more;
+        w->cycles_more = -1;
+    }
+    if (w->fault < 0 && s->fault_bits != 0)
+        return 1; /* ends the wait: the caller tells it from success */
     if (w->mode >= 0 && s->mode != w->mode)
         return 0;
     if (w->cycle_ge >= 0 && s->cycle < w->cycle_ge)
         return 0;
     if (w->tick_ge >= 0 && s->tick < w->tick_ge)
         return 0;
-    if (w->fault && s->fault_bits == 0)
+    if (w->fault > 0 && s->fault_bits == 0)
         return 0;
+    if (w->run_states >= 0) {
+        if (w->others_met == 0)
+            w->others_met = mono_s();
+        if (c->run_states < w->run_states)
+            return 0;
+    }
     return 1;
 }
 
@@ -170,7 +204,8 @@ static int usage(void)
 {
     fprintf(stderr,
             "usage: hilctl [--lcm URL] [--name NAME] [--timeout S] state\n"
-            "       hilctl [...] wait [--mode M] [--cycle-ge N] [--tick-ge N] [--fault]\n"
+            "       hilctl [...] wait [--mode M] [--cycle-ge N] [--cycles-more K] [--run-states N] [--tick-ge N]\n"
+            "                         [--fault | --no-fault]\n"
             "       hilctl [...] send CMD [VALUE [ARG]] [--run-id ID] [--target T]\n"
             "  CMD: start stop hold resume period stop_now swap fault_reset, or a number\n"
             "examples:\n"
@@ -226,10 +261,17 @@ int main(int argc, char **argv)
     }
 
     if (!strcmp(verb, "wait")) {
-        wait_cond w = { -1, -1, -1, 0 };
+        wait_cond w = { -1, -1, -1, 0, -1, -1, 0 };
+        double t_wait = mono_s();
         for (; i < argc; ++i) {
             if (!strcmp(argv[i], "--fault")) {
                 w.fault = 1;
+            } else if (!strcmp(argv[i], "--no-fault")) {
+                w.fault = -1;
+            } else if (i + 1 < argc && !strcmp(argv[i], "--cycles-more")) {
+                w.cycles_more = atoll(argv[++i]);
+            } else if (i + 1 < argc && !strcmp(argv[i], "--run-states")) {
+                w.run_states = atoll(argv[++i]);
             } else if (i + 1 < argc && !strcmp(argv[i], "--mode")) {
                 ++i;
                 for (int m = 0; m < N_MODES; ++m)
@@ -246,11 +288,19 @@ int main(int argc, char **argv)
             }
         }
         int ok = pump(lcm, &c, deadline, pred_wait, &w);
+        if (w.run_states >= 0)
+            printf("run_states: %lld RUN states (cycle >= 1) in %.2f s, %.2f s after the other conditions held%s\n",
+                   c.run_states, mono_s() - t_wait, w.others_met > 0 ? mono_s() - w.others_met : 0.0,
+                   w.others_met > 0 && mono_s() - w.others_met > 0.05 ? " (the run went on for them)" : "");
         if (c.have_state)
             print_state(c.state);
         if (!ok) {
             fprintf(stderr, "hilctl: wait condition not met within %.1f s\n", timeout);
             return 3;
+        }
+        if (w.fault < 0 && c.state->fault_bits != 0) {
+            fprintf(stderr, "hilctl: a fault (fault_bits 0x%x) ends the wait\n", (unsigned)c.state->fault_bits);
+            return 4;
         }
         return 0;
     }
