@@ -16,8 +16,11 @@ from collections import namedtuple
 
 Frame = namedtuple("Frame", "t cob data")
 
-# One frame per line: "(1797297558.487249) vcan0 72A#00"; drops as candump -d reports them.
-_LINE = re.compile(r"^\((\d+\.\d+)\) \w+ ([0-9A-F]{3})#([0-9A-F]*)$")
+# One frame per line: "(1797297558.487249) vcan0 72A#00"; an extended (29-bit) frame,
+# which no CANopen node takes (the harness's end marker), has 8 digits and its cob
+# carries CAN_EFF_FLAG; drops as candump -d reports them.
+_LINE = re.compile(r"^\((\d+\.\d+)\) \w+ ([0-9A-F]{3}|[0-9A-F]{8})#([0-9A-F]*)$")
+CAN_EFF_FLAG = 0x80000000
 _DROP = re.compile(r"^DROPCOUNT: dropped \d+ CAN frames? on '\w+' socket \(total drops (\d+)\)$")
 
 # Predefined connection set (CiA 301 Table 71): function code base -> name.
@@ -51,7 +54,8 @@ def read_log(path):
             line = line.strip()
             m = _LINE.match(line)
             if m:
-                frames.append(Frame(float(m.group(1)), int(m.group(2), 16), bytes.fromhex(m.group(3))))
+                cob = int(m.group(2), 16) | (CAN_EFF_FLAG if len(m.group(2)) == 8 else 0)
+                frames.append(Frame(float(m.group(1)), cob, bytes.fromhex(m.group(3))))
                 continue
             m = _DROP.match(line)
             if m:

@@ -64,7 +64,7 @@ ROWS = [
         QS,
         "mode HOLD, `fault_bits` JOINT_FAULT + EMCY, `emcy_code`/`emcy_name` FOLLOWING_ERROR, `axis_state` FAULT"),
     Row("flag", "Drive fault (then fault reset, resume)",
-        "`vsafw --fault-flag 3:7:1.5`: drive 3 reports an error (EMCY 0x5000) for 1.5 s",
+        "`vsafw --fault-flag 3:7:5`: drive 3 reports an error (EMCY 0x5000) for 5 s",
         "the EMCY, both axes in Fault (statusword)",
         "quick stop, HOLD; RESUME refused while latched, FAULT_RESET refused while the cause persists, accepted "
         "after (nothing moves), then RESUME ramps back and runs",
@@ -95,7 +95,8 @@ ROWS = [
         "its boot-up message: node 2 booted while OPERATIONAL (NMT state); two TPDO1 per SYNC in 3 of 16 command "
         "periods and SYNCs of another master count as DUPLICATE_NODE (tests/runtime)",
         "quick stop, HOLD; exit status 5",
-        QS,
+        "quick stop within 3 command periods of the boot-up on the bus (one more than a drive's own fault: the "
+        "new node's start-up loads the VM, and its boot-up reached the executor a SYNC late); " + QS_STOP,
         "mode HOLD, `fault_bits` JOINT_FAULT + NMT_STATE, `last_event`"),
     Row("range", "Feedback out of range",
         "`vsafw --fb-offset 5:7:1.5`: VSA actuator 2 reports 1.5 rad off (the table limits it to its path range "

@@ -30,8 +30,15 @@ ID_SDO_RESP = (0x581, 0x582, 0x583)
 ID_SDO_REQ = (0x601, 0x602, 0x603)
 ID_HB = (0x701, 0x702, 0x703)
 ID_HB_MASTER = 0x77F
-ID_MARK = 0x7FF                      # the harness's end marker (vm/hilmark)
 CAN_ERR_FLAG = 0x20000000
+CAN_EFF_FLAG = 0x80000000            # an extended (29-bit) frame: candump -L prints 8 digits
+# The harness's own frames are extended (29-bit) frames: CANopen (CiA 301) uses
+# 11-bit identifiers only, so they are no CANopen identifier, and no node of the
+# bus receives them (executor/can filters standard frames only).
+ID_MARK_END = CAN_EFF_FLAG | 0x1FFFFFFF   # vm/hilmark's end marker
+ID_MARK = CAN_EFF_FLAG | 0x1FFFFFFE       # scenarios.sh mark: where a step happened (one code byte)
+NMT_COMMANDS = (0x01, 0x02, 0x80, 0x81, 0x82)   # CiA 301 7.2.8.3.1
+NMT_STATES = (0x00, 0x04, 0x05, 0x7F)           # heartbeat states, CiA 301 7.2.8.3.2.1
 # CiA 402 statusword (mask, value)
 SW_OPERATION_ENABLED = (0x6F, 0x27)
 SW_FAULT = (0x4F, 0x08)
@@ -51,7 +58,12 @@ def parse_candump(text, where="candump log"):
             continue
         m = LOG_LINE.match(line)
         if m:
-            frames.append((float(m.group(1)), int(m.group(3), 16), bytes.fromhex(m.group(4))))
+            fid = int(m.group(3), 16)
+            if len(m.group(3)) == 8 and not fid & CAN_ERR_FLAG:
+                fid |= CAN_EFF_FLAG
+            elif len(m.group(3)) != 3 and not fid & CAN_ERR_FLAG:
+                raise AssertionError("%s: neither a standard nor an extended frame: %r" % (where, line))
+            frames.append((float(m.group(1)), fid, bytes.fromhex(m.group(4))))
             continue
         m = DROP_LINE.match(line)
         if m:
@@ -114,7 +126,13 @@ class Bus:
       cw[c]        (n, t, controlword) per channel
       sdo_req, sdo_resp  (n, t, joint, data)
       errors       (n, t, can_id) error frames
+      marks        {code: (n, t)} of the harness's marker frames (ID_MARK)
       other        (n, t, can_id, data) frames the profile does not have
+
+    Every standard (11-bit) frame is CANopen: one of the profile's (DBC, with its
+    length; SDO with 8 bytes; NMT commands and heartbeat states CiA 301 has), or
+    it is in `other`; a frame on a profile identifier with any other payload
+    raises. The harness's markers are extended frames (ID_MARK, ID_MARK_END).
     """
 
     def __init__(self, frames, db=None):
@@ -127,6 +145,7 @@ class Bus:
         self.sw = [[] for _ in range(6)]
         self.cw = [[] for _ in range(6)]
         self.emcy, self.nmt, self.hb_master, self.errors, self.other = [], [], [], [], []
+        self.marks = {}
         self.sdo_req, self.sdo_resp = [], []
         n = -1
         tgt, vel, new = {}, {}, set()
@@ -147,17 +166,24 @@ class Bus:
                     self.periods.append(Period(n, t, pos, v, en, frozenset(new)))
                 new = set()
                 continue
-            if fid == ID_MARK:
+            if fid & CAN_EFF_FLAG:
+                if fid == ID_MARK and len(data) == 1:
+                    self.marks[data[0]] = (n, t)
+                elif fid != ID_MARK_END:
+                    self.other.append((n, t, fid, data))
                 continue
             m = msgs.get(fid)
             if m is None:
-                if 0x581 <= fid <= 0x583:
-                    self.sdo_resp.append((n, t, fid - 0x581, data))
-                elif 0x601 <= fid <= 0x603:
-                    self.sdo_req.append((n, t, fid - 0x601, data))
+                if 0x581 <= fid <= 0x583 or 0x601 <= fid <= 0x603:
+                    if len(data) != 8:
+                        raise AssertionError("t=%.6f: SDO 0x%03X with %d bytes (CiA 301: 8)" % (t, fid, len(data)))
+                    (self.sdo_resp if fid < 0x600 else self.sdo_req).append((n, t, (fid & 0x7F) - 1, data))
                 else:
                     self.other.append((n, t, fid, data))
                 continue
+            if len(data) != m.length:
+                raise AssertionError("t=%.6f: 0x%03X (%s) with %d bytes, not its %d: not the profile's payload"
+                                     % (t, fid, m.name, len(data), m.length))
             s = m.decode(data, decode_choices=False, scaling=True)
             if fid in ID_RPDO1:
                 j = ID_RPDO1.index(fid)
@@ -180,11 +206,14 @@ class Bus:
             elif fid in ID_EMCY:
                 self.emcy.append((n, t, ID_EMCY.index(fid), int(s["error_code"]), int(s["error_register"]),
                                   int(s["axis"])))
-            elif fid in ID_HB:
-                self.hb[ID_HB.index(fid)].append((n, t, int(s["nmt_state"])))
-            elif fid == ID_HB_MASTER:
-                self.hb_master.append((n, t, int(s["nmt_state"])))
+            elif fid in ID_HB or fid == ID_HB_MASTER:
+                st = int(s["nmt_state"])
+                if st not in NMT_STATES:
+                    raise AssertionError("t=%.6f: heartbeat 0x%03X with state 0x%02X" % (t, fid, st))
+                (self.hb_master if fid == ID_HB_MASTER else self.hb[ID_HB.index(fid)]).append((n, t, st))
             elif fid == ID_NMT:
+                if int(s["command"]) not in NMT_COMMANDS:
+                    raise AssertionError("t=%.6f: NMT command 0x%02X" % (t, int(s["command"])))
                 self.nmt.append((n, t, int(s["command"]), int(s["node"])))
 
     def sync_n_at(self, t):

@@ -69,8 +69,9 @@ step() {  # step NAME CMD...: runs CMD, output to $D/NAME.txt, rc to steps.env
     return $rc
 }
 ctl() { hilctl --lcm "$LCM" --name "$NAME" --timeout "$W" "$@"; }
-mark() {  # mark NAME CODE: a marker frame 0x7FE#CODE (hex byte) on the bus, where this step happens
-    cansend "$IF" "7FE#$2"
+mark() {  # mark NAME CODE: a marker frame 1FFFFFFE#CODE (hex byte) on the bus, where this step happens
+    # (extended, 29-bit: not a CANopen identifier, and no node of this bus receives it)
+    cansend "$IF" "1FFFFFFE#$2"
     echo "${1}_mark=$((0x$2))" >> "$D/steps.env"
 }
 
@@ -147,10 +148,12 @@ held() {
 # Nominal: several cycles, controlled stop at a cycle boundary.
 sc_nominal() {
     start_run nominal nominal.bin
-    # the host's tracking check wants 100 RUN states after the first cycle: on a
-    # loaded host the executor's LCM thread publishes fewer than its 50 Hz, so the
-    # run goes on until it has them (at most $W s) and says so
-    step run ctl wait --mode RUN --cycle-ge 3 --run-states 100 --no-fault
+    # the host's checks want two whole cycles at the settled period (the start slew
+    # is 1000 ticks, longer in wall time when ticks slip) and 100 RUN states after
+    # the first cycle: on a loaded host the executor's LCM thread publishes fewer
+    # than its 50 Hz, so the run goes on until it has them (at most $W s) and says so
+    step settled ctl wait --mode RUN --cycle-ge 1 --settled --no-fault
+    step run ctl wait --mode RUN --cycles-more 2 --run-states 100 --no-fault
     step state ctl state
     step stop ctl send stop
     step stopped ctl wait --mode STOPPED
@@ -249,18 +252,21 @@ sc_faults() {
     finish
 }
 
-# A drive's error for 1 s (EMCY 0x5000): quick stop, HOLD; RESUME refused while the
+# A drive's error for 5 s (EMCY 0x5000): quick stop, HOLD; RESUME refused while the
 # fault is latched; FAULT_RESET refused while the drive's cause persists, accepted
 # once it has gone (the drive's fault reset; nothing moves); then RESUME ramps back
-# onto the path and runs.
+# onto the path and runs. 5 s: the early FAULT_RESET must come while the cause
+# persists, and in the loaded VM the four hilctl steps before it took 2.2 s after
+# the EMCY (each starts a process with LCM); the later one 5 s after the early one.
+FLAG_S=5
 sc_flag() {
-    start_run fault_flag nominal.bin --fault-flag 3:$FAULT_AT:1.5
+    start_run fault_flag nominal.bin --fault-flag 3:$FAULT_AT:$FLAG_S
     step run ctl wait --mode RUN --no-fault
     step hold ctl wait --mode HOLD --fault
     step held_state ctl state
     step resume_early ctl send resume
     step reset_early ctl send fault_reset
-    sleep 1.5
+    sleep $FLAG_S
     step reset ctl send fault_reset
     step reset_state ctl state
     step resume ctl send resume
@@ -272,7 +278,8 @@ sc_flag() {
 # (node 2 booted while OPERATIONAL) names it.
 sc_duplicate() {
     start_run fault_duplicate nominal.bin
-    step run ctl wait --mode RUN --cycle-ge 1 --no-fault
+    # after the start slew: the host measures the quick stop against a steady phase rate
+    step run ctl wait --mode RUN --cycle-ge 1 --settled --no-fault
     bg "$D/fw2.log" vsafw $FW_COMMON --joints 2
     held
 }
@@ -367,7 +374,7 @@ sc_control() {
 # 25 (200 ms); 500 ms is beyond it and quick-stops with OVERRUN. The watchdog
 # (100 periods, 800 ms) and the drives' timeouts (1 s) are wider, so that the
 # overrun bound is what the long stall trips.
-stall() {  # stall MS SECONDS CODE: marker frames 7FE#CODE before the stop, 7FE#(CODE+1) after the continue
+stall() {  # stall MS SECONDS CODE: marker frames 1FFFFFFE#CODE before the stop, #(CODE+1) after the continue
     step "pre_$1" ctl wait --mode RUN --no-fault
     sleep 0.4
     mark "stop_$1" "$3"

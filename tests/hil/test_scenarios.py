@@ -246,8 +246,8 @@ def path_accel_peak(table="nominal"):
 
 
 def marks(b):
-    """{code: (n, t)} of the scenario's marker frames 0x7FE#CODE (scenarios.sh mark)."""
-    return {d[0]: (n, t) for n, t, fid, d in b.other if fid == 0x7FE and d}
+    """{code: (n, t)} of the scenario's marker frames (scenarios.sh mark, hilcheck.ID_MARK)."""
+    return b.marks
 
 
 # ---------------------------------------------------------------- bounds from the core's formulas
@@ -318,7 +318,7 @@ def test_bus_decodes_and_no_target_steps_beyond_vmax(run, name):
     timing, stalls, faults and stops included. (An axis not Operation enabled is
     exempt: its target mirrors its own position, which a disabled drive ignores.)"""
     b, dropped = bus(name)
-    assert not [o for o in b.other if o[2] not in (0x7FE,)], ["0x%03X" % o[2] for o in b.other][:10]
+    assert not b.other, ["0x%03X" % o[2] for o in b.other][:10]
     assert dropped <= 0.01 * len(b.frames), "candump lost %d of %d frames" % (dropped, len(b.frames))
     vmax = exec_option(name, "--vmax")
     bound = step_bound(vmax)
@@ -345,7 +345,7 @@ def mode_sequence(name, f="exec.log"):
 
 def test_nominal_runs_cycles_and_stops_at_boundary(run):
     st = steps("nominal")
-    assert st["run_rc"] == 0 and st["stop_rc"] == 0 and st["stopped_rc"] == 0, st
+    assert st["settled_rc"] == 0 and st["run_rc"] == 0 and st["stop_rc"] == 0 and st["stopped_rc"] == 0, st
     assert st["exec_exit"] == 0
     s = states("nominal")
     assert max(m.cycle for m in s) >= 3
@@ -710,21 +710,33 @@ class Stop:
         self.stand = next(n for i, (n, x, _e) in enumerate(st) if n >= n_fault and len(st[i:i + 10]) == 10 and
                           all(x2[chans].max() == 0 for _n2, x2, _e2 in st[i:i + 10]) and
                           all(st[k][0] == n + k - i for k in range(i, i + 10))) - 1
-        tr = {n: u for n, u, _d in phase_track(b, table, chans, n_fault - 8, self.stand + 2)}
+        tr = {n: u for n, u, _d in phase_track(b, table, chans, n_fault - 12, self.stand + 2)}
         du = {n: (tr[n] - tr[n - 1]) % 1.0 for n in tr if n - 1 in tr}
-        # the phase per call when the stop began: the executor's instantaneous period (LCM) before the fault
+        # the phase per call, from the bus: the advances of the command periods before
+        # the fault, each in whole calls (one or two, counted against the executor's
+        # period on LCM), and their trend over those periods extrapolated: the start
+        # slew (1000 ticks, seconds in the VM) and a period change move the rate by
+        # up to 0.04 % per command period, as much as the first decelerated call
+        # takes off (the smoothstep's 0.35 %), and the LCM state alone can be
+        # hundreds of ms old on a loaded VM (0.4 s in the slew: 11 % slow).
         t_f = b.sync_t[n_fault]
         m = [x for x in states(name) if x.utime / 1e6 <= t_f and x.mode == MODE["RUN"]][-1]
-        self.r0 = c["tick"] / m.period_s
-        self.rate = 1.0 / m.period_s
+        r_lcm = c["tick"] / m.period_s
+        pre = [(n, du[n] / min(max(round(du[n] / r_lcm), 1), 2)) for n in sorted(du) if n < n_fault]
+        assert pre, "%s: no command period with new targets before SYNC %d" % (name, n_fault)
+        ns, rs = np.array([p_[0] for p_ in pre], float), np.array([p_[1] for p_ in pre])
+        slope, icpt = np.polyfit(ns, rs, 1) if len(pre) >= 4 else (0.0, rs[-1])
+        r_at = lambda n: icpt + slope * n                      # noqa: E731
         self.onset = None
         for n in range(n_fault, self.stand + 2):
-            x = du.get(n, 0.0) / self.r0
+            x = du.get(n, 0.0) / r_at(n)
             k = min(max(round(x), 1), 2)
             if x < k * (1 - 0.0015):
                 self.onset = n
                 break
         assert self.onset is not None, "%s: no decelerated command period after SYNC %d" % (name, n_fault)
+        self.r0 = r_at(self.onset)
+        self.rate = self.r0 / c["tick"]
         self.length = self.stand + 1 - self.onset
         covered = (tr[self.stand] - tr[self.onset - 1]) % 1.0
         x = du[self.onset] / self.r0
@@ -897,7 +909,7 @@ def test_fault_ends_in_quick_stop(run, fault):
 
 
 def test_fault_flag_then_fault_reset_then_resume(run):
-    """Joint 3's drive reports an error for 1.5 s (EMCY 0x5000): a quick stop, HOLD;
+    """Joint 3's drive reports an error for 5 s (EMCY 0x5000): a quick stop, HOLD;
     RESUME is refused while the fault is latched, FAULT_RESET while the drive's
     cause persists; once it has gone FAULT_RESET is accepted (the drive's fault
     reset, the faults cleared) and moves nothing; RESUME then ramps back onto
@@ -913,6 +925,13 @@ def test_fault_flag_then_fault_reset_then_resume(run):
     held = [m for m in s if m.mode == MODE["HOLD"] and m.fault_bits]
     assert held and all(m.stop_kind == STOP_QUICK and m.fault_bits & FAULT_EMCY for m in held)
     assert st["resume_early_rc"] == 1 and "FAULT_RESET" in text(name, "resume_early.txt")
+    # the drive's cause ends with its EMCY 0x0000 on the bus: the early FAULT_RESET must
+    # have been answered before it for its refusal to mean anything (else the scenario's
+    # timing is off, not the executor)
+    clear = first_after_run(name, b, b.emcy, lambda r: r[2] == 2 and r[3] == 0)
+    early = request_reply(name, 8)[0][1]
+    assert clear and early and early.utime / 1e6 < clear[1], "the early FAULT_RESET was answered after the " \
+        "drive's cause had gone"
     assert st["reset_early_rc"] == 1, "FAULT_RESET refused while the cause persists: " + text(name, "reset_early.txt")
     assert st["reset_rc"] == 0 and st["resume_rc"] == 0 and st["rerun_rc"] == 0, st
     r = hilcheck.parse_state_line(text(name, "reset_state.txt"))
@@ -948,7 +967,10 @@ def test_duplicated_node_boots_into_the_running_bus(run):
     assert h, "no boot-up message of the second node 2 on the bus"
     log = text(name, "exec.log")
     ok = "node 2 (joint 2): boot-up" in log
-    quick_stop_row(name, "duplicate", h[0], "the second node 2's boot-up", DETECT_PERIODS, (1,),
+    # + 1: the new node's start-up loads the VM; measured there, its boot-up, on the bus
+    # before SYNC n + 1, reached the executor's socket (through CPU 0's backlog, README
+    # "One order of frames") only after the call that sent SYNC n + 1 had read it
+    quick_stop_row(name, "duplicate", h[0], "the second node 2's boot-up", DETECT_PERIODS + 1, (1,),
                    "; the log names it: node 2 boot-up while running", ok)
 
 
@@ -1013,14 +1035,18 @@ def test_tx_queue_full_freezes(run):
     print("tx full: %d sends failed (%s) from tick %d, freeze at tick %d: %d ticks = %.1f command periods "
           "(bound %d ticks: %d frames per period, %d overruns); can_tx_fail %d"
           % (n, why, t0, t1, t1 - t0, (t1 - t0) / c["ticks"], bound, per_period, ov, held[-1].can_tx_fail))
-    at_count = TX_FAIL_FRAMES == n
+    # the executor looks at the count once per call, and the calls that end a command
+    # period send per_period frames (+ its heartbeat): the freeze comes at the first
+    # look with at least TX_FAIL_FRAMES, so before per_period + 1 more have failed
+    at_count = TX_FAIL_FRAMES <= n < TX_FAIL_FRAMES + per_period + 1
     ok = "ENOBUFS" in why and at_count and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
     fault_matrix.record("tx_full", "frozen %d ticks (%.1f command periods, %.0f ms at %d Hz) after the first failed send, "
-                        "at the %dth failure in a row (bound %d ticks: %d frames per period); %s"
+                        "at failed send %d in a row (bound %d ticks: %d frames per period); %s"
                         % (t1 - t0, (t1 - t0) / c["ticks"], (t1 - t0) * 1e3 / c["rate"], c["rate"], n, bound,
                            per_period, why), ok, t1 - t0)
     assert "ENOBUFS" in why
-    assert at_count, "the freeze at the %dth failed send in a row, not %d" % (TX_FAIL_FRAMES, n)
+    assert at_count, "the freeze at the first call with %d..%d failed sends in a row, not %d" % (
+        TX_FAIL_FRAMES, TX_FAIL_FRAMES + per_period, n)
     assert 0 < t1 - t0 <= bound
     assert held[-1].can_tx_fail >= n
 
@@ -1252,15 +1278,18 @@ def test_stalls_slip_the_phase_and_never_step(run):
         stall_s, n_after = stall_figures(b, code)
         win = [x for x in steps_between(b) if n_after - 30 <= x[0] <= n_after + 60]
         big = max(x[1][c_] for x in win for c_ in range(6) if x[2][c_])
+        # the step across the stall itself: the SYNC before the gap to the one after it
+        (across,) = [max(x[1][c_] for c_ in range(6) if x[2][c_]) for x in win if x[0] == n_after]
         t_after = b.sync_t[n_after]
         pre = [m for m in s if m.utime / 1e6 < t_after - stall_s]
         post = [m for m in s if m.utime / 1e6 > t_after + 0.05]
         slipped = post[0].slipped_ticks - pre[-1].slipped_ticks
-        res.append((ms, stall_s, big, slipped, n_after))
+        res.append((ms, stall_s, big, slipped, n_after, across))
         print("stall %d ms: SYNCs stopped for %.0f ms on the bus; largest target step in the 30 periods before and 60 "
-              "after: %.5f rad (bound %.5f = vmax %.3g x %.0f ms + rounding); slipped_ticks +%d (%.0f ms of ticks)"
-              % (ms, stall_s * 1e3, big, bound, vmax, c["T"] * 1e3, slipped, slipped * c["tick"] * 1e3))
-        assert big <= bound + 1e-12
+              "after: %.5f rad, across the stall %.5f rad (bound %.5f = vmax %.3g x %.0f ms + rounding); "
+              "slipped_ticks +%d (%.0f ms of ticks)" % (ms, stall_s * 1e3, big, across, bound, vmax, c["T"] * 1e3,
+                                                        slipped, slipped * c["tick"] * 1e3))
+        assert big <= bound + 1e-12 and across <= bound + 1e-12
         assert stall_s >= ms / 1e3 * 0.9
         if ms < 500:
             assert stall_s < ov_periods * c["T"], "the short stall itself was longer than --overrun-periods"
@@ -1274,8 +1303,10 @@ def test_stalls_slip_the_phase_and_never_step(run):
     q = quick_stop_row(name, "overrun", n_cont, "the stall (%s ticks, %s ms, > --overrun-periods %d)"
                        % (m.group(1), m.group(2), int(ov_periods)), DETECT_PERIODS, (),
                        "; stalls of 20 and 100 ms slipped the phase (slipped_ticks +%d, +%d), no fault; largest "
-                       "target steps after the 20/100/500 ms stalls %.4f/%.4f/%.4f rad (bound %.4f)"
-                       % (res[0][3], res[1][3], res[0][2], res[1][2], res[2][2], bound))
+                       "target steps around the 20/100/500 ms stalls %.4f/%.4f/%.4f rad, across them "
+                       "%.4f/%.4f/%.4f rad (bound %.4f)"
+                       % (res[0][3], res[1][3], res[0][2], res[1][2], res[2][2], res[0][5], res[1][5], res[2][5],
+                          bound))
     assert held[0].fault_bits == FAULT_OVERRUN, hex(held[0].fault_bits)
     assert q.length > 0
 

@@ -24,7 +24,7 @@ CANECHO = os.path.join(REPO, "build", "hil", "canecho")
 ECHO_ROUNDS = 200
 HILCTL = os.path.join(REPO, "build", "hil", "hilctl")
 PING_COUNT = 20000
-LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\w+) ([0-9A-F]{3})#([0-9A-F]*)$")
+LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\w+) ([0-9A-F]{3}|[0-9A-F]{8})#([0-9A-F]*)$")
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +99,7 @@ def test_candump_accounts_for_every_frame(run):
     fr, dropped = frames()
     ping = [d for f, d in fr if f == "7F0"]
     assert len(ping) + dropped == PING_COUNT
-    assert fr[-1] == ("7FF", bytes.fromhex("E0F0"))
+    assert fr[-1] == ("1FFFFFFF", bytes.fromhex("E0F0"))     # hilmark's end marker
     last = -1
     for d in ping:
         seq = int.from_bytes(d[0:4], "little")
@@ -256,8 +256,8 @@ CO_FRAMES = {("NMT", None): 2, ("SYNC", None): 0, ("TPDO1", NODE): 6, ("RPDO1", 
 
 
 def co_bus(run):
-    """The frames python-canopen sent, without the script's end marker (7FF#E0F0)."""
-    assert run.frames[-1] == cia301.Frame(run.frames[-1].t, 0x7FF, bytes.fromhex("E0F0"))
+    """The frames python-canopen sent, without the script's end marker (1FFFFFFF#E0F0, extended)."""
+    assert run.frames[-1] == cia301.Frame(run.frames[-1].t, cia301.CAN_EFF_FLAG | 0x1FFFFFFF, bytes.fromhex("E0F0"))
     return run.frames[:-1]
 
 

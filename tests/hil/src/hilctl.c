@@ -31,6 +31,7 @@
  * LCM cannot be opened.
  */
 #include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -168,6 +169,7 @@ typedef struct {
     int fault;         /* 1: fault_bits != 0; -1: fault_bits == 0, and a fault ends the wait */
     long long cycles_more; /* -1: any; else cycle_ge = the first state's cycle + this */
     long long run_states;  /* -1: any; else this many RUN states with cycle >= 1 seen */
+    int settled;           /* 1: the period has reached its target (the start slew or a change is over) */
     double others_met;     /* when the other conditions first held (mono_s), 0: not yet */
 } wait_cond;
 
@@ -191,6 +193,8 @@ static int pred_wait(const ctx_t *c, const void *arg)
         return 0;
     if (w->fault > 0 && s->fault_bits == 0)
         return 0;
+    if (w->settled && fabs(s->period_s - s->period_target_s) > 1e-6)
+        return 0;
     if (w->run_states >= 0) {
         if (w->others_met == 0)
             w->others_met = mono_s();
@@ -205,7 +209,8 @@ static int usage(void)
     fprintf(stderr,
             "usage: hilctl [--lcm URL] [--name NAME] [--timeout S] state\n"
             "       hilctl [...] wait [--mode M] [--cycle-ge N] [--cycles-more K] [--run-states N] [--tick-ge N]\n"
-            "                         [--fault | --no-fault]\n"
+            "                         [--settled] [--fault | --no-fault]\n"
+            "  --settled: the period has reached its target (the start slew or a period change is over)\n"
             "       hilctl [...] send CMD [VALUE [ARG]] [--run-id ID] [--target T]\n"
             "  CMD: start stop hold resume period stop_now swap fault_reset, or a number\n"
             "examples:\n"
@@ -261,13 +266,15 @@ int main(int argc, char **argv)
     }
 
     if (!strcmp(verb, "wait")) {
-        wait_cond w = { -1, -1, -1, 0, -1, -1, 0 };
+        wait_cond w = { -1, -1, -1, 0, -1, -1, 0, 0 };
         double t_wait = mono_s();
         for (; i < argc; ++i) {
             if (!strcmp(argv[i], "--fault")) {
                 w.fault = 1;
             } else if (!strcmp(argv[i], "--no-fault")) {
                 w.fault = -1;
+            } else if (!strcmp(argv[i], "--settled")) {
+                w.settled = 1;
             } else if (i + 1 < argc && !strcmp(argv[i], "--cycles-more")) {
                 w.cycles_more = atoll(argv[++i]);
             } else if (i + 1 < argc && !strcmp(argv[i], "--run-states")) {
