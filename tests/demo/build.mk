@@ -11,7 +11,7 @@ $(DEMO_DIR)/report.json: $(DEMO_TASK) $(BIN)/vsaplan $(PLANNER_PLOTS)
 .PHONY: demo-run
 demo-run: $(DEMO_DIR)/report.json $(BIN)/vsaexec $(BIN)/vsafw
 	@$(PY) tests/hil/hil.py --script tests/demo/demo_run.sh --bin $(BIN)/vsaexec --bin $(BIN)/vsafw \
-	  --in $(DEMO_DIR)/table.bin --out $(DEMO_HIL) --timeout 240 > $(BUILD)/demo/hil.log 2>&1; \
+	  --in $(DEMO_DIR)/table.bin --in executor/protocol/vsa_drive.eds --out $(DEMO_HIL) --timeout 240 > $(BUILD)/demo/hil.log 2>&1; \
 	  rc=$$?; tail -3 $(BUILD)/demo/hil.log; \
 	  $(PY) tests/demo/demo_summary.py $(DEMO_DIR) $(DEMO_HIL) && exit $$rc
 
