@@ -33,7 +33,7 @@ $(HIL_BUILD)/hilctl: $(HIL_SRC)/src/hilctl.c $(LCMTYPES_LIB)
 ALL_TARGETS  += $(HIL_BUILD)/hilctl
 
 .PHONY: hil-scenarios
-## hil-scenarios: issue 6's HIL scenarios: build/bin/vsaexec against build/bin/vsafw on vcan0
+## hil-scenarios: the HIL scenarios on CANopen: build/bin/vsaexec against build/bin/vsafw's CiA 402 drives on vcan0
 hil-scenarios: $(BIN)/vsaexec $(BIN)/vsafw $(BIN)/vsatable $(HIL_BUILD)/hilctl lcmtypes
 	@$(HIL_PYTEST) -s $(HIL_SRC)/test_scenarios.py; rc=$$?; \
 	  $(PY) $(HIL_SRC)/hil.py --summaries $(HIL_BUILD)/scenarios; exit $$rc
