@@ -94,11 +94,18 @@ def test_transport_tells_own_echo_from_peer_frames(run):
 
 def test_candump_accounts_for_every_frame(run):
     """Back-to-back frames overrun the emulated candump; what it kept plus what it
-    reports dropped (candump -d) must be exactly what was sent, and what it kept
-    must be the frames canpingpong sent, in order, byte for byte."""
+    reports dropped (candump -d) must be exactly what was sent: cansend's ten,
+    canpingpong's, canecho's three per round (SYNC, the filtered 0x301, TPDO) and
+    the end marker (candump's drop count cannot say whose frames it lost: beside
+    two CPU hogs it lost 146 of canecho's 600 as well), and what it kept of
+    canpingpong's must be its frames, in order, byte for byte."""
     fr, dropped = frames()
     ping = [d for f, d in fr if f == "7F0"]
-    assert len(ping) + dropped == PING_COUNT
+    echo = [f for f, d in fr if f in ("080", "301", "181")]
+    sent = [f for f, d in fr if f.startswith("12") and len(f) == 3]
+    assert len(fr) == len(ping) + len(echo) + len(sent) + 1, "frames nobody sent in the log"
+    assert len(fr) + dropped == 10 + PING_COUNT + 3 * ECHO_ROUNDS + 1
+    assert len(ping) <= PING_COUNT and len(echo) <= 3 * ECHO_ROUNDS
     assert fr[-1] == ("1FFFFFFF", bytes.fromhex("E0F0"))     # hilmark's end marker
     last = -1
     for d in ping:
