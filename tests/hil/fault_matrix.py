@@ -34,14 +34,16 @@ Row = collections.namedtuple("Row", "key fault injected detection reaction bound
 QS_STOP = ("standing within ceil(1.5 v / amax / T) + 1 command periods of its first decelerated SYNC (16 here: v "
            "3.77 rad/s, amax 50 rad/s^2, T 8 ms; + one per late SYNC meanwhile), deceleration at most amax + the "
            "path's own")
-QS = ("quick stop within 2 command periods of the fault on the bus (read by the next call, its target in force at "
-      "the next SYNC or the one after); " + QS_STOP)
+QS = ("quick stop within 3 command periods of the fault on the bus (read by the next call, its target in force at "
+      "the SYNC after the next; one more in the VM, whose vcan hands frames to the executor's socket late on a loaded "
+      "host); " + QS_STOP)
 ROWS = [
     Row("silent", "Drive silent",
         "`vsafw --silence-after 7@2`: drive 2 stops sending and listening",
         "feedback watchdog: no TPDO1 of drive 2 for `--watchdog-periods` (50 here)",
         "quick stop of the other drives, HOLD; exit status 5",
-        "quick stop within W + 2 command periods of its last TPDO1 (W = 50); " + QS_STOP,
+        "quick stop within W + 4 command periods of its last TPDO1 (W = 50: the watchdog W + 1 ticks after the call "
+        "that read it, the next period's target, one more for the VM's late delivery); " + QS_STOP,
         "mode QUICK_STOP, HOLD; `fault_bits` FEEDBACK_TIMEOUT; `stop_kind` QUICK"),
     Row("delayed", "Feedback delayed",
         "`vsafw --delay 600@1 --faults-after 7`: drive 1's TPDOs and heartbeats 600 ms late",
@@ -87,7 +89,7 @@ ROWS = [
         "`vsafw --hb-loss 3:7`: node 3's heartbeat stops, its PDOs go on",
         "heartbeat consumer: none for 3 heartbeat periods or `--drive-timeout-ms`, whichever is longer (400 ms here)",
         "quick stop, HOLD; exit status 5",
-        "quick stop within ceil(400 ms / T) + 2 = 52 command periods of its last heartbeat (not before the "
+        "quick stop within ceil(400 ms / T) + 4 = 54 command periods of its last heartbeat (not before the "
         "consumer time); " + QS_STOP,
         "mode HOLD, `fault_bits` JOINT_FAULT + HEARTBEAT, `joint_faults`"),
     Row("duplicate", "Duplicated node",
@@ -95,8 +97,8 @@ ROWS = [
         "its boot-up message: node 2 booted while OPERATIONAL (NMT state); two TPDO1 per SYNC in 3 of 16 command "
         "periods and SYNCs of another master count as DUPLICATE_NODE (tests/runtime)",
         "quick stop, HOLD; exit status 5",
-        "quick stop within 3 command periods of the boot-up on the bus (one more than a drive's own fault: the "
-        "new node's start-up loads the VM, and its boot-up reached the executor a SYNC late); " + QS_STOP,
+        "quick stop within 3 command periods of the boot-up on the bus (as a drive's own fault; the new node's "
+        "start-up loads the VM: its boot-up reached the executor a SYNC late even on an idle host); " + QS_STOP,
         "mode HOLD, `fault_bits` JOINT_FAULT + NMT_STATE, `last_event`"),
     Row("range", "Feedback out of range",
         "`vsafw --fb-offset 5:7:1.5`: VSA actuator 2 reports 1.5 rad off (the table limits it to its path range "
@@ -110,7 +112,7 @@ ROWS = [
         "one core call per wake-up: a call that lost more than `--overrun-periods` command periods latches OVERRUN; "
         "a shorter stall slips the phase (`slipped_ticks`)",
         "quick stop, HOLD (shorter stalls: run on, late); no target step beyond vmax x T ever",
-        "quick stop within 2 command periods of the first SYNC after the stall; " + QS_STOP,
+        "quick stop within 3 command periods of the first SYNC after the stall; " + QS_STOP,
         "mode HOLD, `fault_bits` OVERRUN, `slipped_ticks`, `last_event`"),
     Row("bus_errors", "Bus errors (error frames)",
         "`cansend` of error frames: controller problem (RX warning), protocol violation",
@@ -122,7 +124,8 @@ ROWS = [
         "`cansend` of a bus-off error frame (class 0x040)",
         "error frame with CAN_ERR_BUSOFF",
         "freeze (the bus does not work: no controlled stop reaches the drives), HOLD; exit status 5",
-        "standing 2 command periods after the error frame, no deceleration",
+        "standing within 3 command periods of the error frame (read by the next call, its target in force at the "
+        "SYNC after the next, one more for the VM's late delivery), no deceleration",
         "mode HOLD, `stop_kind` FREEZE, `fault_bits` CAN_BUS, `can_err_frames`, `last_event`"),
     Row("tx_full", "TX queue full (ENOBUFS)",
         "`tc qdisc add dev vcan0 root plug limit 160`: the bus takes no frames, 10 queue, then every send fails "

@@ -136,14 +136,20 @@ STALL_S = 0.020
 # A fault a drive reports (EMCY, statusword, heartbeat state, an out-of-range
 # position) in command period n reaches the core in the next call, at the
 # latest the first of period n + 1 (SYNC first, then receive); the target that
-# call computes is in force at SYNC n + 2: the first decelerated target within
-# this many command periods.
-DETECT_PERIODS = 2
+# call computes is in force at SYNC n + 2. In the VM, plus one: vcan hands every
+# frame to its receivers through CPU 0's backlog (README "One order of frames"),
+# asynchronously to the sender, and beside two CPU hogs a frame logged before
+# SYNC n + 1 reached the executor's socket only after the call that sent SYNC
+# n + 1 had read it (the VM's CPU 0 preempted by the host; EMCY and NMT rows, 3
+# periods, 2 on an idle host): the first decelerated target within this many
+# command periods.
+DETECT_PERIODS = 3
 # The watchdog counts wall-clock ticks from the call that read a drive's last
 # TPDO1 (after SYNC n: at the latest the first call of period n + 1) and trips
 # when they exceed W command periods (vsa_exec.h: W x ticks + 1 ticks), the
-# target of the next period-ending call in force at the SYNC after: W + 3.
-WATCHDOG_EXTRA_PERIODS = 3
+# target of the next period-ending call in force at the SYNC after: W + 3; plus
+# the VM's late delivery (DETECT_PERIODS) of that last TPDO1: W + 4.
+WATCHDOG_EXTRA_PERIODS = 4
 # TX queue full: a freeze after this many failed sends in a row (executor/linux/loop.c
 # TX_FAIL_HOLD_PERIODS x 4), counted in loop ticks by the executor.
 TX_FAIL_FRAMES = 40
@@ -712,30 +718,38 @@ class Stop:
                           all(st[k][0] == n + k - i for k in range(i, i + 10))) - 1
         tr = {n: u for n, u, _d in phase_track(b, table, chans, n_fault - 12, self.stand + 2)}
         du = {n: (tr[n] - tr[n - 1]) % 1.0 for n in tr if n - 1 in tr}
-        # the phase per call, from the bus: the advances of the command periods before
-        # the fault, each in whole calls (one or two, counted against the executor's
-        # period on LCM), and their trend over those periods extrapolated: the start
-        # slew (1000 ticks, seconds in the VM) and a period change move the rate by
-        # up to 0.04 % per command period, as much as the first decelerated call
-        # takes off (the smoothstep's 0.35 %), and the LCM state alone can be
+        # the phase per call, from the bus: each command period's advance in whole
+        # calls (one or two, first counted against the executor's period on LCM),
+        # and the trend of the last 8 full-speed periods before each one, extrapolated
+        # by one period: the start slew (1000 ticks, seconds in a loaded VM) and a
+        # period change move the rate by up to 0.04 % per command period, as much as
+        # the first decelerated call takes off (the smoothstep's 0.35 %); a trend
+        # from before the fault alone, extrapolated over the 50 periods a watchdog
+        # takes, saw false onsets at the slew's end; and the LCM state alone can be
         # hundreds of ms old on a loaded VM (0.4 s in the slew: 11 % slow).
         t_f = b.sync_t[n_fault]
         m = [x for x in states(name) if x.utime / 1e6 <= t_f and x.mode == MODE["RUN"]][-1]
         r_lcm = c["tick"] / m.period_s
-        pre = [(n, du[n] / min(max(round(du[n] / r_lcm), 1), 2)) for n in sorted(du) if n < n_fault]
-        assert pre, "%s: no command period with new targets before SYNC %d" % (name, n_fault)
-        ns, rs = np.array([p_[0] for p_ in pre], float), np.array([p_[1] for p_ in pre])
-        slope, icpt = np.polyfit(ns, rs, 1) if len(pre) >= 4 else (0.0, rs[-1])
-        r_at = lambda n: icpt + slope * n                      # noqa: E731
+        ref = [(n, du[n] / min(max(round(du[n] / r_lcm), 1), 2)) for n in sorted(du) if n < n_fault]
+        assert ref, "%s: no command period with new targets before SYNC %d" % (name, n_fault)
+
+        def predict(n):
+            last = ref[-8:]
+            if len(last) < 4:
+                return last[-1][1]
+            slope, icpt = np.polyfit([p_[0] for p_ in last], [p_[1] for p_ in last], 1)
+            return icpt + slope * n
         self.onset = None
         for n in range(n_fault, self.stand + 2):
-            x = du.get(n, 0.0) / r_at(n)
+            r_pred = predict(n)
+            x = du.get(n, 0.0) / r_pred
             k = min(max(round(x), 1), 2)
             if x < k * (1 - 0.0015):
                 self.onset = n
                 break
+            ref.append((n, du[n] / k))
         assert self.onset is not None, "%s: no decelerated command period after SYNC %d" % (name, n_fault)
-        self.r0 = r_at(self.onset)
+        self.r0 = r_pred
         self.rate = self.r0 / c["tick"]
         self.length = self.stand + 1 - self.onset
         covered = (tr[self.stand] - tr[self.onset - 1]) % 1.0
@@ -967,10 +981,10 @@ def test_duplicated_node_boots_into_the_running_bus(run):
     assert h, "no boot-up message of the second node 2 on the bus"
     log = text(name, "exec.log")
     ok = "node 2 (joint 2): boot-up" in log
-    # + 1: the new node's start-up loads the VM; measured there, its boot-up, on the bus
-    # before SYNC n + 1, reached the executor's socket (through CPU 0's backlog, README
-    # "One order of frames") only after the call that sent SYNC n + 1 had read it
-    quick_stop_row(name, "duplicate", h[0], "the second node 2's boot-up", DETECT_PERIODS + 1, (1,),
+    # the new node's start-up loads the VM: measured there, its boot-up, on the bus before
+    # SYNC n + 1, reached the executor only after the call that sent SYNC n + 1 had read
+    # its socket (DETECT_PERIODS' late delivery, on an idle host)
+    quick_stop_row(name, "duplicate", h[0], "the second node 2's boot-up", DETECT_PERIODS, (1,),
                    "; the log names it: node 2 boot-up while running", ok)
 
 
@@ -1010,7 +1024,7 @@ def test_error_frames_counted_bus_off_freezes(run):
     held = check_held(name, FAULT_CAN_BUS, STOP_FREEZE)
     assert held[-1].can_err_frames == 4
     assert "CAN bus-off reported: freeze" in log
-    freeze_row(name, "bus_off", n_off, "the bus-off error frame", 2)
+    freeze_row(name, "bus_off", n_off, "the bus-off error frame", DETECT_PERIODS)
 
 
 def test_tx_queue_full_freezes(run):
