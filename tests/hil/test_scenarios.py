@@ -703,7 +703,9 @@ class Stop:
                from r0 to 0 over S calls covers r0 (S - 1) / 2 (the onset period
                may begin with a last full call: its deficit then is the first
                decelerated call's alone, under 0.8 %)
-      s_pred   S from the core's formula at the rate r0 (quick_stop_ticks)
+      s_pred   S from the core's formula at the rate r0 (quick_stop_ticks); s_lo..s_hi
+               the same over r0 +- 0.1 % (r0 is measured, the formula rounds up: at
+               0.990 /s in the slew 1.5 v / amax came to 28.004 ticks, S 28 or 29)
       decel    the largest change of the velocity offsets per command period / T
       on_path  the standing targets' distance from the table's path"""
 
@@ -758,9 +760,11 @@ class Stop:
             covered -= self.r0      # the onset period's first call was still a full one
         self.s_meas = 2 * covered / self.r0 + 1
         self.s_pred = quick_stop_ticks(table, self.rate, c["amax"])
+        self.s_lo = quick_stop_ticks(table, self.rate * (1 - 1e-3), c["amax"])
+        self.s_hi = quick_stop_ticks(table, self.rate * (1 + 1e-3), c["amax"])
         self.s_bound = quick_stop_ticks(table, 1.0 / c["period"], c["amax"])
         # in command periods: at most one call each, at least half as many as calls
-        self.len_low, self.len_bound = math.ceil(self.s_pred / c["ticks"]) - 1, self.s_pred + 1
+        self.len_low, self.len_bound = math.ceil(self.s_lo / c["ticks"]) - 1, self.s_hi + 1
         vel = [(p.n, p.vel) for p in b.periods if p.vel is not None and self.onset - 2 <= p.n <= self.stand + 1]
         self.decel = max(np.abs(v1 - v0)[chans].max() for (n0, v0), (n1, v1) in zip(vel, vel[1:]) if n1 - n0 == 1) \
             / c["T"]
@@ -772,15 +776,20 @@ class Stop:
         self.t_onset = b.sync_t[self.onset]
 
     def quick_ok(self):
-        return (self.len_low <= self.length <= self.len_bound and abs(self.s_meas - self.s_pred) <= 1 and
+        return (self.len_low <= self.length <= self.len_bound and self.s_ok() and
                 self.decel <= self.decel_bound and self.on_path < 2e-4)
+
+    def s_ok(self):
+        """The stop's length in calls within one of the formula's (over the rate's uncertainty)."""
+        return self.s_lo - 1 <= self.s_meas <= self.s_hi + 1
 
     def describe(self, what, detect, bound):
         c = config()
         return ("quick stop from %d command period%s after %s (bound %d); %.1f calls long by the phase it covered "
-                "(the core's 1.5 v / amax: %d calls = %.0f ms at the rate %.3f /s), standing after %d command periods "
+                "(the core's 1.5 v / amax: %s calls = %.0f ms at the rate %.3f /s), standing after %d command periods "
                 "on the bus (%d..%d: one or two calls each); peak deceleration %.0f rad/s^2 (bound %.0f: amax + "
-                "the path's own)" % (detect, "" if detect == 1 else "s", what, bound, self.s_meas, self.s_pred,
+                "the path's own)" % (detect, "" if detect == 1 else "s", what, bound, self.s_meas,
+                                     "%d" % self.s_pred if self.s_lo == self.s_hi else "%d-%d" % (self.s_lo, self.s_hi),
                                      self.s_pred * c["tick"] * 1e3, self.rate, self.length, self.len_low,
                                      self.len_bound, self.decel, self.decel_bound))
 
@@ -839,7 +848,7 @@ def quick_stop_row(name, key, n_f, what, detect_bound, joints_out, extra="", ok_
     fault_matrix.record(key, measured, ok, detect)
     assert 0 <= detect <= detect_bound, measured
     assert q.len_low <= q.length <= q.len_bound, measured
-    assert abs(q.s_meas - q.s_pred) <= 1, measured
+    assert q.s_ok(), measured
     assert q.decel <= q.decel_bound, measured
     assert q.on_path < 2e-4, "the quick stop stays on the task path: %.2e rad" % q.on_path
     return q
