@@ -20,17 +20,19 @@ import selftest_canopen as co
 REPO = hil.REPO
 OUT = os.path.join(REPO, "build", "hil", "selftest")
 PINGPONG = os.path.join(REPO, "build", "hil", "canpingpong")
+CANECHO = os.path.join(REPO, "build", "hil", "canecho")
+ECHO_ROUNDS = 200
 HILCTL = os.path.join(REPO, "build", "hil", "hilctl")
 PING_COUNT = 20000
-LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\w+) ([0-9A-F]{3})#([0-9A-F]*)$")
+LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\w+) ([0-9A-F]{3}|[0-9A-F]{8})#([0-9A-F]*)$")
 
 
 @pytest.fixture(scope="module")
 def run():
-    for b in (PINGPONG, HILCTL):
+    for b in (PINGPONG, CANECHO, HILCTL):
         assert os.path.isfile(b), "build it first: make %s" % os.path.relpath(b, REPO)
     s = hil.run(os.path.join(hil.HERE, "selftest.sh"), OUT,
-                bins=[PINGPONG, HILCTL, "/usr/bin/lcm-logger"], timeout=180)
+                bins=[PINGPONG, CANECHO, HILCTL, "/usr/bin/lcm-logger"], timeout=180)
     print("harness summary:", json.dumps(s))
     return s
 
@@ -76,14 +78,35 @@ def test_pingpong_moved_every_frame(run):
     assert "pingpong_rc=0" in txt
 
 
+def test_transport_tells_own_echo_from_peer_frames(run):
+    """The project's SocketCAN transport (executor/can/can_socketcan.c), as vsaexec
+    (filters, own echo) and vsafw (everything, no echo) open it: every frame the
+    other socket sent arrives as a peer's, the master's own SYNC as its echo, the
+    frame outside its filters not at all (src/canecho.c)."""
+    txt = open(os.path.join(OUT, "canecho.txt")).read()
+    m = re.search(r"rounds=(\d+) d_peer=(\d+) d_own=(\d+) m_own=(\d+) m_peer=(\d+) extra=(\d+) wrong=(\d+)", txt)
+    assert m, txt
+    n, d_peer, d_own, m_own, m_peer, extra, wrong = map(int, m.groups())
+    assert (n, d_peer, d_own, m_own, m_peer, extra, wrong) == (ECHO_ROUNDS, 2 * ECHO_ROUNDS, 0, ECHO_ROUNDS,
+                                                               ECHO_ROUNDS, 0, 0), txt
+    assert "canecho_rc=0" in txt
+
+
 def test_candump_accounts_for_every_frame(run):
     """Back-to-back frames overrun the emulated candump; what it kept plus what it
-    reports dropped (candump -d) must be exactly what was sent, and what it kept
-    must be the frames canpingpong sent, in order, byte for byte."""
+    reports dropped (candump -d) must be exactly what was sent: cansend's ten,
+    canpingpong's, canecho's three per round (SYNC, the filtered 0x301, TPDO) and
+    the end marker (candump's drop count cannot say whose frames it lost: beside
+    two CPU hogs it lost 146 of canecho's 600 as well), and what it kept of
+    canpingpong's must be its frames, in order, byte for byte."""
     fr, dropped = frames()
     ping = [d for f, d in fr if f == "7F0"]
-    assert len(ping) + dropped == PING_COUNT
-    assert fr[-1] == ("7FF", bytes.fromhex("E0F0"))
+    echo = [f for f, d in fr if f in ("080", "301", "181")]
+    sent = [f for f, d in fr if f.startswith("12") and len(f) == 3]
+    assert len(fr) == len(ping) + len(echo) + len(sent) + 1, "frames nobody sent in the log"
+    assert len(fr) + dropped == 10 + PING_COUNT + 3 * ECHO_ROUNDS + 1
+    assert len(ping) <= PING_COUNT and len(echo) <= 3 * ECHO_ROUNDS
+    assert fr[-1] == ("1FFFFFFF", bytes.fromhex("E0F0"))     # hilmark's end marker
     last = -1
     for d in ping:
         seq = int.from_bytes(d[0:4], "little")
@@ -240,8 +263,8 @@ CO_FRAMES = {("NMT", None): 2, ("SYNC", None): 0, ("TPDO1", NODE): 6, ("RPDO1", 
 
 
 def co_bus(run):
-    """The frames python-canopen sent, without the script's end marker (7FF#E0F0)."""
-    assert run.frames[-1] == cia301.Frame(run.frames[-1].t, 0x7FF, bytes.fromhex("E0F0"))
+    """The frames python-canopen sent, without the script's end marker (1FFFFFFF#E0F0, extended)."""
+    assert run.frames[-1] == cia301.Frame(run.frames[-1].t, cia301.CAN_EFF_FLAG | 0x1FFFFFFF, bytes.fromhex("E0F0"))
     return run.frames[:-1]
 
 
