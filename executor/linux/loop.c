@@ -15,9 +15,12 @@
 #define ENABLE_TIMEOUT_PERIODS 25u
 /* A FAULT_RESET waits this long for the drives to be fault-free and enabled after their fault reset. */
 #define RESET_TIMEOUT_PERIODS 100u
-/* Sends failing this many command periods in a row (ENOBUFS: the TX queue is
- * full because the bus does not take frames) hold the arm: well before the
- * watchdog (50 ticks = 25 periods by default), so the cause is named. */
+/* Sends failing in a row for this many command periods' worth of SYNC and three
+ * targets (ENOBUFS: the TX queue is full because the bus does not take frames)
+ * freeze the arm with CAN_BUS. The count is in frames (x 4), so with RPDO3 mapped
+ * (7 frames a period) it is reached in about 6 periods. With the default
+ * watchdog (4 periods) the feedback watchdog trips first, as no SYNC reaches the
+ * drives: quick stop with FEEDBACK_TIMEOUT, then the freeze names the bus. */
 #define TX_FAIL_HOLD_PERIODS 10u
 /* Feedback answered twice for one SYNC (two nodes use one joint's ID), or SYNC/CMD
  * frames of another node (a second executor), in this many of the last 16 command
