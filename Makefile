@@ -24,6 +24,8 @@ WARN        := -Wall -Wextra -Werror
 CFLAGS      := -std=c11 -O2 -g $(WARN) -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE
 CXXFLAGS    := -std=c++17 -O2 -g $(WARN) -pthread
 SANFLAGS    := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -O1 -g
+# How a sanitized test binary runs: leaks checked, the first finding fatal.
+SAN_RUN     := ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 EIGEN_CFLAGS:= -isystem /usr/include/eigen3
 LCM_CFLAGS   = $(shell pkg-config --cflags lcm 2>/dev/null)
 LCM_LIBS     = $(shell pkg-config --libs lcm 2>/dev/null)

@@ -35,7 +35,7 @@ $(CLI_ATEST): $(CLI_DIR)/test/cli_args_test.cc $(ASAN)/obj/cli/cli_args.o $(CLI_
 .PHONY: cli-args-test
 cli-args-test: $(CLI_TEST) $(CLI_ATEST)
 	$(CLI_TEST)
-	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 $(CLI_ATEST)
+	$(SAN_RUN) $(CLI_ATEST)
 
 ALL_TARGETS  += $(CLI_TEST)
 TEST_TARGETS += cli-args-test

@@ -69,7 +69,7 @@ $(CMSG_ATEST): $(CMSG_TEST_SRC) $(ASAN)/obj/rt/control_msg.o $(ASAN)/obj/rt_lcmg
 .PHONY: control-msg-test
 control-msg-test: $(CMSG_TEST) $(CMSG_ATEST)
 	$(CMSG_TEST)
-	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 $(CMSG_ATEST)
+	$(SAN_RUN) $(CMSG_ATEST)
 
 ALL_TARGETS  += $(CMSG_TEST)
 TEST_TARGETS += control-msg-test

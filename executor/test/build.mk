@@ -20,7 +20,7 @@ $(EXTEST_ABIN): $(EXTEST_SRC) $(EXTEST_HDR) $(VSAHOST_ALIB) $(VSACORE_ALIB)
 executor-test-plain: $(EXTEST_BIN)
 	$(EXTEST_BIN)
 executor-test-asan: $(EXTEST_ABIN)
-	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 $(EXTEST_ABIN)
+	$(SAN_RUN) $(EXTEST_ABIN)
 executor-test: executor-test-plain executor-test-asan
 
 ALL_TARGETS  += $(EXTEST_BIN)

@@ -31,7 +31,7 @@ $(CO_MASTER_ATEST): tests/canopen/co_master_test.cc $(CO_MASTER_AOBJ)
 .PHONY: canopen-master-test
 canopen-master-test: $(CO_MASTER_TEST) $(CO_MASTER_ATEST)
 	$(CO_MASTER_TEST)
-	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 $(CO_MASTER_ATEST)
+	$(SAN_RUN) $(CO_MASTER_ATEST)
 
 ALL_TARGETS += $(CO_MASTER_TEST)
 
