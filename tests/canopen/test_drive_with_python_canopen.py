@@ -145,8 +145,12 @@ def test_cia402_states_and_csp_with_basenode402(network, spec, vsafw):
     assert err_end < 1e-3
     assert lag < 0.05
     assert actuals[50] > actuals[10] > x0, "the axis moves with the targets"
-    # quick stop: with the default option code 2 the drive stops, then Switch on disabled
-    node.state = "QUICK STOP ACTIVE"
+    # quick stop: with the default option code 2 the drive stops, then Switch on disabled.
+    # The command itself (CiA 402 transition 11), not BaseNode402's state setter: an
+    # axis already standing passes Quick stop active within a tick, before its
+    # statusword PDO (inhibit 10 ms) shows it, and the setter then waits for a state
+    # that has gone (its timeout, seen on a loaded host).
+    node.controlword = 0x0002
     deadline = time.monotonic() + 2
     while node.state != "SWITCH ON DISABLED" and time.monotonic() < deadline:
         period()
