@@ -69,7 +69,9 @@ VENV_PY = os.path.join(REPO, "build", "venv", "bin", "python")
 HELPERS = [os.path.join(HERE, "vm", h) for h in ("hilpy", "hilmark")]
 # The VM mounts its own file systems over these in the host's root (vm/init), so
 # a host path below them is not the host's inside the VM.
-VM_OWN_DIRS = ("/proc", "/sys", "/dev", "/tmp")
+# The VM's own over the host's in --python mode (vm/init); its /tmp too, but
+# the host's /tmp/<dir> of HIL_PY, HIL_OUT and HIL_IN is bound back.
+VM_OWN_DIRS = ("/proc", "/sys", "/dev")
 
 
 ANSI = re.compile(r"\x1b(\[[0-9;?]*[A-Za-z]|c)")
