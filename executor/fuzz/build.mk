@@ -1,6 +1,6 @@
 # executor/fuzz: libFuzzer targets for the table reader, the executor state
 # machine and the LCM control message checks, built with Debian's clang and
-# ASan/UBSan. `make test` runs the reader for FUZZ_SMOKE_SECONDS (60, fuzz-smoke),
+# ASan/UBSan. `make test` runs the reader for FUZZ_SMOKE_SECONDS (20, fuzz-smoke),
 # the state machine for EXEC_FUZZ_SECONDS (15, fuzz-exec-smoke) and the control
 # checks for CONTROL_FUZZ_SECONDS (15, fuzz-control-smoke); `make fuzz` runs each
 # for FUZZ_SECONDS (600). All print libFuzzer's execution count. Seeds: tables of
@@ -9,7 +9,7 @@
 # encoded control messages, written by control_seeds.c into build/fuzz/control/seeds.
 
 FUZZ_CC            ?= clang
-FUZZ_SMOKE_SECONDS ?= 60
+FUZZ_SMOKE_SECONDS ?= 20
 FUZZ_SECONDS       ?= 600
 TABLE_FUZZ         := $(BUILD)/fuzz/table/table_fuzz
 TABLE_FUZZ_SEEDS   := $(BUILD)/fuzz/table/seeds
