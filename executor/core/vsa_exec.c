@@ -309,9 +309,7 @@ static void ramp_setpoint(const vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int
 /* Nearest whole turn to d counts: round(d / 2^20), as a count of turns. */
 static int32_t nearest_turn(int32_t d)
 {
-    const int64_t x = (int64_t)d + (VSA_POS_PER_TURN / 2);
-    /* floor division by 2^20 without shifting a negative value */
-    return (int32_t)((x >= 0) ? x / VSA_POS_PER_TURN : -((-x + VSA_POS_PER_TURN - 1) / VSA_POS_PER_TURN));
+    return (int32_t)vsa_floor_shift64((int64_t)d + (VSA_POS_PER_TURN / 2), VSA_POS_TURN_BITS);
 }
 
 /* Begin a ramp onto the path at the current (frozen) phase: from the

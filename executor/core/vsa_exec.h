@@ -274,7 +274,6 @@ typedef enum {
 #define VSA_REQ_SWAP_TABLE 0x040u  /* switch to in->table at the next cycle boundary */
 #define VSA_REQ_FREEZE 0x080u      /* freeze the set-point at once (the bus does not work) */
 #define VSA_REQ_FAULT_RESET 0x100u /* clear the latched faults whose condition is gone; no motion */
-#define VSA_REQ_ALL 0x1FFu
 
 /* Fault bits (latched; reactions in the table above). */
 #define VSA_FAULT_WATCHDOG 0x001u      /* a joint's feedback is older than the watchdog */

@@ -141,10 +141,4 @@ int vsa_interp_compatible(const vsa_table *a, const vsa_table *b, uint32_t pos_t
 }
 #endif
 
-#if VSA_DOUBLE_VIEW
-/* executor/linux/loop.c finds vsa_table_compatible (vsa_ref.h) through this
- * header; the include goes when it calls vsa_interp_compatible. */
-#include "vsa_ref.h"
-#endif
-
 #endif /* VSA_INTERP_H */

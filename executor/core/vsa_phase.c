@@ -42,7 +42,6 @@ vsa_phase_status vsa_phase_init(vsa_phase *ph, uint32_t tick_ns)
     ph->slew_x = ph->slew_dx = 0u;
     ph->slew_xr = ph->slew_dr = 0u;
     ph->bump = 0u;
-    ph->rate_scale = (1e9f / (float)tick_ns) * VSA_F32_2POWM64;
     return VSA_PHASE_OK;
 }
 
@@ -136,8 +135,6 @@ int vsa_phase_tick(vsa_phase *ph)
 }
 
 uint32_t vsa_phase_u32(const vsa_phase *ph) { return (uint32_t)(ph->q >> 32); }
-
-float vsa_phase_rate_hz(const vsa_phase *ph) { return vsa_u64_to_f32(ph->f) * ph->rate_scale; }
 
 float vsa_phase_step(const vsa_phase *ph) { return vsa_u64_to_f32(ph->f) * VSA_F32_2POWM64; }
 

@@ -22,7 +22,7 @@
  * Integer arithmetic only: the slew's smoothstep is Q0.32 fixed point
  * (vsa_math.h), so the phase is bit-identical on every target, and the queries
  * the loop needs come as integers or binary32 (vsa_phase_u32,
- * vsa_phase_rate_hz, vsa_phase_step); the double queries exist only with
+ * vsa_phase_step); the double queries exist only with
  * VSA_DOUBLE_VIEW (vsa_config.h).
  *
  * All functions are constant time, allocation-free and operate only on the
@@ -68,7 +68,6 @@ typedef struct {
     uint64_t slew_dx;    /* floor(2^32 / slew_len) */
     uint64_t slew_dr;    /* 2^32 mod slew_len */
     uint64_t bump;       /* amplitude (Q0.64 per tick) of the 4x(1-x) term that makes a stop land exactly */
-    float rate_scale;    /* 2^-64 * 1e9 / tick_ns: Q0.64 per tick to cycles per second */
 } vsa_phase;
 
 /* Reset to phase 0, cycle 0, standing still (f = 0). Requires tick_ns > 0.
@@ -99,10 +98,6 @@ int vsa_phase_tick(vsa_phase *ph);
 
 /* Phase as Q0.32 (the top 32 bits of q): what the evaluation uses. */
 uint32_t vsa_phase_u32(const vsa_phase *ph);
-
-/* Current phase rate du/dt in cycles per second, binary32, from the increment
- * of the last tick (0 at standstill); relative error below 2^-22. */
-float vsa_phase_rate_hz(const vsa_phase *ph);
 
 /* Increment of the last tick as a fraction of a cycle, binary32 (f / 2^64):
  * a slope in counts per unit phase times this is the step in counts per tick. */

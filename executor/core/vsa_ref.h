@@ -57,10 +57,6 @@ int vsa_ref_compatible(const vsa_table *a, const vsa_table *b, double pos_tol, d
  * truncation of the phase). i < knot_count, c < VSA_NUM_CHANNELS required. */
 double vsa_ref_float_bound(const vsa_table *table, uint32_t i, unsigned c);
 
-/* The one old name still used outside the core (executor/linux/loop.c, which
- * should call vsa_interp_compatible in counts, as the core does); goes with it. */
-#define vsa_table_compatible vsa_ref_compatible
-
 #ifdef __cplusplus
 }
 #endif

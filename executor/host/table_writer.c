@@ -11,6 +11,7 @@
 #include "file_util.h"
 #include "vsa_crc32.h"
 #include "vsa_interp.h"
+#include "vsa_ref.h"
 #include "vsa_table.h"
 
 #define NC VSA_NUM_CHANNELS

@@ -22,14 +22,14 @@
  * The bus and the core both count 2^-20 turn (int32, absolute multi-turn,
  * modulo 2^32: executor/core/vsa_units.h); radians only for LCM and logs. */
 
-/* A new position actual value: the first is the absolute position; each next
- * one moves the previous by the count difference modulo 2^32, so the measured
- * angle stays continuous across the counter's wrap. */
 void vx_can_io_meas_counts(const vx_can_io *io, int32_t meas[6])
 {
     for (int c = 0; c < 6; ++c) meas[c] = io->meas_init[c] ? io->meas_counts[c] : 0;
 }
 
+/* A new position actual value: the first is the absolute position; each next
+ * one moves the previous by the count difference modulo 2^32, so the measured
+ * angle stays continuous across the counter's wrap. */
 static void take_position(vx_can_io *io, unsigned c, int32_t counts)
 {
     io->fb_pos[c] = vsa_pos_to_rad(counts);

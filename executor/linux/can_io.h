@@ -10,7 +10,7 @@
  *   before the loop   vx_can_io_open, then vx_can_io_bring_up: every node booted,
  *                     configured by SDO with every value read back, started;
  *   every tick        vx_can_io_send_sync first thing after waking, in the
- *                     ticks that end a command period (vx_can_io_sync_due);
+ *                     calls that end a command period (vx_can_io_period_ends);
  *                     vx_can_io_receive (drain, decode, the master's timers);
  *                     the core's step;
  *                     vx_can_io_send_targets in the ticks that end a command
@@ -101,9 +101,12 @@ void vx_can_io_close(vx_can_io *io);
  * node, the object, the value and the abort code in err. */
 int vx_can_io_bring_up(vx_can_io *io, int (*stop)(void), double *took_ms, char *err, size_t errlen);
 
-/* 1 if the tick about to be stepped (the loop's tick count plus the ticks it
- * catches up) ends a command period: its SYNC goes first. */
-static inline int vx_can_io_sync_due(const vx_can_io *io, uint64_t tick) { return (tick + 1u) % io->ticks_per_cmd == 0; }
+/* 1 if the call about to step `elapsed` (>= 1) ticks from the loop's tick count
+ * ends a command period (crosses a multiple of ticks_per_cmd): its SYNC goes first. */
+static inline int vx_can_io_period_ends(const vx_can_io *io, uint64_t tick, uint32_t elapsed)
+{
+    return tick % io->ticks_per_cmd + elapsed >= io->ticks_per_cmd;
+}
 
 /* SYNC n, first thing after waking (the drives sample their positions at it). */
 void vx_can_io_send_sync(vx_can_io *io, uint64_t tick);

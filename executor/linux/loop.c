@@ -277,8 +277,8 @@ static void conclude_request(vsaexec *x, const rt_request *rq, const vsa_exec_in
         if (!ok) {
             int ch = -1;
             if (o->reject_reason == VSA_EXEC_ERR_TABLE_INCOMPATIBLE &&
-                !vsa_table_compatible(x->ex.table, in->table, x->cfg.swap_pos_tol * VSA_RAD_PER_COUNT,
-                                      x->cfg.swap_slope_tol * VSA_RAD_PER_COUNT, &ch) &&
+                !vsa_interp_compatible(x->ex.table, in->table, (uint32_t)x->cfg.swap_pos_tol, x->cfg.swap_slope_tol,
+                                       &ch) &&
                 ch >= 0)
                 snprintf(why, sizeof why, "%s (channel phi%d at u = 0)", vsa_exec_strerror(o->reject_reason), ch + 1);
             atomic_store(&g_tables[rq->table_slot].state, TS_FREE);
@@ -290,15 +290,13 @@ static void conclude_request(vsaexec *x, const rt_request *rq, const vsa_exec_in
         reconcile_tables(x);
         break;
     case RT_CMD_START:
-        if (ok && o->mode == VSA_MODE_WAIT_FEEDBACK) {
+        if (!ok) break;
+        x->rt_faults = 0, x->operator_hold = 0, x->max_abs_track_err = 0;
+        if (o->mode == VSA_MODE_WAIT_FEEDBACK) {
             x->start_pending = 1; /* answered by conclude_start */
             x->start_req = *rq;
-            x->rt_faults = 0;
-            x->operator_hold = 0;
-            x->max_abs_track_err = 0;
             return;
         }
-        if (ok) x->rt_faults = 0, x->operator_hold = 0, x->max_abs_track_err = 0;
         break;
     case RT_CMD_RESUME:
         if (ok) x->operator_hold = 0, x->max_abs_track_err = 0;
@@ -333,7 +331,7 @@ static void report_step(vsaexec *x, uint8_t core_mode)
         x->rt_faults |= RT_FAULT_STALE;
         vx_event(&x->ev, "feedback arrives but cannot be matched to a SYNC (stale): lost or delayed frames");
     }
-    if (o->slipped_ticks > x->cfg.overrun_periods * x->cfg.cmd_period_ticks && drives_wanted(core_mode))
+    if (o->slipped_ticks > x->ex.overrun_ticks && drives_wanted(core_mode))
         vx_event(&x->ev, "loop stalled for %u ticks (%.1f ms): more than --overrun-periods %u", o->slipped_ticks,
                  o->slipped_ticks * x->cfg.tick_ns * 1e-6, x->cfg.overrun_periods);
     if (o->table_swapped) {
@@ -455,8 +453,7 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
         /* SYNC first thing after waking when this call ends a command period: the
          * drives sample at it (executor/protocol/PROTOCOL.md "Timing") */
         uint32_t elapsed = (uint32_t)missed + 1u;
-        unsigned tpc = x->io.ticks_per_cmd;
-        int period_ends = (x->tick + elapsed) / tpc != x->tick / tpc;
+        int period_ends = vx_can_io_period_ends(&x->io, x->tick, elapsed);
         if (period_ends) vx_can_io_send_sync(&x->io, x->tick);
 
         uint32_t extra = 0;

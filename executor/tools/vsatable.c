@@ -26,6 +26,7 @@
 #include "table_writer.h"
 #include "vsa_exec.h"
 #include "vsa_interp.h"
+#include "vsa_ref.h"
 #include "vsa_table.h"
 
 #ifndef VSATABLE_PLOT_SCRIPT

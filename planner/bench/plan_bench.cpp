@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "vsaplan/elapsed.hpp"
 #include "vsaplan/plan.hpp"
 
 using namespace vsaplan;
@@ -25,9 +26,6 @@ double median(std::vector<double> v) {
   return v.empty() ? NAN : v[v.size() / 2];
 }
 
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 }  // namespace
 
@@ -54,7 +52,7 @@ int main(int argc, char** argv) {
       po.certificate = false;
       auto t0 = std::chrono::steady_clock::now();
       p = run_plan(tf, po);
-      wall_plan.push_back(since(t0));
+      wall_plan.push_back(vsaplan::seconds_since(t0));
       an.push_back(p.timings.at("analysis"));
       tr.push_back(p.timings.at("tracker"));
       rmp.push_back(p.timings.at("roadmap"));
@@ -65,7 +63,7 @@ int main(int argc, char** argv) {
       // The certificate as vsaplan plan runs it (three resolutions).
       t0 = std::chrono::steady_clock::now();
       const auto cert = certify_resolutions(tf.robot, tf.task, certificate_resolutions({}, 100));
-      wall_cert.push_back(since(t0));
+      wall_cert.push_back(vsaplan::seconds_since(t0));
       double sl = 0, pa = 0, dpc = 0;
       for (const auto& c : cert)
         for (const auto& e : c.per_elbow) {
@@ -84,7 +82,7 @@ int main(int argc, char** argv) {
         o.dphi = 2.0 / nt;
         t0 = std::chrono::steady_clock::now();
         const CertificateResult c = certify(tf.robot, tf.task, o);
-        dp_time = since(t0);
+        dp_time = vsaplan::seconds_since(t0);
         nt_used = nt;
         dp_cost = c.cost;
         if (c.found && std::abs(c.cost - best) <= 1e-3 * best) break;

@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "vsaplan/elapsed.hpp"
+
 namespace vsaplan {
 
 SurfaceGrid sample_surface(const Robot& r, const Task& task, int nt, int npsi) {
@@ -46,7 +48,7 @@ Analysis analyze(const Robot& r, const Task& task, const AnalysisOptions& opt, c
   a.coregular = coregular_values(r, task, a.curves, a.registry);
   say("surface grid");
   a.surface = sample_surface(r, task, opt.grid_t, opt.grid_psi);
-  a.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  a.time_s = seconds_since(t0);
   return a;
 }
 

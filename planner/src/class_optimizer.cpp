@@ -14,6 +14,7 @@
 
 #include "vsaplan/class_bound.hpp"
 #include "vsaplan/demand.hpp"
+#include "vsaplan/elapsed.hpp"
 #include "vsaplan/instantaneous.hpp"
 
 namespace vsaplan {
@@ -22,9 +23,6 @@ namespace {
 
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 Vec6 phi_of(const Robot& r, const Vec6& q) { return actuator(r, q); }
 

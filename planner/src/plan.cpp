@@ -1,6 +1,8 @@
 // Implements plan.hpp.
 #include "vsaplan/plan.hpp"
 
+#include "vsaplan/elapsed.hpp"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -19,9 +21,6 @@ namespace vsaplan {
 using nlohmann::json;
 
 namespace {
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 std::string route_name(const Roadmap& rm, const ClassResult& c) {
   std::string s;
   for (size_t k = 0; k < c.nodes.size(); ++k) {
@@ -104,7 +103,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     if (progress) progress(name);
     const auto t0 = std::chrono::steady_clock::now();
     fn();
-    p.timings[name] = since(t0);
+    p.timings[name] = seconds_since(t0);
   };
   OptimizerOptions oo = opt.optimizer;
   oo.boundary = tf.planner.boundary;
@@ -116,7 +115,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     const auto t0 = std::chrono::steady_clock::now();
     base.stop = &stop_certificate;
     p.certificate = certify_resolutions(r, task, certificate_resolutions(base, opt.certificate_base_nt), progress);
-    return since(t0);
+    return seconds_since(t0);
   };
   std::future<double> cert;
   struct StopOnExit {
@@ -139,7 +138,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     const auto t0 = std::chrono::steady_clock::now();
     p.tracks = track_all_boundaries(r, task, p.analysis);
     p.terminations = merge_terminations(r, p.tracks);
-    return since(t0);
+    return seconds_since(t0);
   });
   phase("roadmap", [&] { p.roadmap = build_roadmap(r, task, p.analysis, {}, progress); });
   p.timings["tracker"] = tracker.get();
@@ -196,7 +195,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     }
     p.certificate_verdict = v.str();
   }
-  p.timings["total"] = since(t_all);
+  p.timings["total"] = seconds_since(t_all);
   return p;
 }
 

@@ -9,6 +9,7 @@
 #include <set>
 
 #include "vsaplan/boundary_tracker.hpp"
+#include "vsaplan/elapsed.hpp"
 #include "vsaplan/instantaneous.hpp"
 
 namespace vsaplan {
@@ -352,7 +353,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
     };
     dfs(start_node[s]);
   }
-  rm.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  rm.time_s = seconds_since(t0);
   return rm;
 }
 
