@@ -342,8 +342,11 @@ static void report_step(vsaexec *x, uint8_t core_mode)
         char fb[160];
         vsa_fault_names(o->faults, fb, sizeof fb);
         append_rt_fault_names(x, fb, sizeof fb);
-        vx_event(&x->ev, "mode %s -> %s%s%s%s%s", vsa_mode_name(core_mode), vsa_mode_name(o->mode),
-                 o->stop ? " stop " : "", o->stop ? vsa_stop_name(o->stop) : "", fb[0] ? " faults " : "", fb);
+        /* The command period, numbered like SYNCs on the bus from 0, whose frames this
+         * call read: a test tells the loop's reaction from the bus's delivery by it. */
+        vx_event(&x->ev, "mode %s -> %s%s%s%s%s (period %lld)", vsa_mode_name(core_mode), vsa_mode_name(o->mode),
+                 o->stop ? " stop " : "", o->stop ? vsa_stop_name(o->stop) : "", fb[0] ? " faults " : "", fb,
+                 (long long)x->io.m.sync_sent - 1);
     }
     if (o->mode == VSA_MODE_RUN && o->cycles >= 1) {
         for (int c = 0; c < 6; ++c) {
@@ -479,6 +482,7 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
         clock_gettime(CLOCK_MONOTONIC, &now_ts);
         prev_work = ts_ns(&now_ts) - now;
         if (prev_work > st->work_max_ns) st->work_max_ns = prev_work;
+        if (missed) vx_stats_overrun_work(st, prev_work);
 
         /* ends */
         if (!o->wait_start && started && x->out.mode == VSA_MODE_IDLE && !stopping_for_exit &&

@@ -34,9 +34,10 @@ Row = collections.namedtuple("Row", "key fault injected detection reaction bound
 QS_STOP = ("standing within ceil(1.5 v / amax / T) + 1 command periods of its first decelerated SYNC (16 here: v "
            "3.77 rad/s, amax 50 rad/s^2, T 8 ms; + one per late SYNC meanwhile), deceleration at most amax + the "
            "path's own")
-QS = ("quick stop within 3 command periods of the fault on the bus (read by the next call, its target in force at "
-      "the SYNC after the next; one more in the VM, whose vcan hands frames to the executor's socket late on a loaded "
-      "host); " + QS_STOP)
+QS = ("quick stop within 2 command periods of the period whose frames the executor read the fault in (the next "
+      "call reads it, its target in force at the SYNC after the next), and the fault's frame delivered to the "
+      "executor within 3 periods of it on the bus (the VM's vcan hands frames to the executor's socket late on a "
+      "loaded host; one period on an idle host); " + QS_STOP)
 ROWS = [
     Row("silent", "Drive silent",
         "`vsafw --silence-after 7@2`: drive 2 stops sending and listening",
@@ -97,8 +98,8 @@ ROWS = [
         "its boot-up message: node 2 booted while OPERATIONAL (NMT state); two TPDO1 per SYNC in 3 of 16 command "
         "periods and SYNCs of another master count as DUPLICATE_NODE (tests/runtime)",
         "quick stop, HOLD; exit status 5",
-        "quick stop within 3 command periods of the boot-up on the bus (as a drive's own fault; the new node's "
-        "start-up loads the VM: its boot-up reached the executor a SYNC late even on an idle host); " + QS_STOP,
+        "as a drive's own fault, from its boot-up (the new node's start-up loads the VM: its boot-up reached the "
+        "executor a SYNC late even on an idle host); " + QS,
         "mode HOLD, `fault_bits` JOINT_FAULT + NMT_STATE, `last_event`"),
     Row("range", "Feedback out of range",
         "`vsafw --fb-offset 5:7:1.5`: VSA actuator 2 reports 1.5 rad off (the table limits it to its path range "

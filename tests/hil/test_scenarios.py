@@ -136,19 +136,28 @@ STALL_S = 0.020
 # A fault a drive reports (EMCY, statusword, heartbeat state, an out-of-range
 # position) in command period n reaches the core in the next call, at the
 # latest the first of period n + 1 (SYNC first, then receive); the target that
-# call computes is in force at SYNC n + 2. In the VM, plus one: vcan hands every
-# frame to its receivers through CPU 0's backlog (README "One order of frames"),
+# call computes is in force at SYNC n + 2. Counted from the command period
+# whose frames the call read (vsaexec logs it with the mode change, "(period
+# m)"), the executor's own reaction: the first decelerated target within this
+# many command periods, on any host.
+REACT_PERIODS = 2
+# In the VM the frame's way to the executor adds to that: vcan hands every frame
+# to its receivers through CPU 0's backlog (README "One order of frames"),
 # asynchronously to the sender, and beside two CPU hogs a frame logged before
 # SYNC n + 1 reached the executor's socket only after the call that sent SYNC
-# n + 1 had read it (the VM's CPU 0 preempted by the host; EMCY and NMT rows, 3
-# periods, 2 on an idle host): the first decelerated target within this many
-# command periods.
+# n + 1 (or n + 2) had read it (the VM's CPU 0 preempted by the host). Measured
+# 0-1 command periods on an idle host, up to 2 beside two hogs; this bound
+# tells a late frame from a lost one. On real SocketCAN hardware the driver
+# delivers within the period. Both figures go into the fault matrix.
+DELIVERY_PERIODS = 3
+# Rows whose cause is in the executor itself (a stall) have no delivery: the
+# first decelerated target within this many periods of the cause on the bus.
 DETECT_PERIODS = 3
 # The watchdog counts wall-clock ticks from the call that read a drive's last
 # TPDO1 (after SYNC n: at the latest the first call of period n + 1) and trips
 # when they exceed W command periods (vsa_exec.h: W x ticks + 1 ticks), the
 # target of the next period-ending call in force at the SYNC after: W + 3; plus
-# the VM's late delivery (DETECT_PERIODS) of that last TPDO1: W + 4.
+# the VM's late delivery of that last TPDO1 (one period, DELIVERY_PERIODS): W + 4.
 WATCHDOG_EXTRA_PERIODS = 4
 # TX queue full: a freeze after this many failed sends in a row (executor/linux/loop.c
 # TX_FAIL_HOLD_PERIODS x 4), counted in loop ticks by the executor.
@@ -696,7 +705,10 @@ class Stop:
     does"), so in RUN the phase advances r0 or 2 r0 per SYNC, exactly: the
     targets lie on the table's own samples.
       onset    the first SYNC whose advance is short of a whole number of calls
-               (by more than 0.15 %: the smoothstep's first call takes 0.35 % off)
+               (by more than 0.15 %: the smoothstep's first call takes 0.35 % off),
+               after period `after` when given (the executor's latch_period: on a
+               loaded VM a slipped call in the start slew looked like an onset
+               before the fault)
       stand    the first SYNC from which the targets stand still (10 periods at least)
       length   the decelerated command periods, stand + 1 - onset (0: a freeze)
       s_meas   the stop's length in calls from the phase it covered: a smoothstep
@@ -709,7 +721,7 @@ class Stop:
       decel    the largest change of the velocity offsets per command period / T
       on_path  the standing targets' distance from the table's path"""
 
-    def __init__(self, name, n_fault, joints_out=(), table="nominal"):
+    def __init__(self, name, n_fault, joints_out=(), table="nominal", after=None):
         c = config()
         b, _dropped = bus(name)
         self.name, self.n_fault, self.table = name, n_fault, table
@@ -746,7 +758,7 @@ class Stop:
             r_pred = predict(n)
             x = du.get(n, 0.0) / r_pred
             k = min(max(round(x), 1), 2)
-            if x < k * (1 - 0.0015):
+            if x < k * (1 - 0.0015) and (after is None or n > after):
                 self.onset = n
                 break
             ref.append((n, du[n] / k))
@@ -838,15 +850,46 @@ def drive_fault_seen(name, b, j, code):
     return min(r[0] for r in seen if r)
 
 
-def quick_stop_row(name, key, n_f, what, detect_bound, joints_out, extra="", ok_extra=True):
-    """Measures and records a quick-stop row of the fault matrix; asserts its bounds."""
-    q = Stop(name, n_f, joints_out)
+def latch_period(name):
+    """The command period (SYNCs on the bus numbered from 0) whose frames the call
+    that began the first quick stop had read: vsaexec's "mode ... -> QUICK_STOP
+    ... (period m)" line. Checked against the bus: the executor's SYNC count in
+    its summary equals candump's, so both number the same SYNCs."""
+    log = text(name, "exec.log")
+    m = re.search(r"^vsaexec: mode \w+ -> QUICK_STOP.*\(period (-?\d+)\)$", log, re.M)
+    assert m, "no mode change to QUICK_STOP with its period in %s/exec.log" % name
+    b, _d = bus(name)
+    assert int(summary(name)["syncs"]) == len(b.sync_t), \
+        "vsaexec sent %s SYNCs, candump logged %d: the period numbers differ" % (summary(name)["syncs"], len(b.sync_t))
+    return int(m.group(1))
+
+
+def quick_stop_row(name, key, n_f, what, detect_bound, joints_out, extra="", ok_extra=True, frame=False):
+    """Measures and records a quick-stop row of the fault matrix; asserts its bounds.
+    With frame (the cause is a drive's frame on the bus, period n_f): the
+    executor's reaction within REACT_PERIODS of the period it read the frame in,
+    and the frame's delivery to it (that period - n_f) within DELIVERY_PERIODS;
+    otherwise the first decelerated target within detect_bound of n_f."""
+    m = latch_period(name)
+    q = Stop(name, n_f, joints_out, after=m)
     detect = q.onset - n_f
-    measured = q.describe(what, detect, detect_bound) + extra
+    react, delivery = q.onset - m, m - n_f
+    measured = q.describe(what, detect, detect_bound if not frame else REACT_PERIODS + DELIVERY_PERIODS)
+    measured += "; the executor's reaction %d command period%s after it read the cause (bound %d)%s" % (
+        react, "" if react == 1 else "s", REACT_PERIODS,
+        ", which reached it %d period%s after it was on the bus (bound %d)" % (
+            delivery, "" if delivery == 1 else "s", DELIVERY_PERIODS) if frame else "")
+    measured += extra
     print("%s: %s" % (name, measured))
-    ok = 0 <= detect <= detect_bound and q.quick_ok() and ok_extra
+    timely = react <= REACT_PERIODS and (0 <= delivery <= DELIVERY_PERIODS if frame
+                                              else 0 <= detect <= detect_bound)
+    ok = timely and q.quick_ok() and ok_extra
     fault_matrix.record(key, measured, ok, detect)
-    assert 0 <= detect <= detect_bound, measured
+    assert react <= REACT_PERIODS, measured
+    if frame:
+        assert 0 <= delivery <= DELIVERY_PERIODS, measured
+    else:
+        assert 0 <= detect <= detect_bound, measured
     assert q.len_low <= q.length <= q.len_bound, measured
     assert q.s_ok(), measured
     assert q.decel <= q.decel_bound, measured
@@ -880,6 +923,7 @@ def test_fault_ends_in_quick_stop(run, fault):
     W = int(c["watchdog_periods"])
     log = text(name, "exec.log")
     extra, ok_extra = "", True
+    frame = fault in ("stuck", "emcy", "nmt_loss", "range")    # caused by a drive's frame
     if fault == "silent":
         n_f = b.tpdo1[j][-1][0]
         what, bound = "joint 2's last TPDO1", W + WATCHDOG_EXTRA_PERIODS
@@ -915,7 +959,7 @@ def test_fault_ends_in_quick_stop(run, fault):
         n_f = last[0]
         bound = math.ceil(cons / c["T"]) + WATCHDOG_EXTRA_PERIODS
         what = "node 3's last heartbeat (consumer time %.0f ms)" % (cons * 1e3)
-        q = Stop(name, n_f, (j,))
+        q = Stop(name, n_f, (j,), after=latch_period(name))
         t_det = q.t_onset - last[1]
         pdos_on = [t for _n, t, _p in b.tpdo1[j] if t > last[1] + cons]
         ok_extra = t_det >= cons - c["T"] and len(pdos_on) > 10 and "node 3 (joint 3): heartbeat lost" in log
@@ -927,7 +971,7 @@ def test_fault_ends_in_quick_stop(run, fault):
         n_f = next(n for n, _t, p in b.tpdo1[j] if p[1] > hi)
         what, bound = "the first TPDO1 of drive 2 out of range", DETECT_PERIODS
         ok_extra = "MEAS_RANGE" in log
-    quick_stop_row(name, fault, n_f, what, bound, (j,), extra, ok_extra)
+    quick_stop_row(name, fault, n_f, what, bound, (j,), extra, ok_extra, frame)
     assert ok_extra, extra
 
 
@@ -943,7 +987,7 @@ def test_fault_flag_then_fault_reset_then_resume(run):
     b, _d = bus(name)
     n_f = drive_fault_seen(name, b, 2, 0x5000)
     q = quick_stop_row(name, "flag", n_f, "the drive's first frame showing the fault (EMCY 0x5000, or its "
-                       "statusword)", DETECT_PERIODS, (2,))
+                       "statusword)", DETECT_PERIODS, (2,), frame=True)
     s = states(name)
     held = [m for m in s if m.mode == MODE["HOLD"] and m.fault_bits]
     assert held and all(m.stop_kind == STOP_QUICK and m.fault_bits & FAULT_EMCY for m in held)
@@ -981,7 +1025,8 @@ def test_fault_flag_then_fault_reset_then_resume(run):
 def test_duplicated_node_boots_into_the_running_bus(run):
     """A second drive simulator as joint 2 joins the running bus: its boot-up
     message (node 2 booted while OPERATIONAL: NMT_STATE) quick-stops within
-    DETECT_PERIODS of it on the bus."""
+    REACT_PERIODS of the period the executor read it in, DELIVERY_PERIODS after
+    it was on the bus."""
     name = "fault_duplicate"
     assert steps(name)["run_rc"] == 0, text(name, "run.txt")
     check_held(name, FAULT_NMT_STATE, STOP_QUICK, (1,))
@@ -990,11 +1035,11 @@ def test_duplicated_node_boots_into_the_running_bus(run):
     assert h, "no boot-up message of the second node 2 on the bus"
     log = text(name, "exec.log")
     ok = "node 2 (joint 2): boot-up" in log
-    # the new node's start-up loads the VM: measured there, its boot-up, on the bus before
-    # SYNC n + 1, reached the executor only after the call that sent SYNC n + 1 had read
-    # its socket (DETECT_PERIODS' late delivery, on an idle host)
+    # the new node's start-up loads the VM: its boot-up, on the bus before SYNC n + 1,
+    # reached the executor only after the call that sent SYNC n + 1 had read its
+    # socket, even on an idle host (DELIVERY_PERIODS)
     quick_stop_row(name, "duplicate", h[0], "the second node 2's boot-up", DETECT_PERIODS, (1,),
-                   "; the log names it: node 2 boot-up while running", ok)
+                   "; the log names it: node 2 boot-up while running", ok, frame=True)
 
 
 def freeze_row(name, key, n_f, what, bound):
@@ -1242,11 +1287,17 @@ def test_lcm_hold_resume_and_rejections(run):
     assert st["stale_run_id_rc"] == 1, text(name, "stale_run_id.txt")
     assert st["wrong_target_rc"] == 1, text(name, "wrong_target.txt")
     s = states(name)
-    held = [m for m in s if m.mode == MODE["HOLD"]]
-    assert held and all(m.fault_bits == FAULT_HOLD_REQUEST and m.stop_kind == STOP_QUICK for m in held)
+    # the request's HOLD: from the first HOLD state to the RESUME's ramp (a stall of the
+    # loaded VM at the run's end, seen once, lost heartbeats during the final stop and
+    # held again, rightly, with HEARTBEAT)
+    i0 = next(i for i, m in enumerate(s) if m.mode == MODE["HOLD"])
+    i1 = next((i for i in range(i0, len(s)) if s[i].mode != MODE["HOLD"]), len(s))
+    held = s[i0:i1]
+    assert all(m.fault_bits == FAULT_HOLD_REQUEST and m.stop_kind == STOP_QUICK for m in held), \
+        sorted({(hex(m.fault_bits), m.stop_kind) for m in held})
     assert all(max(abs(v) for v in m.cmd_vel) == 0 for m in held)
     assert all(list(m.axis_state) == [AXIS_OPERATION_ENABLED] * 6 for m in held)
-    after = s[s.index(held[-1]) + 1:]
+    after = s[i1:]
     assert any(m.mode == MODE["RAMP_IN"] for m in after)
     last_run = [m for m in after if m.mode == MODE["RUN"]][-1]
     assert last_run.fault_bits == 0
