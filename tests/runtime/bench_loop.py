@@ -15,7 +15,10 @@ and over both, and explains every vsaexec overrun (a wake-up a whole tick late):
              79 (below vsaexec, so vsaexec's ticks delay it by at most a tick's
              work, which is far below the threshold), woke late by at least half
              as much at the same time: that CPU stalled (the hypervisor took it,
-             or an interrupt or kernel thread held it);
+             or an interrupt or kernel thread held it). The probe due during the
+             stall runs only once vsaexec's late tick has slept, so its window
+             ends 1 ms after that tick's end (--timing-log's work_us; a stall
+             that goes on into the tick makes it long);
   alone      none of these: vsaexec alone woke late, unexplained.
 
 cyclictest's samples are timed by their cycle number from its start, which is
@@ -82,12 +85,14 @@ class Probe:
                 best, best_off = n, off_us
         self.start, self.offset_ms = launch_ns + best_off * 1000, best_off / 1000.0
 
-    def late_with(self, o):
-        """True if this probe woke late by at least half of o's lateness, within 3 ms before to 1 ms after it."""
+    def late_with(self, o, after_work=False):
+        """True if this probe woke late by at least half of o's lateness, within 3 ms before
+        to 1 ms after it (with after_work: 1 ms after the end of o's tick)."""
         t, need = o["wake_ns"], o["late_us"] // 2
+        end = t + 1_000_000 + (o["work_us"] * 1000 if after_work else 0)
         for due_us, v in self.spikes:
             ts = self.start + (due_us + v) * 1000   # when that sample woke
-            if t - 3_000_000 <= ts <= t + 1_000_000 and v >= need:
+            if t - 3_000_000 <= ts <= end and v >= need:
                 return True
         return False
 
@@ -100,7 +105,7 @@ def explain(overruns, other, same):
             counts["own work"] += 1
         elif other.late_with(o):
             counts["shared"] += 1
-        elif same.late_with(o):
+        elif same.late_with(o, after_work=True):
             counts["its CPU"] += 1
         else:
             counts["alone"] += 1
