@@ -5,26 +5,28 @@ at the same time on the same machine: SCHED_FIFO 80, 1 ms period, memory locked,
 /dev/cpu_dma_latency held at 0, each pinned to one CPU. Two rounds of BENCH_S
 seconds (default 20) with the CPUs swapped, so neither program keeps the quieter
 CPU. Reports wake-up latency p50/p99/max of both, the ratio of the p99s per round
-and over both, and explains every vsaexec overrun (a wake-up a whole tick late):
+and over both, and explains every vsaexec overrun (a wake-up a whole tick late,
+due at d, awake at w).
+
+The witnesses: a probe on each CPU (tests/runtime/wake_probe.c, a 1 ms periodic
+thread as cyclictest's, SCHED_FIFO 79: below vsaexec and cyclictest, so neither
+is disturbed), which records the due and wake-up time of every sample. A CPU is
+*held* at time t when a probe sample due before t woke after it: the CPU did not
+serve the timer wake-ups it owed (the hypervisor took it, or an interrupt or a
+kernel thread held it). Since the probe's period is one tick and the overrun at
+least a tick long, one of its samples fell due within [d, w]; on a CPU that
+served its timers it woke at once, while vsaexec still waited.
 
   own work   the tick before it worked longer than a tick (vsaexec's fault);
-  shared     cyclictest, on the other CPU, woke late by at least half as much
-             within 3 ms before to 1 ms after it (a stall of the machine: the
-             hypervisor, the host kernel; not vsaexec's doing);
-  its CPU    neither, but a second cyclictest on vsaexec's own CPU, at priority
-             79 (below vsaexec, so vsaexec's ticks delay it by at most a tick's
-             work, which is far below the threshold), woke late by at least half
-             as much at the same time: that CPU stalled (the hypervisor took it,
-             or an interrupt or kernel thread held it). The probe due during the
-             stall runs only once vsaexec's late tick has slept, so its window
-             ends 1 ms after that tick's end (--timing-log's work_us; a stall
-             that goes on into the tick makes it long);
+  shared     vsaexec's CPU was held at w (a probe sample due within [d - 1 ms,
+             w - 50 us] woke only at w - 50 us or later: vsaexec, of higher
+             priority, ran first) and the other CPU was held at w or halfway
+             through [d, w]: a stall of the machine;
+  its CPU    vsaexec's CPU held at w, the other one not: that CPU stalled;
   alone      none of these: vsaexec alone woke late, unexplained.
 
-cyclictest's samples are timed by their cycle number from its start, which is
-found by aligning its late samples with vsaexec's (within 0..300 ms of its
-launch). Writes build/bench/runtime_loop.json. The machine is shared and noisy:
-read the ratios, not the absolute numbers."""
+Writes build/bench/runtime_loop.json. The machine is shared and noisy: read the
+ratios, not the absolute numbers."""
 import bisect
 import csv
 import json
@@ -41,6 +43,7 @@ BIN = ROOT / "build" / "bin"
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
 TICK_US = 1000
+PROBE = ROOT / "build" / "obj" / "runtime_tests" / "wake_probe"
 
 
 def pct(sorted_vals, p):
@@ -60,76 +63,69 @@ def parse_cyclictest(text):
     return lat
 
 
+HOLD_SLACK_NS = 50_000   # clock reads and the order of two wake-ups from one interrupt
+
+
 class Probe:
-    """A cyclictest's late samples, timed from its start, which is found by
-    aligning them with vsaexec's overruns (0..300 ms after its launch).
+    """One wake_probe's samples: (due ns, wake ns), due ascending."""
 
-    cyclictest keeps an absolute schedule but skips the periods a late wake-up
-    missed, without a sample (rt-tests' timerthread: `while (now > next) next +=
-    interval`), so sample i is due at due(i-1) + interval * (1 + lat(i-1) // interval)
-    after the first, not at i intervals."""
+    def __init__(self, text):
+        rows = [line.split(",") for line in text.splitlines()[1:] if line.strip()]
+        self.due = [int(d) for d, _w in rows]
+        self.wake = [int(w) for _d, w in rows]
 
-    def __init__(self, lat, launch_ns, overruns):
-        self.spikes, due = [], 0
-        for c in range(max(lat) + 1 if lat else 0):
-            v = lat.get(c, 0)
-            if v >= TICK_US // 2:
-                self.spikes.append((due, v))   # (us after the first sample was due, latency us)
-            due += TICK_US * (1 + v // TICK_US)
-        cand = [o for o in overruns if o["prev_work_us"] < TICK_US]
-        best, best_off = -1, 0
-        for off_us in range(0, 300_000, 500):
-            self.start = launch_ns + off_us * 1000
-            n = sum(self.late_with(o) for o in cand)
-            if n > best:
-                best, best_off = n, off_us
-        self.start, self.offset_ms = launch_ns + best_off * 1000, best_off / 1000.0
-
-    def late_with(self, o, after_work=False):
-        """True if this probe woke late by at least half of o's lateness, within 3 ms before
-        to 1 ms after it (with after_work: 1 ms after the end of o's tick)."""
-        t, need = o["wake_ns"], o["late_us"] // 2
-        end = t + 1_000_000 + (o["work_us"] * 1000 if after_work else 0)
-        for due_us, v in self.spikes:
-            ts = self.start + (due_us + v) * 1000   # when that sample woke
-            if t - 3_000_000 <= ts <= end and v >= need:
-                return True
-        return False
+    def held(self, t, due_from):
+        """True if a sample due within [due_from, t - HOLD_SLACK_NS] woke at t - HOLD_SLACK_NS or later."""
+        lim = t - HOLD_SLACK_NS
+        i = bisect.bisect_left(self.due, due_from)
+        j = bisect.bisect_right(self.due, lim)
+        return any(self.wake[k] >= lim for k in range(i, j))
 
 
-def explain(overruns, other, same):
-    """Classify each vsaexec overrun (late wake-up) by the module docstring's causes."""
+def explain(overruns, other, same, unexplained=None):
+    """Classify each vsaexec overrun (late wake-up) by the module docstring's causes;
+    the unexplained ones are appended to `unexplained` when given."""
     counts = {"own work": 0, "shared": 0, "its CPU": 0, "alone": 0}
     for o in overruns:
+        w = o["wake_ns"]
+        d = w - o["late_us"] * 1000
         if o["prev_work_us"] >= TICK_US:
             counts["own work"] += 1
-        elif other.late_with(o):
-            counts["shared"] += 1
-        elif same.late_with(o, after_work=True):
-            counts["its CPU"] += 1
+        elif same.held(w, d - TICK_US * 1000):
+            shared = other.held(w, d - TICK_US * 1000) or other.held((d + w) // 2, d - TICK_US * 1000)
+            counts["shared" if shared else "its CPU"] += 1
         else:
             counts["alone"] += 1
+            if unexplained is not None:
+                unexplained.append(o)
     return counts
 
 
 def one_round(dur, table, exec_cpu, ct_cpu, tmp):
     bus = "bench%d_%d" % (os.getpid(), exec_cpu)
     tlog = os.path.join(tmp, "overruns_%d.csv" % exec_cpu)
+
+    def probe(cpu):
+        return subprocess.Popen([str(PROBE), "--cpu", str(cpu), "--prio", "79", "--interval-us", str(TICK_US),
+                                 "--duration", str(dur + 3)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+    probes = [probe(exec_cpu), probe(ct_cpu)]      # witnesses from before vsaexec starts to after it ends
     fw = subprocess.Popen([str(BIN / "vsafw"), "--can", "loop:" + bus, "--no-rt"], stdout=subprocess.PIPE, text=True)
     time.sleep(0.3)
     ex = subprocess.Popen([str(BIN / "vsaexec"), "--table", table, "--can", "loop:" + bus, "--lcm", "none",
                            "--period", "2", "--duration", str(dur), "--quiet", "--prio", "80",
                            "--cpu", str(exec_cpu), "--timing-log", tlog],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    def cyclictest(prio, cpu):
-        return time.monotonic_ns(), subprocess.Popen(
-            ["cyclictest", "-m", "-p", str(prio), "-i", "1000", "-D", str(int(dur)), "-q", "-v", "-t", "1",
-             "-a", str(cpu)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    ct_launch, ct = cyclictest(80, ct_cpu)        # the comparison, run as vsaexec is
-    pr_launch, pr = cyclictest(79, exec_cpu)      # the probe of vsaexec's own CPU
+    ct = subprocess.Popen(["cyclictest", "-m", "-p", "80", "-i", "1000", "-D", str(int(dur)), "-q", "-v", "-t", "1",
+                           "-a", str(ct_cpu)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out, err = ex.communicate(timeout=dur + 60)
     cout, _ = ct.communicate(timeout=dur + 60)
-    pout, _ = pr.communicate(timeout=dur + 60)
+    pouts = []
+    for pr in probes:
+        pout, perr = pr.communicate(timeout=dur + 60)
+        if pr.returncode:
+            raise RuntimeError("wake_probe failed: " + perr)
+        pouts.append(pout)
     fw.terminate()
     fw.communicate(timeout=10)
     summ = [l for l in out.splitlines() if l.startswith("vsaexec: summary")]
@@ -139,17 +135,16 @@ def one_round(dur, table, exec_cpu, ct_cpu, tmp):
     with open(tlog) as f:
         overruns = [{k: int(v) for k, v in r.items()} for r in csv.DictReader(f)]
     ct_lat = parse_cyclictest(cout)
-    other = Probe(ct_lat, ct_launch, overruns)
-    same = Probe(parse_cyclictest(pout), pr_launch, overruns)
-    counts = explain(overruns, other, same)
+    same, other = Probe(pouts[0]), Probe(pouts[1])
+    alone = []
+    counts = explain(overruns, other, same, alone)
     cs = sorted(ct_lat.values())
     r = {"exec_cpu": exec_cpu, "cyclictest_cpu": ct_cpu,
          "vsaexec": {k: float(s[k]) for k in ("late_p50_us", "late_p99_us", "late_max_us", "overruns",
                                               "overrun_events", "ticks", "work_max_us")},
          "cyclictest": {"samples": len(cs), "p50_us": pct(cs, 0.5), "p99_us": pct(cs, 0.99),
                         "max_us": cs[-1] if cs else 0},
-         "overrun_causes": counts, "overruns_logged": len(overruns),
-         "cyclictest_start_offset_ms": other.offset_ms, "probe_start_offset_ms": same.offset_ms}
+         "overrun_causes": counts, "overruns_logged": len(overruns), "unexplained": alone}
     r["ratio_p99"] = r["vsaexec"]["late_p99_us"] / max(r["cyclictest"]["p99_us"], 1)
     return r
 
@@ -188,8 +183,8 @@ def main():
         print("  cyclictest CPU %d: latency      p50 %4.0f  p99 %5.0f  max %6.0f us (%d samples)   p99 ratio %.2f" % (
             r["cyclictest_cpu"], c["p50_us"], c["p99_us"], c["max_us"], c["samples"], r["ratio_p99"]))
     print("  ratio of p99 (vsaexec / cyclictest), both rounds: %.2f" % res["ratio_p99_over_rounds"])
-    print("  late wake-ups explained: own work %d, both CPUs stalled (cyclictest late too) %d, vsaexec's CPU "
-          "stalled (the probe on it late too) %d, unexplained %d" % (causes["own work"], causes["shared"],
+    print("  late wake-ups explained: own work %d, both CPUs held (the machine stalled) %d, vsaexec's CPU "
+          "held %d, unexplained %d" % (causes["own work"], causes["shared"],
                                                                       causes["its CPU"], causes["alone"]))
     return 0
 

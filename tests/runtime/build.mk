@@ -22,13 +22,17 @@ $(RT_TEST_OBJ)/mktable: tests/runtime/mktable.c $(VSAHOST_LIB) $(VSACORE_LIB)
 	$(CC) $(CFLAGS) -Iexecutor/host -Iexecutor/core -o $@ $< $(VSAHOST_LIB) $(VSACORE_LIB) -lm
 RT_TEST_DEPS += $(RT_TEST_OBJ)/mktable
 endif
+# The loop bench's witness of a CPU (bench_loop.py): samples' due and wake-up times.
+$(RT_TEST_OBJ)/wake_probe: tests/runtime/wake_probe.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -o $@ $<
 $(RT_TEST_OBJ)/rtctl: tests/runtime/rtctl.c $(BUILD)/lib/libvsalcm.a
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(LCM_CFLAGS) -I$(BUILD)/lcmgen/c -o $@ $< $(BUILD)/lib/libvsalcm.a $(LCM_LIBS)
 $(RT_TEST_OBJ)/alloc_count.so: tests/runtime/alloc_count.c
 	@mkdir -p $(dir $@)
 	$(CC) -std=c11 -O2 -g -Wall -Wextra -Werror -fPIC -shared -o $@ $< -ldl
-RT_TEST_DEPS += $(RT_TEST_OBJ)/rtctl $(RT_TEST_OBJ)/alloc_count.so $(BIN)/vsafw $(BIN)/vsacan $(VSAEXEC)
+RT_TEST_DEPS += $(RT_TEST_OBJ)/wake_probe $(RT_TEST_OBJ)/rtctl $(RT_TEST_OBJ)/alloc_count.so $(BIN)/vsafw $(BIN)/vsacan $(VSAEXEC)
 
 # Sanitizer builds of the runtime for the tests: ASan+UBSan (build/asan/bin) and
 # ThreadSanitizer (build/tsan/bin), from the same sources (core included).
