@@ -14,12 +14,13 @@ is disturbed), which records the due and wake-up time of every sample. A CPU is
 *held* at time t when a probe sample due before t woke after it: the CPU did not
 serve the timer wake-ups it owed (the hypervisor took it, or an interrupt or a
 kernel thread held it). Since the probe's period is one tick and the overrun at
-least a tick long, one of its samples fell due within [d, w]; on a CPU that
-served its timers it woke at once, while vsaexec still waited.
+least a tick long, a sample of it fell due within [d, w], or an earlier one was
+still waiting (the probe skips the periods a late sample missed); on a CPU that
+served its timers that sample woke at once, while vsaexec still waited.
 
   own work   the tick before it worked longer than a tick (vsaexec's fault);
-  shared     vsaexec's CPU was held at w (a probe sample due within [d - 1 ms,
-             w - 50 us] woke only at w - 50 us or later: vsaexec, of higher
+  shared     vsaexec's CPU was held at w (its probe's last sample due by
+             w - 50 us woke only at w - 50 us or later: vsaexec, of higher
              priority, ran first) and the other CPU was held at w or halfway
              through [d, w]: a stall of the machine;
   its CPU    vsaexec's CPU held at w, the other one not: that CPU stalled;
@@ -74,12 +75,19 @@ class Probe:
         self.due = [int(d) for d, _w in rows]
         self.wake = [int(w) for _d, w in rows]
 
-    def held(self, t, due_from):
-        """True if a sample due within [due_from, t - HOLD_SLACK_NS] woke at t - HOLD_SLACK_NS or later."""
+    def around(self, t0, t1):
+        """[(due - t0 us, latency us)] of the samples due within [t0 - 3 ms, t1 + 3 ms], and the
+        one before (which may still have been waiting)."""
+        i = max(bisect.bisect_left(self.due, t0 - 3_000_000) - 1, 0)
+        j = bisect.bisect_right(self.due, t1 + 3_000_000)
+        return [((self.due[k] - t0) // 1000, (self.wake[k] - self.due[k]) // 1000) for k in range(i, j)]
+
+    def held(self, t):
+        """True if the last sample due by t - HOLD_SLACK_NS woke at t - HOLD_SLACK_NS or later
+        (the probe skips the periods a late sample missed, so one sample spans a stall)."""
         lim = t - HOLD_SLACK_NS
-        i = bisect.bisect_left(self.due, due_from)
-        j = bisect.bisect_right(self.due, lim)
-        return any(self.wake[k] >= lim for k in range(i, j))
+        k = bisect.bisect_right(self.due, lim) - 1
+        return k >= 0 and self.wake[k] >= lim
 
 
 def explain(overruns, other, same, unexplained=None):
@@ -91,13 +99,13 @@ def explain(overruns, other, same, unexplained=None):
         d = w - o["late_us"] * 1000
         if o["prev_work_us"] >= TICK_US:
             counts["own work"] += 1
-        elif same.held(w, d - TICK_US * 1000):
-            shared = other.held(w, d - TICK_US * 1000) or other.held((d + w) // 2, d - TICK_US * 1000)
+        elif same.held(w):
+            shared = other.held(w) or other.held((d + w) // 2)
             counts["shared" if shared else "its CPU"] += 1
         else:
             counts["alone"] += 1
-            if unexplained is not None:
-                unexplained.append(o)
+            if unexplained is not None:   # with the witnesses' samples around it, for a reader
+                unexplained.append(dict(o, same_cpu=same.around(d, w), other_cpu=other.around(d, w)))
     return counts
 
 

@@ -58,7 +58,7 @@ def test_vsaexec_stopped_alone_is_unexplained():
         time.sleep(0.3)
         ex = subprocess.Popen([str(BIN / "vsaexec"), "--table", table, "--can", "loop:" + bus, "--lcm", "none",
                                "--period", "2", "--duration", "2", "--quiet", "--prio", "80", "--cpu", "0",
-                               "--overrun-periods", "100", "--timing-log", tlog],
+                               "--overrun-periods", "100", "--watchdog-periods", "100", "--timing-log", tlog],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         time.sleep(1.2)
         ex.send_signal(signal.SIGSTOP)
@@ -77,4 +77,4 @@ def test_vsaexec_stopped_alone_is_unexplained():
     same = bench_loop.Probe(pout)
     alone = []
     bench_loop.explain([stall], same, same, alone)
-    assert alone == [stall], "vsaexec stopped alone for 30 ms, classified as explained: %r" % stall
+    assert [dict((k, a[k]) for k in stall) for a in alone] == [stall], "vsaexec stopped alone for 30 ms, classified as explained: %r" % stall
