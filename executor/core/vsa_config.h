@@ -81,6 +81,15 @@
 #define VSA_UNROLL
 #endif
 #endif
+/* VSA_COLD before a function of a rare path (a table's validation failing,
+ * init, a request): never inlined, so that its several callers share one copy
+ * instead of each carrying its own (flash on the MCU: executor/m4/README.md,
+ * "Flash"). */
+#if defined(__GNUC__) || defined(__clang__)
+#define VSA_COLD __attribute__((noinline, cold))
+#else
+#define VSA_COLD
+#endif
 /* The same for a loop over the VSA_EVAL_LANES lanes: where the target has SIMD
  * lanes (more lanes than channels) the vectoriser does better than unrolling. */
 #if VSA_EVAL_LANES == VSA_NUM_CHANNELS

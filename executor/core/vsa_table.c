@@ -207,7 +207,7 @@ static void zero_table(vsa_table *t)
     for (size_t i = 0; i < sizeof *t; i++) p[i] = 0u;
 }
 
-static vsa_table_status fail(vsa_table *t, vsa_table_diag *diag, vsa_table_status s, uint32_t offset,
+VSA_COLD static vsa_table_status fail(vsa_table *t, vsa_table_diag *diag, vsa_table_status s, uint32_t offset,
                              int32_t channel, int32_t knot)
 {
     if (t != NULL) zero_table(t);
