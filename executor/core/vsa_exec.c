@@ -491,36 +491,31 @@ static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
 static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
 {
     const uint32_t disabled = in->disabled_mask & JOINTS_MASK, fresh = in->fresh_mask & ~disabled;
-    const int32_t *target[VSA_NUM_JOINTS]; /* the command joint j's sample is compared with, or NULL */
-    uint32_t checked = 0u;                 /* bit j: joint j's sample is compared this call */
-    ex->follow_bad &= (uint8_t)~disabled;  /* not following by design */
+    uint32_t checked = 0u, bad = 0u;      /* bit j: joint j's sample compared; bit c: channel c outside */
+    ex->follow_bad &= (uint8_t)~disabled; /* not following by design */
     VSA_UNROLL
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
-        target[j] = NULL;
         if (!(fresh & (1u << j))) continue;
-        target[j] = vsa_follow_at(&ex->history, in->sample_age[j]);
-        if (target[j] != NULL) checked |= 1u << j;
-        else if (ex->history.count > 0u) ex->diag.following_unchecked++;
+        const int32_t *t = vsa_follow_at(&ex->history, in->sample_age[j]); /* the command its sample saw */
+        if (t == NULL) {
+            if (ex->history.count > 0u) ex->diag.following_unchecked++;
+            continue;
+        }
+        checked |= 1u << j;
+        for (unsigned c = j; c < VSA_NUM_CHANNELS; c += VSA_NUM_JOINTS) { /* joint j's channels: j, j + 3 */
+            const int32_t e = vsa_pos_diff(in->meas[c], t[c]);
+            ex->follow_err[c] = e;
+            if (ex->follow_window[c] >= 0 && vsa_abs_exceeds32(e, (uint32_t)ex->follow_window[c])) bad |= 1u << c;
+        }
     }
     if (checked == 0u) return;
-    uint32_t bad = 0u; /* bit c: channel c outside its window */
-    VSA_UNROLL
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const int32_t *t = target[c % VSA_NUM_JOINTS]; /* channel c belongs to joint c % 3 */
-        if (t == NULL) continue;
-        const int32_t e = vsa_pos_diff(in->meas[c], t[c]);
-        ex->follow_err[c] = e;
-        if (ex->follow_window[c] >= 0 && vsa_abs_exceeds32(e, (uint32_t)ex->follow_window[c])) bad |= 1u << c;
-    }
-    /* a joint is outside when either of its channels is (channels j and j + 3) */
-    ex->follow_bad = (uint8_t)((ex->follow_bad & ~checked) | ((bad | (bad >> VSA_NUM_JOINTS)) & JOINTS_MASK));
+    /* a joint is outside when either of its channels is */
+    const uint32_t bad_joints = (bad | (bad >> VSA_NUM_JOINTS)) & JOINTS_MASK;
+    ex->follow_bad = (uint8_t)((ex->follow_bad & ~checked) | bad_joints);
     if (bad == 0u || *fch >= 0) return;
-    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) { /* the first one in joint order */
-        if (bad & (1u << j)) *fch = (int32_t)j;
-        else if (bad & (1u << (j + VSA_NUM_JOINTS))) *fch = (int32_t)(j + VSA_NUM_JOINTS);
-        else continue;
-        return;
-    }
+    /* the first one in joint order: the lowest bad joint, its primary channel first */
+    const unsigned j = vsa_lowest_bit(bad_joints);
+    *fch = (int32_t)((bad & (1u << j)) ? j : j + VSA_NUM_JOINTS);
 }
 
 /* The level conditions present now (LEVEL_FAULTS bits); *fch gets the first

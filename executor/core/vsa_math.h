@@ -6,13 +6,20 @@
  * test on a binary64 pattern (no double arithmetic; vsa_absd alone, for the
  * host's double reference), so a Cortex-M4F build that uses these helpers
  * links no soft-float double routine (executor/README.md, "The numeric
- * profile"). All functions are static inline, constant time, pure and defined
- * for every input (no undefined shifts or overflows) unless stated.
+ * profile"). The functions are constant time, pure and defined for every
+ * input (no undefined shifts or overflows) unless stated; the per-tick ones are
+ * static inline, the longer ones of rare paths (the 64-bit conversions, the
+ * 128-bit product and division, the square root) have one copy in vsa_math.c,
+ * shared by every caller instead of inlined into each (flash on the MCU).
  */
 #ifndef VSA_MATH_H
 #define VSA_MATH_H
 
 #include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
 
 /* Powers of two, exact in binary32 (and in binary64 for the host's reference). */
 #define VSA_F32_2POW32 4294967296.0f
@@ -129,15 +136,7 @@ static inline int32_t vsa_round_f32_in_range(float x)
  * the rounding exactly as the discarded bits would), then an exact scaling by
  * 2^s. Where the target converts 64-bit integers itself (x86-64, AArch64) the
  * cast is the same value and faster. */
-static inline float vsa_u64_to_f32_sticky(uint64_t v)
-{
-    const uint32_t hi = (uint32_t)(v >> 32), lo = (uint32_t)v;
-    if (hi == 0u) return (float)lo;
-    const unsigned s = vsa_bit_length32(hi); /* shift v right by s (1..32): 32 significant bits left */
-    const uint32_t m = (s == 32u) ? (hi | (lo != 0u ? 1u : 0u))
-                                  : ((hi << (32u - s)) | (lo >> s) | ((lo << (32u - s)) != 0u ? 1u : 0u));
-    return (float)m * vsa_f32_from_bits((127u + s) << 23); /* 2^s, exact */
-}
+float vsa_u64_to_f32_sticky(uint64_t v);
 
 static inline float vsa_u64_to_f32(uint64_t v)
 {
@@ -152,14 +151,7 @@ static inline float vsa_u64_to_f32(uint64_t v)
  * negative x give 0), without a conversion through double: below 2^32 one
  * 32-bit conversion; above, x is an integer and its bits give it exactly,
  * the 24-bit significand shifted by the exponent. */
-static inline uint64_t vsa_f32_to_u64(float x)
-{
-    if (!(x >= 1.0f)) return 0u;
-    if (x < 4294967296.0f) return (uint64_t)(uint32_t)x;
-    const uint32_t b = vsa_f32_bits(x), e = (b >> 23) & 0xFFu; /* e >= 127 + 32 */
-    if (e >= 127u + 64u) return UINT64_MAX;
-    return (uint64_t)((b & 0x7FFFFFu) | 0x800000u) << (e - 150u);
-}
+uint64_t vsa_f32_to_u64(float x);
 
 /* |x| as an unsigned 32-bit magnitude, for every int32 (|INT32_MIN| = 2^31). */
 static inline uint32_t vsa_abs32u(int32_t x) { return (x < 0) ? 0u - (uint32_t)x : (uint32_t)x; }
@@ -207,15 +199,7 @@ static inline unsigned vsa_lowest_bit(uint32_t v)
 
 /* Smallest r with r * r >= v, for v < 2^62 (bitwise integer square root,
  * 32 iterations: constant time, no libm). */
-static inline uint32_t vsa_ceil_sqrt_u64(uint64_t v)
-{
-    uint64_t r = 0u;
-    for (int b = 31; b >= 0; b--) {
-        const uint64_t t = r | ((uint64_t)1u << b);
-        if (t * t <= v) r = t;
-    }
-    return (uint32_t)((r * r < v) ? r + 1u : r);
-}
+uint32_t vsa_ceil_sqrt_u64(uint64_t v);
 
 /* floor(x / 2^s) for 0 <= s < 63, for every int64 x (an arithmetic right shift
  * of a negative number is implementation-defined in C, this is not). */
@@ -236,38 +220,14 @@ static inline uint64_t vsa_mul_q32(uint64_t a, uint64_t b)
 }
 
 /* The 128-bit product a * b as two 64-bit halves. */
-static inline void vsa_mul_64x64(uint64_t a, uint64_t b, uint64_t *hi, uint64_t *lo)
-{
-    const uint64_t a0 = a & 0xFFFFFFFFu, a1 = a >> 32, b0 = b & 0xFFFFFFFFu, b1 = b >> 32;
-    const uint64_t p00 = a0 * b0, p01 = a0 * b1, p10 = a1 * b0, p11 = a1 * b1;
-    const uint64_t mid = (p00 >> 32) + (p01 & 0xFFFFFFFFu) + (p10 & 0xFFFFFFFFu);
-    *lo = (p00 & 0xFFFFFFFFu) | (mid << 32);
-    *hi = p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32);
-}
+void vsa_mul_64x64(uint64_t a, uint64_t b, uint64_t *hi, uint64_t *lo);
 
 /* floor(a * b / d) for d > 0, saturated to UINT64_MAX when it does not fit
  * (d == 0 gives UINT64_MAX too). Bitwise long division of the 128-bit product:
  * 64 iterations; for rare events (init, the start of a slew or a stop), never
  * per tick. Also the core's one 64-bit division (b = 1): a 32-bit MCU then
  * links no 64-bit division routine (libgcc's is 700 bytes). */
-static inline uint64_t vsa_muldiv_u64(uint64_t a, uint64_t b, uint64_t d)
-{
-    uint64_t hi, lo, q = 0u, r = 0u;
-    vsa_mul_64x64(a, b, &hi, &lo);
-    if (d == 0u || hi >= d) return UINT64_MAX; /* quotient >= 2^64 */
-    r = hi;
-    for (unsigned i = 0; i < 64u; i++) {
-        const uint64_t top = r >> 63;
-        r = (r << 1) | (lo >> 63);
-        lo <<= 1;
-        q <<= 1;
-        if (top != 0u || r >= d) {
-            r -= d;
-            q |= 1u;
-        }
-    }
-    return q;
-}
+uint64_t vsa_muldiv_u64(uint64_t a, uint64_t b, uint64_t d);
 
 /* Smoothstep s(x) = 3x^2 - 2x^3 in Q0.32: x and the result in [0, 2^32]
  * (x >= 2^32 gives 2^32). Within one unit of 2^-32 (each product rounded to
@@ -281,4 +241,7 @@ static inline uint64_t vsa_smoothstep_q32(uint64_t x)
     return 3u * x2 - 2u * x3; /* s(x) <= 1 and x3 <= x2: no wrap */
 }
 
+#ifdef __cplusplus
+}
+#endif
 #endif /* VSA_MATH_H */
