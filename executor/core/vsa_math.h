@@ -172,8 +172,14 @@ static inline uint32_t vsa_sat_mul_u32(uint32_t a, uint32_t b)
 /* a + b (a >= INT32_MIN - b allowed) saturated to the int32 range. */
 static inline int32_t vsa_sat_add_i32(int32_t a, int32_t b)
 {
+#if defined(__GNUC__)
+    int32_t s; /* 32-bit add and overflow flag, no 64-bit sum */
+    if (!__builtin_add_overflow(a, b, &s)) return s;
+    return (b > 0) ? INT32_MAX : INT32_MIN;
+#else
     const int64_t s = (int64_t)a + b;
     return (s > INT32_MAX) ? INT32_MAX : (s < INT32_MIN) ? INT32_MIN : (int32_t)s;
+#endif
 }
 
 /* Number of bits set. */
