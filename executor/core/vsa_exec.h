@@ -504,7 +504,8 @@ uint64_t vsa_exec_stop_boundary(const vsa_exec *ex);
  * update the state, write the command in *out (the order of the work is listed
  * above). Always writes every field of *out, also on refused requests; the
  * output obeys the step bound. Requires ex initialised, in and out non-NULL
- * (else it returns without effect). Constant time. */
+ * (else it returns without effect) and the three not overlapping. Constant
+ * time. */
 void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out);
 
 /* Static name of a mode ("RUN", "QUICK_STOP", ...); "?" when out of range. */
