@@ -68,10 +68,13 @@
 #endif
 
 /* VSA_UNROLL before a loop over the channels or joints: unroll it completely.
- * The executor's tick runs a dozen such loops of six short iterations, where
+ * The executor's tick runs a few such loops of six short iterations, where
  * the loop's own increment, compare and branch would be a quarter of the work
- * on the MCU (executor/m4/README.md, "Instructions per tick"). Define it empty
- * for the smallest code (-DVSA_UNROLL=). */
+ * on the MCU (executor/m4/README.md, "Instructions per tick"); those whose
+ * unrolling saves the most instructions per byte of flash have VSA_UNROLL,
+ * the others VSA_UNROLL_SPEED, which unrolls only in a build that does not
+ * optimise for size (the host's -O2, not the MCU's -Os). Define VSA_UNROLL
+ * empty for the smallest code (-DVSA_UNROLL=). */
 #ifndef VSA_UNROLL
 #if defined(__clang__)
 #define VSA_UNROLL _Pragma("clang loop unroll(full)")
@@ -89,6 +92,13 @@
 #define VSA_COLD __attribute__((noinline, cold))
 #else
 #define VSA_COLD
+#endif
+#ifndef VSA_UNROLL_SPEED
+#if defined(__OPTIMIZE_SIZE__)
+#define VSA_UNROLL_SPEED
+#else
+#define VSA_UNROLL_SPEED VSA_UNROLL
+#endif
 #endif
 /* The same for a loop over the VSA_EVAL_LANES lanes: where the target has SIMD
  * lanes (more lanes than channels) the vectoriser does better than unrolling. */

@@ -463,6 +463,7 @@ static uint32_t note_time(vsa_exec *ex, const vsa_exec_input *in)
         if (slip > ex->diag.max_slip) ex->diag.max_slip = slip;
     }
     uint8_t stale = 0u;
+    VSA_UNROLL_SPEED
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
         if (in->fresh_mask & (1u << j)) {
             ex->fb_age[j] = 0u; /* watchdog_ticks >= 1: never stale */
@@ -525,6 +526,7 @@ static uint32_t level_conditions(vsa_exec *ex, const vsa_exec_input *in, int32_t
     uint32_t f = ex->fb_stale ? VSA_FAULT_WATCHDOG : 0u;
     if (in->fault_mask & JOINTS_MASK) f |= VSA_FAULT_JOINT;
     uint32_t out_of_range = 0u; /* bit c: channel c's measurement outside meas_lo..meas_hi */
+    VSA_UNROLL_SPEED
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
         if ((uint32_t)in->meas[c] - (uint32_t)ex->meas_lo[c] > ex->meas_span[c]) out_of_range |= 1u << c;
     if (out_of_range != 0u) {
@@ -992,6 +994,7 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
 static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip, vsa_exec_output *out)
 {
     const uint8_t enable = is_enabled_mode(ex->mode) ? 1u : 0u;
+    VSA_UNROLL_SPEED
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         ex->cmd_pos[c] = out->pos[c];
         out->follow_err[c] = ex->follow_err[c];
