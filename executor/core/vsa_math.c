@@ -2,6 +2,18 @@
  * serve rare paths, where a call costs nothing that matters). */
 #include "vsa_math.h"
 
+int32_t vsa_round_f32(float x)
+{
+    const float a = vsa_fabsf(x);
+    if (a < 2147483520.0f) { /* the common case; false for NaN */
+        const int32_t r = (int32_t)(a + 0.5f);
+        return (x < 0.0f) ? -r : r;
+    }
+    if (!(x == x)) return 0;
+    if (x > 0.0f) return INT32_MAX;
+    return (x <= -2147483648.0f) ? INT32_MIN : -(int32_t)(a + 0.5f); /* -2147483520 itself */
+}
+
 float vsa_u64_to_f32_sticky(uint64_t v)
 {
     const uint32_t hi = (uint32_t)(v >> 32), lo = (uint32_t)v;

@@ -9,8 +9,9 @@
  * profile"). The functions are constant time, pure and defined for every
  * input (no undefined shifts or overflows) unless stated; the per-tick ones are
  * static inline, the longer ones of rare paths (the 64-bit conversions, the
- * 128-bit product and division, the square root) have one copy in vsa_math.c,
- * shared by every caller instead of inlined into each (flash on the MCU).
+ * 128-bit product and division, the square root, the saturating rounding) have
+ * one copy in vsa_math.c, shared by every caller instead of inlined into each
+ * (flash on the MCU).
  */
 #ifndef VSA_MATH_H
 #define VSA_MATH_H
@@ -93,17 +94,7 @@ static inline float vsa_fabsf(float x)
  * vsa_interp.c). Saturates outside the int32 range (x >= 2147483520, the
  * largest binary32 below 2^31, gives INT32_MAX; x <= -2^31 gives INT32_MIN);
  * NaN gives 0. */
-static inline int32_t vsa_round_f32(float x)
-{
-    const float a = vsa_fabsf(x);
-    if (a < 2147483520.0f) { /* the common case; false for NaN */
-        const int32_t r = (int32_t)(a + 0.5f);
-        return (x < 0.0f) ? -r : r;
-    }
-    if (!(x == x)) return 0;
-    if (x > 0.0f) return INT32_MAX;
-    return (x <= -2147483648.0f) ? INT32_MIN : -(int32_t)(a + 0.5f); /* -2147483520 itself */
-}
+int32_t vsa_round_f32(float x);
 
 /* Bits needed for v: 0 for 0, else one more than the index of the highest bit set. */
 static inline unsigned vsa_bit_length32(uint32_t v)
