@@ -1,6 +1,8 @@
 /* vsa_exec.c -- executor state machine; see vsa_exec.h for the contract. */
 #include "vsa_exec.h"
 
+#include <stddef.h>
+
 #include "vsa_interp.h"
 #include "vsa_math.h"
 #include "vsa_profile.h"
@@ -427,18 +429,26 @@ static void freeze(vsa_exec *ex)
     ex->stop = VSA_STOP_FREEZE;
 }
 
+/* Each fault's trip counter in vsa_exec_diag by fault bit, as its byte offset
+ * (one loop instead of a test per fault); FREEZE has none of its own
+ * (diag.freezes counts every HOLD entered at once). */
+#define TRIP(field) ((uint8_t)offsetof(vsa_exec_diag, field))
+#define TRIP_IS_U32(field) _Generic(((vsa_exec_diag *)NULL)->field, uint32_t: 1, default: 0)
+_Static_assert(TRIP_IS_U32(watchdog_trips) && TRIP_IS_U32(joint_fault_trips) && TRIP_IS_U32(following_trips) &&
+                   TRIP_IS_U32(pos_limit_trips) && TRIP_IS_U32(speed_limit_trips) && TRIP_IS_U32(step_trips) &&
+                   TRIP_IS_U32(meas_range_trips) && TRIP_IS_U32(overrun_trips) && TRIP_IS_U32(start_timeouts) &&
+                   sizeof(vsa_exec_diag) < 256u,
+               "the trip counters are uint32_t at byte offsets below 256");
+static const uint8_t trip_counter[VSA_FAULT_COUNT] = {
+    TRIP(watchdog_trips), TRIP(joint_fault_trips), TRIP(following_trips), TRIP(pos_limit_trips),
+    TRIP(speed_limit_trips), TRIP(step_trips), 0u /* FREEZE: none */, TRIP(meas_range_trips),
+    TRIP(overrun_trips), TRIP(start_timeouts)};
+
 static void latch(vsa_exec *ex, uint32_t bits, int32_t channel)
 {
-    const uint32_t fresh = bits & ~ex->faults;
-    if (fresh & VSA_FAULT_WATCHDOG) ex->diag.watchdog_trips++;
-    if (fresh & VSA_FAULT_JOINT) ex->diag.joint_fault_trips++;
-    if (fresh & VSA_FAULT_FOLLOWING) ex->diag.following_trips++;
-    if (fresh & VSA_FAULT_POS_LIMIT) ex->diag.pos_limit_trips++;
-    if (fresh & VSA_FAULT_SPEED_LIMIT) ex->diag.speed_limit_trips++;
-    if (fresh & VSA_FAULT_STEP) ex->diag.step_trips++;
-    if (fresh & VSA_FAULT_MEAS_RANGE) ex->diag.meas_range_trips++;
-    if (fresh & VSA_FAULT_OVERRUN) ex->diag.overrun_trips++;
-    if (fresh & VSA_FAULT_START_TIMEOUT) ex->diag.start_timeouts++;
+    const uint32_t fresh = bits & ~ex->faults & ~VSA_FAULT_FREEZE;
+    for (unsigned b = 0; b < VSA_FAULT_COUNT; b++)
+        if (fresh & (1u << b)) (*(uint32_t *)(void *)((unsigned char *)&ex->diag + trip_counter[b]))++;
     if (ex->fault_channel < 0 && channel >= 0) ex->fault_channel = channel;
     ex->faults |= bits;
 }
