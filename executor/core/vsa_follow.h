@@ -54,10 +54,17 @@ typedef struct {
 
 /* Empty the history (the actuators were not following: nothing to compare
  * with); seq keeps counting. Constant time. */
-void vsa_follow_forget(vsa_follow_history *h);
+static inline void vsa_follow_forget(vsa_follow_history *h) { h->count = 0u; }
 
 /* Record pos as the newest command sent; seq counts it. Constant time. */
-void vsa_follow_push(vsa_follow_history *h, const int32_t pos[VSA_NUM_CHANNELS]);
+static inline void vsa_follow_push(vsa_follow_history *h, const int32_t pos[VSA_NUM_CHANNELS])
+{
+    h->newest = (h->newest + 1u) % VSA_FOLLOW_HISTORY;
+    VSA_UNROLL
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) h->cmd[h->newest][c] = pos[c];
+    if (h->count < VSA_FOLLOW_HISTORY) h->count++;
+    h->seq++;
+}
 
 /* The command pushed `age` commands before the newest, or NULL when the history
  * does not reach back that far (age >= count). Constant time; inline, as the
