@@ -535,10 +535,8 @@ static uint32_t level_conditions(vsa_exec *ex, const vsa_exec_input *in, int32_t
 {
     uint32_t f = ex->fb_stale ? VSA_FAULT_WATCHDOG : 0u;
     if (in->fault_mask & JOINTS_MASK) f |= VSA_FAULT_JOINT;
-    uint32_t out_of_range = 0u; /* bit c: channel c's measurement outside meas_lo..meas_hi */
-    VSA_UNROLL_SPEED
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-        if ((uint32_t)in->meas[c] - (uint32_t)ex->meas_lo[c] > ex->meas_span[c]) out_of_range |= 1u << c;
+    /* bit c: channel c's measurement outside meas_lo .. meas_lo + meas_span */
+    const uint32_t out_of_range = vsa_outside_mask(in->meas, ex->meas_lo, ex->meas_span);
     if (out_of_range != 0u) {
         f |= VSA_FAULT_MEAS_RANGE;
         if (*fch < 0) *fch = (int32_t)vsa_lowest_bit(out_of_range);
@@ -970,19 +968,13 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
     uint32_t lim = 0u, speed = 0u, step = 0u;
     /* the path set-point's proofs (path_setpoint) hold while nothing changed
      * it: mirroring happens in HOLD only, which has no path set-point */
-    if (ex->tick_lim_proven != (1u << VSA_NUM_CHANNELS) - 1u) {
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) /* on the in-cycle value: cmd_base holds the turns */
-            if ((uint32_t)pos[c] - (uint32_t)ex->cmd_base[c] > ex->cmd_span[c]) lim |= 1u << c;
-    }
+    if (ex->tick_lim_proven != (1u << VSA_NUM_CHANNELS) - 1u) /* on the in-cycle value: cmd_base holds the turns */
+        lim = vsa_outside_mask(pos, ex->cmd_base, ex->cmd_span);
     if (!ex->tick_speed_proven) {
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
             if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= 1u << c;
     }
-    if (ex->enabled) {
-        VSA_UNROLL
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-            if (vsa_abs_exceeds32(vsa_pos_diff(pos[c], ex->cmd_pos[c]), (uint32_t)ex->step_max[c])) step |= 1u << c;
-    }
+    if (ex->enabled) step = vsa_exceeds_mask(pos, ex->cmd_pos, ex->step_max);
     lim &= ~mirrored;
     speed &= ~mirrored;
     step &= ~mirrored;

@@ -18,6 +18,13 @@
 
 #include <stdint.h>
 
+#include "vsa_config.h"
+
+#if defined(__SSE2__) && VSA_NUM_CHANNELS == 6
+#include <emmintrin.h>
+#define VSA_MASK_SSE2 1
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -151,6 +158,63 @@ static inline uint32_t vsa_abs32u(int32_t x) { return (x < 0) ? 0u - (uint32_t)x
  * leaves [0, 2 lim] exactly when x leaves [-lim, lim] (below, it wraps to at
  * least 2^31 + lim > 2 lim). One add and one compare. */
 static inline int vsa_abs_exceeds32(int32_t x, uint32_t lim) { return (uint32_t)x + lim > 2u * lim; }
+
+/* The per-channel range checks of the tick as one bit mask each, bit c for
+ * channel c < VSA_NUM_CHANNELS (the checks are the same comparison, so one
+ * piece of code serves them; vectorised where the target has SSE2, four and
+ * two lanes, the same result as the scalar loop):
+ *   vsa_outside_mask: x[c] - lo[c] (modulo 2^32) > span[c], i.e. x[c] outside
+ *     [lo[c], lo[c] + span[c]] taken modulo 2^32;
+ *   vsa_exceeds_mask: |x[c] - ref[c]| > lim[c] (the difference modulo 2^32,
+ *     as vsa_abs_exceeds32; 0 <= lim[c] < 2^31). */
+static inline uint32_t vsa_outside_mask(const int32_t x[VSA_NUM_CHANNELS], const int32_t lo[VSA_NUM_CHANNELS],
+                                        const uint32_t span[VSA_NUM_CHANNELS])
+{
+#if defined(VSA_MASK_SSE2)
+    /* unsigned a > b as signed (a ^ 2^31) > (b ^ 2^31) */
+    const __m128i bias = _mm_set1_epi32(INT32_MIN);
+    const __m128i d0 = _mm_sub_epi32(_mm_loadu_si128((const __m128i *)(const void *)x),
+                                     _mm_loadu_si128((const __m128i *)(const void *)lo));
+    const __m128i d1 = _mm_sub_epi32(_mm_loadl_epi64((const __m128i *)(const void *)(x + 4)),
+                                     _mm_loadl_epi64((const __m128i *)(const void *)(lo + 4)));
+    const __m128i s0 = _mm_loadu_si128((const __m128i *)(const void *)span);
+    const __m128i s1 = _mm_loadl_epi64((const __m128i *)(const void *)(span + 4));
+    const __m128i g0 = _mm_cmpgt_epi32(_mm_xor_si128(d0, bias), _mm_xor_si128(s0, bias));
+    const __m128i g1 = _mm_cmpgt_epi32(_mm_xor_si128(d1, bias), _mm_xor_si128(s1, bias));
+    return (uint32_t)_mm_movemask_ps(_mm_castsi128_ps(g0)) |
+           (((uint32_t)_mm_movemask_ps(_mm_castsi128_ps(g1)) & 3u) << 4);
+#else
+    uint32_t m = 0u;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+        if ((uint32_t)x[c] - (uint32_t)lo[c] > span[c]) m |= 1u << c;
+    return m;
+#endif
+}
+
+static inline uint32_t vsa_exceeds_mask(const int32_t x[VSA_NUM_CHANNELS], const int32_t ref[VSA_NUM_CHANNELS],
+                                        const int32_t lim[VSA_NUM_CHANNELS])
+{
+#if defined(VSA_MASK_SSE2)
+    /* (x - ref) + lim > 2 lim, unsigned, as vsa_abs_exceeds32 */
+    const __m128i bias = _mm_set1_epi32(INT32_MIN);
+    const __m128i l0 = _mm_loadu_si128((const __m128i *)(const void *)lim);
+    const __m128i l1 = _mm_loadl_epi64((const __m128i *)(const void *)(lim + 4));
+    const __m128i d0 = _mm_add_epi32(_mm_sub_epi32(_mm_loadu_si128((const __m128i *)(const void *)x),
+                                                   _mm_loadu_si128((const __m128i *)(const void *)ref)), l0);
+    const __m128i d1 = _mm_add_epi32(_mm_sub_epi32(_mm_loadl_epi64((const __m128i *)(const void *)(x + 4)),
+                                                   _mm_loadl_epi64((const __m128i *)(const void *)(ref + 4))), l1);
+    const __m128i g0 = _mm_cmpgt_epi32(_mm_xor_si128(d0, bias), _mm_xor_si128(_mm_add_epi32(l0, l0), bias));
+    const __m128i g1 = _mm_cmpgt_epi32(_mm_xor_si128(d1, bias), _mm_xor_si128(_mm_add_epi32(l1, l1), bias));
+    return (uint32_t)_mm_movemask_ps(_mm_castsi128_ps(g0)) |
+           (((uint32_t)_mm_movemask_ps(_mm_castsi128_ps(g1)) & 3u) << 4);
+#else
+    uint32_t m = 0u;
+    VSA_UNROLL
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
+        if (vsa_abs_exceeds32((int32_t)((uint32_t)x[c] - (uint32_t)ref[c]), (uint32_t)lim[c])) m |= 1u << c;
+    return m;
+#endif
+}
 
 /* a + b and a * b, saturated at UINT32_MAX. */
 static inline uint32_t vsa_sat_add_u32(uint32_t a, uint32_t b) { return (a > UINT32_MAX - b) ? UINT32_MAX : a + b; }
