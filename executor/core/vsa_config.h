@@ -100,13 +100,6 @@
 #define VSA_UNROLL_SPEED VSA_UNROLL
 #endif
 #endif
-/* The same for a loop over the VSA_EVAL_LANES lanes: where the target has SIMD
- * lanes (more lanes than channels) the vectoriser does better than unrolling. */
-#if VSA_EVAL_LANES == VSA_NUM_CHANNELS
-#define VSA_UNROLL_LANES VSA_UNROLL
-#else
-#define VSA_UNROLL_LANES
-#endif
 
 /* The double view of a table and of the phase: limits and max |dphi/du| in rad
  * in vsa_channel_info, vsa_phase_u()/vsa_phase_rate() in double, and the double

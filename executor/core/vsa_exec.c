@@ -281,21 +281,18 @@ static uint32_t segment_lim_proven(vsa_exec *ex)
 static void path_setpoint(vsa_exec *restrict ex, int32_t pos[restrict VSA_NUM_CHANNELS],
                           int32_t vel[restrict VSA_NUM_CHANNELS])
 {
-    int32_t p[VSA_EVAL_LANES], v[VSA_EVAL_LANES];
+    int32_t p[VSA_EVAL_LANES];
     float s[VSA_EVAL_LANES];
     vsa_interp_eval_lanes(cursor_at(ex, ex->phase.q), ex->phase.q, p, s);
     const float rate = phase_rate(ex), xmax = ex->cursor.slope_max * rate;
     if (xmax < 2147483520.0f) {
-        VSA_UNROLL_LANES
-        for (unsigned c = 0; c < VSA_EVAL_LANES; c++) v[c] = vsa_round_f32_in_range(s[c] * rate);
+        VSA_UNROLL_SPEED
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) vel[c] = vsa_round_f32_in_range(s[c] * rate);
     } else {
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) v[c] = vsa_round_f32(s[c] * rate);
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) vel[c] = vsa_round_f32(s[c] * rate);
     }
     VSA_UNROLL
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        pos[c] = vsa_pos_add(p[c], ex->turn[c]);
-        vel[c] = v[c];
-    }
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) pos[c] = vsa_pos_add(p[c], ex->turn[c]);
     ex->tick_speed_proven = (xmax <= ex->speed_proof) ? 1u : 0u;
     ex->tick_lim_proven = segment_lim_proven(ex);
 }
