@@ -326,9 +326,11 @@ static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int fr
         if (from_meas) {
             from[c] = in->meas[c];
             turn[c] = (ch->winding != 0) ? turns(nearest_turn(vsa_pos_diff(in->meas[c], phi[c]))) : 0;
-            /* absolute for winding 0; less the chosen turns for a winding channel */
-            const int64_t v = (ch->winding != 0) ? vsa_pos_diff(in->meas[c], turn[c]) : in->meas[c];
-            if (v < (int64_t)ch->pos_min - ex->cfg.limit_margin || v > (int64_t)ch->pos_max + ex->cfg.limit_margin) {
+            /* absolute for winding 0; less the chosen turns for a winding channel;
+             * within the limits and limit_margin: the command check's bounds
+             * (update_bounds, kept for the current turns ex->turn) */
+            const int32_t v = (ch->winding != 0) ? vsa_pos_diff(in->meas[c], turn[c]) : in->meas[c];
+            if ((uint32_t)v - (uint32_t)vsa_pos_diff(ex->cmd_base[c], ex->turn[c]) > ex->cmd_span[c]) {
                 if (ex->fault_channel < 0) ex->fault_channel = (int32_t)c;
                 return VSA_EXEC_ERR_OUT_OF_LIMITS;
             }
