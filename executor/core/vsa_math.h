@@ -209,7 +209,7 @@ static inline uint32_t vsa_exceeds_mask(const int32_t x[VSA_NUM_CHANNELS], const
            (((uint32_t)_mm_movemask_ps(_mm_castsi128_ps(g1)) & 3u) << 4);
 #else
     uint32_t m = 0u;
-    VSA_UNROLL
+    VSA_UNROLL_SPEED
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
         if (vsa_abs_exceeds32((int32_t)((uint32_t)x[c] - (uint32_t)ref[c]), (uint32_t)lim[c])) m |= 1u << c;
     return m;
