@@ -135,4 +135,32 @@ TEST(Math, IntegerHelpers)
     EXPECT_EQ(vsa_fabsf(-3.5f), 3.5f);
 }
 
+// The tick's range-check masks (SSE2 on this host, a loop on the MCU) against their
+// definitions per channel in 64-bit arithmetic, on random values and the edges of
+// the modulo-2^32 comparison.
+TEST(Math, RangeMasksAreTheirDefinitions)
+{
+    std::mt19937 rng(23);
+    const int32_t edge[] = {INT32_MIN, INT32_MIN + 1, -1, 0, 1, INT32_MAX - 1, INT32_MAX};
+    auto pick = [&](int i) { return (i % 3 == 0) ? edge[rng() % 7] : int32_t(rng()); };
+    for (int i = 0; i < 300000; i++) {
+        int32_t x[VSA_NUM_CHANNELS], lo[VSA_NUM_CHANNELS], ref[VSA_NUM_CHANNELS], lim[VSA_NUM_CHANNELS];
+        uint32_t span[VSA_NUM_CHANNELS];
+        uint32_t want_out = 0, want_ex = 0;
+        for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
+            x[c] = pick(i + c);
+            lo[c] = (i % 5 == 0) ? x[c] - int32_t(rng() % 3) : pick(i + c + 1);
+            span[c] = (i % 7 == 0) ? uint32_t(rng() % 4) : uint32_t(rng());
+            ref[c] = (i % 4 == 0) ? x[c] + int32_t(rng() % 5) - 2 : pick(i + 2 * c);
+            lim[c] = int32_t(((i % 2) ? rng() % 8 : rng()) & 0x7FFFFFFFu);
+            const uint64_t off = (uint64_t(uint32_t(x[c])) - uint32_t(lo[c])) & 0xFFFFFFFFu;  // x - lo modulo 2^32
+            if (off > span[c]) want_out |= 1u << c;
+            const int64_t d = int64_t(int32_t(uint32_t(x[c]) - uint32_t(ref[c])));             // x - ref modulo 2^32
+            if (std::llabs(d) > int64_t(lim[c])) want_ex |= 1u << c;
+        }
+        ASSERT_EQ(vsa_outside_mask(x, lo, span), want_out) << i;
+        ASSERT_EQ(vsa_exceeds_mask(x, ref, lim), want_ex) << i;
+    }
+}
+
 }  // namespace
