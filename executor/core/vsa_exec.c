@@ -1,6 +1,8 @@
 /* vsa_exec.c -- executor state machine; see vsa_exec.h for the contract. */
 #include "vsa_exec.h"
 
+#include <stddef.h>
+
 #include "vsa_interp.h"
 #include "vsa_math.h"
 #include "vsa_profile.h"
@@ -276,23 +278,21 @@ static uint32_t segment_lim_proven(vsa_exec *ex)
  * |slope * rate| is at most xmax = slope_max * rate (rounding is monotone), so
  * xmax < 2147483520 needs no saturating rounding, and as rounding adds at
  * most 1, xmax <= speed_proof <= min(vmax) puts every speed within vmax + 1. */
-static void path_setpoint(vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int32_t vel[VSA_NUM_CHANNELS])
+static void path_setpoint(vsa_exec *restrict ex, int32_t pos[restrict VSA_NUM_CHANNELS],
+                          int32_t vel[restrict VSA_NUM_CHANNELS])
 {
-    int32_t p[VSA_EVAL_LANES], v[VSA_EVAL_LANES];
+    int32_t p[VSA_EVAL_LANES];
     float s[VSA_EVAL_LANES];
     vsa_interp_eval_lanes(cursor_at(ex, ex->phase.q), ex->phase.q, p, s);
     const float rate = phase_rate(ex), xmax = ex->cursor.slope_max * rate;
     if (xmax < 2147483520.0f) {
-        VSA_UNROLL_LANES
-        for (unsigned c = 0; c < VSA_EVAL_LANES; c++) v[c] = vsa_round_f32_in_range(s[c] * rate);
+        VSA_UNROLL_SPEED
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) vel[c] = vsa_round_f32_in_range(s[c] * rate);
     } else {
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) v[c] = vsa_round_f32(s[c] * rate);
+        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) vel[c] = vsa_round_f32(s[c] * rate);
     }
     VSA_UNROLL
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        pos[c] = vsa_pos_add(p[c], ex->turn[c]);
-        vel[c] = v[c];
-    }
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) pos[c] = vsa_pos_add(p[c], ex->turn[c]);
     ex->tick_speed_proven = (xmax <= ex->speed_proof) ? 1u : 0u;
     ex->tick_lim_proven = segment_lim_proven(ex);
 }
@@ -326,9 +326,11 @@ static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int fr
         if (from_meas) {
             from[c] = in->meas[c];
             turn[c] = (ch->winding != 0) ? turns(nearest_turn(vsa_pos_diff(in->meas[c], phi[c]))) : 0;
-            /* absolute for winding 0; less the chosen turns for a winding channel */
-            const int64_t v = (ch->winding != 0) ? vsa_pos_diff(in->meas[c], turn[c]) : in->meas[c];
-            if (v < (int64_t)ch->pos_min - ex->cfg.limit_margin || v > (int64_t)ch->pos_max + ex->cfg.limit_margin) {
+            /* absolute for winding 0; less the chosen turns for a winding channel;
+             * within the limits and limit_margin: the command check's bounds
+             * (update_bounds, kept for the current turns ex->turn) */
+            const int32_t v = (ch->winding != 0) ? vsa_pos_diff(in->meas[c], turn[c]) : in->meas[c];
+            if ((uint32_t)v - (uint32_t)vsa_pos_diff(ex->cmd_base[c], ex->turn[c]) > ex->cmd_span[c]) {
                 if (ex->fault_channel < 0) ex->fault_channel = (int32_t)c;
                 return VSA_EXEC_ERR_OUT_OF_LIMITS;
             }
@@ -426,18 +428,26 @@ static void freeze(vsa_exec *ex)
     ex->stop = VSA_STOP_FREEZE;
 }
 
+/* Each fault's trip counter in vsa_exec_diag by fault bit, as its byte offset
+ * (one loop instead of a test per fault); FREEZE has none of its own
+ * (diag.freezes counts every HOLD entered at once). */
+#define TRIP(field) ((uint8_t)offsetof(vsa_exec_diag, field))
+#define TRIP_IS_U32(field) _Generic(((vsa_exec_diag *)NULL)->field, uint32_t: 1, default: 0)
+_Static_assert(TRIP_IS_U32(watchdog_trips) && TRIP_IS_U32(joint_fault_trips) && TRIP_IS_U32(following_trips) &&
+                   TRIP_IS_U32(pos_limit_trips) && TRIP_IS_U32(speed_limit_trips) && TRIP_IS_U32(step_trips) &&
+                   TRIP_IS_U32(meas_range_trips) && TRIP_IS_U32(overrun_trips) && TRIP_IS_U32(start_timeouts) &&
+                   sizeof(vsa_exec_diag) < 256u,
+               "the trip counters are uint32_t at byte offsets below 256");
+static const uint8_t trip_counter[VSA_FAULT_COUNT] = {
+    TRIP(watchdog_trips), TRIP(joint_fault_trips), TRIP(following_trips), TRIP(pos_limit_trips),
+    TRIP(speed_limit_trips), TRIP(step_trips), 0u /* FREEZE: none */, TRIP(meas_range_trips),
+    TRIP(overrun_trips), TRIP(start_timeouts)};
+
 static void latch(vsa_exec *ex, uint32_t bits, int32_t channel)
 {
-    const uint32_t fresh = bits & ~ex->faults;
-    if (fresh & VSA_FAULT_WATCHDOG) ex->diag.watchdog_trips++;
-    if (fresh & VSA_FAULT_JOINT) ex->diag.joint_fault_trips++;
-    if (fresh & VSA_FAULT_FOLLOWING) ex->diag.following_trips++;
-    if (fresh & VSA_FAULT_POS_LIMIT) ex->diag.pos_limit_trips++;
-    if (fresh & VSA_FAULT_SPEED_LIMIT) ex->diag.speed_limit_trips++;
-    if (fresh & VSA_FAULT_STEP) ex->diag.step_trips++;
-    if (fresh & VSA_FAULT_MEAS_RANGE) ex->diag.meas_range_trips++;
-    if (fresh & VSA_FAULT_OVERRUN) ex->diag.overrun_trips++;
-    if (fresh & VSA_FAULT_START_TIMEOUT) ex->diag.start_timeouts++;
+    const uint32_t fresh = bits & ~ex->faults & ~VSA_FAULT_FREEZE;
+    for (unsigned b = 0; b < VSA_FAULT_COUNT; b++)
+        if (fresh & (1u << b)) (*(uint32_t *)(void *)((unsigned char *)&ex->diag + trip_counter[b]))++;
     if (ex->fault_channel < 0 && channel >= 0) ex->fault_channel = channel;
     ex->faults |= bits;
 }
@@ -462,7 +472,7 @@ static uint32_t note_time(vsa_exec *ex, const vsa_exec_input *in)
         if (slip > ex->diag.max_slip) ex->diag.max_slip = slip;
     }
     uint8_t stale = 0u;
-    VSA_UNROLL
+    VSA_UNROLL_SPEED
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
         if (in->fresh_mask & (1u << j)) {
             ex->fb_age[j] = 0u; /* watchdog_ticks >= 1: never stale */
@@ -491,36 +501,31 @@ static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
 static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
 {
     const uint32_t disabled = in->disabled_mask & JOINTS_MASK, fresh = in->fresh_mask & ~disabled;
-    const int32_t *target[VSA_NUM_JOINTS]; /* the command joint j's sample is compared with, or NULL */
-    uint32_t checked = 0u;                 /* bit j: joint j's sample is compared this call */
-    ex->follow_bad &= (uint8_t)~disabled;  /* not following by design */
+    uint32_t checked = 0u, bad = 0u;      /* bit j: joint j's sample compared; bit c: channel c outside */
+    ex->follow_bad &= (uint8_t)~disabled; /* not following by design */
     VSA_UNROLL
     for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) {
-        target[j] = NULL;
         if (!(fresh & (1u << j))) continue;
-        target[j] = vsa_follow_at(&ex->history, in->sample_age[j]);
-        if (target[j] != NULL) checked |= 1u << j;
-        else if (ex->history.count > 0u) ex->diag.following_unchecked++;
+        const int32_t *t = vsa_follow_at(&ex->history, in->sample_age[j]); /* the command its sample saw */
+        if (t == NULL) {
+            if (ex->history.count > 0u) ex->diag.following_unchecked++;
+            continue;
+        }
+        checked |= 1u << j;
+        for (unsigned c = j; c < VSA_NUM_CHANNELS; c += VSA_NUM_JOINTS) { /* joint j's channels: j, j + 3 */
+            const int32_t e = vsa_pos_diff(in->meas[c], t[c]);
+            ex->follow_err[c] = e;
+            if (ex->follow_window[c] >= 0 && vsa_abs_exceeds32(e, (uint32_t)ex->follow_window[c])) bad |= 1u << c;
+        }
     }
     if (checked == 0u) return;
-    uint32_t bad = 0u; /* bit c: channel c outside its window */
-    VSA_UNROLL
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        const int32_t *t = target[c % VSA_NUM_JOINTS]; /* channel c belongs to joint c % 3 */
-        if (t == NULL) continue;
-        const int32_t e = vsa_pos_diff(in->meas[c], t[c]);
-        ex->follow_err[c] = e;
-        if (ex->follow_window[c] >= 0 && vsa_abs_exceeds32(e, (uint32_t)ex->follow_window[c])) bad |= 1u << c;
-    }
-    /* a joint is outside when either of its channels is (channels j and j + 3) */
-    ex->follow_bad = (uint8_t)((ex->follow_bad & ~checked) | ((bad | (bad >> VSA_NUM_JOINTS)) & JOINTS_MASK));
+    /* a joint is outside when either of its channels is */
+    const uint32_t bad_joints = (bad | (bad >> VSA_NUM_JOINTS)) & JOINTS_MASK;
+    ex->follow_bad = (uint8_t)((ex->follow_bad & ~checked) | bad_joints);
     if (bad == 0u || *fch >= 0) return;
-    for (unsigned j = 0; j < VSA_NUM_JOINTS; j++) { /* the first one in joint order */
-        if (bad & (1u << j)) *fch = (int32_t)j;
-        else if (bad & (1u << (j + VSA_NUM_JOINTS))) *fch = (int32_t)(j + VSA_NUM_JOINTS);
-        else continue;
-        return;
-    }
+    /* the first one in joint order: the lowest bad joint, its primary channel first */
+    const unsigned j = vsa_lowest_bit(bad_joints);
+    *fch = (int32_t)((bad & (1u << j)) ? j : j + VSA_NUM_JOINTS);
 }
 
 /* The level conditions present now (LEVEL_FAULTS bits); *fch gets the first
@@ -529,10 +534,8 @@ static uint32_t level_conditions(vsa_exec *ex, const vsa_exec_input *in, int32_t
 {
     uint32_t f = ex->fb_stale ? VSA_FAULT_WATCHDOG : 0u;
     if (in->fault_mask & JOINTS_MASK) f |= VSA_FAULT_JOINT;
-    uint32_t out_of_range = 0u; /* bit c: channel c's measurement outside meas_lo..meas_hi */
-    VSA_UNROLL
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-        if ((uint32_t)in->meas[c] - (uint32_t)ex->meas_lo[c] > ex->meas_span[c]) out_of_range |= 1u << c;
+    /* bit c: channel c's measurement outside meas_lo .. meas_lo + meas_span */
+    const uint32_t out_of_range = vsa_outside_mask(in->meas, ex->meas_lo, ex->meas_span);
     if (out_of_range != 0u) {
         f |= VSA_FAULT_MEAS_RANGE;
         if (*fch < 0) *fch = (int32_t)vsa_lowest_bit(out_of_range);
@@ -964,19 +967,13 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
     uint32_t lim = 0u, speed = 0u, step = 0u;
     /* the path set-point's proofs (path_setpoint) hold while nothing changed
      * it: mirroring happens in HOLD only, which has no path set-point */
-    if (ex->tick_lim_proven != (1u << VSA_NUM_CHANNELS) - 1u) {
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) /* on the in-cycle value: cmd_base holds the turns */
-            if ((uint32_t)pos[c] - (uint32_t)ex->cmd_base[c] > ex->cmd_span[c]) lim |= 1u << c;
-    }
+    if (ex->tick_lim_proven != (1u << VSA_NUM_CHANNELS) - 1u) /* on the in-cycle value: cmd_base holds the turns */
+        lim = vsa_outside_mask(pos, ex->cmd_base, ex->cmd_span);
     if (!ex->tick_speed_proven) {
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
             if (vsa_abs32u(vel[c]) > ex->vel_lim[c]) speed |= 1u << c;
     }
-    if (ex->enabled) {
-        VSA_UNROLL
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++)
-            if (vsa_abs_exceeds32(vsa_pos_diff(pos[c], ex->cmd_pos[c]), (uint32_t)ex->step_max[c])) step |= 1u << c;
-    }
+    if (ex->enabled) step = vsa_exceeds_mask(pos, ex->cmd_pos, ex->step_max);
     lim &= ~mirrored;
     speed &= ~mirrored;
     step &= ~mirrored;
@@ -998,7 +995,7 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
 static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip, vsa_exec_output *out)
 {
     const uint8_t enable = is_enabled_mode(ex->mode) ? 1u : 0u;
-    VSA_UNROLL
+    VSA_UNROLL_SPEED
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         ex->cmd_pos[c] = out->pos[c];
         out->follow_err[c] = ex->follow_err[c];
@@ -1025,7 +1022,10 @@ static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, 
     out->reject_reason = r->reason;
 }
 
-void vsa_exec_step(vsa_exec *ex, const vsa_exec_input *in, vsa_exec_output *out)
+/* restrict: *ex, *in and *out never overlap (vsa_exec.h), so a store to one
+ * does not make the compiler load the others again (5 % of the host's
+ * instructions per tick). */
+void vsa_exec_step(vsa_exec *restrict ex, const vsa_exec_input *restrict in, vsa_exec_output *restrict out)
 {
     if (ex == NULL || in == NULL || out == NULL || ex->table == NULL) return;
     /* every other field of *out is written below (finish) */
