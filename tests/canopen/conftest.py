@@ -13,6 +13,7 @@ import pytest
 HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(ROOT / "tests" / "hil"))     # hilcheck: the summary line's parser
 BIN = pathlib.Path(os.environ.get("VSA_BIN", ROOT / "build" / "bin"))
 EDS = ROOT / "executor" / "protocol" / "vsa_drive.eds"
 VSAFW = BIN / "vsafw"
@@ -49,9 +50,11 @@ class Proc:
         return self.out
 
     def summary(self, prog):
-        lines = [l for l in self.out.splitlines() if l.startswith(prog + ": summary ")]
-        assert lines, "no summary from %s: %r" % (prog, (self.out + self.err)[-2000:])
-        return dict(kv.split("=", 1) for kv in lines[-1].split()[2:])
+        """The last summary line of prog in what it printed, as a dict; asserts there is one."""
+        import hilcheck
+        s = hilcheck.parse_summary(self.out, prog)
+        assert s, "no summary from %s: %r" % (prog, (self.out + self.err)[-2000:])
+        return s
 
 
 @pytest.fixture

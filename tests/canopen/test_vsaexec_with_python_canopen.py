@@ -244,6 +244,7 @@ def test_python_canopen_localnodes_are_configured_started_and_watched(spec, netw
     print("python-canopen's servers took all %d writes of each node; every value within the EDS" % len(drives[1][1]))
     assert "node 3 (joint 3): EMCY 0x4210 TEMPERATURE_DEVICE, error register 0x09 GENERIC|TEMPERATURE" in err
     assert "node 3 (joint 3): heartbeat lost" in err
-    s = dict(kv.split("=", 1) for kv in [l for l in out.splitlines() if l.startswith("vsaexec: summary")][-1].split()[2:])
+    ex.out, ex.err = out, err
+    s = ex.summary("vsaexec")
     assert s["end"] == "duration_not_run"
     assert s["nodes"].split(",")[2].startswith("3:OPERATIONAL:0x4210:0x18"), s["nodes"]   # NODE_F_EMCY|HEARTBEAT

@@ -42,6 +42,8 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 BIN = ROOT / "build" / "bin"
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+sys.path.insert(0, str(ROOT / "tests" / "hil"))
+import hilcheck  # noqa: E402  (the summary line's parser)
 
 TICK_US = 1000
 PROBE = ROOT / "build" / "obj" / "runtime_tests" / "wake_probe"
@@ -136,10 +138,9 @@ def one_round(dur, table, exec_cpu, ct_cpu, tmp):
         pouts.append(pout)
     fw.terminate()
     fw.communicate(timeout=10)
-    summ = [l for l in out.splitlines() if l.startswith("vsaexec: summary")]
-    if not summ:
+    s = hilcheck.parse_summary(out, "vsaexec")
+    if not s:
         raise RuntimeError("vsaexec failed: " + err[-2000:])
-    s = dict(kv.split("=", 1) for kv in summ[-1].split()[2:])
     with open(tlog) as f:
         overruns = [{k: int(v) for k, v in r.items()} for r in csv.DictReader(f)]
     ct_lat = parse_cyclictest(cout)

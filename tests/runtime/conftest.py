@@ -157,10 +157,11 @@ def new_bus():
 
 
 def parse_summary(text, prog):
-    """The 'PROG: summary k=v ...' line as a dict of strings."""
-    lines = [l for l in text.splitlines() if l.startswith(prog + ": summary ")]
-    assert lines, "no summary line from %s in %r" % (prog, text[-2000:])
-    return dict(kv.split("=", 1) for kv in lines[-1].split()[2:])
+    """The last 'PROG: summary k=v ...' line as a dict of strings (hilcheck's parser); asserts there is one."""
+    import hilcheck
+    s = hilcheck.parse_summary(text, prog)
+    assert s, "no summary line from %s in %r" % (prog, text[-2000:])
+    return s
 
 
 @pytest.fixture(scope="session")

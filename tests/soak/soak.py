@@ -44,6 +44,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = ROOT / "build"
+sys.path.insert(0, str(ROOT / "tests" / "hil"))
+import hilcheck  # noqa: E402  (the summary line's parser)
 BIN = BUILD / "bin"
 LCM_GROUP, LCM_PORT = "239.255.76.67", 7667
 NAME = "soak"
@@ -52,13 +54,6 @@ NAME = "soak"
 def env_f(name, default):
     v = os.environ.get(name)
     return float(v) if v not in (None, "") else default
-
-
-def parse_summary(text, prog):
-    for line in text.splitlines():
-        if line.startswith(prog + ": summary "):
-            return dict(kv.split("=", 1) for kv in line.split()[2:] if "=" in kv)
-    return None
 
 
 def socketcan_note():
@@ -282,8 +277,8 @@ def inner(a):
     for f in (fw_out, fw_err, ex_out, ex_err):
         f.close()
     ex_text = (out / "vsaexec.out").read_text()
-    s = parse_summary(ex_text, "vsaexec") or {}
-    fs = parse_summary((out / "vsafw.out").read_text(), "vsafw") or {}
+    s = hilcheck.parse_summary(ex_text, "vsaexec") or {}
+    fs = hilcheck.parse_summary((out / "vsafw.out").read_text(), "vsafw") or {}
     return report(a, out, rc, s, fs, rx.rows if rx else None, samples, t_end - t_start, n_cycles, tpc,
                   bus, can_note, policy, table, rt_names)
 
