@@ -30,13 +30,15 @@ import pytest
 
 from conftest import BIN, EDS, ROOT, Proc, make_bus
 
+sys.path.insert(0, str(ROOT / "tests" / "runtime"))   # paths (the test tables), margins
+from margins import STALL_MARGINS  # noqa: E402
+
 VSAEXEC = BIN / "vsaexec"
 MASTER_IDS = {0x000, 0x080} | {b + n for b in (0x200, 0x300, 0x400, 0x600) for n in (1, 2, 3)} | {0x77F}
 
 
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
-    sys.path.insert(0, str(ROOT / "tests" / "runtime"))
     import paths
     d = tmp_path_factory.mktemp("co_tables")
     paths.write_csv(str(d / "nominal.csv"), "nominal")
@@ -74,11 +76,9 @@ class Recorder:
 
 
 def vsaexec(spec, table, *args):
-    # margins against host stalls (tests/runtime/test_runtime_loop.py's Run): these checks are about
-    # the frames, not the watchdogs
-    return Proc([VSAEXEC, "--table", table, "--can", spec, "--lcm", "none", "--no-rt", "--watchdog-ms", "400",
-                 "--overrun-periods", "200", "--following-window", "1.0",
-                 "--drive-timeout-ms", "400", "--drive-follow-window", "1.0", *args])
+    # margins against host stalls (tests/runtime/margins.py): these checks are about the
+    # frames, not the watchdogs
+    return Proc([VSAEXEC, "--table", table, "--can", spec, "--lcm", "none", "--no-rt", *STALL_MARGINS, *args])
 
 
 def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, network, table):

@@ -18,6 +18,7 @@ import pytest
 
 import hilcheck
 import paths
+from margins import BESIDE_WATCHDOG, STALL_MARGINS
 from conftest import BUILD, CAN_ERR_FLAG, VSAEXEC, VSAFW, LoopNode, command_periods, dump_command, new_bus, parse_summary
 
 # rad: |measured - commanded| compares the newest command with a position sampled
@@ -27,20 +28,13 @@ TRACK_BOUND = 0.05
 
 
 class Run:
-    # This machine is a shared VM whose processes stall now and then for tens of ms
-    # even under SCHED_FIFO (steal time, measured up to 120 ms in the bench). Runs
-    # that test something else than the watchdogs widen them (margins=True): the
-    # executor's feedback watchdog and its overrun bound to 400 ms (a stall slips
-    # the phase instead of quick-stopping), its following window and the drives'
-    # own to 1 rad (a stalled simulator lags its targets), the drives' RPDO
-    # deadline and the heartbeat consumer times to 400 ms (--drive-timeout-ms).
-    # Tests about one of them pass their own value (the last wins).
+    # Runs that test something else than the watchdogs widen them (margins=True,
+    # margins.STALL_MARGINS); tests about one of them pass their own value.
     def __init__(self, table, exec_args=(), fw_args=(), dump=True, inject=None, timeout=60, bus=None, env=None,
                  margins=True):
         bus = bus or new_bus()
         if margins:
-            exec_args = ["--watchdog-ms", "400", "--overrun-periods", "200", "--following-window", "1.0",
-                         "--drive-timeout-ms", "400", "--drive-follow-window", "1.0", *exec_args]
+            exec_args = [*STALL_MARGINS, *exec_args]
         self.dump_p = None
         procs = []
         try:
@@ -251,8 +245,7 @@ def test_injected_fault_ends_in_hold(tables, dbc, fault):
     # the watchdog cases set the watchdog their bound is about, and widen the rest
     watchdog = 25
     if fault in ("silent", "delayed"):
-        exec_args = ["--watchdog-periods", str(watchdog), "--overrun-periods", "200", "--following-window", "1.0",
-                     "--drive-timeout-ms", "400", "--drive-follow-window", "1.0", *exec_args]
+        exec_args = ["--watchdog-periods", str(watchdog), *BESIDE_WATCHDOG, *exec_args]
     r = Run(tables["nominal"], ["--period", "0.5", "--duration", "2.5", *exec_args], fw_args,
             margins=fault not in ("silent", "delayed"))
     assert r.rc == 5, r.out + r.err
