@@ -15,13 +15,18 @@ Eigen::Matrix<double, 6, 5> sns_pinv(const Robot& r, const Vec6& q, const LockMa
   // with thresholds far below kSigmaExact, so above that a cheap lower bound
   // (lambda_min >= 1 / trace(A^-1) = 1 / |L^-1|_F^2, A = L L^T) stands in for it.
   constexpr double kSigmaExact = 1e-4;
-  const Eigen::LLT<Eigen::Matrix<double, 5, 5>> llt(A);
+  using Mat5 = Eigen::Matrix<double, 5, 5>;
+  const Eigen::LLT<Mat5> llt(A);
   const bool factored = llt.info() == Eigen::Success;
+  // A^-1 = L^-T (L^-1 I): LLT::solve runs these two triangular solves in this order,
+  // so L^-1 computed for the bound below is reused as the first one (same numbers).
+  Mat5 Li;
+  bool have_li = false;
   if (sigma_min) {
     double lb = 0;
     if (factored) {
-      const Eigen::Matrix<double, 5, 5> Li =
-          llt.matrixL().solve(Eigen::Matrix<double, 5, 5>::Identity());
+      Li = llt.matrixL().solve(Mat5::Identity());
+      have_li = true;
       lb = 1.0 / Li.norm();
     }
     if (lb > kSigmaExact && std::isfinite(lb)) {
@@ -37,8 +42,11 @@ Eigen::Matrix<double, 6, 5> sns_pinv(const Robot& r, const Vec6& q, const LockMa
   // orthogonal decomposition gives the minimum-norm least-squares solution.
   if (factored) {
     const Vec5 d = llt.matrixLLT().diagonal();
-    if (d.minCoeff() > 1e-6 * d.maxCoeff())
-      return wih.asDiagonal() * (Jw.transpose() * llt.solve(Eigen::Matrix<double, 5, 5>::Identity()));
+    if (d.minCoeff() > 1e-6 * d.maxCoeff()) {
+      if (!have_li) Li = llt.matrixL().solve(Mat5::Identity());
+      llt.matrixU().solveInPlace(Li);
+      return wih.asDiagonal() * (Jw.transpose() * Li);
+    }
   }
   return wih.asDiagonal() * Jw.completeOrthogonalDecomposition().pseudoInverse();
 }
@@ -51,13 +59,15 @@ Vec6 sns_velocity(const Robot& r, const Task& task, double t, const Vec6& q, con
 double project_onto_task(const Robot& r, const Task& task, double t, Vec6& q, const LockMask& lock,
                          int iterations) {
   const Vec5 x = task.x(t);
-  double res = (forward(r, q) - x).norm();
+  Vec5 f = forward(r, q);  // once per iterate: the residual and the step share it
+  double res = (f - x).norm();
   for (int it = 0; it < iterations && res > 1e-14; ++it) {
-    const Vec6 dq = sns_pinv(r, q, lock) * (x - forward(r, q));
+    const Vec6 dq = sns_pinv(r, q, lock) * (x - f);
     Vec6 qn = q + dq;
     if (!(qn.tail<3>().minCoeff() > 0) || !qn.allFinite()) return INFINITY;
     q = qn;
-    res = (forward(r, q) - x).norm();
+    f = forward(r, q);
+    res = (f - x).norm();
   }
   return res;
 }

@@ -36,20 +36,16 @@ Mat3 compliance_map(const Mat23& t) {
 Vec3 task_compliance(const Mat23& t, const Vec3& qc) { return compliance_map(t) * qc; }
 
 Vec5 forward(const Robot& r, const Vec6& q) {
-  const Vec3 qp = q.head<3>();
-  const auto p = joint_points(r, qp);
+  const auto p = joint_points(r, q.head<3>());
   Vec5 x;
   x.head<2>() = p[3];
-  x.tail<3>() = task_compliance(twists(r, qp), q.tail<3>());
+  x.tail<3>() = task_compliance(twists_of_points(p), q.tail<3>());
   return x;
 }
 
 namespace {
 // r_m = xp - p_{m-1}: the lever from joint m to the hand; dt_i/dqp_j = -r_max(i,j).
-std::array<Vec2, 3> levers(const Robot& r, const Vec3& qp) {
-  const auto p = joint_points(r, qp);
-  return {p[3] - p[0], p[3] - p[1], p[3] - p[2]};
-}
+std::array<Vec2, 3> levers(const std::array<Vec2, 4>& p) { return {p[3] - p[0], p[3] - p[1], p[3] - p[2]}; }
 // d/dt of column A_i given t_i and its derivative dt_i.
 Vec3 dcol(const Vec2& t, const Vec2& dt) {
   return Vec3(2 * t.x() * dt.x(), dt.x() * t.y() + t.x() * dt.y(), 2 * t.y() * dt.y());
@@ -57,9 +53,11 @@ Vec3 dcol(const Vec2& t, const Vec2& dt) {
 }  // namespace
 
 Mat56 jacobian(const Robot& r, const Vec6& q) {
-  const Vec3 qp = q.head<3>(), qc = q.tail<3>();
-  const auto rl = levers(r, qp);
-  const Mat23 t = twists(r, qp);
+  // The joint points once: the levers and the twists are both read from them.
+  const Vec3 qc = q.tail<3>();
+  const auto p = joint_points(r, q.head<3>());
+  const auto rl = levers(p);
+  const Mat23 t = twists_of_points(p);
   Mat56 J = Mat56::Zero();
   J.topLeftCorner<2, 3>() = t;
   J.bottomRightCorner<3, 3>() = compliance_map(t);

@@ -11,6 +11,8 @@
 #include <fstream>
 #include <future>
 #include <sstream>
+#include <tuple>
+#include <utility>
 
 #include "table_writer.h"
 #include "vsaplan/report.hpp"
@@ -132,17 +134,21 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
   }
   phase("analysis", [&] { p.analysis = analyze(r, task); });
   if (p.analysis.feasible_t0.empty()) throw InputError(explain_t0(r, task));
-  // The tracker (a check of the roadmap, reported) and the roadmap are independent:
-  // the tracker runs beside the sweep.
-  auto tracker = std::async(std::launch::async, [&] {
-    const auto t0 = std::chrono::steady_clock::now();
+  // The tracker (a check of the roadmap, reported), the baseline and the roadmap need
+  // only the analysis: the tracker and then the baseline run beside the sweep (the
+  // tracker is the shorter of the two, so the baseline fills the core it frees).
+  auto beside = std::async(std::launch::async, [&] {
+    auto t0 = std::chrono::steady_clock::now();
     p.tracks = track_all_boundaries(r, task, p.analysis);
     p.terminations = merge_terminations(r, p.tracks);
-    return seconds_since(t0);
+    const double tracker_s = seconds_since(t0);
+    if (progress) progress("baseline");
+    t0 = std::chrono::steady_clock::now();
+    p.baseline = baseline(r, task, p.analysis);
+    return std::make_pair(tracker_s, seconds_since(t0));
   });
   phase("roadmap", [&] { p.roadmap = build_roadmap(r, task, p.analysis, {}, progress); });
-  p.timings["tracker"] = tracker.get();
-  phase("baseline", [&] { p.baseline = baseline(r, task, p.analysis); });
+  std::tie(p.timings["tracker"], p.timings["baseline"]) = beside.get();
   if (oo.boundary == Boundary::kPeriodic && p.roadmap.cyclic_count[0] + p.roadmap.cyclic_count[1] == 0) {
     std::ostringstream why;
     const int routes = p.roadmap.route_count[0] + p.roadmap.route_count[1];
