@@ -2,10 +2,22 @@
 // culled, the optimum class's bound against its cost), the time split of
 // `vsaplan plan` (analysis, tracker, roadmap, bounds, local optimisation,
 // certificate), and the competing approach run side by side in this process: the
-// plain dense DP (the certificate alone) at increasing resolution until its cost
-// is within 0.1 % of the optimum. Ratio = (plan without its certificate, wall) /
-// (the DP's wall time to that accuracy). Each figure is the median of `repeat`
-// runs (default 3; the machine is shared, so medians, and the two side by side).
+// plain dense DP (the certificate alone) at increasing resolution, in two columns:
+//  - until its cost is within 0.1 % of the optimum (ratio = plan without its
+//    certificate, wall / the DP's wall time to that accuracy);
+//  - at the plan's own accuracy: the plan reports the discretised optimum `cost`
+//    (N nodes) and writes a path whose cost on a fine grid is `true_cost` (an upper
+//    bound of the class optimum); their distance eps = |true_cost - cost| / true_cost
+//    is how well the plan knows the optimum's value. The DP reaches that accuracy at
+//    the first nt from which its cost stays within eps of true_cost at every finer nt
+//    measured (nt doubled up to --dp-max-nt, default 1600, while the sweep's DP time
+//    stays under --dp-cap-s, default 150 s); the DP's error changes sign as nt grows
+//    (sampling in phi raises its cost, the time grid lowers it), so one nt inside the
+//    band proves nothing and "stays" is the criterion. Not reached: "-" and the last nt.
+// Each figure of the plan and of the 0.1 % column is the median of `repeat` runs
+// (default 3; the machine is shared, so medians, and the two side by side); the
+// accuracy sweep (seconds to a minute per DP at nt = 1600) runs once per task and its
+// time is that single run's at the nt reached.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -31,16 +43,22 @@ double median(std::vector<double> v) {
 
 int main(int argc, char** argv) {
   std::vector<std::string> tasks;
-  int repeat = 3;
+  int repeat = 3, dp_max_nt = 1600;
+  double dp_cap_s = 150;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--repeat" && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
-    else tasks.push_back(a);
+    else if (a == "--dp-max-nt" && i + 1 < argc) dp_max_nt = std::max(25, std::atoi(argv[++i]));
+    else if (a == "--dp-cap-s" && i + 1 < argc) dp_cap_s = std::atof(argv[++i]);
+    else if (a == "-h" || a == "--help") {
+      std::printf("usage: plan_bench [--repeat N] [--dp-max-nt NT] [--dp-cap-s S] [TASK.json ...]\n");
+      return 0;
+    } else tasks.push_back(a);
   }
   if (tasks.empty()) tasks = {"planner/tasks/crank_gamma2.json", "planner/tasks/crank_gamma10.json"};
-  std::printf("%-14s %7s %7s %9s %9s | %6s %6s %6s %6s %6s %6s %7s %7s | %5s %10s %7s %7s\n", "task", "classes",
-              "optimsd", "optimum", "its bound", "anal", "track", "roadmp", "bounds", "locopt", "search", "plan",
-              "+cert", "DP nt", "DP cost", "DP s", "ratio");
+  std::printf("%-14s %7s %7s %9s %9s | %6s %6s %6s %6s %6s %6s %7s %7s | %5s %10s %7s %7s | %8s %5s %7s %7s\n",
+              "task", "classes", "optimsd", "optimum", "its bound", "anal", "track", "roadmp", "bounds", "locopt",
+              "search", "plan", "+cert", "DP nt", "DP cost", "DP s", "ratio", "eps %", "DP nt", "DP s", "ratio");
   for (const auto& path : tasks) {
     const TaskFile tf = load_task_file(path);
     std::vector<double> wall_plan, wall_cert, wall_dp, an, tr, rmp, bd, lo, se, c_sl, c_pa, c_dp;
@@ -90,11 +108,47 @@ int main(int argc, char** argv) {
       wall_dp.push_back(dp_time);
     }
     const ClassResult& b = p.classes[p.best];
-    std::printf("%-14s %7zu %7d %9.5f %9.4f | %6.2f %6.2f %6.2f %6.2f %6.2f %6.2f %7.2f %7.2f | %5d %10.5f %7.2f %7.2f\n",
+    // The plain DP at the plan's own accuracy (see the head of this file): one sweep.
+    const double eps = std::abs(b.true_cost - b.cost) / b.true_cost;
+    struct Step {
+      int nt;
+      bool found;
+      double cost, s;
+    };
+    std::vector<Step> sweep;
+    double swept_s = 0;
+    for (int nt = 25; nt <= dp_max_nt && swept_s < dp_cap_s; nt *= 2) {
+      CertificateOptions o;
+      o.nt = nt;
+      o.dphi = 2.0 / nt;
+      const auto t0 = std::chrono::steady_clock::now();
+      const CertificateResult c = certify(tf.robot, tf.task, o);
+      sweep.push_back({nt, c.found, c.cost, vsaplan::seconds_since(t0)});
+      swept_s += sweep.back().s;
+    }
+    int reached = -1;  // index of the first step from which every step is within eps
+    for (int k = static_cast<int>(sweep.size()) - 1; k >= 0; --k) {
+      if (!(sweep[k].found && std::abs(sweep[k].cost - b.true_cost) <= eps * b.true_cost)) break;
+      reached = k;
+    }
+    char acc[64];
+    if (reached >= 0)
+      std::snprintf(acc, sizeof acc, "%5d %7.2f %7.2f", sweep[reached].nt, sweep[reached].s,
+                    median(wall_plan) / sweep[reached].s);
+    else
+      std::snprintf(acc, sizeof acc, "%5s %7s %7s", "-", "-", "-");
+    std::printf("%-14s %7zu %7d %9.5f %9.4f | %6.2f %6.2f %6.2f %6.2f %6.2f %6.2f %7.2f %7.2f | %5d %10.5f %7.2f %7.2f | %8.4f %s\n",
                 tf.planner.name.c_str(), p.classes.size(), p.search.optimised, b.cost, b.lower_bound, median(an),
                 median(tr), median(rmp), median(bd), median(lo), median(se), median(wall_plan),
                 median(wall_plan) + median(wall_cert), nt_used, dp_cost, median(wall_dp),
-                median(wall_plan) / median(wall_dp));
+                median(wall_plan) / median(wall_dp), 100 * eps, acc);
+    std::printf("%-14s plan: cost %.7f (N = %zu nodes), true cost %.7f, eps %.4f %%; DP (cost, %% from true cost, s):",
+                "", b.cost, b.path.t.size(), b.true_cost, 100 * eps);
+    for (const auto& st : sweep)
+      if (st.found) std::printf(" %d: %.7f (%+.4f, %.2f)", st.nt, st.cost, 100 * (st.cost - b.true_cost) / b.true_cost, st.s);
+      else std::printf(" %d: none (%.2f)", st.nt, st.s);
+    if (reached < 0) std::printf("; not reached by nt=%d", sweep.empty() ? 0 : sweep.back().nt);
+    std::printf("\n");
     std::printf("%-14s certificate CPU (both branches, three resolutions): slices %.2f, connections and windows %.2f, DP %.2f\n",
                 "", median(c_sl), median(c_pa), median(c_dp));
   }
@@ -104,7 +158,11 @@ int main(int argc, char** argv) {
       "track(er, beside the roadmap), roadmap, bounds and locopt (CPU summed over the search's workers), search\n"
       "(wall), plan (vsaplan plan without its certificate), +cert (plus the certificate's three resolutions run\n"
       "alone). DP: the plain dense DP alone at the first nt (dphi = 2 / nt) within 0.1 %% of the optimum.\n"
-      "ratio = plan / DP s, both measured side by side in this one process.\n",
-      repeat);
+      "ratio = plan / DP s, both measured side by side in this one process. Last four columns, the same accuracy:\n"
+      "eps = |true cost - cost| / true cost of the optimum (how well the plan knows the optimum's value: it reports\n"
+      "cost, on N nodes, and writes a path of cost true cost); DP nt, DP s: the first nt from which the DP's cost\n"
+      "stays within eps of the true cost at every finer nt measured (up to nt = %d or %.0f s of DP, one sweep),\n"
+      "and that one DP run's wall time; ratio = plan / that; \"-\": not reached (see the sweep line).\n",
+      repeat, dp_max_nt, dp_cap_s);
   return 0;
 }
