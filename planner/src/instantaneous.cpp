@@ -5,6 +5,37 @@
 
 namespace vsaplan {
 
+namespace {
+using Mat5 = Eigen::Matrix<double, 5, 5>;
+
+// L^-1 of the Cholesky factor L (lower triangle of `llt`), and then A^-1 = L^-T L^-1:
+// the forward and back substitutions of Eigen's LLT::solve(Identity) in its order of
+// operations (multiply by the reciprocal pivot, subtract in index order), so the
+// same numbers bit for bit (test/model_test.cpp), without its blocked
+// multi-right-hand-side kernel, whose packing dominates at 5 x 5.
+void lower_inverse(const Mat5& llt, Mat5& X) {
+  X.setIdentity();
+  for (int i = 0; i < 5; ++i) {
+    const double a = 1.0 / llt(i, i);
+    for (int j = 0; j < 5; ++j) {
+      X(i, j) *= a;
+      const double b = X(i, j);
+      for (int m = i + 1; m < 5; ++m) X(m, j) -= b * llt(m, i);
+    }
+  }
+}
+void upper_solve_in_place(const Mat5& llt, Mat5& X) {
+  for (int i = 4; i >= 0; --i) {
+    const double a = 1.0 / llt(i, i);
+    for (int j = 0; j < 5; ++j) {
+      double b = 0;
+      for (int m = i + 1; m < 5; ++m) b += llt(m, i) * X(m, j);
+      X(i, j) = (X(i, j) - b) * a;
+    }
+  }
+}
+}  // namespace
+
 Eigen::Matrix<double, 6, 5> sns_pinv(const Robot& r, const Vec6& q, const LockMask& lock, double* sigma_min) {
   Vec6 wih = actuator_gain(r, q).cwiseInverse();  // W^-1/2
   for (int i = 0; i < 6; ++i)
@@ -15,17 +46,15 @@ Eigen::Matrix<double, 6, 5> sns_pinv(const Robot& r, const Vec6& q, const LockMa
   // with thresholds far below kSigmaExact, so above that a cheap lower bound
   // (lambda_min >= 1 / trace(A^-1) = 1 / |L^-1|_F^2, A = L L^T) stands in for it.
   constexpr double kSigmaExact = 1e-4;
-  using Mat5 = Eigen::Matrix<double, 5, 5>;
   const Eigen::LLT<Mat5> llt(A);
   const bool factored = llt.info() == Eigen::Success;
-  // A^-1 = L^-T (L^-1 I): LLT::solve runs these two triangular solves in this order,
-  // so L^-1 computed for the bound below is reused as the first one (same numbers).
+  // A^-1 = L^-T (L^-1): L^-1, computed for the bound below, is reused for it.
   Mat5 Li;
   bool have_li = false;
   if (sigma_min) {
     double lb = 0;
     if (factored) {
-      Li = llt.matrixL().solve(Mat5::Identity());
+      lower_inverse(llt.matrixLLT(), Li);
       have_li = true;
       lb = 1.0 / Li.norm();
     }
@@ -43,8 +72,8 @@ Eigen::Matrix<double, 6, 5> sns_pinv(const Robot& r, const Vec6& q, const LockMa
   if (factored) {
     const Vec5 d = llt.matrixLLT().diagonal();
     if (d.minCoeff() > 1e-6 * d.maxCoeff()) {
-      if (!have_li) Li = llt.matrixL().solve(Mat5::Identity());
-      llt.matrixU().solveInPlace(Li);
+      if (!have_li) lower_inverse(llt.matrixLLT(), Li);
+      upper_solve_in_place(llt.matrixLLT(), Li);
       return wih.asDiagonal() * (Jw.transpose() * Li);
     }
   }
