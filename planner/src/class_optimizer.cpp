@@ -52,11 +52,14 @@ Vec6 w_null(const Robot& r, const Vec6& q) {
 bool chart_solve(const Robot& r, const Task& task, const Chart& c, double s, Vec6& q, Vec6* dqds) {
   const Vec5 x = task.x(c.t);
   for (int it = 0; it < 30; ++it) {
+    Vec5 fq;
+    Mat56 J;
+    forward_and_jacobian(r, q, &fq, &J);
     Eigen::Matrix<double, 6, 1> F;
-    F.head<5>() = forward(r, q) - x;
+    F.head<5>() = fq - x;
     F[5] = c.wn.dot(q - c.qref) - s;
     Mat6 A;
-    A.topRows<5>() = jacobian(r, q);
+    A.topRows<5>() = J;
     A.row(5) = c.wn.transpose();
     Eigen::PartialPivLU<Mat6> lu(A);
     if (F.norm() < 1e-13) {

@@ -35,27 +35,20 @@ Mat3 compliance_map(const Mat23& t) {
 
 Vec3 task_compliance(const Mat23& t, const Vec3& qc) { return compliance_map(t) * qc; }
 
-Vec5 forward(const Robot& r, const Vec6& q) {
-  const auto p = joint_points(r, q.head<3>());
+namespace {
+Vec5 forward_of_points(const std::array<Vec2, 4>& p, const Vec3& qc) {
   Vec5 x;
   x.head<2>() = p[3];
-  x.tail<3>() = task_compliance(twists_of_points(p), q.tail<3>());
+  x.tail<3>() = task_compliance(twists_of_points(p), qc);
   return x;
 }
-
-namespace {
 // r_m = xp - p_{m-1}: the lever from joint m to the hand; dt_i/dqp_j = -r_max(i,j).
 std::array<Vec2, 3> levers(const std::array<Vec2, 4>& p) { return {p[3] - p[0], p[3] - p[1], p[3] - p[2]}; }
 // d/dt of column A_i given t_i and its derivative dt_i.
 Vec3 dcol(const Vec2& t, const Vec2& dt) {
   return Vec3(2 * t.x() * dt.x(), dt.x() * t.y() + t.x() * dt.y(), 2 * t.y() * dt.y());
 }
-}  // namespace
-
-Mat56 jacobian(const Robot& r, const Vec6& q) {
-  // The joint points once: the levers and the twists are both read from them.
-  const Vec3 qc = q.tail<3>();
-  const auto p = joint_points(r, q.head<3>());
+Mat56 jacobian_of_points(const std::array<Vec2, 4>& p, const Vec3& qc) {
   const auto rl = levers(p);
   const Mat23 t = twists_of_points(p);
   Mat56 J = Mat56::Zero();
@@ -67,6 +60,17 @@ Mat56 jacobian(const Robot& r, const Vec6& q) {
     J.block<3, 1>(2, j) = col;
   }
   return J;
+}
+}  // namespace
+
+Vec5 forward(const Robot& r, const Vec6& q) { return forward_of_points(joint_points(r, q.head<3>()), q.tail<3>()); }
+
+Mat56 jacobian(const Robot& r, const Vec6& q) { return jacobian_of_points(joint_points(r, q.head<3>()), q.tail<3>()); }
+
+void forward_and_jacobian(const Robot& r, const Vec6& q, Vec5* x, Mat56* J) {
+  const auto p = joint_points(r, q.head<3>());
+  *x = forward_of_points(p, q.tail<3>());
+  *J = jacobian_of_points(p, q.tail<3>());
 }
 
 Mat56 jacobian_dot(const Robot& r, const Vec6& q, const Vec6& qdot) {

@@ -63,6 +63,10 @@ Vec5 forward(const Robot& r, const Vec6& q);
 /// Analytic total Jacobian J = df/dq, 5x6 (eq. 2.4): dt_i/dqp_j = -r_max(i,j).
 Mat56 jacobian(const Robot& r, const Vec6& q);
 
+/// f(q) and J(q) at one q from one evaluation of the joint points: the numbers of
+/// forward() and jacobian(), bit for bit.
+void forward_and_jacobian(const Robot& r, const Vec6& q, Vec5* x, Mat56* J);
+
 /// Time derivative of J along qdot (dJ/dt = sum_k dJ/dq_k qdot_k), analytic.
 Mat56 jacobian_dot(const Robot& r, const Vec6& q, const Vec6& qdot);
 
