@@ -2,10 +2,11 @@
 """Loop-timing bench (`make bench`): vsaexec at 1 kHz against vsafw on the
 user-space loopback bus, side by side with cyclictest (rt-tests) run the same way
 at the same time on the same machine: SCHED_FIFO 80, 1 ms period, memory locked,
-/dev/cpu_dma_latency held at 0, each pinned to one CPU. Two rounds of BENCH_S
-seconds (default 20) with the CPUs swapped, so neither program keeps the quieter
-CPU. Reports wake-up latency p50/p99/max of both, the ratio of the p99s per round
-and over both, and explains every vsaexec overrun (a wake-up a whole tick late,
+/dev/cpu_dma_latency held at 0, each pinned to one CPU. BENCH_ROUNDS rounds
+(default 4) of BENCH_S seconds (default 10) with the CPUs swapped after each, so
+neither program keeps the quieter CPU, nor the quieter stretch of a machine whose
+load changes by the minute. Reports wake-up latency p50/p99/max of both, the
+ratio of the p99s per round and over all (mean p99 over mean p99), and explains every vsaexec overrun (a wake-up a whole tick late,
 due at d, awake at w).
 
 The witnesses: a probe on each CPU (tests/runtime/wake_probe.c, a 1 ms periodic
@@ -159,7 +160,8 @@ def one_round(dur, table, exec_cpu, ct_cpu, tmp):
 
 
 def main():
-    dur = float(os.environ.get("BENCH_S", "20"))
+    dur = float(os.environ.get("BENCH_S", "10"))
+    n_rounds = max(2, int(os.environ.get("BENCH_ROUNDS", "4")))
     if not shutil.which("cyclictest"):
         print("bench: cyclictest (rt-tests) is missing: run make deps")
         return 1
@@ -170,7 +172,7 @@ def main():
         mk = ROOT / "build" / "obj" / "runtime_tests" / "mktable"
         subprocess.run([str(mk), csvp, table], check=True, capture_output=True)
         ncpu = os.cpu_count() or 1
-        pairs = [(0, 1 % ncpu), (1 % ncpu, 0)]
+        pairs = [(0, 1 % ncpu) if k % 2 == 0 else (1 % ncpu, 0) for k in range(n_rounds)]
         rounds = [one_round(dur, table, a, b, d) for a, b in pairs]
     v99 = sorted(r["vsaexec"]["late_p99_us"] for r in rounds)
     c99 = sorted(r["cyclictest"]["p99_us"] for r in rounds)
@@ -181,8 +183,8 @@ def main():
     outd = ROOT / "build" / "bench"
     outd.mkdir(parents=True, exist_ok=True)
     (outd / "runtime_loop.json").write_text(json.dumps(res, indent=1))
-    print("runtime loop bench (2 rounds of %.0f s at 1 kHz, vsaexec vs vsafw on loop:, cyclictest alongside on the "
-          "other CPU, both SCHED_FIFO 80, mlockall, DMA latency 0):" % dur)
+    print("runtime loop bench (%d rounds of %.0f s at 1 kHz, vsaexec vs vsafw on loop:, cyclictest alongside on the "
+          "other CPU, both SCHED_FIFO 80, mlockall, DMA latency 0):" % (len(rounds), dur))
     for r in rounds:
         v, c = r["vsaexec"], r["cyclictest"]
         print("  vsaexec on CPU %d: wake-up late p50 %4.0f  p99 %5.0f  max %6.0f us; %d overruns (%d late wake-ups) "
@@ -191,7 +193,7 @@ def main():
                                                      v["ticks"], v["work_max_us"]))
         print("  cyclictest CPU %d: latency      p50 %4.0f  p99 %5.0f  max %6.0f us (%d samples)   p99 ratio %.2f" % (
             r["cyclictest_cpu"], c["p50_us"], c["p99_us"], c["max_us"], c["samples"], r["ratio_p99"]))
-    print("  ratio of p99 (vsaexec / cyclictest), both rounds: %.2f" % res["ratio_p99_over_rounds"])
+    print("  ratio of p99 (vsaexec / cyclictest), all rounds: %.2f" % res["ratio_p99_over_rounds"])
     print("  late wake-ups explained: own work %d, both CPUs held (the machine stalled) %d, vsaexec's CPU "
           "held %d, unexplained %d" % (causes["own work"], causes["shared"],
                                                                       causes["its CPU"], causes["alone"]))

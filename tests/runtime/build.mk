@@ -73,7 +73,7 @@ test-runtime: $(RT_TEST_OBJ)/co_tool $(RT_TEST_OBJ)/echo_tool $(RT_TEST_DEPS)
 
 TEST_TARGETS += test-runtime
 
-# Loop timing against cyclictest, side by side (BENCH_S seconds, default 30).
+# Loop timing against cyclictest, side by side (BENCH_ROUNDS x BENCH_S seconds, default 4 x 10).
 .PHONY: bench-runtime
 bench-runtime: $(RT_TEST_DEPS)
 	$(PY) tests/runtime/bench_loop.py
