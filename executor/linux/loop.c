@@ -232,6 +232,18 @@ static int take_request(vsaexec *x, rt_request *rq)
     return 1;
 }
 
+/* Why the core refused a START, in words: the joints WAIT_FEEDBACK gave up on, or the core's reason. */
+static void start_refusal(const vsaexec *x, char *why, size_t n)
+{
+    const vsa_exec_output *o = &x->out;
+    char who[16];
+    if (o->faults & VSA_FAULT_START_TIMEOUT)
+        snprintf(why, n, "joint(s) %s not ready (no fresh feedback, a fault, or not enabled) within --start-timeout "
+                 "%.3g s", joint_list(o->missing_mask, who, sizeof who), x->o.start_timeout_s);
+    else
+        snprintf(why, n, "%s", vsa_exec_strerror(o->reject_reason));
+}
+
 /* Answer the START the core took once the start has an outcome: the ramp began,
  * or WAIT_FEEDBACK gave up (the joints named). */
 static void conclude_start(vsaexec *x)
@@ -243,12 +255,8 @@ static void conclude_start(vsaexec *x)
         answer(x, &x->start_req, 1, "ok");
         return;
     }
-    char why[RT_EVENT_MAX], who[16];
-    if (o->faults & VSA_FAULT_START_TIMEOUT)
-        snprintf(why, sizeof why, "joint(s) %s not ready (no fresh feedback, a fault, or not enabled) within %.3g s",
-                 joint_list(o->missing_mask, who, sizeof who), x->o.start_timeout_s);
-    else
-        snprintf(why, sizeof why, "%s", vsa_exec_strerror(o->reject_reason));
+    char why[RT_EVENT_MAX];
+    start_refusal(x, why, sizeof why);
     vx_event(&x->ev, "start refused: %s", why);
     answer(x, &x->start_req, 0, why);
 }
@@ -487,13 +495,9 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
         /* ends */
         if (!o->wait_start && started && x->out.mode == VSA_MODE_IDLE && !stopping_for_exit &&
             (x->out.rejected & VSA_REQ_START)) {
-            char who[16];
-            if (x->out.faults & VSA_FAULT_START_TIMEOUT)
-                fprintf(stderr, "vsaexec: refusing to start: joint(s) %s not ready (no fresh feedback, a fault, or "
-                        "not enabled) within --start-timeout %.3g s\n",
-                        joint_list(x->out.missing_mask, who, sizeof who), o->start_timeout_s);
-            else
-                fprintf(stderr, "vsaexec: refusing to start: %s\n", vsa_exec_strerror(x->out.reject_reason));
+            char why[RT_EVENT_MAX];
+            start_refusal(x, why, sizeof why);
+            fprintf(stderr, "vsaexec: refusing to start: %s\n", why);
             exit_code = VX_EXIT_START;
             end_reason = x->out.faults & VSA_FAULT_START_TIMEOUT ? "start_timeout" : "start_refused";
             break;

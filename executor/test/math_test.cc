@@ -149,9 +149,9 @@ TEST(Math, RangeMasksAreTheirDefinitions)
         uint32_t want_out = 0, want_ex = 0;
         for (int c = 0; c < VSA_NUM_CHANNELS; c++) {
             x[c] = pick(i + c);
-            lo[c] = (i % 5 == 0) ? x[c] - int32_t(rng() % 3) : pick(i + c + 1);
+            lo[c] = (i % 5 == 0) ? int32_t(uint32_t(x[c]) - rng() % 3) : pick(i + c + 1);   // wraps, as the core's
             span[c] = (i % 7 == 0) ? uint32_t(rng() % 4) : uint32_t(rng());
-            ref[c] = (i % 4 == 0) ? x[c] + int32_t(rng() % 5) - 2 : pick(i + 2 * c);
+            ref[c] = (i % 4 == 0) ? int32_t(uint32_t(x[c]) + rng() % 5 - 2u) : pick(i + 2 * c);
             lim[c] = int32_t(((i % 2) ? rng() % 8 : rng()) & 0x7FFFFFFFu);
             const uint64_t off = (uint64_t(uint32_t(x[c])) - uint32_t(lo[c])) & 0xFFFFFFFFu;  // x - lo modulo 2^32
             if (off > span[c]) want_out |= 1u << c;
