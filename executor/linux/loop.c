@@ -490,7 +490,6 @@ int vx_loop_run(vsaexec *x, const char **end_reason_out)
         clock_gettime(CLOCK_MONOTONIC, &now_ts);
         prev_work = ts_ns(&now_ts) - now;
         if (prev_work > st->work_max_ns) st->work_max_ns = prev_work;
-        if (missed) vx_stats_overrun_work(st, prev_work);
 
         /* ends */
         if (!o->wait_start && started && x->out.mode == VSA_MODE_IDLE && !stopping_for_exit &&

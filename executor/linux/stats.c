@@ -36,27 +36,20 @@ void vx_stats_overrun(vx_stats *st, int64_t wake_ns, int64_t late_ns, int64_t pr
         r->wake_ns = wake_ns;
         r->late_us = (int32_t)(late_ns / 1000);
         r->prev_work_us = (int32_t)(prev_work_ns / 1000);
-        r->work_us = 0;
         r->missed = (uint32_t)missed;
     }
     st->overrun_events++;
-}
-
-void vx_stats_overrun_work(vx_stats *st, int64_t work_ns)
-{
-    if (st->overrun_events && st->overrun_events <= VX_OVERRUN_LOG)
-        st->overrun_log[st->overrun_events - 1].work_us = (int32_t)(work_ns / 1000);
 }
 
 int vx_stats_write_overruns(const vx_stats *st, const char *path)
 {
     FILE *f = fopen(path, "w");
     if (!f) return -1;
-    fprintf(f, "wake_ns,late_us,prev_work_us,work_us,missed\n");
+    fprintf(f, "wake_ns,late_us,prev_work_us,missed\n");
     uint32_t n = st->overrun_events < VX_OVERRUN_LOG ? st->overrun_events : VX_OVERRUN_LOG;
     for (uint32_t i = 0; i < n; ++i)
-        fprintf(f, "%lld,%d,%d,%d,%u\n", (long long)st->overrun_log[i].wake_ns, st->overrun_log[i].late_us,
-                st->overrun_log[i].prev_work_us, st->overrun_log[i].work_us, st->overrun_log[i].missed);
+        fprintf(f, "%lld,%d,%d,%u\n", (long long)st->overrun_log[i].wake_ns, st->overrun_log[i].late_us,
+                st->overrun_log[i].prev_work_us, st->overrun_log[i].missed);
     return fclose(f) ? -1 : 0;
 }
 

@@ -19,8 +19,6 @@ typedef struct {
     int64_t wake_ns;             /* CLOCK_MONOTONIC of the late wake-up */
     int32_t late_us;             /* how late */
     int32_t prev_work_us;        /* how long the tick before it worked (wake-up to sleep) */
-    int32_t work_us;             /* how long this late tick worked: a probe of lower priority
-                                    on the CPU waits for it */
     uint32_t missed;             /* whole ticks missed */
 } vx_overrun_rec;
 #define VX_OVERRUN_LOG 4096
@@ -42,9 +40,7 @@ double vx_hist_pct(const uint32_t *h, uint64_t n, double p);
 
 /* Record one late wake-up (constant time, no allocation; beyond the log's size only counted). */
 void vx_stats_overrun(vx_stats *st, int64_t wake_ns, int64_t late_ns, int64_t prev_work_ns, uint64_t missed);
-/* Record how long the tick of the latest vx_stats_overrun worked (constant time). */
-void vx_stats_overrun_work(vx_stats *st, int64_t work_ns);
-/* Write the overrun log as CSV (wake_ns,late_us,prev_work_us,work_us,missed) to path. Returns 0 or -1 (errno). */
+/* Write the overrun log as CSV (wake_ns,late_us,prev_work_us,missed) to path. Returns 0 or -1 (errno). */
 int vx_stats_write_overruns(const vx_stats *st, const char *path);
 
 /* The phase u in [0,1) of a core output, as a double (host only). */

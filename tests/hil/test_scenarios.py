@@ -475,7 +475,6 @@ def test_nominal_targets_on_the_table_and_phase_in_whole_ticks(run):
     by = collections.Counter(round(x) for x in k)
     late = int(summary("nominal")["overrun_events"])
     # velocity offsets: the table's slope at the phase, at the running rate
-    p = path("nominal")
     u_, _phi, dphi = hilcheck.read_path_csv(os.path.join(INP, "nominal.dump.csv"))
     dphi = np.asarray(dphi)
     verr = []

@@ -20,7 +20,7 @@ def probe_text(samples):
 
 def overrun(due_ms, late_ms, prev_work_us=20):
     return {"wake_ns": int((due_ms + late_ms) * MS), "late_us": int(late_ms * 1000), "prev_work_us": prev_work_us,
-            "work_us": 20, "missed": int(late_ms)}
+            "missed": int(late_ms)}
 
 
 def test_made_up_witnesses_name_each_cause():
