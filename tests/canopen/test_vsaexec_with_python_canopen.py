@@ -29,6 +29,7 @@ import time
 import pytest
 
 from conftest import BIN, EDS, ROOT, Proc, make_bus
+import hilcheck  # tests/hil, put on the path by conftest: the candump log reader
 
 sys.path.insert(0, str(ROOT / "tests" / "runtime"))   # paths (the test tables), margins
 from margins import STALL_MARGINS  # noqa: E402
@@ -66,13 +67,8 @@ class Recorder:
         self.p.terminate()
         self.p.wait(timeout=10)
         self.f.seek(0)
-        out = []
-        for line in self.f.read().splitlines():
-            t, _iface, frame = line.split()
-            fid, data = frame.split("#")
-            if len(fid) == 3:
-                out.append((float(t.strip("()")), int(fid, 16), bytes.fromhex(data)))
-        return out
+        frames, _dropped = hilcheck.parse_candump(self.f.read(), "vsacan dump")
+        return [f for f in frames if f.cob <= 0x7FF]   # the 11-bit CANopen frames: no extended, no error frames
 
 
 def vsaexec(spec, table, *args):

@@ -3,6 +3,7 @@ HIL tests' own reading of CiA 301 (CANopen application layer, version 4.2),
 independent of the stacks under test (python-canopen, the executor).
 
   read_log(path)               -> ([Frame], dropped)   frames in the bus's order, candump -d's drop count
+  parse_log(text, where)       -> ([Frame], dropped)   the same of a log's text
   function(cob_id)             -> (name, node_id)       the predefined connection set (CiA 301 7.3.5)
   sdo_transfers(frames, node)  -> [Transfer]            SDO transfers, checked frame by frame (7.2.4.3)
   heartbeat_state(frame)       -> NMT state             (7.2.8.3.2.1)
@@ -16,11 +17,13 @@ from collections import namedtuple
 
 Frame = namedtuple("Frame", "t cob data")
 
-# One frame per line: "(1797297558.487249) vcan0 72A#00"; an extended (29-bit) frame,
-# which no CANopen node takes (the harness's end marker), has 8 digits and its cob
-# carries CAN_EFF_FLAG; drops as candump -d reports them.
-_LINE = re.compile(r"^\((\d+\.\d+)\) \w+ ([0-9A-F]{3}|[0-9A-F]{8})#([0-9A-F]*)$")
+# One frame per line: "(1797297558.487249) vcan0 72A#00" (vsacan dump names its
+# interface loop:NAME); an extended (29-bit) frame, which no CANopen node takes
+# (the harness's markers), has 8 digits and its cob carries CAN_EFF_FLAG; an error
+# frame has 8 digits with CAN_ERR_FLAG set; drops as candump -d reports them.
+_LINE = re.compile(r"^\((\d+\.\d+)\) \S+ ([0-9A-Fa-f]{3}|[0-9A-Fa-f]{8})#([0-9A-Fa-f]*)$")
 CAN_EFF_FLAG = 0x80000000
+CAN_ERR_FLAG = 0x20000000
 _DROP = re.compile(r"^DROPCOUNT: dropped \d+ CAN frames? on '\w+' socket \(total drops (\d+)\)$")
 
 # Predefined connection set (CiA 301 Table 71): function code base -> name.
@@ -38,9 +41,10 @@ class ProtocolError(AssertionError):
     pass
 
 
-def read_log(path):
-    """Frames of a candump -L log, in the log's order, and the drops candump -d
-    reported (the last total).
+def parse_log(text, where="candump log"):
+    """Frames of a candump -L (or vsacan dump) log's text, in the log's order, and
+    the drops candump -d reported (the last total); any other line raises
+    ProtocolError naming where and the line.
 
     In the harness's VM the log's order is the one order every receiver gets
     (vm/init steers all of vcan0's frames through one CPU); without that, vcan on
@@ -49,20 +53,29 @@ def read_log(path):
     can disagree with the order by a little: a frame is stamped before it is
     queued."""
     frames, dropped = [], 0
-    with open(path) as f:
-        for n, line in enumerate(f, 1):
-            line = line.strip()
-            m = _LINE.match(line)
-            if m:
-                cob = int(m.group(2), 16) | (CAN_EFF_FLAG if len(m.group(2)) == 8 else 0)
-                frames.append(Frame(float(m.group(1)), cob, bytes.fromhex(m.group(3))))
-                continue
-            m = _DROP.match(line)
-            if m:
-                dropped = int(m.group(1))
-                continue
-            raise ProtocolError("%s:%d: not a candump -L line: %r" % (path, n, line))
+    for n, line in enumerate(text.splitlines(), 1):
+        line = line.strip()
+        if not line:
+            continue
+        m = _LINE.match(line)
+        if m:
+            cob = int(m.group(2), 16)
+            if len(m.group(2)) == 8 and not cob & CAN_ERR_FLAG:
+                cob |= CAN_EFF_FLAG
+            frames.append(Frame(float(m.group(1)), cob, bytes.fromhex(m.group(3))))
+            continue
+        m = _DROP.match(line)
+        if m:
+            dropped = int(m.group(1))
+            continue
+        raise ProtocolError("%s:%d: not a candump -L line: %r" % (where, n, line))
     return frames, dropped
+
+
+def read_log(path):
+    """parse_log() of the file at path."""
+    with open(path) as f:
+        return parse_log(f.read(), path)
 
 
 def function(cob):

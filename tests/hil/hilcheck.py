@@ -10,12 +10,10 @@ import re
 
 import numpy as np
 
+import cia301
+
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DBC = os.path.join(REPO, "executor", "protocol", "vsa.dbc")
-
-# candump -L, and vsacan dump (its interface is loop:NAME on the user-space bus)
-LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\S+) ([0-9A-Fa-f]{3,8})#([0-9A-Fa-f]*)$")
-DROP_LINE = re.compile(r"DROPCOUNT: dropped \d+ CAN frames? on '\w+' socket \(total drops (\d+)\)")
 
 # PROTOCOL.md "PDO plan", drives of joints 1..3 at node ids 1..3, the master 127
 ID_NMT = 0x000
@@ -30,53 +28,33 @@ ID_SDO_RESP = (0x581, 0x582, 0x583)
 ID_SDO_REQ = (0x601, 0x602, 0x603)
 ID_HB = (0x701, 0x702, 0x703)
 ID_HB_MASTER = 0x77F
-CAN_ERR_FLAG = 0x20000000
-CAN_EFF_FLAG = 0x80000000            # an extended (29-bit) frame: candump -L prints 8 digits
+CAN_ERR_FLAG = cia301.CAN_ERR_FLAG
+CAN_EFF_FLAG = cia301.CAN_EFF_FLAG   # an extended (29-bit) frame: candump -L prints 8 digits
 # The harness's own frames are extended (29-bit) frames: CANopen (CiA 301) uses
 # 11-bit identifiers only, so they are no CANopen identifier, and no node of the
 # bus receives them (executor/can filters standard frames only).
 ID_MARK_END = CAN_EFF_FLAG | 0x1FFFFFFF   # vm/hilmark's end marker
 ID_MARK = CAN_EFF_FLAG | 0x1FFFFFFE       # scenarios.sh mark: where a step happened (one code byte)
-NMT_COMMANDS = (0x01, 0x02, 0x80, 0x81, 0x82)   # CiA 301 7.2.8.3.1
-NMT_STATES = (0x00, 0x04, 0x05, 0x7F)           # heartbeat states, CiA 301 7.2.8.3.2.1
+NMT_COMMANDS = (cia301.NMT_START, cia301.NMT_STOP, cia301.NMT_PREOP, cia301.NMT_RESET_NODE,
+                cia301.NMT_RESET_COMM)
+NMT_STATES = (cia301.BOOTUP, cia301.STOPPED, cia301.OPERATIONAL, cia301.PREOP)
 # CiA 402 statusword (mask, value)
 SW_OPERATION_ENABLED = (0x6F, 0x27)
 SW_FAULT = (0x4F, 0x08)
 SW_SWITCH_ON_DISABLED = (0x4F, 0x40)
-NMT_PRE_OPERATIONAL, NMT_OPERATIONAL, NMT_BOOTUP = 0x7F, 0x05, 0x00
 RAD_PER_COUNT = 2 * math.pi / 2 ** 20   # executor/core/vsa_units.h
 
 
 def parse_candump(text, where="candump log"):
     """Returns (frames, dropped) of a candump -L (or vsacan dump) log: frames as
-    (time_s, can_id, data_bytes) in log order, dropped the total candump -d
-    reported. Any other line is an error."""
-    frames, dropped = [], 0
-    for line in text.splitlines():
-        line = line.strip()
-        if not line:
-            continue
-        m = LOG_LINE.match(line)
-        if m:
-            fid = int(m.group(3), 16)
-            if len(m.group(3)) == 8 and not fid & CAN_ERR_FLAG:
-                fid |= CAN_EFF_FLAG
-            elif len(m.group(3)) != 3 and not fid & CAN_ERR_FLAG:
-                raise AssertionError("%s: neither a standard nor an extended frame: %r" % (where, line))
-            frames.append((float(m.group(1)), fid, bytes.fromhex(m.group(4))))
-            continue
-        m = DROP_LINE.match(line)
-        if m:
-            dropped = int(m.group(1))
-            continue
-        raise AssertionError("%s: unexpected line %r" % (where, line))
-    return frames, dropped
+    (time_s, can_id, data_bytes) in log order (cia301.Frame), dropped the total
+    candump -d reported. Any other line is an error (cia301.ProtocolError)."""
+    return cia301.parse_log(text, where)
 
 
 def read_candump(path):
     """parse_candump() of the file at path."""
-    with open(path) as f:
-        return parse_candump(f.read(), path)
+    return cia301.read_log(path)
 
 
 def load_dbc():

@@ -22,6 +22,7 @@ import subprocess
 import numpy as np
 import pytest
 
+import cia301
 import fault_matrix
 import hil
 import hilcheck
@@ -392,7 +393,7 @@ def test_nominal_canopen_start_and_stop_on_the_bus(run):
     for j in range(3):
         node = j + 1
         resets = [t for _n, t, cs, nd in b.nmt if cs == 0x82 and nd == node]
-        boots = [t for _n, t, s in b.hb[j] if s == hilcheck.NMT_BOOTUP]
+        boots = [t for _n, t, s in b.hb[j] if s == cia301.BOOTUP]
         assert resets and boots and boots[-1] > resets[0], (node, resets, boots)
         req = [(t, d) for _n, t, jj, d in b.sdo_req if jj == j]
         resp = [(t, d) for _n, t, jj, d in b.sdo_resp if jj == j]
@@ -437,11 +438,11 @@ def test_nominal_message_counts_and_rates(run):
     for j in range(3):
         fb = [n for n, t, _p in b.tpdo1[j] if b.sync_t[0] < t <= b.sync_t[-1]]
         assert abs(len(fb) - n_sync) <= 0.02 * n_sync + 10, (j, len(fb), n_sync)
-        hb = [t for _n, t, s in b.hb[j] if s == hilcheck.NMT_OPERATIONAL]
+        hb = [t for _n, t, s in b.hb[j] if s == cia301.OPERATIONAL]
         assert 8 < len(hb) / span < 12, "heartbeat of drive %d at %.1f Hz" % (j + 1, len(hb) / span)
         sw = [t for _n, t, _w in b.sw[j] if b.sync_t[0] < t <= b.sync_t[-1]]
         assert max(b2 - a for a, b2 in zip(sw, sw[1:])) < 0.15 + STALL_S * 5
-    hbm = [t for _n, t, s in b.hb_master if s == hilcheck.NMT_OPERATIONAL and b.sync_t[0] < t <= b.sync_t[-1]]
+    hbm = [t for _n, t, s in b.hb_master if s == cia301.OPERATIONAL and b.sync_t[0] < t <= b.sync_t[-1]]
     assert 8 < len(hbm) / span < 12
     print("nominal: %d SYNCs in %.1f s (%.1f Hz), %d of %d periods with all three RPDO1, RPDO3 in %d"
           % (n_sync, span, n_sync / span, complete, len(b.periods), vel))
@@ -946,7 +947,7 @@ def test_fault_ends_in_quick_stop(run, fault):
                                                                                held[-1].emcy_register[j])
     elif fault == "nmt_loss":
         e = first_after_run(name, b, b.emcy, lambda r: r[2] == j and r[3] == 0x8100)
-        h = first_after_run(name, b, b.hb[j], lambda r: r[2] == hilcheck.NMT_PRE_OPERATIONAL)
+        h = first_after_run(name, b, b.hb[j], lambda r: r[2] == cia301.PREOP)
         assert e or h, "neither the EMCY 0x8100 nor a PRE-OPERATIONAL heartbeat of node 2 on the bus"
         n_f = min(r[0] for r in (e, h) if r)
         what, bound = "node 2's first frame showing the loss (EMCY 0x8100 or heartbeat PRE-OPERATIONAL)", DETECT_PERIODS
@@ -1030,7 +1031,7 @@ def test_duplicated_node_boots_into_the_running_bus(run):
     assert steps(name)["run_rc"] == 0, text(name, "run.txt")
     check_held(name, FAULT_NMT_STATE, STOP_QUICK, (1,))
     b, _d = bus(name)
-    h = first_after_run(name, b, b.hb[1], lambda r: r[2] == hilcheck.NMT_BOOTUP)
+    h = first_after_run(name, b, b.hb[1], lambda r: r[2] == cia301.BOOTUP)
     assert h, "no boot-up message of the second node 2 on the bus"
     log = text(name, "exec.log")
     ok = "node 2 (joint 2): boot-up" in log

@@ -24,7 +24,6 @@ CANECHO = os.path.join(REPO, "build", "hil", "canecho")
 ECHO_ROUNDS = 200
 HILCTL = os.path.join(REPO, "build", "hil", "hilctl")
 PING_COUNT = 20000
-LOG_LINE = re.compile(r"^\((\d+\.\d+)\) (\w+) ([0-9A-F]{3}|[0-9A-F]{8})#([0-9A-F]*)$")
 
 
 @pytest.fixture(scope="module")
@@ -38,20 +37,8 @@ def run():
 
 
 def frames():
-    out, drops = [], []
-    with open(os.path.join(OUT, "candump.log")) as f:
-        for line in f:
-            line = line.strip()
-            m = LOG_LINE.match(line)
-            if m:
-                out.append((m.group(3), bytes.fromhex(m.group(4))))
-                continue
-            m = re.match(r"DROPCOUNT: dropped \d+ CAN frames? on '\w+' socket \(total drops (\d+)\)", line)
-            if m:
-                drops.append(int(m.group(1)))
-                continue
-            raise AssertionError("unexpected candump line: %r" % line)
-    return out, (drops[-1] if drops else 0)
+    """The self-test's candump log (cia301.read_log): frames and candump's drop count."""
+    return cia301.read_log(os.path.join(OUT, "candump.log"))
 
 
 def test_script_ran_and_succeeded(run):
@@ -65,8 +52,8 @@ def test_script_ran_and_succeeded(run):
 
 def test_cansend_frames_recorded_in_order(run):
     fr, _ = frames()
-    sent = [(f, d) for f, d in fr if f.startswith("12")]
-    assert sent == [("12%d" % i, bytes.fromhex("DEADBEEF0%d" % i)) for i in range(10)]
+    sent = [(f.cob, f.data) for f in fr if 0x120 <= f.cob <= 0x12F]
+    assert sent == [(0x120 + i, bytes.fromhex("DEADBEEF0%d" % i)) for i in range(10)]
 
 
 def test_pingpong_moved_every_frame(run):
@@ -100,13 +87,13 @@ def test_candump_accounts_for_every_frame(run):
     two CPU hogs it lost 146 of canecho's 600 as well), and what it kept of
     canpingpong's must be its frames, in order, byte for byte."""
     fr, dropped = frames()
-    ping = [d for f, d in fr if f == "7F0"]
-    echo = [f for f, d in fr if f in ("080", "301", "181")]
-    sent = [f for f, d in fr if f.startswith("12") and len(f) == 3]
+    ping = [f.data for f in fr if f.cob == 0x7F0]
+    echo = [f for f in fr if f.cob in (0x080, 0x301, 0x181)]
+    sent = [f for f in fr if 0x120 <= f.cob <= 0x12F]
     assert len(fr) == len(ping) + len(echo) + len(sent) + 1, "frames nobody sent in the log"
     assert len(fr) + dropped == 10 + PING_COUNT + 3 * ECHO_ROUNDS + 1
     assert len(ping) <= PING_COUNT and len(echo) <= 3 * ECHO_ROUNDS
-    assert fr[-1] == ("1FFFFFFF", bytes.fromhex("E0F0"))     # hilmark's end marker
+    assert fr[-1][1:] == (cia301.CAN_EFF_FLAG | 0x1FFFFFFF, bytes.fromhex("E0F0"))     # hilmark's end marker
     last = -1
     for d in ping:
         seq = int.from_bytes(d[0:4], "little")
