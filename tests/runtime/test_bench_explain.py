@@ -41,10 +41,9 @@ def test_made_up_witnesses_name_each_cause():
     assert bench_loop.explain([o], on_time, early)["alone"] == 1
 
 
-def test_vsaexec_stopped_alone_is_unexplained():
-    """vsaexec (SCHED_FIFO 80) and the probe (79) on CPU 0; SIGSTOP holds vsaexec
-    alone for 30 ms: its late wake-up must come out unexplained, the probe having
-    run on time meanwhile. Skipped nowhere: the runtime tests run as root (RT)."""
+def stopped_run():
+    """One run of vsaexec (SCHED_FIFO 80) beside the probe (79) on CPU 0, vsaexec
+    held by SIGSTOP for 30 ms at 1.2 s: (its latest wake-up, the probe's log)."""
     with tempfile.TemporaryDirectory() as d:
         csvp, table, tlog = (os.path.join(d, f) for f in ("p.csv", "t.bin", "overruns.csv"))
         paths.write_csv(csvp, "nominal")
@@ -74,6 +73,20 @@ def test_vsaexec_stopped_alone_is_unexplained():
             overruns = [{k: int(v) for k, v in r.items()} for r in csv.DictReader(f)]
     stall = max(overruns, key=lambda o: o["late_us"])
     assert stall["late_us"] >= 25_000, overruns
+    return stall, pout
+
+
+def test_vsaexec_stopped_alone_is_unexplained():
+    """SIGSTOP holds vsaexec alone for 30 ms while the probe on its CPU runs on
+    time: its late wake-up must come out unexplained. A stop that lands inside a
+    tick's work instead of its sleep makes that tick long, which the classifier
+    rightly calls own work: such a run does not pose the question and is run
+    again (at most 4 runs). Skipped nowhere: the runtime tests run as root (RT)."""
+    for _ in range(4):
+        stall, pout = stopped_run()
+        if stall["prev_work_us"] < bench_loop.TICK_US:
+            break
+    assert stall["prev_work_us"] < bench_loop.TICK_US, "in 4 runs the stop landed in a tick's work each time: %r" % stall
     same = bench_loop.Probe(pout)
     alone = []
     bench_loop.explain([stall], same, same, alone)
