@@ -90,8 +90,10 @@ void vsa_phase_stop(vsa_phase *ph, uint32_t slew_ticks)
 static uint64_t slew_increment(const vsa_phase *ph, uint64_t x)
 {
     const uint64_t s = vsa_smoothstep_q32(x);
-    uint64_t f = (ph->f_to >= ph->f_from) ? ph->f_from + vsa_mul_q32(ph->f_to - ph->f_from, s)
-                                          : ph->f_from - vsa_mul_q32(ph->f_from - ph->f_to, s);
+    /* one product for either direction (one copy of it in flash) */
+    const int up = ph->f_to >= ph->f_from;
+    const uint64_t m = vsa_mul_q32(up ? ph->f_to - ph->f_from : ph->f_from - ph->f_to, s);
+    uint64_t f = up ? ph->f_from + m : ph->f_from - m;
     if (ph->bump != 0u) {
         const uint64_t x2 = (x * x) >> 32;             /* x < 2^32 */
         f += vsa_mul_q32(ph->bump, 4u * (x - x2));     /* 4x(1-x) <= 1 */
