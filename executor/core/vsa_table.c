@@ -207,8 +207,8 @@ static void zero_table(vsa_table *t)
     for (size_t i = 0; i < sizeof *t; i++) p[i] = 0u;
 }
 
-VSA_COLD static vsa_table_status fail(vsa_table *t, vsa_table_diag *diag, vsa_table_status s, uint32_t offset,
-                             int32_t channel, int32_t knot)
+VSA_COLD static vsa_table_status fail_at(vsa_table *t, vsa_table_diag *diag, vsa_table_status s, uint32_t offset,
+                                         int32_t channel, int32_t knot)
 {
     if (t != NULL) zero_table(t);
     if (diag != NULL) {
@@ -220,12 +220,20 @@ VSA_COLD static vsa_table_status fail(vsa_table *t, vsa_table_diag *diag, vsa_ta
     return s;
 }
 
-#define FAIL(s, off) return fail(t, diag, (s), (uint32_t)(off), -1, -1)
-#define FAIL_CH(s, off, c) return fail(t, diag, (s), (uint32_t)(off), (int32_t)(c), -1)
-#define FAIL_KN(s, off, c, k) return fail(t, diag, (s), (uint32_t)(off), (int32_t)(c), (int32_t)(k))
+/* The failures of the header, with no channel or knot to name: four arguments,
+ * all in registers, at each of their many call sites (flash on the MCU). */
+VSA_COLD static vsa_table_status fail(vsa_table *t, vsa_table_diag *diag, vsa_table_status s, uint32_t offset)
+{
+    return fail_at(t, diag, s, offset, -1, -1);
+}
 
-/* A binary32 field x with 0 <= x <= hi (lo_open: 0 < x); NaN fails every comparison. */
-static int f32_in(float x, int lo_open, float hi)
+#define FAIL(s, off) return fail(t, diag, (s), (uint32_t)(off))
+#define FAIL_CH(s, off, c) return fail_at(t, diag, (s), (uint32_t)(off), (int32_t)(c), -1)
+#define FAIL_KN(s, off, c, k) return fail_at(t, diag, (s), (uint32_t)(off), (int32_t)(c), (int32_t)(k))
+
+/* A binary32 field x with 0 <= x <= hi (lo_open: 0 < x); NaN fails every
+ * comparison. One copy for its three fields (VSA_COLD). */
+VSA_COLD static int f32_in(float x, int lo_open, float hi)
 {
     return vsa_finite_f32(x) && (lo_open ? x > 0.0f : x >= 0.0f) && x <= hi;
 }
