@@ -355,13 +355,22 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
                 FAIL_KN(VSA_TABLE_ERR_KNOT_SLOPE, ko + VSA_TABLE_KNOT_RECORD_SIZE * i + 2u * c, c, i);
         }
     /* The position chain: from each checkpoint, every decoded P_i within the
-     * limits (in int64: unvalidated residuals cannot overflow), meeting the
-     * next checkpoint, and the last step closing onto P_0 + k turns. */
+     * limits, meeting the next checkpoint, and the last step closing onto
+     * P_0 + k turns. In int32, which the checks already made prove enough:
+     * every |M_i| <= max_slope + 2^slope_shift <= 2^30 + 2^16 (the slope
+     * loop above), so h16 |M| (h16 <= 2^16) is a 32 x 32-bit product, and
+     * once both are within 2^45 the prediction of vsa_table_prediction() is
+     * within (2^46 + 2^16) / 2^17 <= 2^29 + 1; P_i is within the limits,
+     * |P_i| <= 2^30 (read_channel), when P_i+1 is computed, so
+     * |P_i+1| <= 2^30 + 2^29 + 1 + 2^15 < 2^31, and P_i+1 - P_i too; the
+     * closing P_0 + k 2^20 with |k| <= VSA_MAX_WINDING <= 1000 (vsa_config.h)
+     * is below 2^30 + 1000 2^20 < 2^31. */
     const uint32_t co = VSA_TABLE_CHECKPOINTS_OFFSET(n);
     for (uint32_t c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_channel_info *ci = &tmp.ch[c];
-        int64_t p = checkpoint(&tmp, 0u, c);
-        int64_t m_next = vsa_table_slope(&tmp, 0u, c); /* M_i, carried to the next segment */
+        const int32_t p0 = (int32_t)checkpoint(&tmp, 0u, c);
+        int32_t p = p0;
+        int32_t m_next = vsa_table_slope(&tmp, 0u, c); /* M_i, carried to the next segment */
         for (uint32_t i = 0; i < n; i++) {
             if (i % VSA_TABLE_CHECKPOINT_KNOTS == 0u) {
                 const uint32_t k = i / VSA_TABLE_CHECKPOINT_KNOTS;
@@ -376,18 +385,20 @@ vsa_table_status vsa_table_open(vsa_table *t, const void *buffer, size_t len, vs
                 FAIL_KN(VSA_TABLE_ERR_KNOT_POSITION, at, c, i);
             }
             /* vsa_table_next_position's rule, with the slopes read once each */
-            const int64_t h16 = (int64_t)(phase16(&tmp, i + 1u) - phase16(&tmp, i));
-            const int64_t m0 = m_next;
+            const uint32_t h16 = phase16(&tmp, i + 1u) - phase16(&tmp, i);
+            const int32_t m0 = m_next;
             m_next = vsa_table_slope(&tmp, (i + 1u < n) ? i + 1u : 0u, c);
-            const int64_t next = p + vsa_table_prediction((uint32_t)h16, m0, m_next) +
-                                 vsa_table_le16s(record(&tmp, i) + 2u * (VSA_NUM_CHANNELS + c));
             /* the range of the cursor's evaluation: |x| < 2^29 (vsa_interp.c) */
-            if (vsa_abs64(next - p) > ((int64_t)1 << 28) || h16 * vsa_abs64(m0) > ((int64_t)1 << 45) ||
-                h16 * vsa_abs64(m_next) > ((int64_t)1 << 45))
-                FAIL_KN(VSA_TABLE_ERR_SEGMENT, ko + VSA_TABLE_KNOT_RECORD_SIZE * i + 2u * (VSA_NUM_CHANNELS + c), c, i);
-            p = next;
+            const uint32_t seg_at = ko + VSA_TABLE_KNOT_RECORD_SIZE * i + 2u * (VSA_NUM_CHANNELS + c);
+            if ((uint64_t)h16 * vsa_abs32u(m0) > (UINT64_C(1) << 45) ||
+                (uint64_t)h16 * vsa_abs32u(m_next) > (UINT64_C(1) << 45))
+                FAIL_KN(VSA_TABLE_ERR_SEGMENT, seg_at, c, i);
+            const int32_t d = (int32_t)vsa_table_prediction(h16, m0, m_next) +
+                              vsa_table_le16s(record(&tmp, i) + 2u * (VSA_NUM_CHANNELS + c));
+            if (vsa_abs32u(d) > (UINT32_C(1) << 28)) FAIL_KN(VSA_TABLE_ERR_SEGMENT, seg_at, c, i);
+            p += d;
         }
-        if (p != checkpoint(&tmp, 0u, c) + (int64_t)ci->winding * VSA_POS_PER_TURN)
+        if (p != p0 + ci->winding * (int32_t)VSA_POS_PER_TURN)
             FAIL_KN(VSA_TABLE_ERR_KNOT_CHAIN, ko + VSA_TABLE_KNOT_RECORD_SIZE * (n - 1u) + 2u * (VSA_NUM_CHANNELS + c),
                     c, n - 1u);
         /* the cycle's end, P_0 + k turns, is an in-cycle value too */
