@@ -732,6 +732,17 @@ static void req_period(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
     accept(r, VSA_REQ_PERIOD);
 }
 
+/* Make table nt, with its channels nch, the running one (in IDLE, or at the
+ * wrap a pending swap waits for); the caller sets the bounds. */
+static void switch_table(vsa_exec *ex, const vsa_table *nt, const vsa_exec_channel nch[VSA_NUM_CHANNELS])
+{
+    ex->table = nt;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = nch[c];
+    ex->pending_table = NULL;
+    update_follow_window(ex, ex->run_period_ns, 0);
+    ex->diag.table_swaps++;
+}
+
 static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
 {
     const vsa_table *nt = in->table;
@@ -746,12 +757,8 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
         return;
     }
     if (ex->mode == VSA_MODE_IDLE) {
-        ex->table = nt;
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = nch[c];
+        switch_table(ex, nt, nch);
         update_bounds(ex);
-        ex->pending_table = NULL;
-        update_follow_window(ex, ex->run_period_ns, 0);
-        ex->diag.table_swaps++;
     } else if (!table_compatible(ex->table, nt, ex->cfg.swap_pos_tol, ex->cfg.swap_slope_tol)) {
         reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_TABLE_INCOMPATIBLE);
         return;
@@ -796,11 +803,7 @@ static void on_wrap(vsa_exec *ex, vsa_exec_output *out)
     ex->diag.cycles++;
     out->cycle_wrapped = 1u;
     if (ex->pending_table != NULL) {
-        ex->table = ex->pending_table;
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = ex->pending_ch[c];
-        ex->pending_table = NULL;
-        update_follow_window(ex, ex->run_period_ns, 0);
-        ex->diag.table_swaps++;
+        switch_table(ex, ex->pending_table, ex->pending_ch);
         out->table_swapped = 1u;
     }
     update_bounds(ex);
