@@ -80,7 +80,7 @@ static float phase_rate(vsa_exec *ex)
 }
 
 /* m whole turns as a position difference in counts (modulo 2^32). */
-static int32_t turns(int32_t m) { return (int32_t)((uint32_t)m << VSA_POS_TURN_BITS); }
+VSA_COLD static int32_t turns(int32_t m) { return (int32_t)((uint32_t)m << VSA_POS_TURN_BITS); }
 
 static int is_enabled_mode(uint8_t m) { return m != VSA_MODE_IDLE && m != VSA_MODE_WAIT_FEEDBACK; }
 
@@ -118,7 +118,7 @@ void vsa_exec_config_default(vsa_exec_config *cfg)
     cfg->swap_slope_tol = 1669.0f; /* 1e-2 rad per unit phase */
 }
 
-static int config_ok(const vsa_exec_config *cfg)
+VSA_COLD static int config_ok(const vsa_exec_config *cfg)
 {
     if (cfg->tick_ns == 0u || cfg->cmd_period_ticks == 0u || cfg->watchdog_periods == 0u ||
         cfg->overrun_periods == 0u || cfg->start_timeout_periods == 0u ||
@@ -307,7 +307,7 @@ static void ramp_setpoint(const vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int
 }
 
 /* Nearest whole turn to d counts: round(d / 2^20), as a count of turns. */
-static int32_t nearest_turn(int32_t d)
+VSA_COLD static int32_t nearest_turn(int32_t d)
 {
     return (int32_t)vsa_floor_shift64((int64_t)d + (VSA_POS_PER_TURN / 2), VSA_POS_TURN_BITS);
 }
@@ -371,7 +371,7 @@ static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int fr
 
 /* ---- stops ---------------------------------------------------------------- */
 
-static void go_idle(vsa_exec *ex)
+VSA_COLD static void go_idle(vsa_exec *ex)
 {
     ex->mode = VSA_MODE_IDLE;
     ex->stop = VSA_STOP_NONE;
@@ -453,7 +453,7 @@ static void latch(vsa_exec *ex, uint32_t bits, int32_t channel)
 }
 
 /* The reaction the latched faults ask for (vsa_exec.h "Faults"). */
-static void react(vsa_exec *ex)
+VSA_COLD static void react(vsa_exec *ex)
 {
     if (ex->faults & FREEZE_FAULTS) freeze(ex);
     else if (ex->faults & QUICK_STOP_FAULTS) begin_quick_stop(ex);
@@ -603,7 +603,7 @@ static void begin_stop_now(vsa_exec *ex)
 }
 
 /* STOP (at the boundary) and STOP_NOW: the same in every mode but RUN. */
-static void req_stop(vsa_exec *ex, uint32_t bit, req_result *r)
+VSA_COLD static void req_stop(vsa_exec *ex, uint32_t bit, req_result *r)
 {
     switch (ex->mode) {
     case VSA_MODE_RUN:
