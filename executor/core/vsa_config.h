@@ -111,6 +111,15 @@
 #define VSA_DOUBLE_VIEW 1
 #endif
 
+/* Table hot swap, VSA_REQ_SWAP_TABLE (vsa_exec.h "Periods, hot swap"): 1
+ * keeps it (every host and Linux build); 0 leaves it out, SWAP_TABLE is then
+ * refused with VSA_EXEC_ERR_UNSUPPORTED. SYSTEM.md ("Executor") does not ask
+ * it of the core; the Cortex-M4F image builds with 0 for its flash
+ * (executor/m4/README.md, "Flash": about 0.6 KB). */
+#ifndef VSA_HOT_SWAP
+#define VSA_HOT_SWAP 1
+#endif
+
 /* The reader builds a uniform-cell index of 2^VSA_INDEX_BITS cells inside
  * vsa_table (2 bytes per cell) so that the segment search looks only at the
  * knots of one cell: constant time independent of the knot count for tables
@@ -143,6 +152,9 @@
 #endif
 #if (VSA_DOUBLE_VIEW != 0) && (VSA_DOUBLE_VIEW != 1)
 #error "VSA_DOUBLE_VIEW must be 0 or 1"
+#endif
+#if (VSA_HOT_SWAP != 0) && (VSA_HOT_SWAP != 1)
+#error "VSA_HOT_SWAP must be 0 or 1"
 #endif
 #if (VSA_NUM_CHANNELS != 2 * VSA_NUM_JOINTS)
 #error "each joint has one primary and one VSA channel"

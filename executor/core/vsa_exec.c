@@ -61,12 +61,14 @@ static vsa_interp_cursor *cursor_at(vsa_exec *ex, uint64_t q)
     return &ex->cursor;
 }
 
+#if VSA_HOT_SWAP
 /* 1 when table b may replace a at a cycle boundary, with the tolerances in
  * counts and counts per unit phase. */
 static int table_compatible(const vsa_table *a, const vsa_table *b, int32_t pos_tol, float slope_tol)
 {
     return vsa_interp_compatible(a, b, (uint32_t)pos_tol, slope_tol, NULL);
 }
+#endif
 
 /* du/dt of the cycle's phase, cycles per second, from its last increment:
  * vsa_phase_step / tick_s, computed again only when the increment changed. */
@@ -732,6 +734,7 @@ static void req_period(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
     accept(r, VSA_REQ_PERIOD);
 }
 
+#if VSA_HOT_SWAP
 /* Make table nt, with its channels nch, the running one (in IDLE, or at the
  * wrap a pending swap waits for); the caller sets the bounds. */
 static void switch_table(vsa_exec *ex, const vsa_table *nt, const vsa_exec_channel nch[VSA_NUM_CHANNELS])
@@ -768,6 +771,16 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
     }
     accept(r, VSA_REQ_SWAP_TABLE);
 }
+#else
+/* The profile without hot swap (vsa_config.h, VSA_HOT_SWAP): refused, nothing
+ * changes; no table is ever pending. */
+static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
+{
+    (void)ex;
+    (void)in;
+    reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_UNSUPPORTED);
+}
+#endif
 
 static void handle_requests(vsa_exec *ex, const vsa_exec_input *in, uint32_t cond, req_result *r)
 {
@@ -802,10 +815,12 @@ static void on_wrap(vsa_exec *ex, vsa_exec_output *out)
         ex->turn[c] = vsa_pos_add(ex->turn[c], turns(ex->ch[c].winding));
     ex->diag.cycles++;
     out->cycle_wrapped = 1u;
+#if VSA_HOT_SWAP
     if (ex->pending_table != NULL) {
         switch_table(ex, ex->pending_table, ex->pending_ch);
         out->table_swapped = 1u;
     }
+#endif
     update_bounds(ex);
     if (ex->stop_at == VSA_STOP_AT_AFTER_WRAP) ex->stop_at = VSA_STOP_AT_DECEL_POINT;
 }
@@ -1085,6 +1100,7 @@ const char *vsa_exec_strerror(vsa_exec_status s)
         "no feedback from every joint within the start timeout",
         "ramp too long",
         "a joint's drive is not enabled",
+        "request not in this build (VSA_HOT_SWAP 0)",
         "unknown executor status",
     };
     return msg[((unsigned)s < (unsigned)VSA_EXEC_STATUS_COUNT) ? (unsigned)s : (unsigned)VSA_EXEC_STATUS_COUNT];

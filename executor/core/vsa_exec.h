@@ -203,6 +203,9 @@
  * at u = 0 within swap_pos_tol / swap_slope_tol (else
  * VSA_EXEC_ERR_TABLE_INCOMPATIBLE), and is switched in on the tick the phase
  * wraps (out->table_swapped); the caller keeps both tables alive until then.
+ * A build with VSA_HOT_SWAP 0 (vsa_config.h; the Cortex-M4F image's profile)
+ * has no hot swap: SWAP_TABLE is refused with VSA_EXEC_ERR_UNSUPPORTED and
+ * changes nothing, and out->table_swapped stays 0.
  *
  * ---- Following window ------------------------------------------------------
  * cfg.following_window[c] > 0 is used as given (counts), < 0 turns the check
@@ -303,6 +306,7 @@ typedef enum {
     VSA_EXEC_ERR_START_TIMEOUT,     /* WAIT_FEEDBACK gave up: out->missing_mask names the joints */
     VSA_EXEC_ERR_RAMP_TOO_LONG,     /* the ramp would be longer than the phase accumulator allows */
     VSA_EXEC_ERR_DISABLED,          /* RESUME/START while a joint's drive is not enabled (in->disabled_mask) */
+    VSA_EXEC_ERR_UNSUPPORTED,       /* SWAP_TABLE in a build without hot swap (VSA_HOT_SWAP 0, vsa_config.h) */
     VSA_EXEC_STATUS_COUNT
 } vsa_exec_status;
 

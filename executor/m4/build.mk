@@ -24,6 +24,11 @@ M4_CFLAGS := -std=c11 -Os -g $(WARN) $(M4_ARCH) -ffreestanding -ffunction-sectio
 # The double view of the table and the phase (vsa_config.h): host tools only;
 # the image's core computes in integers and binary32 and needs none of it.
 M4_DOUBLE_VIEW ?= 0
+# The MCU profile: table hot swap (VSA_HOT_SWAP, vsa_config.h) left out of the
+# image, which SYSTEM.md does not ask of the core (README.md, "Flash"); 1 builds
+# the whole core. The host build the image is compared with has the same profile.
+M4_HOT_SWAP ?= 0
+M4_PROFILE := -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW) -DVSA_HOT_SWAP=$(M4_HOT_SWAP)
 # 1: the image must contain no soft-float double routine (__aeabi_d*, the
 # conversions to and from double, and the libgcc helpers built on them such as
 # __aeabi_f2ulz); `make m4` fails otherwise. 0: reported only.
@@ -49,12 +54,12 @@ M4_CHECK    := python3 executor/m4/m4_check.py
 M4_FLAGS_FILE := $(M4_DIR)/flags
 $(M4_FLAGS_FILE): FORCE
 	@mkdir -p $(dir $@)
-	@echo '$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW)' | cmp -s - $@ || \
-	  echo '$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW)' > $@
+	@echo '$(M4_CC) $(M4_CFLAGS) $(M4_PROFILE)' | cmp -s - $@ || \
+	  echo '$(M4_CC) $(M4_CFLAGS) $(M4_PROFILE)' > $@
 
 $(M4_DIR)/obj/%.o: executor/core/%.c $(VSACORE_HDR) $(M4_FLAGS_FILE)
 	@mkdir -p $(dir $@)
-	$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW) $(VSACORE_INC) -c $< -o $@
+	$(M4_CC) $(M4_CFLAGS) $(M4_PROFILE) $(VSACORE_INC) -c $< -o $@
 
 $(M4_LIB): $(M4_CORE_OBJ)
 	@mkdir -p $(dir $@)
@@ -62,7 +67,7 @@ $(M4_LIB): $(M4_CORE_OBJ)
 
 $(M4_DIR)/fw/%.o: executor/m4/%.c executor/m4/platform.h $(VSACORE_HDR) $(M4_FLAGS_FILE)
 	@mkdir -p $(dir $@)
-	$(M4_CC) $(M4_CFLAGS) -DVSA_DOUBLE_VIEW=$(M4_DOUBLE_VIEW) $(M4_FW_INC) -c $< -o $@
+	$(M4_CC) $(M4_CFLAGS) $(M4_PROFILE) $(M4_FW_INC) -c $< -o $@
 
 $(M4_DIR)/co/%.o: executor/canopen/%.c $(wildcard executor/canopen/*.h) $(M4_FLAGS_FILE)
 	@mkdir -p $(dir $@)
@@ -90,12 +95,14 @@ $(M4_IMAGE): $(M4_LIB) $(M4_FW_OBJ) $(M4_DIR)/fw/table.o executor/m4/m4.ld
 	$(M4_CC) $(M4_CFLAGS) -nostartfiles -nostdlib -T executor/m4/m4.ld -Wl,--gc-sections \
 	  -Wl,-Map=$(M4_DIR)/vsa_m4.map -o $@ $(M4_FW_OBJ) $(M4_DIR)/fw/table.o $(M4_LIB) -lgcc
 
-# The host build of the same scenario and core sources (the host's core flags).
+# The host build of the same scenario and core sources (the host's core flags),
+# in the image's profile (M4_HOT_SWAP; the double view stays the host's).
 $(M4_HOST): executor/m4/run.c executor/m4/platform_host.c executor/m4/platform.h executor/m4/table.S $(M4_CO_SRC) \
-            $(M4_TABLE) $(M4_DIR)/fw/table.name $(VSACORE_LIB)
+            $(M4_TABLE) $(M4_DIR)/fw/table.name $(VSACORE_SRC) $(VSACORE_HDR) $(M4_FLAGS_FILE)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(VSACORE_FPFLAGS) $(M4_FW_INC) -DVSA_M4_TABLE='"$(abspath $(M4_TABLE))"' -o $@ \
-	  executor/m4/run.c executor/m4/platform_host.c executor/m4/table.S $(M4_CO_SRC) $(VSACORE_LIB)
+	$(CC) $(CFLAGS) $(VSACORE_FPFLAGS) -DVSA_HOT_SWAP=$(M4_HOT_SWAP) $(M4_FW_INC) \
+	  -DVSA_M4_TABLE='"$(abspath $(M4_TABLE))"' -o $@ \
+	  executor/m4/run.c executor/m4/platform_host.c executor/m4/table.S $(M4_CO_SRC) $(VSACORE_SRC)
 
 $(M4_PLUGIN): executor/m4/insn_count.c
 	@mkdir -p $(dir $@)

@@ -170,7 +170,7 @@ def cmd_image(a):
         print("m4:   %s: %s" % (part, ", ".join("%s %d" % (k[1], v) for v, k in items) or "none"))
     # what takes the space: the core's largest input sections (one per function
     # and per constant table with -ffunction-sections -fdata-sections)
-    funcs = sorted(((size, "%s:%s" % (part_of(obj, a.core_dir)[1], re.sub(r"^\.(text|rodata)\.", "", name)))
+    funcs = sorted(((size, "%s:%s" % (part_of(obj, a.core_dir)[1], re.sub(r"^\.(text|rodata)\.(unlikely\.)?", "", name)))
                     for out, name, _addr, size, obj in sections
                     if out in FLASH_OUT and size > 0 and part_of(obj, a.core_dir)[0] == "core"), reverse=True)
     print("m4:   core's largest: %s" % ", ".join("%s %d" % (n, sz) for sz, n in funcs[:14]))

@@ -226,6 +226,24 @@ int main(void)
         put_hex(out.vel, sizeof out.vel);
         put("\n");
     }
+    /* the profile's hot swap (vsa_config.h, VSA_HOT_SWAP): one call more,
+     * standing in STOPPED, outside the counted regions: with hot swap the same
+     * table is accepted as pending (it matches itself at u = 0), without it
+     * the request is refused as unsupported */
+    in.requests = VSA_REQ_SWAP_TABLE;
+    in.table = &table;
+    vsa_exec_output sw;
+    vsa_exec_step(&ex, &in, &sw);
+    put("swap: accepted ");
+    put_u32(sw.accepted);
+    put(" rejected ");
+    put_u32(sw.rejected);
+    put(" reason ");
+    put_u32((uint32_t)sw.reject_reason);
+    put("\n");
+    const int swap_ok = VSA_HOT_SWAP ? (sw.accepted == VSA_REQ_SWAP_TABLE && ex.pending_table == &table)
+                                     : (sw.rejected == VSA_REQ_SWAP_TABLE && sw.reject_reason == VSA_EXEC_ERR_UNSUPPORTED &&
+                                        ex.pending_table == NULL);
     put("modes: ticks in RUN ");
     put_u32(runs);
     put(", final mode ");
@@ -243,6 +261,7 @@ int main(void)
     put("stack used ");
     put_u32(plat_stack_used());
     put("\n");
-    /* a run that never reached RUN, or ended faulted, compares nothing useful */
-    return (runs > 1000u && out.faults == 0u) ? 0 : 1;
+    /* a run that never reached RUN, or ended faulted, compares nothing useful;
+     * a swap against the profile is a wrong build */
+    return (runs > 1000u && out.faults == 0u && swap_ok) ? 0 : 1;
 }
