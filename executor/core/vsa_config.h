@@ -93,6 +93,15 @@
 #else
 #define VSA_COLD
 #endif
+/* VSA_NOINLINE before a function of the tick that is smaller as a call than
+ * inlined (its caller keeps fewer registers live), for a call's few
+ * instructions (executor/m4/README.md, "Flash"): only in a build that
+ * optimises for size, like VSA_UNROLL_SPEED; the host's -O2 inlines it. */
+#if (defined(__GNUC__) || defined(__clang__)) && defined(__OPTIMIZE_SIZE__)
+#define VSA_NOINLINE __attribute__((noinline))
+#else
+#define VSA_NOINLINE
+#endif
 #ifndef VSA_UNROLL_SPEED
 #if defined(__OPTIMIZE_SIZE__)
 #define VSA_UNROLL_SPEED

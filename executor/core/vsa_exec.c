@@ -500,7 +500,7 @@ static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
 
 /* Compare every fresh sample with the command that was in force when it was
  * taken; keeps ex->follow_bad (per joint) as the level condition. */
-static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
+VSA_NOINLINE static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
 {
     const uint32_t disabled = in->disabled_mask & JOINTS_MASK, fresh = in->fresh_mask & ~disabled;
     uint32_t checked = 0u, bad = 0u;      /* bit j: joint j's sample compared; bit c: channel c outside */
