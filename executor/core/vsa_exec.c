@@ -32,17 +32,24 @@ static void table_channels(const vsa_table *t, vsa_exec_channel ch[VSA_NUM_CHANN
 
 /* The range checks' bounds (vsa_exec.h, vsa_exec.cmd_base) from the running
  * table's limits, the margins (>= 0, config_ok) and the turns. */
+/* The limits of ch widened by margin >= 0 (saturated to int32): the lower
+ * end in *lo, the span returned. One copy for both margins. */
+VSA_COLD static uint32_t widened(const vsa_exec_channel *ch, int32_t margin, int32_t *lo)
+{
+    *lo = vsa_sat_add_i32(ch->pos_min, -margin);
+    return (uint32_t)vsa_sat_add_i32(ch->pos_max, margin) - (uint32_t)*lo;
+}
+
 static void update_bounds(vsa_exec *ex)
 {
     ex->proof_table = NULL; /* the segment's proofs were against the old bounds */
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_exec_channel *ch = &ex->ch[c];
-        const int32_t lo = vsa_sat_add_i32(ch->pos_min, -ex->cfg.limit_margin);
+        int32_t lo;
+        ex->cmd_span[c] = widened(ch, ex->cfg.limit_margin, &lo);
         ex->cmd_base[c] = vsa_pos_add(ex->turn[c], lo);
-        ex->cmd_span[c] = (uint32_t)vsa_sat_add_i32(ch->pos_max, ex->cfg.limit_margin) - (uint32_t)lo;
         if (ch->winding == 0) {
-            ex->meas_lo[c] = vsa_sat_add_i32(ch->pos_min, -ex->cfg.meas_margin);
-            ex->meas_span[c] = (uint32_t)vsa_sat_add_i32(ch->pos_max, ex->cfg.meas_margin) - (uint32_t)ex->meas_lo[c];
+            ex->meas_span[c] = widened(ch, ex->cfg.meas_margin, &ex->meas_lo[c]);
         } else { /* a winding channel's limits bound its in-cycle value only */
             ex->meas_lo[c] = INT32_MIN;
             ex->meas_span[c] = UINT32_MAX;
