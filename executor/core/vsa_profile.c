@@ -18,13 +18,16 @@ float vsa_profile_quintic_d(float x)
     return 30.0f * y * y;
 }
 
+/* x > 0 and finite (NaN fails); one copy for the profiles' argument checks. */
+VSA_COLD static int positive_finite(float x) { return x > 0.0f && vsa_finite_f32(x); }
+
 uint32_t vsa_profile_ramp_ticks(const int32_t dist[VSA_NUM_CHANNELS], const float vpeak[VSA_NUM_CHANNELS],
                         const float apeak[VSA_NUM_CHANNELS], float tick_s, uint32_t min_ticks)
 {
-    if (!(tick_s > 0.0f) || !vsa_finite_f32(tick_s)) return UINT32_MAX;
+    if (!positive_finite(tick_s)) return UINT32_MAX;
     float need = (float)min_ticks;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        if (!(vpeak[c] > 0.0f) || !vsa_finite_f32(vpeak[c]) || !(apeak[c] > 0.0f) || !vsa_finite_f32(apeak[c]))
+        if (!positive_finite(vpeak[c]) || !positive_finite(apeak[c]))
             return UINT32_MAX;
         const float d = vsa_fabsf((float)dist[c]);
         const float nv = VSA_PROFILE_QUINTIC_PEAK_D * d / (vpeak[c] * tick_s);
@@ -62,7 +65,7 @@ void vsa_profile_ramp_eval(const int32_t from[VSA_NUM_CHANNELS], const int32_t d
 uint32_t vsa_profile_stop_ticks(float rate, const float slope[VSA_NUM_CHANNELS], const int32_t amax[VSA_NUM_CHANNELS],
                         float tick_s)
 {
-    if (!(rate > 0.0f) || !vsa_finite_f32(rate) || !(tick_s > 0.0f) || !vsa_finite_f32(tick_s)) return 1u;
+    if (!positive_finite(rate) || !positive_finite(tick_s)) return 1u;
     float need = 1.0f;
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         if (amax[c] <= 0 || !vsa_finite_f32(slope[c])) return 1u;
