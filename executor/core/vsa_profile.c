@@ -21,6 +21,14 @@ float vsa_profile_quintic_d(float x)
 /* x > 0 and finite (NaN fails); one copy for the profiles' argument checks. */
 VSA_COLD static int positive_finite(float x) { return x > 0.0f && vsa_finite_f32(x); }
 
+/* ceil(need) for 0 <= need < 4e9, else (NaN too) UINT32_MAX. */
+VSA_COLD static uint32_t ceil_ticks(float need)
+{
+    if (!(need < 4.0e9f)) return UINT32_MAX;
+    const uint32_t n = (uint32_t)need;
+    return ((float)n < need) ? n + 1u : n;
+}
+
 uint32_t vsa_profile_ramp_ticks(const int32_t dist[VSA_NUM_CHANNELS], const float vpeak[VSA_NUM_CHANNELS],
                         const float apeak[VSA_NUM_CHANNELS], float tick_s, uint32_t min_ticks)
 {
@@ -38,10 +46,8 @@ uint32_t vsa_profile_ramp_ticks(const int32_t dist[VSA_NUM_CHANNELS], const floa
         if (nv > need) need = nv;
         if (na > need) need = na;
     }
-    if (!(need < 4.0e9f)) return UINT32_MAX;
-    uint32_t n = (uint32_t)need;
-    if ((float)n < need) n++;
-    return n + 1u;
+    const uint32_t n = ceil_ticks(need);
+    return (n == UINT32_MAX) ? UINT32_MAX : n + 1u;
 }
 
 void vsa_profile_ramp_eval(const int32_t from[VSA_NUM_CHANNELS], const int32_t dist[VSA_NUM_CHANNELS], float x, float rate,
@@ -73,7 +79,6 @@ uint32_t vsa_profile_stop_ticks(float rate, const float slope[VSA_NUM_CHANNELS],
         const float s = VSA_PROFILE_SMOOTHSTEP_PEAK_D * sl * rate / ((float)amax[c] * tick_s * tick_s);
         if (s > need) need = s;
     }
-    if (!(need < 4.0e9f)) return UINT32_MAX - 1u;
-    uint32_t n = (uint32_t)need;
-    return ((float)n < need) ? n + 1u : n;
+    const uint32_t n = ceil_ticks(need);
+    return (n == UINT32_MAX) ? UINT32_MAX - 1u : n;
 }
