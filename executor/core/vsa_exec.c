@@ -1020,11 +1020,8 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
 static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip, vsa_exec_output *out)
 {
     const uint8_t enable = is_enabled_mode(ex->mode) ? 1u : 0u;
-    VSA_UNROLL_SPEED
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        ex->cmd_pos[c] = out->pos[c];
-        out->follow_err[c] = ex->follow_err[c];
-    }
+    vsa_copy_channels(ex->cmd_pos, out->pos);
+    vsa_copy_channels(out->follow_err, ex->follow_err);
     if (!enable)
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) out->vel[c] = 0;
     if (!enable) vsa_follow_forget(&ex->history);

@@ -36,6 +36,7 @@
 #include <stdint.h>
 
 #include "vsa_config.h"
+#include "vsa_math.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -60,8 +61,7 @@ static inline void vsa_follow_forget(vsa_follow_history *h) { h->count = 0u; }
 static inline void vsa_follow_push(vsa_follow_history *h, const int32_t pos[VSA_NUM_CHANNELS])
 {
     h->newest = (h->newest + 1u) % VSA_FOLLOW_HISTORY;
-    VSA_UNROLL
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) h->cmd[h->newest][c] = pos[c];
+    vsa_copy_channels(h->cmd[h->newest], pos);
     if (h->count < VSA_FOLLOW_HISTORY) h->count++;
     h->seq++;
 }
