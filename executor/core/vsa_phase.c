@@ -83,6 +83,10 @@ void vsa_phase_stop(vsa_phase *ph, uint32_t slew_ticks)
     begin_slew(ph, 0u, slew_ticks);
 }
 
+/* vsa_mul_q32, one copy for the slew's two products (VSA_NOINLINE: a call in
+ * the -Os build, only on a slew's ticks). */
+VSA_NOINLINE static uint64_t mul_q32(uint64_t a, uint64_t b) { return vsa_mul_q32(a, b); }
+
 /* The slew's increment at x = slew_pos / slew_len (Q0.32, x < 1):
  * f_from + (f_to - f_from) s(x) + bump 4x(1-x), in fixed point. Every f is
  * below 2^62 (a period of at least VSA_PHASE_MIN_PERIOD_TICKS ticks), so the
@@ -92,11 +96,11 @@ static uint64_t slew_increment(const vsa_phase *ph, uint64_t x)
     const uint64_t s = vsa_smoothstep_q32(x);
     /* one product for either direction (one copy of it in flash) */
     const int up = ph->f_to >= ph->f_from;
-    const uint64_t m = vsa_mul_q32(up ? ph->f_to - ph->f_from : ph->f_from - ph->f_to, s);
+    const uint64_t m = mul_q32(up ? ph->f_to - ph->f_from : ph->f_from - ph->f_to, s);
     uint64_t f = up ? ph->f_from + m : ph->f_from - m;
     if (ph->bump != 0u) {
         const uint64_t x2 = (x * x) >> 32;             /* x < 2^32 */
-        f += vsa_mul_q32(ph->bump, 4u * (x - x2));     /* 4x(1-x) <= 1 */
+        f += mul_q32(ph->bump, 4u * (x - x2));     /* 4x(1-x) <= 1 */
     }
     return f;
 }
