@@ -5,7 +5,8 @@
  * run, a period change, a stop at the cycle boundary) with the joints following
  * the commands, encoding a command period every second tick (those calls are
  * the command ticks; every call has fresh feedback, so the following monitor
- * checks every call).
+ * checks every call); then one table swap request, whose outcome must match
+ * the build's profile (vsa_config.h, VSA_HOT_SWAP).
  *
  * Spec: SYSTEM.md "Executor" (linked into a small image and run on an emulated
  * M4, compared with the host build tick by tick); executor/m4/README.md.
