@@ -215,19 +215,11 @@ void vsa_interp_eval_lanes(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_E
 void vsa_interp_eval(vsa_interp_cursor *cur, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])
 {
     const float tt = move_to(cur, q);
-#if VSA_EVAL_LANES == VSA_NUM_CHANNELS
-    if (pos != NULL && slope != NULL) {
-        horner(cur, tt, pos, slope); /* no lanes to drop: straight into the caller's arrays */
-        return;
-    }
-#endif
     int32_t p[VSA_EVAL_LANES];
     float m[VSA_EVAL_LANES];
     horner(cur, tt, p, m);
-    if (pos != NULL)
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) pos[c] = p[c];
-    if (slope != NULL)
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) slope[c] = m[c];
+    if (pos != NULL) vsa_copy_channels(pos, p);
+    if (slope != NULL) vsa_copy_channels_f32(slope, m);
 }
 
 void vsa_interp_eval_at(const vsa_table *table, uint64_t q, int32_t pos[VSA_NUM_CHANNELS], float slope[VSA_NUM_CHANNELS])

@@ -237,17 +237,24 @@ static inline int32_t vsa_sat_add_i32(int32_t a, int32_t b)
 #endif
 }
 
-/* dst = src, one value per channel, as one struct copy: load and store
- * multiple on the M4 (two instructions for the six words, against two per word
- * for a loop), plain moves on the host. Access through a struct with an int32_t
- * array member is allowed on int32_t objects (C11 6.5p7); the arrays are
- * distinct or equal, never partly overlapping. */
+/* dst = src, one value per channel (int32 or binary32), as one struct copy:
+ * load and store multiple on the M4 (two instructions for the six words,
+ * against two per word for a loop), plain moves on the host. Access through a
+ * struct with an array member of the element type is allowed (C11 6.5p7); the
+ * arrays are distinct or equal, never partly overlapping. */
 typedef struct {
     int32_t v[VSA_NUM_CHANNELS];
 } vsa_channels_i32;
+typedef struct {
+    float v[VSA_NUM_CHANNELS];
+} vsa_channels_f32;
 static inline void vsa_copy_channels(int32_t dst[VSA_NUM_CHANNELS], const int32_t src[VSA_NUM_CHANNELS])
 {
     *(vsa_channels_i32 *)(void *)dst = *(const vsa_channels_i32 *)(const void *)src;
+}
+static inline void vsa_copy_channels_f32(float dst[VSA_NUM_CHANNELS], const float src[VSA_NUM_CHANNELS])
+{
+    *(vsa_channels_f32 *)(void *)dst = *(const vsa_channels_f32 *)(const void *)src;
 }
 
 /* Number of bits set. */
