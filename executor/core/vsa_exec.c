@@ -32,17 +32,24 @@ static void table_channels(const vsa_table *t, vsa_exec_channel ch[VSA_NUM_CHANN
 
 /* The range checks' bounds (vsa_exec.h, vsa_exec.cmd_base) from the running
  * table's limits, the margins (>= 0, config_ok) and the turns. */
+/* The limits of ch widened by margin >= 0 (saturated to int32): the lower
+ * end in *lo, the span returned. One copy for both margins. */
+VSA_COLD static uint32_t widened(const vsa_exec_channel *ch, int32_t margin, int32_t *lo)
+{
+    *lo = vsa_sat_add_i32(ch->pos_min, -margin);
+    return (uint32_t)vsa_sat_add_i32(ch->pos_max, margin) - (uint32_t)*lo;
+}
+
 static void update_bounds(vsa_exec *ex)
 {
     ex->proof_table = NULL; /* the segment's proofs were against the old bounds */
     for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
         const vsa_exec_channel *ch = &ex->ch[c];
-        const int32_t lo = vsa_sat_add_i32(ch->pos_min, -ex->cfg.limit_margin);
+        int32_t lo;
+        ex->cmd_span[c] = widened(ch, ex->cfg.limit_margin, &lo);
         ex->cmd_base[c] = vsa_pos_add(ex->turn[c], lo);
-        ex->cmd_span[c] = (uint32_t)vsa_sat_add_i32(ch->pos_max, ex->cfg.limit_margin) - (uint32_t)lo;
         if (ch->winding == 0) {
-            ex->meas_lo[c] = vsa_sat_add_i32(ch->pos_min, -ex->cfg.meas_margin);
-            ex->meas_span[c] = (uint32_t)vsa_sat_add_i32(ch->pos_max, ex->cfg.meas_margin) - (uint32_t)ex->meas_lo[c];
+            ex->meas_span[c] = widened(ch, ex->cfg.meas_margin, &ex->meas_lo[c]);
         } else { /* a winding channel's limits bound its in-cycle value only */
             ex->meas_lo[c] = INT32_MIN;
             ex->meas_span[c] = UINT32_MAX;
@@ -61,12 +68,14 @@ static vsa_interp_cursor *cursor_at(vsa_exec *ex, uint64_t q)
     return &ex->cursor;
 }
 
+#if VSA_HOT_SWAP
 /* 1 when table b may replace a at a cycle boundary, with the tolerances in
  * counts and counts per unit phase. */
 static int table_compatible(const vsa_table *a, const vsa_table *b, int32_t pos_tol, float slope_tol)
 {
     return vsa_interp_compatible(a, b, (uint32_t)pos_tol, slope_tol, NULL);
 }
+#endif
 
 /* du/dt of the cycle's phase, cycles per second, from its last increment:
  * vsa_phase_step / tick_s, computed again only when the increment changed. */
@@ -80,7 +89,7 @@ static float phase_rate(vsa_exec *ex)
 }
 
 /* m whole turns as a position difference in counts (modulo 2^32). */
-static int32_t turns(int32_t m) { return (int32_t)((uint32_t)m << VSA_POS_TURN_BITS); }
+VSA_COLD static int32_t turns(int32_t m) { return (int32_t)((uint32_t)m << VSA_POS_TURN_BITS); }
 
 static int is_enabled_mode(uint8_t m) { return m != VSA_MODE_IDLE && m != VSA_MODE_WAIT_FEEDBACK; }
 
@@ -118,7 +127,7 @@ void vsa_exec_config_default(vsa_exec_config *cfg)
     cfg->swap_slope_tol = 1669.0f; /* 1e-2 rad per unit phase */
 }
 
-static int config_ok(const vsa_exec_config *cfg)
+VSA_COLD static int config_ok(const vsa_exec_config *cfg)
 {
     if (cfg->tick_ns == 0u || cfg->cmd_period_ticks == 0u || cfg->watchdog_periods == 0u ||
         cfg->overrun_periods == 0u || cfg->start_timeout_periods == 0u ||
@@ -307,7 +316,7 @@ static void ramp_setpoint(const vsa_exec *ex, int32_t pos[VSA_NUM_CHANNELS], int
 }
 
 /* Nearest whole turn to d counts: round(d / 2^20), as a count of turns. */
-static int32_t nearest_turn(int32_t d)
+VSA_COLD static int32_t nearest_turn(int32_t d)
 {
     return (int32_t)vsa_floor_shift64((int64_t)d + (VSA_POS_PER_TURN / 2), VSA_POS_TURN_BITS);
 }
@@ -371,7 +380,7 @@ static vsa_exec_status begin_ramp(vsa_exec *ex, const vsa_exec_input *in, int fr
 
 /* ---- stops ---------------------------------------------------------------- */
 
-static void go_idle(vsa_exec *ex)
+VSA_COLD static void go_idle(vsa_exec *ex)
 {
     ex->mode = VSA_MODE_IDLE;
     ex->stop = VSA_STOP_NONE;
@@ -453,7 +462,7 @@ static void latch(vsa_exec *ex, uint32_t bits, int32_t channel)
 }
 
 /* The reaction the latched faults ask for (vsa_exec.h "Faults"). */
-static void react(vsa_exec *ex)
+VSA_COLD static void react(vsa_exec *ex)
 {
     if (ex->faults & FREEZE_FAULTS) freeze(ex);
     else if (ex->faults & QUICK_STOP_FAULTS) begin_quick_stop(ex);
@@ -498,7 +507,7 @@ static uint8_t joints_not_ready(const vsa_exec *ex, const vsa_exec_input *in)
 
 /* Compare every fresh sample with the command that was in force when it was
  * taken; keeps ex->follow_bad (per joint) as the level condition. */
-static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
+VSA_NOINLINE static void check_following(vsa_exec *ex, const vsa_exec_input *in, int32_t *fch)
 {
     const uint32_t disabled = in->disabled_mask & JOINTS_MASK, fresh = in->fresh_mask & ~disabled;
     uint32_t checked = 0u, bad = 0u;      /* bit j: joint j's sample compared; bit c: channel c outside */
@@ -603,7 +612,7 @@ static void begin_stop_now(vsa_exec *ex)
 }
 
 /* STOP (at the boundary) and STOP_NOW: the same in every mode but RUN. */
-static void req_stop(vsa_exec *ex, uint32_t bit, req_result *r)
+VSA_COLD static void req_stop(vsa_exec *ex, uint32_t bit, req_result *r)
 {
     switch (ex->mode) {
     case VSA_MODE_RUN:
@@ -732,6 +741,18 @@ static void req_period(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
     accept(r, VSA_REQ_PERIOD);
 }
 
+#if VSA_HOT_SWAP
+/* Make table nt, with its channels nch, the running one (in IDLE, or at the
+ * wrap a pending swap waits for); the caller sets the bounds. */
+static void switch_table(vsa_exec *ex, const vsa_table *nt, const vsa_exec_channel nch[VSA_NUM_CHANNELS])
+{
+    ex->table = nt;
+    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = nch[c];
+    ex->pending_table = NULL;
+    update_follow_window(ex, ex->run_period_ns, 0);
+    ex->diag.table_swaps++;
+}
+
 static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
 {
     const vsa_table *nt = in->table;
@@ -746,12 +767,8 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
         return;
     }
     if (ex->mode == VSA_MODE_IDLE) {
-        ex->table = nt;
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = nch[c];
+        switch_table(ex, nt, nch);
         update_bounds(ex);
-        ex->pending_table = NULL;
-        update_follow_window(ex, ex->run_period_ns, 0);
-        ex->diag.table_swaps++;
     } else if (!table_compatible(ex->table, nt, ex->cfg.swap_pos_tol, ex->cfg.swap_slope_tol)) {
         reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_TABLE_INCOMPATIBLE);
         return;
@@ -761,6 +778,16 @@ static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
     }
     accept(r, VSA_REQ_SWAP_TABLE);
 }
+#else
+/* The profile without hot swap (vsa_config.h, VSA_HOT_SWAP): refused, nothing
+ * changes; no table is ever pending. */
+static void req_swap(vsa_exec *ex, const vsa_exec_input *in, req_result *r)
+{
+    (void)ex;
+    (void)in;
+    reject(r, VSA_REQ_SWAP_TABLE, VSA_EXEC_ERR_UNSUPPORTED);
+}
+#endif
 
 static void handle_requests(vsa_exec *ex, const vsa_exec_input *in, uint32_t cond, req_result *r)
 {
@@ -795,14 +822,12 @@ static void on_wrap(vsa_exec *ex, vsa_exec_output *out)
         ex->turn[c] = vsa_pos_add(ex->turn[c], turns(ex->ch[c].winding));
     ex->diag.cycles++;
     out->cycle_wrapped = 1u;
+#if VSA_HOT_SWAP
     if (ex->pending_table != NULL) {
-        ex->table = ex->pending_table;
-        for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) ex->ch[c] = ex->pending_ch[c];
-        ex->pending_table = NULL;
-        update_follow_window(ex, ex->run_period_ns, 0);
-        ex->diag.table_swaps++;
+        switch_table(ex, ex->pending_table, ex->pending_ch);
         out->table_swapped = 1u;
     }
+#endif
     update_bounds(ex);
     if (ex->stop_at == VSA_STOP_AT_AFTER_WRAP) ex->stop_at = VSA_STOP_AT_DECEL_POINT;
 }
@@ -995,11 +1020,8 @@ static void check_command(vsa_exec *ex, uint32_t mirrored, int32_t pos[VSA_NUM_C
 static void finish(vsa_exec *ex, const vsa_exec_input *in, const req_result *r, uint32_t slip, vsa_exec_output *out)
 {
     const uint8_t enable = is_enabled_mode(ex->mode) ? 1u : 0u;
-    VSA_UNROLL_SPEED
-    for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) {
-        ex->cmd_pos[c] = out->pos[c];
-        out->follow_err[c] = ex->follow_err[c];
-    }
+    vsa_copy_channels(ex->cmd_pos, out->pos);
+    vsa_copy_channels(out->follow_err, ex->follow_err);
     if (!enable)
         for (unsigned c = 0; c < VSA_NUM_CHANNELS; c++) out->vel[c] = 0;
     if (!enable) vsa_follow_forget(&ex->history);
@@ -1082,6 +1104,7 @@ const char *vsa_exec_strerror(vsa_exec_status s)
         "no feedback from every joint within the start timeout",
         "ramp too long",
         "a joint's drive is not enabled",
+        "request not in this build (VSA_HOT_SWAP 0)",
         "unknown executor status",
     };
     return msg[((unsigned)s < (unsigned)VSA_EXEC_STATUS_COUNT) ? (unsigned)s : (unsigned)VSA_EXEC_STATUS_COUNT];
