@@ -3,10 +3,20 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "vsaplan/instantaneous.hpp"
 
 namespace vsaplan {
+
+namespace {
+// Largest actuator gap between neighbouring samples (NodeSet::spacing).
+double spacing_of(const Robot& r, const std::vector<Vec6>& samples) {
+  double d = 0;
+  for (size_t i = 1; i < samples.size(); ++i) d = std::max(d, actuator_distance(r, samples[i], samples[i - 1]));
+  return d;
+}
+}  // namespace
 
 RouteGeometry::RouteGeometry(const Robot& r, const Task& task, const Analysis& a, const Roadmap& rm)
     : r_(r), task_(task), a_(a), rm_(rm) {}
@@ -60,8 +70,7 @@ NodeSet RouteGeometry::node_set(const Route& ro, double t, int nsamples) const {
   const auto p = path_at(ro, t, nsamples);
   if (!p) return ns;
   ns.samples = p->samples;
-  for (size_t i = 1; i < ns.samples.size(); ++i)
-    ns.spacing = std::max(ns.spacing, actuator_distance(r_, ns.samples[i], ns.samples[i - 1]));
+  ns.spacing = spacing_of(r_, ns.samples);
   return ns;
 }
 
@@ -86,8 +95,7 @@ NodeSet RouteGeometry::line_side(const CoregularValue& cv, bool upper, int nsamp
     while (j + 1 < pts.size() && arcl[j] < target) ++j;
     if (limit_margin(r_, pts[j]) > 0) ns.samples.push_back(pts[j]);
   }
-  for (size_t i = 1; i < ns.samples.size(); ++i)
-    ns.spacing = std::max(ns.spacing, actuator_distance(r_, ns.samples[i], ns.samples[i - 1]));
+  ns.spacing = spacing_of(r_, ns.samples);
   return ns;
 }
 
@@ -110,7 +118,17 @@ std::vector<double> RouteGeometry::short_edge_midpoints(const Route& ro, double 
 }
 
 bool RouteGeometry::on_route(const Route& ro, double t, const Vec6& q) const {
-  const auto p = path_at(ro, t, 0);
+  // The path's extent does not depend on how many samples it keeps (only
+  // FeasiblePath::samples does): one already found at (edge, t) with any sample
+  // count serves, as the optimiser's node sets have found one at every node.
+  std::optional<FeasiblePath> p;
+  {
+    const int edge = edge_at(ro, t);
+    std::lock_guard<std::mutex> lk(mu_);
+    const auto it = paths_.lower_bound(std::make_tuple(edge, t, std::numeric_limits<int>::min()));
+    if (it != paths_.end() && std::get<0>(it->first) == edge && std::get<1>(it->first) == t) p = *it->second;
+  }
+  if (!p) p = path_at(ro, t, 0);
   return p && elbow_of(q) == p->elbow && psi_gap(psi_of(q), p->psi_lo, p->psi_hi) < 1e-9;
 }
 
