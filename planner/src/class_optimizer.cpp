@@ -371,9 +371,93 @@ ClassPath polish(const Robot& r, const Task& task, const std::vector<double>& tt
   return cp;
 }
 
+// The starting path on grid tt of resolution N from the optima of the coarser
+// resolutions done (`ladder`, coarsest first), each resampled onto a grid of 4N
+// and read at the node's own instant (linear in actuator space between the grid's
+// points, then projected onto f(q) = x(t)). With two of them the node's actuator
+// position is extrapolated to N: the optimum converges at second order (phi_N =
+// phi* + C / N^2 at a fixed instant; README, the same accuracy), so phi_N = phi_a +
+// (phi_a - phi_b) (1/N^2 - 1/a^2) / (1/a^2 - 1/b^2) from resolutions a and b < a (a
+// quarter of their difference for 400, 200, 100), which leaves L-BFGS only the
+// O(1/N^3) rest. Where the two are far apart (a different unwrapping) or a point
+// cannot be projected inside the limits, the finer optimum's nearest grid point is
+// taken. Every node must sit on the class's set (a crossing node on its line, the
+// others on the route's path, not on a neighbouring one a coarser path passed):
+// otherwise it takes the set's nearest sample and slides along its self-motion
+// towards the start found (the samples are up to 2 pi / 48 of the set apart: an
+// offset at one node costs L-BFGS a hundred evaluations to smooth out).
+std::vector<Vec6> warm_start(const ClassWork& w, const Route& ro, const std::vector<double>& tt,
+                             const std::vector<double>& tc, const std::vector<NodeSet>& sets,
+                             const std::vector<std::pair<int, ClassPath>>& ladder, int N) {
+  const RouteGeometry& g = *w.g;
+  const Robot& r = g.robot();
+  const Task& task = g.task();
+  const int n4 = 4 * N;
+  const ClassPath ra = resample(r, task, ladder.back().second, n4);
+  ClassPath rb;
+  double gain = 0;
+  if (ladder.size() >= 2) {
+    const int na = ladder.back().first, nb = ladder[ladder.size() - 2].first;
+    rb = resample(r, task, ladder[ladder.size() - 2].second, n4);
+    auto inv2 = [](int n) { return 1.0 / (static_cast<double>(n) * n); };
+    gain = (inv2(N) - inv2(na)) / (inv2(na) - inv2(nb));
+  }
+  // Actuator position of a resampled path at t (grid point j0 and the fraction after it).
+  auto phi_at = [&](const ClassPath& rs, size_t j0, double a) {
+    const Vec6 p0 = actuator(r, rs.q[j0]);
+    return a > 0 ? Vec6((1 - a) * p0 + a * actuator(r, rs.q[j0 + 1])) : p0;
+  };
+  auto on_task = [&](double t, const Vec6& phi, Vec6* q) {
+    *q = from_actuator(r, phi);
+    return project_onto_task(r, task, t, *q, no_locks(), 8) < 1e-12 && limit_margin(r, *q) > 0;
+  };
+  std::vector<Vec6> q(tt.size());
+  for (size_t k = 0; k < tt.size(); ++k) {
+    const double u = tt[k] * n4;
+    const size_t j0 = std::min(static_cast<size_t>(u), ra.q.size() - 2);
+    const double a = u - static_cast<double>(j0);
+    q[k] = ra.q[std::min(static_cast<size_t>(std::lround(u)), ra.q.size() - 1)];
+    const Vec6 pa = phi_at(ra, j0, a);
+    Vec6 qe;
+    if (!rb.q.empty()) {
+      const Vec6 pb = phi_at(rb, j0, a);
+      if ((pa - pb).cwiseAbs().maxCoeff() < 0.1 && on_task(tt[k], pa + gain * (pa - pb), &qe)) q[k] = qe;
+      else if (a > 0 && on_task(tt[k], pa, &qe)) q[k] = qe;
+    } else if (a > 0 && on_task(tt[k], pa, &qe)) {
+      q[k] = qe;
+    }
+    const bool is_cross = std::find(tc.begin(), tc.end(), tt[k]) != tc.end();
+    if (!sets[k].samples.empty() && (is_cross || !g.on_route(ro, tt[k], q[k]))) {
+      double bd = INFINITY;
+      const Vec6 keep = q[k];
+      for (const auto& s : sets[k].samples) {
+        const double d = actuator_distance(r, s, keep);
+        if (d < bd) {
+          bd = d;
+          q[k] = s;
+          for (int j2 = 0; j2 < 3; ++j2) q[k][j2] = keep[j2] + wrap_pi(s[j2] - keep[j2]);
+        }
+      }
+      for (int it = 0; it < 3; ++it) {
+        Chart c;
+        c.t = tt[k];
+        c.qref = q[k];
+        c.n = w_null(r, q[k]);
+        c.wn = actuator_gain(r, q[k]).cwiseAbs2().cwiseProduct(c.n);
+        Vec6 slid = q[k];
+        if (!chart_solve(r, task, c, c.wn.dot(keep - q[k]), slid, nullptr) || !(limit_margin(r, slid) > 0) ||
+            !(is_cross || g.on_route(ro, tt[k], slid)))
+          break;
+        q[k] = slid;
+      }
+    }
+  }
+  return q;
+}
+
 // Optimises one class at every resolution of opt.resolutions: the first from
 // several starting paths (distinct local optima are counted and kept), the finer
-// ones from the previous resolution's best optimum.
+// ones from the coarser optima (warm_start).
 void optimize_one(const ClassWork& w, const Route& ro, ClassResult* res) {
   const auto t0 = std::chrono::steady_clock::now();
   const RouteGeometry& g = *w.g;
@@ -383,7 +467,7 @@ void optimize_one(const ClassWork& w, const Route& ro, ClassResult* res) {
   const auto cross = g.crossings(ro);
   std::vector<double> tc;
   for (const auto& c : cross) tc.push_back(g.analysis().coregular[c.coregular].t);
-  ClassPath prev;
+  std::vector<std::pair<int, ClassPath>> ladder;  // (N, optimum) of the resolutions done
   for (size_t ri = 0; ri < opt.resolutions.size(); ++ri) {
     const int N = opt.resolutions[ri];
     const std::vector<double> tt = node_grid(N, tc, g.short_edge_midpoints(ro, 2.0 / N));
@@ -405,28 +489,7 @@ void optimize_one(const ClassWork& w, const Route& ro, ClassResult* res) {
       for (auto& q0 : dp_starts(r, sets, opt.boundary, opt.starts, opt.start_ratio))
         found.push_back(polish(r, task, tt, std::move(q0), opt.boundary, 0.5));
     } else {
-      // Start from the coarser optimum, resampled onto this grid.
-      const ClassPath rs = resample(r, task, prev, 4 * N, opt.boundary);
-      std::vector<Vec6> q(tt.size());
-      for (size_t k = 0; k < tt.size(); ++k) {
-        const size_t j = static_cast<size_t>(std::lround(tt[k] * 4 * N));
-        q[k] = rs.q[std::min(j, rs.q.size() - 1)];
-        // Every node must sit on the class's set (a crossing node on its line, the
-        // others on the route's path, not on a neighbouring one the coarser path
-        // passed): otherwise take the set's nearest sample.
-        const bool is_cross = std::find(tc.begin(), tc.end(), tt[k]) != tc.end();
-        if (!sets[k].samples.empty() && (is_cross || !g.on_route(ro, tt[k], q[k]))) {
-          double bd = INFINITY;
-          const Vec6 keep = q[k];
-          for (const auto& s : sets[k].samples)
-            if (actuator_distance(r, s, keep) < bd) {
-              bd = actuator_distance(r, s, keep);
-              q[k] = s;
-              for (int j2 = 0; j2 < 3; ++j2) q[k][j2] = keep[j2] + wrap_pi(s[j2] - keep[j2]);
-            }
-        }
-      }
-      found.push_back(polish(r, task, tt, std::move(q), opt.boundary, 0.1));
+      found.push_back(polish(r, task, tt, warm_start(w, ro, tt, tc, sets, ladder, N), opt.boundary, 0.1));
     }
     if (found.empty()) {
       res->note = "no starting path along the route";
@@ -444,15 +507,16 @@ void optimize_one(const ClassWork& w, const Route& ro, ClassResult* res) {
       }
       res->local_optima = static_cast<int>(res->optima.size());
     }
-    prev = found.front();
-    res->convergence.push_back({static_cast<int>(tt.size()), prev.cost});
+    ladder.push_back({N, found.front()});
+    const ClassPath& best = ladder.back().second;
+    res->convergence.push_back({static_cast<int>(tt.size()), best.cost});
     if (ri + 1 == opt.resolutions.size()) {
       res->ok = true;
-      res->path = prev;
-      res->cost = prev.cost;
+      res->path = best;
+      res->cost = best.cost;
     }
   }
-  if (res->ok) res->true_cost = true_cost(r, task, res->path, opt.boundary);
+  if (res->ok) res->true_cost = true_cost(r, task, res->path);
   res->optimised = true;
   res->time_s += seconds_since(t0);
 }
@@ -469,7 +533,7 @@ double path_cost(const Robot& r, const ClassPath& p, Boundary boundary) {
   return G;
 }
 
-ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, Boundary boundary) {
+ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n) {
   ClassPath out;
   out.winding = p.winding;
   std::vector<double> tt = p.t;
@@ -478,7 +542,6 @@ ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, 
   // condition: the table the path becomes is played cyclically (a free path is
   // closed over its last interval; its true cost then includes that closure and
   // is still the cost of a feasible path, so it still bounds the optimum).
-  (void)boundary;
   Vec6 last = p.q.front();
   for (int j = 0; j < 3; ++j) last[j] += 2 * M_PI * p.winding[j];
   tt.push_back(1.0);
@@ -522,12 +585,12 @@ ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, 
   return out;
 }
 
-double true_cost(const Robot& r, const Task& task, const ClassPath& p, Boundary boundary) {
+double true_cost(const Robot& r, const Task& task, const ClassPath& p) {
   // The path is the nodes' piecewise-linear actuator interpolant projected onto
   // f(q) = x(t): a feasible joint path of the task. The sum over a grid of n steps
   // is below its integral (Jensen) by O(1/n^2); n and n/2 bound that error, and
   // the whole difference is added back (three times the extrapolation's share).
-  const ClassPath a = resample(r, task, p, 4000, boundary), b = resample(r, task, p, 2000, boundary);
+  const ClassPath a = resample(r, task, p, 4000), b = resample(r, task, p, 2000);
   // Only a path that stays on the task and inside the limits, without a jump
   // between grid points, is a feasible path whose cost bounds the optimum.
   if (!(a.residual < 1e-8) || !(a.max_step < 0.05)) return INFINITY;

@@ -132,11 +132,17 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     base.boundary = oo.boundary;
     cert = std::async(std::launch::async, certify_now, base);
   }
-  phase("analysis", [&] { p.analysis = analyze(r, task); });
+  // The surface grid is for the pictures only: it is sampled beside the roadmap
+  // (below), off the path the search waits on.
+  AnalysisOptions ao;
+  const int grid_t = ao.grid_t, grid_psi = ao.grid_psi;
+  ao.grid_t = 0;
+  phase("analysis", [&] { p.analysis = analyze(r, task, ao); });
   if (p.analysis.feasible_t0.empty()) throw InputError(explain_t0(r, task));
   // The tracker (a check of the roadmap, reported), the baseline and the roadmap need
-  // only the analysis: the tracker and then the baseline run beside the sweep (the
-  // tracker is the shorter of the two, so the baseline fills the core it frees).
+  // only the analysis: the tracker, the baseline and the surface grid run beside the
+  // sweep (the tracker is the shorter of the two, so the others fill the core it frees).
+  SurfaceGrid surface;
   auto beside = std::async(std::launch::async, [&] {
     auto t0 = std::chrono::steady_clock::now();
     p.tracks = track_all_boundaries(r, task, p.analysis);
@@ -145,10 +151,13 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
     if (progress) progress("baseline");
     t0 = std::chrono::steady_clock::now();
     p.baseline = baseline(r, task, p.analysis);
-    return std::make_pair(tracker_s, seconds_since(t0));
+    const double baseline_s = seconds_since(t0);
+    surface = sample_surface(r, task, grid_t, grid_psi);
+    return std::make_pair(tracker_s, baseline_s);
   });
   phase("roadmap", [&] { p.roadmap = build_roadmap(r, task, p.analysis, {}, progress); });
   std::tie(p.timings["tracker"], p.timings["baseline"]) = beside.get();
+  p.analysis.surface = std::move(surface);
   if (oo.boundary == Boundary::kPeriodic && p.roadmap.cyclic_count[0] + p.roadmap.cyclic_count[1] == 0) {
     std::ostringstream why;
     const int routes = p.roadmap.route_count[0] + p.roadmap.route_count[1];
@@ -169,7 +178,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
   for (size_t i = 0; i < p.classes.size(); ++i)
     if (p.classes[i].ok && (p.best < 0 || p.classes[i].cost < p.classes[p.best].cost)) p.best = static_cast<int>(i);
   if (p.best < 0) throw InputError("task: no class could be optimised (see the roadmap)");
-  p.dense = resample(r, task, p.classes[p.best].path, opt.path_rows, oo.boundary);
+  p.dense = resample(r, task, p.classes[p.best].path, opt.path_rows);
   if (opt.certificate && oo.boundary == Boundary::kFixed) {
     // Fixed ends are the optimum class's own start configuration (TASK_FORMAT.md):
     // the DP is run between the same two configurations.

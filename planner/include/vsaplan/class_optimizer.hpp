@@ -110,11 +110,11 @@ double path_cost(const Robot& r, const ClassPath& p, Boundary boundary = Boundar
 /// The path resampled at n+1 uniform instants over [0, 1] (piecewise linear in
 /// actuator space between nodes, projected onto f(q) = x(t); it ends at the start
 /// turned by the winding whatever the boundary condition: tables play cyclically).
-ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, Boundary boundary);
+ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n);
 
 /// The cost of the path resample() makes of p, on a fine grid with its grid error
 /// added: an upper bound of the class optimum; +inf when that path leaves the task
 /// or the limits or jumps (then it is no feasible path).
-double true_cost(const Robot& r, const Task& task, const ClassPath& p, Boundary boundary);
+double true_cost(const Robot& r, const Task& task, const ClassPath& p);
 
 }  // namespace vsaplan
