@@ -16,6 +16,7 @@
 #include "vsaplan/demand.hpp"
 #include "vsaplan/elapsed.hpp"
 #include "vsaplan/instantaneous.hpp"
+#include "vsaplan/parallel.hpp"
 
 namespace vsaplan {
 
@@ -617,25 +618,7 @@ std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, cons
     results[i].elbow = rm.routes[todo[i]].elbow;
     results[i].nodes = rm.routes[todo[i]].nodes;
   }
-  auto parallel = [&](size_t n, const std::function<void(size_t)>& fn) {
-    std::atomic<size_t> next{0};
-    std::vector<std::thread> pool;
-    std::exception_ptr err;
-    std::mutex emu;
-    for (unsigned k = 0; k < std::min<size_t>(nthreads, n); ++k)
-      pool.emplace_back([&] {
-        for (size_t i; (i = next++) < n;) {
-          try {
-            fn(i);
-          } catch (...) {
-            std::lock_guard<std::mutex> lk(emu);
-            if (!err) err = std::current_exception();
-          }
-        }
-      });
-    for (auto& th : pool) th.join();
-    if (err) std::rethrow_exception(err);
-  };
+  auto parallel = [&](size_t n, const std::function<void(size_t)>& fn) { parallel_for(n, nthreads, fn); };
   auto apply_bound = [&](ClassResult& c, const ClassBound& b) {
     c.lower_bound = std::max(c.lower_bound, b.value);
     c.bound_level = b.level;

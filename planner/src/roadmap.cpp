@@ -5,12 +5,16 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <atomic>
 #include <map>
+#include <memory>
+#include <mutex>
 #include <set>
 
 #include "vsaplan/boundary_tracker.hpp"
 #include "vsaplan/elapsed.hpp"
 #include "vsaplan/instantaneous.hpp"
+#include "vsaplan/parallel.hpp"
 
 namespace vsaplan {
 
@@ -136,11 +140,37 @@ bool same_self_motion_path(const FeasiblePath& a, const FeasiblePath& b) {
 Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, const RoadmapOptions& opt,
                       const Progress& progress) {
   const auto t0 = std::chrono::steady_clock::now();
-  ManifoldRegistry reg = an.registry;
   Roadmap rm;
-  // --- Sweep: slice pairs, bisected until every non-trivial one is isolated.
-  std::vector<Pair> pairs;
-  std::function<void(const Slice&, const Slice&, int)> refine = [&](const Slice& a, const Slice& b, int depth) {
+  // --- Sweep: slice pairs, bisected until every non-trivial one is isolated. The
+  // uniform slices, and then the bisection of each consecutive pair, are computed
+  // in parallel: they are independent but for the manifold numbers, which a slice
+  // takes provisionally (in whatever order the threads register them) and which
+  // are given afterwards in the order a sequential sweep meets them (slice 0, then
+  // slice k and the slices bisecting pair (k-1, k) as they were made, k = 1, 2, ..),
+  // so the roadmap does not depend on thread timing. A refinement compares
+  // numbers only for equality, which the provisional ones answer alike.
+  std::mutex reg_mu;
+  ManifoldRegistry provisional;
+  auto slice_at = [&](double t) {
+    ManifoldRegistry local;
+    Slice s = make_slice(r, task, local, t, opt.link_samples);
+    std::lock_guard<std::mutex> lk(reg_mu);
+    auto global = [&](int id) {
+      const auto [e, lo, hi] = local.key(id);
+      return provisional.id(e, lo, hi);
+    };
+    for (auto& arc : s.arcs) arc.id = global(arc.id);
+    for (auto& path : s.paths) path.manifold = global(path.manifold);
+    return s;
+  };
+  std::vector<Slice> uniform(opt.slices + 1);
+  parallel_for(uniform.size(), 0, [&](size_t k) { uniform[k] = slice_at(static_cast<double>(k) / opt.slices); });
+  // Per pair (k-1, k): its pairs in sweep order, and the slices its bisection made.
+  std::vector<std::vector<Pair>> pairs_of(opt.slices + 1);
+  std::vector<std::vector<const Slice*>> made(opt.slices + 1);
+  std::vector<std::vector<std::unique_ptr<Slice>>> owned(opt.slices + 1);
+  std::function<void(const Slice&, const Slice&, int, int)> refine = [&](const Slice& a, const Slice& b, int depth,
+                                                                          int k) {
     Links L = link(r, task, a, b);
     // A path may change manifold only at a coregular instant, through its
     // compliance-only line: such an instant is always bisected down to min_gap, so
@@ -151,32 +181,72 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
           (tc < 0 || std::abs(cv.t - 0.5 * (a.t + b.t)) < std::abs(tc - 0.5 * (a.t + b.t))))
         tc = cv.t;
     if ((trivial(a, b, L) && tc < 0) || b.t - a.t <= opt.min_gap || depth > 60) {
-      pairs.push_back({a, b, std::move(L)});
+      pairs_of[k].push_back({a, b, std::move(L)});
       return;
     }
+    auto make = [&](double t) -> const Slice& {
+      owned[k].push_back(std::make_unique<Slice>(slice_at(t)));
+      made[k].push_back(owned[k].back().get());
+      return *owned[k].back();
+    };
     if (tc >= 0) {
       // Keep the coregular instant in the middle of a pair as it shrinks: a slice
       // at t* itself would see the compliance-only part of a path as a single psi.
       const double h = 0.5 * std::min(tc - a.t, b.t - tc);
-      const Slice m1 = make_slice(r, task, reg, tc - h, opt.link_samples);
-      const Slice m2 = make_slice(r, task, reg, tc + h, opt.link_samples);
-      refine(a, m1, depth + 1);
-      refine(m1, m2, depth + 1);
-      refine(m2, b, depth + 1);
+      const Slice& m1 = make(tc - h);
+      const Slice& m2 = make(tc + h);
+      refine(a, m1, depth + 1, k);
+      refine(m1, m2, depth + 1, k);
+      refine(m2, b, depth + 1, k);
       return;
     }
-    const Slice m = make_slice(r, task, reg, 0.5 * (a.t + b.t), opt.link_samples);
-    refine(a, m, depth + 1);
-    refine(m, b, depth + 1);
+    const Slice& m = make(0.5 * (a.t + b.t));
+    refine(a, m, depth + 1, k);
+    refine(m, b, depth + 1, k);
   };
-  Slice prev = make_slice(r, task, reg, 0.0, opt.link_samples);
-  const Slice first = prev;
+  std::atomic<int> swept{0};
+  std::mutex progress_mu;
+  parallel_for(opt.slices, 0, [&](size_t i) {
+    const int k = static_cast<int>(i) + 1;
+    refine(uniform[k - 1], uniform[k], 0, k);
+    const int n = ++swept;
+    if (progress && n % 50 == 0) {
+      std::lock_guard<std::mutex> lk(progress_mu);
+      progress("roadmap sweep " + std::to_string(n) + "/" + std::to_string(opt.slices) + " slice pairs");
+    }
+  });
+  // The numbers a sequential sweep gives, in the order it meets the manifolds.
+  ManifoldRegistry reg = an.registry;
+  std::vector<int> final_id(provisional.size(), -1);
+  auto number = [&](const Slice& s) {
+    for (const auto& arc : s.arcs) {
+      const auto [e, lo, hi] = provisional.key(arc.id);
+      final_id[arc.id] = reg.id(e, lo, hi);
+    }
+  };
+  number(uniform[0]);
   for (int k = 1; k <= opt.slices; ++k) {
-    const Slice next = make_slice(r, task, reg, static_cast<double>(k) / opt.slices, opt.link_samples);
-    refine(prev, next, 0);
-    prev = next;
-    if (progress && k % 50 == 0) progress("roadmap sweep t=" + std::to_string(next.t).substr(0, 4));
+    number(uniform[k]);
+    for (const Slice* s : made[k]) number(*s);
   }
+  auto renumber = [&](Slice& s) {
+    for (auto& arc : s.arcs) arc.id = final_id[arc.id];
+    for (auto& path : s.paths) path.manifold = final_id[path.manifold];
+  };
+  std::vector<Pair> pairs;
+  for (auto& v : pairs_of)
+    for (auto& pr : v) {
+      renumber(pr.a);
+      renumber(pr.b);
+      pairs.push_back(std::move(pr));
+    }
+  const Slice first = [&] {
+    Slice s = uniform.front();
+    renumber(s);
+    return s;
+  }();
+  Slice prev = uniform.back();
+  renumber(prev);
   rm.slices_used = static_cast<int>(pairs.size()) + 1;
 
   // --- Graph: each path carries its open edges (one per node it can be reached from).
