@@ -26,7 +26,9 @@
 // limited-memory BFGS) then polishes it. L-BFGS fits: smooth objective, exact
 // gradient, only box constraints, a banded Hessian of N unknowns. When a node ends
 // on the edge of its chart (not at a joint limit), charts are re-centred and the
-// optimisation continues.
+// optimisation continues. The resolutions after the first start from the coarser
+// optima, read at each node's instant and extrapolated to the new N (the nodes
+// converge at second order), so L-BFGS is left a few dozen evaluations, not hundreds.
 //
 // Search over the classes (the branch and bound of PLANNER.md section 5): every
 // class gets a proven lower bound (class_bound.hpp) at the coarsest level; then,

@@ -9,7 +9,9 @@
 // isolated to `min_gap`. Every feasible self-motion path thus carries a fresh
 // identification number between events, and its manifold number changes only
 // where it crosses a feasible compliance-only coregular path (checked against the
-// coregular values of the analysis).
+// coregular values of the analysis). The slices, and each pair's bisection, are
+// computed on all cores; manifold numbers are given in the order a sequential
+// sweep meets them, so the roadmap does not depend on thread timing.
 //
 // Nodes: start (t=0) and terminal (t=1) feasible self-motion paths; at an event,
 // one branch node per (incoming path, outgoing path) pair it joins: four at a
