@@ -3,6 +3,8 @@
 
 #include <cmath>
 
+#include "vsaplan/parallel.hpp"
+
 namespace vsaplan {
 
 namespace {
@@ -141,15 +143,20 @@ Track track_boundary(const Robot& r, const Task& task, const Vec6& q0, double t0
 
 std::vector<Track> track_all_boundaries(const Robot& r, const Task& task, const Analysis& a,
                                         const TrackerOptions& opt) {
-  std::vector<Track> out;
+  // The starts, in report order; the tracks are independent, so they run on all cores.
+  struct Start {
+    Vec6 q;
+    double t;
+    int dir, var;
+    const char* origin;
+  };
+  std::vector<Start> starts;
   auto from_paths = [&](const std::vector<FeasiblePath>& paths, double t, int dir, const char* origin) {
     for (const auto& p : paths)
       for (int side = 0; side < 2; ++side) {
         const Saturation& s = side ? p.sat_hi : p.sat_lo;
         if (s.var < 0) continue;
-        Track tr = track_boundary(r, task, side ? p.q_hi : p.q_lo, t, dir, s.var, opt);
-        tr.origin = origin;
-        out.push_back(std::move(tr));
+        starts.push_back({side ? p.q_hi : p.q_lo, t, dir, s.var, origin});
       }
   };
   from_paths(a.feasible_t0, 0.0, 1, "t=0");
@@ -172,6 +179,12 @@ std::vector<Track> track_all_boundaries(const Robot& r, const Task& task, const 
       from_paths(near, cv.t, dir, "coregular");
     }
   }
+  std::vector<Track> out(starts.size());
+  parallel_for(starts.size(), 0, [&](size_t i) {
+    const Start& st = starts[i];
+    out[i] = track_boundary(r, task, st.q, st.t, st.dir, st.var, opt);
+    out[i].origin = st.origin;
+  });
   return out;
 }
 
@@ -261,8 +274,10 @@ BaselineResult instantaneous_plan(const Robot& r, const Task& task, const Vec6& 
 }
 
 std::vector<BaselineResult> baseline(const Robot& r, const Task& task, const Analysis& a) {
-  std::vector<BaselineResult> out;
-  for (const auto& p : a.feasible_t0) {
+  // One independent run per feasible path at t = 0, on all cores.
+  std::vector<BaselineResult> out(a.feasible_t0.size());
+  parallel_for(out.size(), 0, [&](size_t i) {
+    const FeasiblePath& p = a.feasible_t0[i];
     // Best start: the least instantaneous actuator speed along the path.
     Vec6 best = p.q_mid;
     double bs = INFINITY;
@@ -276,10 +291,9 @@ std::vector<BaselineResult> baseline(const Robot& r, const Task& task, const Ana
         best = *q;
       }
     }
-    BaselineResult b = instantaneous_plan(r, task, best);
-    b.manifold = p.manifold;
-    out.push_back(std::move(b));
-  }
+    out[i] = instantaneous_plan(r, task, best);
+    out[i].manifold = p.manifold;
+  });
   return out;
 }
 
