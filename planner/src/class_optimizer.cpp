@@ -439,15 +439,26 @@ std::vector<Vec6> warm_start(const ClassWork& w, const Route& ro, const std::vec
           for (int j2 = 0; j2 < 3; ++j2) q[k][j2] = keep[j2] + wrap_pi(s[j2] - keep[j2]);
         }
       }
+      // A crossing node stays between two neighbouring samples of its half of the
+      // line (never past its ends, where the singular point may be); the others stay
+      // on the route's path.
+      const auto& S = sets[k].samples;
+      auto inside = [&](const Vec6& x) {
+        for (size_t i = 0; i + 1 < S.size(); ++i)
+          if (actuator_distance(r, x, S[i]) + actuator_distance(r, x, S[i + 1]) <=
+              1.001 * actuator_distance(r, S[i], S[i + 1]))
+            return true;
+        return false;
+      };
       for (int it = 0; it < 3; ++it) {
         Chart c;
         c.t = tt[k];
         c.qref = q[k];
         c.n = w_null(r, q[k]);
         c.wn = actuator_gain(r, q[k]).cwiseAbs2().cwiseProduct(c.n);
-        Vec6 slid = q[k];
-        if (!chart_solve(r, task, c, c.wn.dot(keep - q[k]), slid, nullptr) || !(limit_margin(r, slid) > 0) ||
-            !(is_cross || g.on_route(ro, tt[k], slid)))
+        Vec6 slid = q[k], dqds;
+        if (!chart_solve(r, task, c, c.wn.dot(keep - q[k]), slid, &dqds) || !(limit_margin(r, slid) > 0) ||
+            !(is_cross ? inside(slid) : g.on_route(ro, tt[k], slid)))
           break;
         q[k] = slid;
       }
