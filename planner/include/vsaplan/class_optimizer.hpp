@@ -26,7 +26,9 @@
 // limited-memory BFGS) then polishes it. L-BFGS fits: smooth objective, exact
 // gradient, only box constraints, a banded Hessian of N unknowns. When a node ends
 // on the edge of its chart (not at a joint limit), charts are re-centred and the
-// optimisation continues.
+// optimisation continues. The resolutions after the first start from the coarser
+// optima, read at each node's instant and extrapolated to the new N (the nodes
+// converge at second order), so L-BFGS is left a few dozen evaluations, not hundreds.
 //
 // Search over the classes (the branch and bound of PLANNER.md section 5): every
 // class gets a proven lower bound (class_bound.hpp) at the coarsest level; then,
@@ -110,11 +112,11 @@ double path_cost(const Robot& r, const ClassPath& p, Boundary boundary = Boundar
 /// The path resampled at n+1 uniform instants over [0, 1] (piecewise linear in
 /// actuator space between nodes, projected onto f(q) = x(t); it ends at the start
 /// turned by the winding whatever the boundary condition: tables play cyclically).
-ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n, Boundary boundary);
+ClassPath resample(const Robot& r, const Task& task, const ClassPath& p, int n);
 
 /// The cost of the path resample() makes of p, on a fine grid with its grid error
 /// added: an upper bound of the class optimum; +inf when that path leaves the task
 /// or the limits or jumps (then it is no feasible path).
-double true_cost(const Robot& r, const Task& task, const ClassPath& p, Boundary boundary);
+double true_cost(const Robot& r, const Task& task, const ClassPath& p);
 
 }  // namespace vsaplan
