@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
@@ -50,6 +51,8 @@ const char* kUsage =
     "  --tolerance T table error tolerance in rad (default 1e-4)\n"
     "  --no-certificate  skip the DP certificate (plan)\n"
     "  --all-classes     optimise every class, culling none (plan; to study local optima)\n"
+    "  --search-threads N  threads of the class search (plan; default 0: one per core);\n"
+    "                    the search's decisions and results do not depend on it\n"
     "  -h, --help    this text\n"
     "\n"
     "examples:\n"
@@ -67,6 +70,7 @@ struct Args {
   bool boundary_given = false;
   Boundary boundary = Boundary::kPeriodic;
   double tolerance = 1e-4;
+  int search_threads = 0;
 };
 
 [[noreturn]] void usage_error(const std::string& msg) {
@@ -101,6 +105,13 @@ Args parse(int argc, char** argv) {
       if (!end || *end || !(a.tolerance > 0) || !(a.tolerance < 1)) usage_error("--tolerance must be a number in (0, 1) rad");
     } else if (s == "--no-certificate") a.certificate = false;
     else if (s == "--all-classes") a.all_classes = true;
+    else if (s == "--search-threads") {
+      const std::string v = value();
+      char* end = nullptr;
+      const long n = std::strtol(v.c_str(), &end, 10);
+      if (!end || *end || v.empty() || n < 0 || n > 1024) usage_error("--search-threads must be an integer in [0, 1024]");
+      a.search_threads = static_cast<int>(n);
+    }
     else if (s == "--no-plot") a.plot = false;
     else if (!s.empty() && s[0] == '-') usage_error("unknown option " + s);
     else if (a.command.empty()) a.command = s;
@@ -173,6 +184,7 @@ int cmd_plan(const Args& args, const TaskFile& tf) {
   PlanOptions po;
   po.certificate = args.certificate;
   po.optimizer.cull = !args.all_classes;
+  po.optimizer.threads = args.search_threads;
   po.table_tolerance = args.tolerance;
   const Plan p = run_plan(tf, po, progress_of(args));
   // Outputs go to a fresh temporary directory renamed into place at the end, so a

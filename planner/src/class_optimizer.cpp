@@ -644,77 +644,89 @@ std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, cons
   });
   double bound_time = seconds_since(t_b0);
   if (progress) progress("bounds of " + std::to_string(todo.size()) + " classes at level 0");
-  // Phase 2: the most promising class first. A class whose bound exceeds the best
-  // true cost found is culled; otherwise its bound is refined level by level (only
-  // for classes still in contention) and, if it survives, the class is optimised
-  // and its optimum's true cost becomes the best when lower.
-  std::vector<size_t> order(todo.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(),
-                   [&](size_t x, size_t y) { return results[x].lower_bound < results[y].lower_bound; });
+  // Phase 2, in rounds, most promising first (PLANNER.md section 5: branch and
+  // bound). A round refines the bound of every undecided class against the best
+  // true cost known when it starts, culls the classes that bound beats, and
+  // optimises the `wave` most promising of the rest side by side; their true costs
+  // update the best for the next round. Every decision depends only on the rounds
+  // before it, never on which thread finished first, so the report (bound levels,
+  // culling, classes optimised) is the same on any machine and thread count.
+  std::vector<size_t> pending(todo.size());
+  std::iota(pending.begin(), pending.end(), 0);
+  auto by_bound = [&](std::vector<size_t>* v) {
+    std::stable_sort(v->begin(), v->end(),
+                     [&](size_t x, size_t y) { return results[x].lower_bound < results[y].lower_bound; });
+  };
+  by_bound(&pending);
+  const size_t wave = static_cast<size_t>(std::max(1, opt.wave));
   std::mutex mu;
-  double best = INFINITY;   // best true cost (an upper bound of the optimum)
-  int running = 0, done = 0, optimised = 0;
+  double best = INFINITY;  // best true cost (an upper bound of the optimum)
+  int optimised = 0, decided = 0;
   double opt_time = 0;
-  parallel(order.size(), [&](size_t k) {
-    const size_t i = order[k];
-    ClassResult& c = results[i];
-    const Route& ro = rm.routes[todo[i]];
-    const auto t0 = std::chrono::steady_clock::now();
-    auto current = [&] {
-      std::lock_guard<std::mutex> lk(mu);
-      return best;
-    };
-    // Culled when the bound is above the best true cost (with a margin far above
-    // the true cost's own grid error).
-    auto beaten = [&](double ub) { return c.lower_bound > ub * (1 + 1e-6); };
-    bool culled = false;
-    for (; opt.cull;) {
-      double ub = current();
-      if (beaten(ub)) {
-        culled = true;
-        break;
-      }
-      if (c.bound_level >= max_level) break;
-      if (!std::isfinite(ub)) {
-        // Nothing optimised yet: the first classes go straight on, unless another
-        // is already being optimised, in which case one refinement is useful while it runs.
+  // Culled when the bound is above the best true cost (with a margin far above
+  // the true cost's own grid error).
+  auto beaten = [](const ClassResult& c, double ub) { return c.lower_bound > ub * (1 + 1e-6); };
+  while (!pending.empty()) {
+    const double ub = best;
+    std::vector<char> culled(pending.size(), 0);
+    if (opt.cull && std::isfinite(ub)) {
+      parallel(pending.size(), [&](size_t k) {
+        ClassResult& c = results[pending[k]];
+        const Route& ro = rm.routes[todo[pending[k]]];
+        const auto t0 = std::chrono::steady_clock::now();
+        double spent = 0;
+        for (;;) {
+          if (beaten(c, ub)) {
+            culled[k] = 1;
+            break;
+          }
+          if (c.bound_level >= max_level) break;
+          // Too far below for the next level to cull it: optimise.
+          if (c.lower_bound < opt.refine_within[std::min<size_t>(c.bound_level, opt.refine_within.size() - 1)] * ub)
+            break;
+          const auto tb = std::chrono::steady_clock::now();
+          apply_bound(c, bounds.bound(ro, opt.boundary, c.bound_level + 1, 2 * ub));
+          spent += seconds_since(tb);
+        }
+        c.time_s += seconds_since(t0);
         std::lock_guard<std::mutex> lk(mu);
-        if (running == 0 || c.bound_level >= 1) break;
-      } else if (c.lower_bound < opt.refine_within[std::min<size_t>(c.bound_level, opt.refine_within.size() - 1)] * ub) {
-        break;  // too far below for the next level to cull it: optimise
-      }
-      const auto tb = std::chrono::steady_clock::now();
-      apply_bound(c, bounds.bound(ro, opt.boundary, c.bound_level + 1, std::isfinite(ub) ? 2 * ub : INFINITY));
-      std::lock_guard<std::mutex> lk(mu);
-      bound_time += seconds_since(tb);
+        bound_time += spent;
+      });
     }
-    if (!culled) {
-      {
-        std::lock_guard<std::mutex> lk(mu);
-        ++running;
-        ++optimised;
+    std::vector<size_t> rest;
+    for (size_t k = 0; k < pending.size(); ++k) {
+      ClassResult& c = results[pending[k]];
+      if (!culled[k]) {
+        rest.push_back(pending[k]);
+        continue;
       }
-      const auto to = std::chrono::steady_clock::now();
-      c.time_s += seconds_since(t0);
-      optimize_one(w, ro, &c);
-      std::lock_guard<std::mutex> lk(mu);
-      --running;
-      opt_time += seconds_since(to);
-      if (c.ok) best = std::min(best, c.true_cost);
-    } else {
       c.culled = true;
       std::ostringstream os;
-      os << "culled: bound (level " << c.bound_level << ") above the best true cost " << current();
+      os << "culled: bound (level " << c.bound_level << ") above the best true cost " << ub;
       c.note = os.str();
-      c.time_s += seconds_since(t0);
+      ++decided;
     }
-    std::lock_guard<std::mutex> lk(mu);
-    ++done;
+    by_bound(&rest);
+    const size_t m = opt.cull ? std::min(rest.size(), wave) : rest.size();
+    parallel(m, [&](size_t k) {
+      ClassResult& c = results[rest[k]];
+      const auto to = std::chrono::steady_clock::now();
+      optimize_one(w, rm.routes[todo[rest[k]]], &c);
+      const double s = seconds_since(to);
+      std::lock_guard<std::mutex> lk(mu);
+      opt_time += s;
+    });
+    for (size_t k = 0; k < m; ++k) {
+      const ClassResult& c = results[rest[k]];
+      if (c.ok) best = std::min(best, c.true_cost);
+    }
+    optimised += static_cast<int>(m);
+    decided += static_cast<int>(m);
+    pending.assign(rest.begin() + static_cast<std::ptrdiff_t>(m), rest.end());
     if (progress)
-      progress("classes: " + std::to_string(done) + "/" + std::to_string(order.size()) + " decided, " +
+      progress("classes: " + std::to_string(decided) + "/" + std::to_string(todo.size()) + " decided, " +
                std::to_string(optimised) + " optimised, best true cost " + std::to_string(best));
-  });
+  }
   // A class culled against a bound is culled correctly whatever came later: its
   // bound exceeds the true cost of a feasible path that was found.
   if (stats) {

@@ -87,6 +87,25 @@ def test_every_class_is_accounted_for_and_culled_only_on_its_bound(plan):
     assert all(d[k + 1] < d[k] for k in range(len(d) - 1)), conv
 
 
+def test_search_does_not_depend_on_the_thread_count(plan, tmp_path):
+    """The class search decides in rounds (class_optimizer.hpp): its culling, bound
+    levels, notes and optima must come out the same with one thread as with three
+    (and as the fixture's, one per core), whatever the threads' timing."""
+    name, _, rep, _ = plan
+
+    def search_of(r):
+        classes = [{k: v for k, v in c.items() if k != "time_s"} for c in r["classes"]]
+        return classes, r["search"], r["optimum"]
+
+    for threads in ("1", "3"):
+        out = tmp_path / ("t" + threads)
+        r = vsaplan("plan", "--task", TASKS[name], "--out", str(out), "--quiet", "--no-plot",
+                    "--no-certificate", "--search-threads", threads, timeout=600)
+        assert r.returncode == 0, r.stderr
+        other = json.load(open(out / "report.json"))
+        assert search_of(other) == search_of(rep), threads
+
+
 def test_path_is_periodic_on_the_task_and_within_limits(plan):
     name, out, rep, _ = plan
     rows = list(csv.DictReader(open(os.path.join(out, "path.csv"))))
@@ -262,3 +281,5 @@ def test_usage_errors():
     assert r.returncode == 0 and "examples:" in r.stdout
     r = vsaplan("plan", "--task", "planner/tasks/crank_gamma2.json", "--tolerance", "-1")
     assert r.returncode == 2
+    r = vsaplan("plan", "--task", "planner/tasks/crank_gamma2.json", "--search-threads", "two")
+    assert r.returncode == 2 and "--search-threads" in r.stderr

@@ -35,8 +35,11 @@
 // most promising first, a class whose bound exceeds the best *true* cost found (the
 // cost of a feasible path on a fine grid, true_cost(), an upper bound of the
 // optimum) is culled; otherwise its bound is refined while the next level may cull
-// it (`refine_within`), and a class that survives is optimised. The first classes
-// (one per worker) are optimised without refinement: nothing is known yet.
+// it (`refine_within`), and a class that survives is optimised. The search runs in
+// rounds: each refines and culls every undecided class against the best true cost
+// known when it starts, then optimises the `wave` most promising survivors side by
+// side, so its decisions depend on neither the thread count nor the threads' timing.
+// The first round optimises without refinement: nothing is known yet.
 #pragma once
 #include <array>
 #include <string>
@@ -81,7 +84,8 @@ struct OptimizerOptions {
   Boundary boundary = Boundary::kPeriodic;
   int starts = 4;            ///< at most this many starting paths per optimised class (distinct corridors)
   double start_ratio = 1.5;  ///< ... each within this factor of the cheapest starting path
-  int threads = 0;           ///< 0: all cores
+  int threads = 0;           ///< 0: all cores (the result does not depend on it)
+  int wave = 2;              ///< classes optimised side by side per round of the search
   int samples = 48;          ///< samples per path for the starting DP
   bool cull = true;          ///< false: optimise every class (to study local optima; slow)
   int bound_levels = 3;      ///< bound levels used (at most bound_levels().size())
