@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "vsaplan/class_bound.hpp"
 #include "vsaplan/elapsed.hpp"
 #include "vsaplan/plan.hpp"
 
@@ -149,12 +150,25 @@ int main(int argc, char** argv) {
       else std::printf(" %d: none (%.2f)", st.nt, st.s);
     if (reached < 0) std::printf("; not reached by nt=%d", sweep.empty() ? 0 : sweep.back().nt);
     std::printf("\n");
+    {
+      // The optimum class's bound at every level, computed apart (the search stops
+      // refining a class it optimises at once): how far each level is from the cost.
+      const RouteGeometry geo(tf.robot, tf.task, p.analysis, p.roadmap);
+      const ClassBounds cb(geo);
+      std::printf("%-14s the optimum class's bound by level:", "");
+      for (int level = 0; level < static_cast<int>(bound_levels().size()); ++level) {
+        const double v = cb.bound(p.roadmap.routes[b.route], tf.planner.boundary, level).value;
+        std::printf(" %d: %.4f (%.0f %%)", level, v, 100 * v / b.cost);
+      }
+      std::printf("\n");
+    }
     std::printf("%-14s certificate CPU (both branches, three resolutions): slices %.2f, connections and windows %.2f, DP %.2f\n",
                 "", median(c_sl), median(c_pa), median(c_dp));
   }
   std::printf(
       "classes: cyclic classes; optimsd: taken to local optimisation (the rest culled on their proven bounds);\n"
-      "its bound: the optimum class's bound at its finest level. Seconds (medians of %d runs, wall): anal(ysis),\n"
+      "its bound: the optimum class's bound as the search left it (its line below: at every level).\n"
+      "Seconds (medians of %d runs, wall): anal(ysis), "
       "track(er, beside the roadmap), roadmap, bounds and locopt (CPU summed over the search's workers), search\n"
       "(wall), plan (vsaplan plan without its certificate), +cert (plus the certificate's three resolutions run\n"
       "alone). DP: the plain dense DP alone at the first nt (dphi = 2 / nt) within 0.1 %% of the optimum.\n"
