@@ -52,6 +52,7 @@ BENCH_TARGETS :=
 FUZZ_TARGETS  :=
 HIL_TARGETS   :=
 SOAK_TARGETS  :=
+TSAN_TARGETS  :=
 DEMO_TARGETS  :=
 
 include $(sort $(wildcard */build.mk */*/build.mk))
@@ -83,6 +84,9 @@ soak: deps
 	@$(MAKE) --no-print-directory -j$(NPROC) all
 	@$(MAKE) --no-print-directory $(SOAK_TARGETS)
 
+tsan: deps
+	@$(MAKE) --no-print-directory $(TSAN_TARGETS)
+
 demo: deps
 	@$(MAKE) --no-print-directory -j$(NPROC) all
 	@$(MAKE) --no-print-directory $(DEMO_TARGETS)
@@ -107,6 +111,7 @@ help:
 	@echo "make test-loaded  make test beside two CPU hogs (the loaded-host check, tests/tools/loaded.sh)"
 	@echo "make hil-loaded   make hil beside two CPU hogs"
 	@echo "make fuzz    longer fuzzing runs"
+	@echo "make tsan    the planner (all cores) under ThreadSanitizer on both reference tasks"
 	@echo "make soak    long run of the executor against the firmware simulator"
 	@echo "make m4      cross-compile the executor core for Cortex-M4F"
 	@echo "make spy     start lcm-spy with the project's message types"

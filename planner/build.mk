@@ -56,3 +56,22 @@ bench-planner-family: $(BIN)/vsaplan $(BIN)/vsatable $(PLANNER_PLOTS)
 	FAMILY=all $(PY) -m pytest -q -s -p no:cacheprovider tests/planner/test_family.py
 
 BENCH_TARGETS += bench-planner bench-planner-family
+
+# make tsan: the planner built with ThreadSanitizer (its roadmap sweep, tracker,
+# class search and certificate run on all cores) planning both reference tasks,
+# certificate included; fails on any report. About 4 minutes on 2 cores, so not
+# in make test.
+PLANNER_TSAN := $(BUILD)/tsan
+.PHONY: planner-tsan
+planner-tsan:
+	@$(MAKE) --no-print-directory BUILD=$(PLANNER_TSAN) CXXFLAGS="$(CXXFLAGS) -O1 -fsanitize=thread" \
+	  CFLAGS="$(CFLAGS) -O1 -fsanitize=thread" $(PLANNER_TSAN)/bin/vsaplan
+	@for t in planner/tasks/crank_gamma2.json planner/tasks/crank_gamma10.json; do \
+	  echo "tsan: vsaplan plan --task $$t"; \
+	  TSAN_OPTIONS="halt_on_error=1 exitcode=66" $(PLANNER_TSAN)/bin/vsaplan plan --task $$t \
+	    --out $(PLANNER_TSAN)/out/$$(basename $$t .json) --no-plot --quiet > $(PLANNER_TSAN)/last.log 2>&1 \
+	    || { cat $(PLANNER_TSAN)/last.log; echo "tsan: FAILED on $$t"; exit 1; }; \
+	  grep -E '^(search|optimum):' $(PLANNER_TSAN)/last.log; \
+	done; echo "tsan: no data race reported"
+
+TSAN_TARGETS += planner-tsan
