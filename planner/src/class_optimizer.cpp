@@ -611,6 +611,21 @@ double true_cost(const Robot& r, const Task& task, const ClassPath& p) {
   return a.cost + std::abs(a.cost - b.cost);
 }
 
+int optimum_of(const std::vector<ClassResult>& classes) {
+  // The crank's mirror classes (elbow up for down, PLANNER.md section 5) reach optima
+  // that differ only by rounding (4e-13 and 3e-12 of the cost on the reference tasks);
+  // which is lower is then an accident of the arithmetic, and another CPU or libm
+  // could name, and write the table of, the other elbow. Costs within kOptimumTie
+  // of the cheapest count as equal, and the first of them in report order is named.
+  constexpr double kOptimumTie = 1e-8;
+  double least = INFINITY;
+  for (const auto& c : classes)
+    if (c.ok) least = std::min(least, c.cost);
+  for (size_t i = 0; i < classes.size(); ++i)
+    if (classes[i].ok && classes[i].cost <= least + kOptimumTie * std::abs(least)) return static_cast<int>(i);
+  return -1;
+}
+
 std::vector<ClassResult> optimize_classes(const Robot& r, const Task& task, const Analysis& a, const Roadmap& rm,
                                           const OptimizerOptions& opt, const Progress& progress,
                                           SearchStats* stats) {

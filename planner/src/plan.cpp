@@ -175,8 +175,7 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
   p.timings["bounds_cpu"] = p.search.bound_s;
   p.timings["local_optimisation_cpu"] = p.search.optimise_s;
   if (cert.valid()) p.timings["certificate"] = cert.get();
-  for (size_t i = 0; i < p.classes.size(); ++i)
-    if (p.classes[i].ok && (p.best < 0 || p.classes[i].cost < p.classes[p.best].cost)) p.best = static_cast<int>(i);
+  p.best = optimum_of(p.classes);
   if (p.best < 0) throw InputError("task: no class could be optimised (see the roadmap)");
   p.dense = resample(r, task, p.classes[p.best].path, opt.path_rows);
   if (opt.certificate && oo.boundary == Boundary::kFixed) {

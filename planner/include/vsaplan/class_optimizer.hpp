@@ -103,6 +103,11 @@ struct SearchStats {
   double total_s = 0;     ///< wall time of the search
 };
 
+/// The optimum among optimised classes (index, -1 when none): the cheapest, where
+/// costs within 1e-8 of it count as equal (mirror classes tie to rounding) and the
+/// first of them in `classes`' order is named.
+int optimum_of(const std::vector<ClassResult>& classes);
+
 /// Searches every cyclic route (periodic) or every route (free/fixed) of both
 /// elbows: each class is either culled on its proven lower bound or optimised.
 /// Results in route order.
