@@ -103,7 +103,8 @@ def test_family_task_plans_and_is_certified_or_is_refused_with_a_reason(task):
             assert c["cost"] is not None and c["true_cost"] is not None, c
             assert c["lower_bound"] <= c["true_cost"] * (1 + 1e-9), c
             assert c["lower_bound"] <= c["cost"] + abs(c["true_cost"] - c["cost"]) + 1e-9 * c["cost"], c
-            assert c["cost"] >= best * (1 - 1e-12)
+            # The optimum is the least cost up to the tie of REPORT_FORMAT.md ("optimum").
+            assert c["cost"] >= best * (1 - 1e-8), c
     row.update(classes=len(rep["classes"]), optimised=rep["search"]["optimised"], culled=rep["search"]["culled"],
                optimum=best, bound=optimum_class["lower_bound"], dp=cert["costs"][-1],
                total_s=rep["timings_s"]["total"], optima=optimum_class["local_optima"])

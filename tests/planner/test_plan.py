@@ -56,6 +56,16 @@ def test_mirror_symmetry_gives_both_elbows_the_same_cost(plan):
     assert rep["roadmap"]["up"] == rep["roadmap"]["down"]
 
 
+def test_the_optimum_named_is_the_first_of_the_cheapest_up_to_rounding(plan):
+    # REPORT_FORMAT.md, "optimum": mirror classes tie to rounding; the first wins.
+    _, _, rep, _ = plan
+    costs = [c["cost"] for c in rep["classes"]]
+    least = min(x for x in costs if x is not None)
+    first = next(i for i, x in enumerate(costs) if x is not None and x <= least * (1 + 1e-8))
+    assert rep["optimum"]["route_index"] == rep["classes"][first]["route_index"]
+    assert rep["optimum"]["cost"] == costs[first]
+
+
 def test_every_class_is_accounted_for_and_culled_only_on_its_bound(plan):
     name, _, rep, _ = plan
     best = rep["optimum"]["cost"]
@@ -74,7 +84,8 @@ def test_every_class_is_accounted_for_and_culled_only_on_its_bound(plan):
             assert c["lower_bound"] <= c["true_cost"] * (1 + 1e-9), c
             assert c["lower_bound"] <= c["cost"] + (c["true_cost"] - c["cost"]) + 1e-9, c
             assert c["true_cost"] >= c["cost"] * (1 - 1e-9), c
-            assert c["cost"] >= best * (1 - 1e-12)
+            # The optimum is the least cost up to the tie of REPORT_FORMAT.md ("optimum").
+            assert c["cost"] >= best * (1 - 1e-8), c
     # The bound culls nearly every class: at most one optimised class per elbow on
     # gamma = 2 (both elbows hold the optimum), at most eight on gamma = 10.
     limit = {"gamma2": 2, "gamma10": 8}[name]
