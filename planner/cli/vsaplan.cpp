@@ -154,21 +154,18 @@ int cmd_roadmap(const Args& args, const TaskFile& tf) {
   if (progress) progress("boundary-edge tracker");
   const auto tracks = track_all_boundaries(tf.robot, tf.task, a);
   const auto terms = merge_terminations(tf.robot, tracks);
-  const Roadmap rm = build_roadmap(tf.robot, tf.task, a, {}, progress);
+  const Roadmap rm =
+      resweep_at_terminations(tf.robot, tf.task, a, build_roadmap(tf.robot, tf.task, a, {}, progress), terms, {}, progress);
   fs::create_directories(args.out);
   nlohmann::json j;
   j["task"] = tf.planner.name;
   j["analysis"] = analysis_json(tf.robot, a);
   j["roadmap"] = roadmap_json(tf.robot, rm, terms, tracks);
-  const auto unexplained = unexplained_terminations(rm, terms);
-  j["roadmap"]["tracker"]["unexplained_by_roadmap"] = unexplained;
   write_file_atomic(args.out + "/analysis.json", j.dump(1));
   write_surface_npy(args.out + "/surface_grid.npy", a.surface);
   write_file_atomic(args.out + "/roadmap.dot", roadmap_dot(rm, a.registry, tf.planner.name));
   std::cout << "task " << tf.planner.name << ": analysis " << a.time_s << " s, roadmap " << rm.time_s << " s\n"
             << analysis_summary(a) << roadmap_summary(rm, terms);
-  if (!unexplained.empty())
-    std::cout << "WARNING: " << unexplained.size() << " tracker terminations not matched by a roadmap event\n";
   std::cout << "wrote " << args.out << "/analysis.json, " << args.out << "/roadmap.dot\n";
   if (args.plot) {
     const std::string err =

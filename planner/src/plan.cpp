@@ -157,6 +157,11 @@ Plan run_plan(const TaskFile& tf, const PlanOptions& opt, const Progress& progre
   });
   phase("roadmap", [&] { p.roadmap = build_roadmap(r, task, p.analysis, {}, progress); });
   std::tie(p.timings["tracker"], p.timings["baseline"]) = beside.get();
+  // A tracker termination no event explains is an event the uniform slices
+  // stepped over: the sweep runs again with slices at it (roadmap.hpp).
+  const auto t_resweep = std::chrono::steady_clock::now();
+  p.roadmap = resweep_at_terminations(r, task, p.analysis, p.roadmap, p.terminations, {}, progress);
+  if (!p.roadmap.also_at.empty()) p.timings["roadmap_resweep"] = seconds_since(t_resweep);
   p.analysis.surface = std::move(surface);
   if (oo.boundary == Boundary::kPeriodic && p.roadmap.cyclic_count[0] + p.roadmap.cyclic_count[1] == 0) {
     std::ostringstream why;
@@ -272,6 +277,10 @@ json plan_json(const TaskFile& tf, const Plan& p) {
   j["baseline"] = baseline_json(p.baseline);
   for (int e = 0; e < 2; ++e)
     j["roadmap"][elbow_name(e)] = {{"routes", p.roadmap.route_count[e]}, {"cyclic_routes", p.roadmap.cyclic_count[e]}};
+  const TrackerAgreement ta = tracker_agreement(p.roadmap, p.terminations);
+  j["roadmap"]["tracker"] = {{"terminations", ta.terminations}, {"unexplained_by_roadmap", ta.unexplained.size()},
+                             {"roadmap_events", ta.events}, {"untracked_roadmap_events", ta.untracked.size()},
+                             {"agrees", ta.agrees()}};
   j["timings_s"] = p.timings;
   (void)r;
   return j;
@@ -405,6 +414,7 @@ std::string plan_summary(const TaskFile& tf, const Plan& p) {
     << "), its true cost " << b.true_cost << "\n";
   s << "optimum: cost " << b.cost << ", elbow " << elbow_name(b.elbow) << ", class " << p.best << ", winding ("
     << b.path.winding[0] << ", " << b.path.winding[1] << ", " << b.path.winding[2] << ")\n";
+  s << tracker_agreement_line(tracker_agreement(p.roadmap, p.terminations));
   s << "convergence of the optimum:";
   for (const auto& [n, g] : b.convergence) s << " N=" << n << ": " << g;
   s << "\n";

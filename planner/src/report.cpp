@@ -187,9 +187,13 @@ json roadmap_json(const Robot& r, const Roadmap& rm, const std::vector<Terminati
   }
   double worst = 0;
   for (const auto& tr : tracks) worst = std::max(worst, tr.max_residual);
-  j["tracker"] = {{"tracks", tracks.size()}, {"terminations", tj}, {"max_residual", worst}};
+  const TrackerAgreement ta = tracker_agreement(rm, terms);
+  j["tracker"] = {{"tracks", tracks.size()}, {"terminations", tj}, {"max_residual", worst},
+                  {"unexplained_by_roadmap", ta.unexplained}, {"untracked_roadmap_events", ta.untracked},
+                  {"agrees_with_roadmap", ta.agrees()}};
   j["truncated"] = rm.truncated;
   j["slices"] = rm.slices_used;
+  j["sliced_at_tracker_terminations"] = rm.also_at;
   j["time_s"] = rm.time_s;
   return j;
 }
@@ -290,6 +294,18 @@ std::string run_program(const std::vector<std::string>& argv) {
   return out.empty() ? argv[0] + " failed (status " + std::to_string(status) + ")" : out;
 }
 
+std::string tracker_agreement_line(const TrackerAgreement& a) {
+  std::ostringstream s;
+  if (a.agrees())
+    s << "tracker against roadmap: all " << a.terminations << " terminations are roadmap events; ";
+  else
+    s << "WARNING: tracker against roadmap: " << a.unexplained.size() << " of " << a.terminations
+      << " terminations are no roadmap event (an event the sweep missed: analysis.json, roadmap.tracker); ";
+  s << a.untracked.size() << " of the roadmap's " << a.events
+    << " joint-limit and premature nodes lie on no tracked edge (regions inside the cycle no track reaches)\n";
+  return s.str();
+}
+
 std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& terms) {
   std::ostringstream s;
   for (int e = 0; e < 2; ++e) {
@@ -309,7 +325,8 @@ std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& t
   for (const auto& t : terms) tk[end_kind_name(t.kind)]++;
   s << "boundary tracker terminations:";
   for (const auto& [k, c] : tk) s << " " << k << " " << c;
-  s << "\nmanifold-number changes at feasible compliance-only lines: " << rm.id_changes.size() << "\n";
+  s << "\n" << tracker_agreement_line(tracker_agreement(rm, terms));
+  s << "manifold-number changes at feasible compliance-only lines: " << rm.id_changes.size() << "\n";
   if (rm.truncated) s << "WARNING: route enumeration truncated\n";
   return s.str();
 }

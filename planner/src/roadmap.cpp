@@ -105,6 +105,45 @@ std::vector<int> unexplained_terminations(const Roadmap& rm, const std::vector<T
   return out;
 }
 
+std::vector<int> untracked_events(const Roadmap& rm, const std::vector<Termination>& terms, double tol) {
+  std::vector<int> out;
+  for (size_t i = 0; i < rm.nodes.size(); ++i) {
+    const RoadmapNode& n = rm.nodes[i];
+    if (n.kind != NodeKind::kJointLimit && n.kind != NodeKind::kPremature) continue;
+    bool found = false;
+    for (const auto& m : terms) found |= elbow_of(m.q) == n.elbow && std::abs(m.t - n.t) < tol;
+    if (!found) out.push_back(static_cast<int>(i));
+  }
+  return out;
+}
+
+TrackerAgreement tracker_agreement(const Roadmap& rm, const std::vector<Termination>& terms) {
+  TrackerAgreement a;
+  a.terminations = static_cast<int>(terms.size());
+  for (const auto& n : rm.nodes) a.events += n.kind == NodeKind::kJointLimit || n.kind == NodeKind::kPremature;
+  a.unexplained = unexplained_terminations(rm, terms);
+  a.untracked = untracked_events(rm, terms);
+  return a;
+}
+
+Roadmap resweep_at_terminations(const Robot& r, const Task& task, const Analysis& a, const Roadmap& rm,
+                                const std::vector<Termination>& terms, RoadmapOptions opt, const Progress& progress) {
+  const std::vector<int> missed = unexplained_terminations(rm, terms);
+  if (missed.empty()) return rm;
+  // Either side, closer than the events' matching tolerance (1e-5) is wide: the
+  // region the termination bounds exists on one side of it.
+  for (int i : missed)
+    for (double d : {-5e-6, 5e-6}) {
+      const double t = terms[i].t + d;
+      if (t > 0 && t < 1) opt.also_at.push_back(t);
+    }
+  std::sort(opt.also_at.begin(), opt.also_at.end());
+  if (progress)
+    progress("roadmap: " + std::to_string(missed.size()) +
+             " tracker terminations between the sweep's slices, sweeping again with slices at them");
+  return build_roadmap(r, task, a, opt, progress);
+}
+
 bool nodes_joined_by_planning(const Robot& r, const Task& task, const Roadmap& rm, int from, int to) {
   const RoadmapNode &A = rm.nodes[from], &B = rm.nodes[to];
   if (A.elbow != B.elbow || !(B.t_back > A.t_fwd)) return false;
@@ -180,7 +219,9 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
       if (cv.line_feasible && cv.t > a.t && cv.t < b.t &&
           (tc < 0 || std::abs(cv.t - 0.5 * (a.t + b.t)) < std::abs(tc - 0.5 * (a.t + b.t))))
         tc = cv.t;
-    if ((trivial(a, b, L) && tc < 0) || b.t - a.t <= opt.min_gap || depth > 60) {
+    bool has_forced = false;
+    for (double f : opt.also_at) has_forced |= f > a.t + opt.min_gap && f < b.t - opt.min_gap;
+    if ((trivial(a, b, L) && tc < 0 && !has_forced) || b.t - a.t <= opt.min_gap || depth > 60) {
       pairs_of[k].push_back({a, b, std::move(L)});
       return;
     }
@@ -189,6 +230,15 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
       made[k].push_back(owned[k].back().get());
       return *owned[k].back();
     };
+    double forced = -1;  // an instant the sweep must also slice at, inside the pair
+    for (double f : opt.also_at)
+      if (f > a.t + opt.min_gap && f < b.t - opt.min_gap) forced = f;
+    if (tc < 0 && forced >= 0) {
+      const Slice& m = make(forced);
+      refine(a, m, depth + 1, k);
+      refine(m, b, depth + 1, k);
+      return;
+    }
     if (tc >= 0) {
       // Keep the coregular instant in the middle of a pair as it shrinks: a slice
       // at t* itself would see the compliance-only part of a path as a single psi.
@@ -248,6 +298,7 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
   Slice prev = uniform.back();
   renumber(prev);
   rm.slices_used = static_cast<int>(pairs.size()) + 1;
+  rm.also_at = opt.also_at;
 
   // --- Graph: each path carries its open edges (one per node it can be reached from).
   struct Open {

@@ -4,6 +4,8 @@
 // structure is known by construction.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <map>
 
 #include "vsaplan/boundary_tracker.hpp"
@@ -73,12 +75,26 @@ TEST_P(ReferenceRoadmap, TrackerTerminationsAreRoadmapEvents) {
   EXPECT_TRUE(unexplained_terminations(b.rm, terms).empty());
   for (const auto& tr : b.tracks) EXPECT_LT(tr.max_residual, 1e-7) << "tracked edge drifted off f(q) = x(t)";
   // Every joint-limit or premature event of the sweep is also where a tracked edge ends.
-  for (const auto& n : b.rm.nodes) {
-    if (n.kind != NodeKind::kJointLimit && n.kind != NodeKind::kPremature) continue;
-    bool found = false;
-    for (const auto& m : terms) found |= std::abs(m.t - n.t) < 1e-5 && elbow_of(m.q) == n.elbow;
-    EXPECT_TRUE(found) << node_kind_name(n.kind) << " at t " << n.t;
+  for (int i : untracked_events(b.rm, terms)) {
+    ADD_FAILURE() << node_kind_name(b.rm.nodes[i].kind) << " at t " << b.rm.nodes[i].t << " where no tracked edge ends";
   }
+  int events = 0;
+  for (const auto& n : b.rm.nodes) events += n.kind == NodeKind::kJointLimit || n.kind == NodeKind::kPremature;
+  EXPECT_GT(events, 0);
+  EXPECT_TRUE(tracker_agreement(b.rm, terms).agrees());
+  // The check can fail: a roadmap without one of its joint-limit events, or a
+  // termination moved off every event, is caught.
+  const auto jl = std::find_if(b.rm.nodes.begin(), b.rm.nodes.end(),
+                               [](const RoadmapNode& n) { return n.kind == NodeKind::kJointLimit; });
+  ASSERT_NE(jl, b.rm.nodes.end());
+  Roadmap fewer = b.rm;
+  fewer.nodes.clear();  // the roadmap without that event (all its branch nodes)
+  for (const auto& n : b.rm.nodes)
+    if (!(n.elbow == jl->elbow && std::abs(n.t - jl->t) < 1e-4)) fewer.nodes.push_back(n);
+  EXPECT_FALSE(unexplained_terminations(fewer, terms).empty());
+  auto moved = terms;
+  moved[0].t += 0.01;
+  EXPECT_FALSE(tracker_agreement(b.rm, moved).agrees());
 }
 
 TEST_P(ReferenceRoadmap, MirrorSymmetryGivesTheSameStructureOnBothElbows) {
@@ -112,6 +128,36 @@ TEST(Roadmap, ReferenceRouteCounts) {
   EXPECT_EQ(built(2.0).rm.cyclic_count[0], 5);
   EXPECT_EQ(built(10.0).rm.route_count[0], 60);
   EXPECT_EQ(built(10.0).rm.cyclic_count[0], 30);
+}
+
+TEST(Roadmap, AnEventBetweenTwoUniformSlicesIsSweptAgainAtTheTrackersTerminations) {
+  // A crank of the generalisation family (tests/planner/test_family.py, family17):
+  // on elbow up a region bounded by qc1's limit is born at t = 0.09538 and merges
+  // into its neighbour at 0.09550, inside one slice spacing (1/400), so the uniform
+  // slices around it are alike and the sweep alone steps over it (mirrored on elbow
+  // down at 1 - t); the tracker ends there. Swept again with slices at those
+  // terminations, the roadmap explains every one, with the same cyclic classes.
+  Robot r;
+  CrankTask c;
+  c.center = {0.3039, 0.0};
+  c.radius = 0.1385;
+  c.gamma = 7.036;
+  c.lambda2 = 0.0886;
+  const Task task = Task::crank(c);
+  const Analysis a = analyze(r, task);
+  const auto terms = merge_terminations(r, track_all_boundaries(r, task, a));
+  const Roadmap first = build_roadmap(r, task, a);
+  const auto missed = unexplained_terminations(first, terms);
+  ASSERT_FALSE(missed.empty());
+  for (int i : missed) EXPECT_NEAR(std::min(terms[i].t, 1 - terms[i].t), 0.09544, 1e-4) << terms[i].t;
+  const Roadmap again = resweep_at_terminations(r, task, a, first, terms);
+  EXPECT_TRUE(unexplained_terminations(again, terms).empty());
+  EXPECT_EQ(again.also_at.size(), 2 * missed.size());
+  EXPECT_GT(again.nodes.size(), first.nodes.size());
+  EXPECT_EQ(again.cyclic_count[0], first.cyclic_count[0]);
+  EXPECT_EQ(again.cyclic_count[1], first.cyclic_count[1]);
+  // A roadmap that explains every termination is kept as it is.
+  EXPECT_EQ(resweep_at_terminations(r, task, a, again, terms).also_at, again.also_at);
 }
 
 TEST(Roadmap, NearlyStaticTaskHasOneCyclicRoutePerFeasiblePath) {

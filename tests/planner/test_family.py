@@ -90,6 +90,8 @@ def test_family_task_plans_and_is_certified_or_is_refused_with_a_reason(task):
     assert up is not None and down is not None, rep["optimum_per_elbow"]
     assert abs(up - down) <= 1e-5 * best, (up, down)
     assert rep["roadmap"]["up"] == rep["roadmap"]["down"]
+    # The boundary-edge tracker and the sweep found the same events, both ways.
+    assert rep["roadmap"]["tracker"]["agrees"], rep["roadmap"]["tracker"]
     optimum_class = min((c for c in rep["classes"] if c["cost"] is not None), key=lambda c: c["cost"])
     for c in rep["classes"]:
         assert c["culled"] != c["optimised"], c

@@ -54,6 +54,8 @@ def test_mirror_symmetry_gives_both_elbows_the_same_cost(plan):
     assert up is not None and down is not None
     assert abs(up - down) < 1e-6 * up
     assert rep["roadmap"]["up"] == rep["roadmap"]["down"]
+    # The boundary-edge tracker and the sweep found the same events, both ways.
+    assert rep["roadmap"]["tracker"]["agrees"], rep["roadmap"]["tracker"]
 
 
 def test_the_optimum_named_is_the_first_of_the_cheapest_up_to_rounding(plan):

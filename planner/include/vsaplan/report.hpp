@@ -38,6 +38,8 @@ std::string roadmap_dot(const Roadmap& rm, const ManifoldRegistry& reg, const st
 std::string run_program(const std::vector<std::string>& argv);
 
 /// Short human summary of a roadmap (counts per elbow, events by kind).
+/// One line: whether the tracker and the roadmap agree, or a WARNING saying how not.
+std::string tracker_agreement_line(const TrackerAgreement& a);
 std::string roadmap_summary(const Roadmap& rm, const std::vector<Termination>& terms);
 
 /// Writes text to path atomically with the executor's writer (file_util.h:

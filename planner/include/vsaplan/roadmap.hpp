@@ -75,6 +75,9 @@ struct RoadmapOptions {
   double min_gap = 1e-6;    ///< events are isolated to this time width
   int link_samples = 24;    ///< samples per feasible path moved between slices
   long max_routes = 200000; ///< enumeration cap (reported when hit)
+  /// Instants the sweep also slices at (resweep_at_terminations()): a pair of
+  /// slices around one is split there before it is compared.
+  std::vector<double> also_at;
 };
 
 struct IdChange {
@@ -91,6 +94,7 @@ struct Roadmap {
   long route_count[2] = {0, 0}, cyclic_count[2] = {0, 0};
   bool truncated = false;
   int slices_used = 0;
+  std::vector<double> also_at;  ///< RoadmapOptions::also_at of the sweep that built it
   double time_s = 0;
 };
 
@@ -103,6 +107,35 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& a, const
 struct Termination;
 std::vector<int> unexplained_terminations(const Roadmap& rm, const std::vector<Termination>& terms,
                                           double tol = 1e-5);
+
+/// The converse: indices of the roadmap's joint-limit and premature nodes where no
+/// tracked boundary edge of the same elbow ends within `tol` in t.
+std::vector<int> untracked_events(const Roadmap& rm, const std::vector<Termination>& terms, double tol = 1e-5);
+
+/// The boundary-edge tracker (PLANNER.md 4.5) against the sweep's events (4.6).
+/// Every tracker termination must be a sweep event: one that is not is an event
+/// the sweep missed. The converse need not hold: the tracker starts only on the
+/// boundaries of the feasible paths at t = 0, t = 1 and the coregular values, so
+/// a limit-bounded region born and gone inside the cycle (a hole opening in a
+/// manifold, say) has edges no track runs along, and its events only the sweep
+/// sees; those are counted, not failed.
+struct TrackerAgreement {
+  int terminations = 0, events = 0;  ///< tracker terminations; the sweep's joint-limit and premature nodes
+  std::vector<int> unexplained;      ///< unexplained_terminations()
+  std::vector<int> untracked;        ///< untracked_events()
+  bool agrees() const { return unexplained.empty(); }
+};
+TrackerAgreement tracker_agreement(const Roadmap& rm, const std::vector<Termination>& terms);
+
+/// The roadmap swept again with slices just either side of every tracker
+/// termination no event of `rm` explains, or `rm` itself when every one is
+/// explained. Such a termination is an event the uniform slices stepped over: a
+/// limit-bounded region born and merged within one slice spacing leaves the
+/// slices around it alike. With the slices the sweep resolves it, so the roadmap
+/// holds the events of both methods.
+Roadmap resweep_at_terminations(const Robot& r, const Task& task, const Analysis& a, const Roadmap& rm,
+                                const std::vector<Termination>& terms, RoadmapOptions opt = {},
+                                const Progress& progress = {});
 
 /// The brute-force check of an edge or a non-edge: plan instantaneously (SNS)
 /// forwards from the path leaving node `from` and backwards from the path entering
