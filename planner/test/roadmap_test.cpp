@@ -122,8 +122,9 @@ TEST_P(ReferenceRoadmap, MirrorSymmetryGivesTheSameStructureOnBothElbows) {
 INSTANTIATE_TEST_SUITE_P(Crank, ReferenceRoadmap, ::testing::Values(2.0, 10.0));
 
 TEST(Roadmap, ReferenceRouteCounts) {
-  // The counts reported for the reference tasks (issue note); a change here is a
-  // change of the planner's answer and must be explained.
+  // The counts reported for the reference tasks (README.md, "Results on the
+  // reference tasks"); a change here is a change of the planner's answer and must
+  // be explained.
   EXPECT_EQ(built(2.0).rm.route_count[0], 9);
   EXPECT_EQ(built(2.0).rm.cyclic_count[0], 5);
   EXPECT_EQ(built(10.0).rm.route_count[0], 60);

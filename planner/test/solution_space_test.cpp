@@ -185,7 +185,7 @@ TEST_P(Coregular, MirrorSymmetryMapsElbowUpOntoDown) {
 INSTANTIATE_TEST_SUITE_P(ReferenceTasks, Coregular, ::testing::Values(2.0, 10.0));
 
 TEST(Analysis, ReferenceTaskFigures) {
-  // The figures the issue asks to report, checked for internal consistency:
+  // The figures the analysis reports (analysis_summary, README.md), checked for internal consistency:
   // each coregular value separates two distinct neighbouring manifolds.
   Robot r;
   for (double gamma : {2.0, 10.0}) {
