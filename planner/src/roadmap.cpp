@@ -219,9 +219,10 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
       if (cv.line_feasible && cv.t > a.t && cv.t < b.t &&
           (tc < 0 || std::abs(cv.t - 0.5 * (a.t + b.t)) < std::abs(tc - 0.5 * (a.t + b.t))))
         tc = cv.t;
-    bool has_forced = false;
-    for (double f : opt.also_at) has_forced |= f > a.t + opt.min_gap && f < b.t - opt.min_gap;
-    if ((trivial(a, b, L) && tc < 0 && !has_forced) || b.t - a.t <= opt.min_gap || depth > 60) {
+    double forced = -1;  // an instant the sweep must also slice at, inside the pair
+    for (double f : opt.also_at)
+      if (f > a.t + opt.min_gap && f < b.t - opt.min_gap) forced = f;
+    if ((trivial(a, b, L) && tc < 0 && forced < 0) || b.t - a.t <= opt.min_gap || depth > 60) {
       pairs_of[k].push_back({a, b, std::move(L)});
       return;
     }
@@ -230,9 +231,6 @@ Roadmap build_roadmap(const Robot& r, const Task& task, const Analysis& an, cons
       made[k].push_back(owned[k].back().get());
       return *owned[k].back();
     };
-    double forced = -1;  // an instant the sweep must also slice at, inside the pair
-    for (double f : opt.also_at)
-      if (f > a.t + opt.min_gap && f < b.t - opt.min_gap) forced = f;
     if (tc < 0 && forced >= 0) {
       const Slice& m = make(forced);
       refine(a, m, depth + 1, k);
