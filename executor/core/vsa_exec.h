@@ -160,8 +160,10 @@
  *   out->cmd_seq of the previous call minus the cmd_seq of the command in force
  *   at that sample. An age >= VSA_FOLLOW_HISTORY is not checked
  *   (diag.following_unchecked).
- * - in->disabled_mask bit j: joint j's drive is not in Operation enabled (it
- *   does not follow targets: fault, NMT state, being enabled). Then
+ * - in->disabled_mask bit j: joint j's drive does not follow targets: not in
+ *   Operation enabled (fault, NMT state, being enabled), or its targets do not
+ *   reach it (the runtime sets every joint's bit beside FREEZE while the bus
+ *   fails). Then
  *   - its samples are not compared with the targets (no following error);
  *   - in HOLD its channels' commands mirror its measurement, so the runtime
  *     enables it again with the target at its actual position, and the step
@@ -177,7 +179,10 @@
  *   the drives to Operation enabled before or during WAIT_FEEDBACK, with their
  *   targets at out->pos (the measurement there); one without a drive state
  *   machine leaves disabled_mask 0.
- * - FREEZE: sent by the runtime on every call while the bus does not work.
+ * - FREEZE: sent by the runtime on every call while the bus does not work,
+ *   with every joint in disabled_mask: the held commands mirror the
+ *   measurement, so that a RESUME after the FAULT_RESET ramps from where the
+ *   drives stand (the runtime meanwhile sends each drive the target it has).
  *
  * ---- Absolute positions and winding channels ------------------------------
  * in->meas is the absolute multi-turn position. The ramp from the measurement

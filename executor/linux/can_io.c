@@ -110,6 +110,16 @@ int vx_can_io_open(vx_can_io *io, const char *spec, const co_master_config *cfg,
 
 void vx_can_io_close(vx_can_io *io) { vsa_can_close(&io->can); }
 
+/* A target the transport took is the one its drive will act on (RPDO1: one int32 position per axis). */
+static void note_in_force(vx_can_io *io, const co_frame *p)
+{
+    for (unsigned k = 0; k < io->m.cfg.n_nodes; ++k) {
+        if (p->id != CO_ID_RPDO(0, io->m.node[k].id) || p->dlc < 4u * io->m.cfg.axes) continue;
+        for (unsigned a = 0; a < io->m.cfg.axes; ++a) io->in_force[k + 3u * a] = (int32_t)co_get_u32(&p->data[4u * a]);
+        io->in_force_seen[k] = 1;
+    }
+}
+
 static int can_send(vx_can_io *io, uint64_t tick, const co_frame *p)
 {
     struct can_frame f;
@@ -118,6 +128,7 @@ static int can_send(vx_can_io *io, uint64_t tick, const co_frame *p)
     if (rc == 0) {
         io->tx++;
         io->tx_fail_run = 0;
+        note_in_force(io, p);
         return 0;
     }
     io->tx_fail++;
@@ -360,13 +371,18 @@ void vx_can_io_send_targets(vx_can_io *io, uint64_t tick, const vsa_exec_output 
             else w = (o->enable || waiting) ? CO402_WANT_ENABLED : CO402_WANT_DISABLED;
             co_master_want(&io->m, k, a, w);
             if (w == CO402_WANT_ENABLED && !r) r = 1u;
-            if (!enabled) io->follow[c] = 0;
+            if (!enabled || io->bus_hold) io->follow[c] = 0;
             else if (o->enable && !hold) io->follow[c] = 1;
             if (io->follow[c]) {
                 pos[a] = o->pos[c];
                 vel[a] = o->vel[c];
                 io->sent_pos[c] = vsa_pos_to_rad(o->pos[c]);
                 io->sent_vel[c] = vsa_pos_to_rad(o->vel[c]);
+            } else if (io->bus_hold && enabled && io->in_force_seen[k]) {
+                pos[a] = io->in_force[c]; /* the bus failed: the drive keeps the target it has */
+                vel[a] = 0;
+                io->sent_pos[c] = vsa_pos_to_rad(io->in_force[c]);
+                io->sent_vel[c] = 0;
             } else {
                 pos[a] = io->meas_counts[c];
                 vel[a] = 0;

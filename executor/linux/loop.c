@@ -155,8 +155,9 @@ static void supervise_joints(vsaexec *x, vsa_exec_input *in)
 /* The runtime's own faults. A bus that does not take frames (bus-off, sends
  * failing) freezes the set-point: no controlled stop can reach the drives. A
  * duplicated node quick-stops (the bus works; which node answers is in doubt).
- * Both are asked for on every call until a FAULT_RESET clears them. */
-static void supervise_bus(vsaexec *x, int busoff, vsa_exec_input *in)
+ * Both are latched here and asked of the core on every call (bus_requests)
+ * until a FAULT_RESET clears them. */
+static void supervise_bus(vsaexec *x, int busoff)
 {
     vx_can_io *io = &x->io;
     if (busoff && !(x->rt_faults & RT_FAULT_CAN_BUS)) {
@@ -176,8 +177,25 @@ static void supervise_bus(vsaexec *x, int busoff, vsa_exec_input *in)
         vx_event(&x->ev, "duplicated node: %s in %u of the last 16 command periods: quick stop at tick %llu",
                  vx_can_io_dup_kind(io), dups, (unsigned long long)x->tick);
     }
-    if (x->rt_faults & RT_FAULT_CAN_BUS) in->requests |= VSA_REQ_FREEZE;
-    else if (x->rt_faults & RT_FAULT_DUPLICATE_NODE) in->requests |= VSA_REQ_HOLD;
+}
+
+/* What the latched bus faults ask of the core, after this call's FAULT_RESET
+ * (if any) cleared those whose condition is gone. */
+static void bus_requests(vsaexec *x, vsa_exec_input *in)
+{
+    vx_can_io *io = &x->io;
+    /* While the bus fails the drives keep the targets they have (vx_can_io's
+     * in_force), and the core, told they are not its to move (disabled), holds
+     * its set-point at their measured positions: a RESUME after the FAULT_RESET
+     * ramps from where they stand, not from where the set-point went while
+     * its frames did not reach them. */
+    io->bus_hold = (x->rt_faults & RT_FAULT_CAN_BUS) ? 1u : 0u;
+    if (io->bus_hold) {
+        in->requests |= VSA_REQ_FREEZE;
+        in->disabled_mask |= (uint8_t)((1u << 3) - 1u);
+    } else if (x->rt_faults & RT_FAULT_DUPLICATE_NODE) {
+        in->requests |= VSA_REQ_HOLD;
+    }
 }
 
 /* Clear the runtime's own faults whose condition is gone (FAULT_RESET). */
@@ -393,7 +411,7 @@ static void tick(vsaexec *x, uint32_t elapsed, int period_ends, uint32_t extra_r
     vx_can_io_meas_counts(&x->io, in.meas);
     uint8_t core_mode = x->ex.mode;
     supervise_joints(x, &in);
-    supervise_bus(x, busoff, &in);
+    supervise_bus(x, busoff);
     sample_ages(x, &in);
     in.requests |= extra_req;
     in.elapsed_ticks = elapsed;
@@ -413,6 +431,7 @@ static void tick(vsaexec *x, uint32_t elapsed, int period_ends, uint32_t extra_r
         }
         if (rq.command == RT_CMD_FAULT_RESET) reset_runtime_faults(x);
     }
+    bus_requests(x, &in);
 
     vsa_exec_step(&x->ex, &in, &x->out);
     x->tick = now_tick;

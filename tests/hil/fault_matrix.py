@@ -124,7 +124,8 @@ ROWS = [
     Row("bus_off", "Bus-off",
         "`cansend` of a bus-off error frame (class 0x040)",
         "error frame with CAN_ERR_BUSOFF",
-        "freeze (the bus does not work: no controlled stop reaches the drives), HOLD; exit status 5",
+        "freeze (the bus does not work: no controlled stop reaches the drives), HOLD, each drive sent the target "
+        "it has; exit status 5",
         "standing within 3 command periods of the error frame (read by the next call, its target in force at the "
         "SYNC after the next, one more for the VM's late delivery), no deceleration",
         "mode HOLD, `stop_kind` FREEZE, `fault_bits` CAN_BUS, `can_err_frames`, `last_event`"),
@@ -132,9 +133,11 @@ ROWS = [
         "`tc qdisc add dev vcan0 root plug limit 160`: the bus takes no frames, 10 queue, then every send fails "
         "with ENOBUFS; removed after 0.2 s",
         "40 failed sends in a row, each counted in `can_tx_fail`",
-        "freeze, HOLD; exit status 5",
+        "freeze, HOLD, each drive sent the target it has (the last the transport took): the set-point the core "
+        "reached meanwhile never goes out; exit status 5",
         "ceil(40 / 7) command periods (SYNC, 3 RPDO1, 3 RPDO3 each) + 1 tick after the first failed send "
-        "(executor ticks; plus the ticks a stall skipped, counted as overruns)",
+        "(executor ticks; plus the ticks a stall skipped, counted as overruns); when the bus takes frames again, "
+        "no target step beyond vmax x T, then the drives' targets stand",
         "mode HOLD, `stop_kind` FREEZE, `fault_bits` CAN_BUS, `can_tx_fail`, `last_event`"),
     Row("sdo_refused", "SDO configuration refused",
         "`vsafw --sdo-refuse 2:0x6065:0:0x06090030`: node 2 aborts the write of its following error window",

@@ -339,9 +339,8 @@ def test_bus_decodes_and_no_target_steps_beyond_vmax(run, name):
     vmax = exec_option(name, "--vmax")
     bound = step_bound(vmax)
     st = steps_between(b)
-    mk = marks(b)
-    if 0x40 in mk:   # fault_tx_full: the SYNCs the plug qdisc kept off the bus leave no consecutive periods
-        st = [x for x in st if not mk[0x40][0] <= x[0] <= mk[0x41][0] + 1]
+    # fault_tx_full included: the first SYNC after the outage follows the last one
+    # before it, and the drives see the step between their targets at the two
     assert len(st) > 100
     worst = max((s[c], n, c) for n, s, en in st for c in range(6) if en[c])
     vel = [np.abs(p.vel).max() for p in b.periods if p.vel is not None]
@@ -824,7 +823,18 @@ def check_held(name, bit, kind, joints_out=()):
     i = s.index(held[0])
     assert all(m.mode in (MODE["HOLD"], MODE["READY"]) for m in s[i:])   # READY: after SIGTERM
     chans = following_channels(joints_out)
-    assert max(max(abs(m.cmd_pos[c] - held[0].cmd_pos[c]) for c in chans) for m in held) < 1e-9
+    if kind == STOP_FREEZE:
+        # the bus failed: the core holds its set-point at the measured positions
+        # (vsa_exec.h, disabled_mask) while the runtime sends every drive the target
+        # it has; what the drives get is checked on the bus
+        off = max((abs(m.cmd_pos[c] - m.meas_pos[c]), c) for m in held for c in chans)
+        assert off[0] <= 1.5 * hilcheck.RAD_PER_COUNT, \
+            "the held set-point mirrors the measurement while the bus fails: phi%d %.3g rad off" % (off[1] + 1, off[0])
+    else:
+        moved = max((abs(m.cmd_pos[c] - held[0].cmd_pos[c]), c, list(m.axis_state), list(m.emcy_code))
+                    for m in held for c in chans)
+        assert moved[0] < 1e-9, "the held target of phi%d moved %.4g rad (axis states %r, EMCY %r)" % (
+            moved[1] + 1, moved[0], moved[2], ["0x%04x" % e for e in moved[3]])
     assert all(max(abs(v) for v in m.cmd_vel) == 0 for m in held)
     if kind == STOP_QUICK:
         assert all(m.axis_state[c] == AXIS_OPERATION_ENABLED for m in held for c in chans), \
@@ -1107,11 +1117,28 @@ def test_tx_queue_full_freezes(run):
     # period send per_period frames (+ its heartbeat): the freeze comes at the first
     # look with at least TX_FAIL_FRAMES, so before per_period + 1 more have failed
     at_count = TX_FAIL_FRAMES <= n < TX_FAIL_FRAMES + per_period + 1
+    # What the drives saw: the outage is the longest gap between SYNCs after the plug;
+    # the core's set-point went on for the calls before the freeze, but the drives
+    # keep the targets they had (the last the transport took, the plug's queue
+    # included), so no SYNC after the outage steps them beyond the bound, and from
+    # the third on they stand.
+    P, mk = b.periods, marks(b)
+    gi = max((i for i in range(1, len(P)) if P[i].n > mk[0x40][0]), key=lambda i: P[i].t - P[i - 1].t)
+    sb = step_bound(exec_option(name, "--vmax"))
+    en = lambda i: [c for c in range(6) if P[i].enabled[c] and P[i - 1].enabled[c]]
+    across = max(abs(P[i].pos[c] - P[i - 1].pos[c]) for i in range(gi, min(gi + 3, len(P))) for c in en(i))
+    drift = max(abs(P[i].pos[c] - P[-1].pos[c]) for i in range(gi + 2, len(P)) for c in en(i))
+    outage = "the bus silent for %.0f ms; after it target steps up to %.4f rad (bound %.4f), then standing " \
+             "(%.2g rad over %d SYNCs)" % ((P[gi].t - P[gi - 1].t) * 1e3, across, sb, drift, len(P) - gi - 2)
+    print("tx full: " + outage)
     ok = "ENOBUFS" in why and at_count and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
+    ok = ok and across <= sb + 1e-12 and drift < 0.5 * hilcheck.RAD_PER_COUNT
     fault_matrix.record("tx_full", "frozen %d ticks (%.1f command periods, %.0f ms at %d Hz) after the first failed send, "
-                        "at failed send %d in a row (bound %d ticks: %d frames per period); %s"
+                        "at failed send %d in a row (bound %d ticks: %d frames per period); %s; %s"
                         % (t1 - t0, (t1 - t0) / c["ticks"], (t1 - t0) * 1e3 / c["rate"], c["rate"], n, bound,
-                           per_period, why), ok, t1 - t0)
+                           per_period, why, outage), ok, t1 - t0)
+    assert across <= sb + 1e-12, "a target step after the outage: " + outage
+    assert drift < 0.5 * hilcheck.RAD_PER_COUNT, "the drives' targets moved after the outage: " + outage
     assert "ENOBUFS" in why
     assert at_count, "the freeze at the first call with %d..%d failed sends in a row, not %d" % (
         TX_FAIL_FRAMES, TX_FAIL_FRAMES + per_period, n)

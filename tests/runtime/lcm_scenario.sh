@@ -78,6 +78,30 @@ step b_rerun $C wait --mode RUN
 kill -TERM $EX; wait $EX; echo "execB_exit=$?" >> "$OUT/steps.env"
 kill -TERM $FW; wait $FW
 
+# F: bus-off (an error frame; the loop bus itself goes on working) -> freeze, HOLD with CAN_BUS,
+# each drive sent the target it has; one FAULT_RESET clears it, RESUME ramps from where the
+# drives stand and runs again
+$RT "$BIN/vsacan" dump loop:lcmF > "$OUT/busF.log" &
+DUMP=$!
+"$BIN/vsafw" --can loop:lcmF --duration 60 > "$OUT/fwF.txt" 2>&1 &
+FW=$!
+sleep 0.2
+"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmF --lcm "$LCM" --name rt1 $MARGINS --period 0.5 > "$OUT/execF.txt" 2> "$OUT/execF.err" &
+EX=$!
+step f_run $C wait --mode RUN --cycle-ge 1
+step f_busoff "$BIN/vsacan" send loop:lcmF 20000040#0000000000000000
+step f_hold $C wait --mode HOLD --fault
+sleep 0.3
+step f_held $C state
+step f_reset $C send fault_reset
+step f_reset_state $C state
+step f_resume $C send resume
+step f_rerun $C wait --mode RUN
+step f_cycle $C wait --mode RUN --cycle-ge 3
+kill -TERM $EX; wait $EX; echo "execF_exit=$?" >> "$OUT/steps.env"
+kill -TERM $FW; wait $FW
+kill -TERM $DUMP; wait $DUMP
+
 # D: --wait-start: READY until an LCM start arrives
 "$BIN/vsafw" --can loop:lcmD --duration 60 > "$OUT/fwD.txt" 2>&1 &
 FW=$!

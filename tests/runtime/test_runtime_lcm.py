@@ -158,6 +158,37 @@ def test_the_state_names_the_emcy_and_the_drive_states(out):
     assert after and after[-1].emcy_code[1] == 0 and after[-1].emcy_name[1] == "NO_ERROR"
 
 
+def test_bus_off_freezes_then_one_fault_reset_and_resume(out, dbc):
+    """Scenario F: bus-off freezes the set-point (HOLD, CAN_BUS 0x10); while frozen the
+    drives are sent the targets they have, and the core's held set-point mirrors their
+    measured positions (executor/linux/README.md "The bus fails"); one FAULT_RESET
+    clears the fault (the bus works again), RESUME ramps from where the drives stand
+    and runs. On the bus no target moves by more than vmax x 2 ms between SYNCs,
+    through the freeze, the reset and the resume's ramp."""
+    import numpy as np
+    st = steps(out)
+    assert st["f_run_rc"] == 0 and st["f_busoff_rc"] == 0, st
+    assert st["f_hold_rc"] == 0, text(out, "f_hold")
+    held = dict(kv.split("=", 1) for kv in text(out, "f_held").split()[1:] if "=" in kv)
+    assert int(held["fault_bits"], 0) & 16 and held["mode"] == "HOLD", held
+    assert st["f_reset_rc"] == 0, text(out, "f_reset")
+    assert "fault_bits=0x0" in text(out, "f_reset_state"), "one FAULT_RESET clears CAN_BUS: " + text(out, "f_reset_state")
+    assert st["f_resume_rc"] == 0, text(out, "f_resume")
+    assert st["f_rerun_rc"] == 0 and st["f_cycle_rc"] == 0, text(out, "f_rerun") + text(out, "f_cycle")
+    assert "fault_bits=0x0" in text(out, "f_cycle"), text(out, "f_cycle")
+    per = [p for p in command_periods(dbc, hilcheck.read_candump(str(out / "busF.log"))[0]) if p[3]]
+    steps_ = [np.abs(p1 - p0).max() for (s0, p0, _e0, _c0), (s1, p1, _e1, _c1) in zip(per, per[1:]) if s1 - s0 == 1]
+    msgs, _ = decoded(out)
+    states = [m for _t, m in msgs["rt1.state"]]
+    f_id = next(m.run_id for m in states if m.fault_bits & 16)
+    frozen = [m for m in states if m.run_id == f_id and m.mode == MODE["HOLD"] and m.fault_bits & 16]
+    mirror = max(abs(m.cmd_pos[c] - m.meas_pos[c]) for m in frozen for c in range(6))
+    print("scenario F: %d command periods, max target step %.4g rad (bound %.4g); %d frozen states, held set-point "
+          "within %.3g rad of the measurement" % (len(per), max(steps_), 10.0 * 0.002 * 1.001, len(frozen), mirror))
+    assert len(per) > 500 and max(steps_) <= 10.0 * 0.002 * 1.001
+    assert frozen and mirror <= 1.5 * hilcheck.RAD_PER_COUNT
+
+
 def test_ttl_above_zero_is_warned_about(out):
     t = text(out, "execC")
     assert "WARNING" in t and "ttl=1" in t
