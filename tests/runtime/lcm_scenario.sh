@@ -29,13 +29,17 @@ sleep 0.3
 # no counter that would show what a slow recorder lost)
 RT=""
 chrt -f 60 true 2>/dev/null && RT="chrt -f 60"
-$RT "$BIN/vsacan" dump loop:lcmA > "$OUT/busA.log" &
-DUMP=$!
-"$BIN/vsafw" --can loop:lcmA --duration 60 > "$OUT/fwA.txt" 2>&1 &
-FW=$!
-sleep 0.2
-"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmA --lcm "$LCM" --name rt1 $MARGINS --period 0.5 > "$OUT/execA.txt" 2> "$OUT/execA.err" &
-EX=$!
+recorded_run() {  # recorded_run X: bus loop:lcmX recorded to busX.log, vsafw, vsaexec (DUMP, FW, EX)
+    $RT "$BIN/vsacan" dump "loop:lcm$1" > "$OUT/bus$1.log" &
+    DUMP=$!
+    "$BIN/vsafw" --can "loop:lcm$1" --duration 60 > "$OUT/fw$1.txt" 2>&1 &
+    FW=$!
+    sleep 0.2
+    "$BIN/vsaexec" --table "$NOMINAL" --can "loop:lcm$1" --lcm "$LCM" --name rt1 $MARGINS --period 0.5 \
+        > "$OUT/exec$1.txt" 2> "$OUT/exec$1.err" &
+    EX=$!
+}
+recorded_run A
 step run $C wait --mode RUN --cycle-ge 1
 step before $C state
 step period_ok $C send period 0.7
@@ -81,13 +85,7 @@ kill -TERM $FW; wait $FW
 # F: bus-off (an error frame; the loop bus itself goes on working) -> freeze, HOLD with CAN_BUS,
 # each drive sent the target it has; one FAULT_RESET clears it, RESUME ramps from where the
 # drives stand and runs again
-$RT "$BIN/vsacan" dump loop:lcmF > "$OUT/busF.log" &
-DUMP=$!
-"$BIN/vsafw" --can loop:lcmF --duration 60 > "$OUT/fwF.txt" 2>&1 &
-FW=$!
-sleep 0.2
-"$BIN/vsaexec" --table "$NOMINAL" --can loop:lcmF --lcm "$LCM" --name rt1 $MARGINS --period 0.5 > "$OUT/execF.txt" 2> "$OUT/execF.err" &
-EX=$!
+recorded_run F
 step f_run $C wait --mode RUN --cycle-ge 1
 step f_busoff "$BIN/vsacan" send loop:lcmF 20000040#0000000000000000
 step f_hold $C wait --mode HOLD --fault
