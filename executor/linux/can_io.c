@@ -361,25 +361,44 @@ void vx_can_io_send_targets(vx_can_io *io, uint64_t tick, const vsa_exec_output 
         const co_master_node *d = &io->m.node[k];
         if (reset_now && d->faults) co_master_fault_reset(&io->m, k, now, &io->q);
         int32_t pos[2], vel[2];
+        int enabled[2];
         uint8_t r = reset_faulted && d->faults ? 2u : 0u;
         for (unsigned a = 0; a < 2; ++a) {
             unsigned c = k + 3u * a;
-            int enabled = d->phase == CO_MN_OPERATIONAL && !(d->faults & CO_MF_NMT) &&
-                          d->state[a] == CO402_OPERATION_ENABLED;
+            enabled[a] = d->phase == CO_MN_OPERATIONAL && !(d->faults & CO_MF_NMT) &&
+                         d->state[a] == CO402_OPERATION_ENABLED;
             co402_want w;
-            if (hold && !reset_faulted) w = enabled ? CO402_WANT_ENABLED : CO402_WANT_DISABLED;
+            if (hold && !reset_faulted) w = enabled[a] ? CO402_WANT_ENABLED : CO402_WANT_DISABLED;
             else w = (o->enable || waiting) ? CO402_WANT_ENABLED : CO402_WANT_DISABLED;
             co_master_want(&io->m, k, a, w);
             if (w == CO402_WANT_ENABLED && !r) r = 1u;
-            if (!enabled || io->bus_hold) io->follow[c] = 0;
+            if (!enabled[a] || io->bus_hold) io->follow[c] = 0;
             else if (o->enable && !hold) io->follow[c] = 1;
-            if (io->follow[c]) {
+        }
+        /* The core's commands never step further than its bound from one command
+         * period to the next, and the target in force is the last command sent,
+         * unless frames to this drive were lost: then sending the command would
+         * hand it those periods of motion at once. It keeps its target instead,
+         * and the loop freezes with CAN_BUS (lost_joints). */
+        int keep = io->bus_hold;
+        for (unsigned a = 0; a < 2 && io->in_force_seen[k]; ++a) {
+            unsigned c = k + 3u * a;
+            uint32_t step = vsa_abs32u(vsa_pos_diff(o->pos[c], io->in_force[c]));
+            if (io->follow[c] && io->step_cmd[c] > 0 && step > (uint32_t)io->step_cmd[c]) {
+                keep = 1;
+                io->lost_joints |= (uint8_t)(1u << k);
+                if (step > io->lost_step) io->lost_step = step;
+            }
+        }
+        for (unsigned a = 0; a < 2; ++a) {
+            unsigned c = k + 3u * a;
+            if (io->follow[c] && !keep) {
                 pos[a] = o->pos[c];
                 vel[a] = o->vel[c];
                 io->sent_pos[c] = vsa_pos_to_rad(o->pos[c]);
                 io->sent_vel[c] = vsa_pos_to_rad(o->vel[c]);
-            } else if (io->bus_hold && enabled && io->in_force_seen[k]) {
-                pos[a] = io->in_force[c]; /* the bus failed: the drive keeps the target it has */
+            } else if (keep && enabled[a] && io->in_force_seen[k]) {
+                pos[a] = io->in_force[c]; /* its frames do not get through: the drive keeps the target it has */
                 vel[a] = 0;
                 io->sent_pos[c] = vsa_pos_to_rad(io->in_force[c]);
                 io->sent_vel[c] = 0;

@@ -70,6 +70,13 @@ typedef struct {
     int32_t in_force[6];         /* counts, per channel */
     uint8_t in_force_seen[3];    /* per joint: a target was taken since the start */
     uint8_t bus_hold;
+    /* The core's step bound per command period, counts (its step_max times the
+     * ticks of a period; 0: not checked), and the joints whose next command was
+     * further than that from the target they have (lost frames), kept at their
+     * target instead: the loop reads and clears lost_joints and lost_step. */
+    int32_t step_cmd[6];
+    uint8_t lost_joints;
+    uint32_t lost_step;
     int reset_prev;              /* the RESUME's fault reset was asked for in the last command period */
     /* bus */
     uint64_t cmd_tick;           /* tick of the last targets sent (0: none yet) */

@@ -152,6 +152,13 @@ static void supervise_joints(vsaexec *x, vsa_exec_input *in)
     }
 }
 
+static int32_t max_step_cmd(const vx_can_io *io)
+{
+    int32_t m = 0;
+    for (unsigned c = 0; c < 6; ++c) m = io->step_cmd[c] > m ? io->step_cmd[c] : m;
+    return m;
+}
+
 /* The runtime's own faults. A bus that does not take frames (bus-off, sends
  * failing) freezes the set-point: no controlled stop can reach the drives. A
  * duplicated node quick-stops (the bus works; which node answers is in doubt).
@@ -171,6 +178,19 @@ static void supervise_bus(vsaexec *x, int busoff)
                  io->tx_last_err == ENOBUFS ? "ENOBUFS, TX queue full" : strerror(io->tx_last_err),
                  (unsigned long long)x->tick);
     }
+    if (io->lost_joints && !(x->rt_faults & RT_FAULT_CAN_BUS)) {
+        char who[16];
+        x->rt_faults |= RT_FAULT_CAN_BUS;
+        /* short: an event is at most RT_EVENT_MAX characters */
+        vx_event(&x->ev,
+                 "CAN frames lost (%u failed from tick %llu, %s): joint(s) %s step %.4f > %.4f: freeze at tick %llu",
+                 io->tx_fail_run, (unsigned long long)io->tx_fail_since,
+                 io->tx_fail_run == 0 ? "none now" : io->tx_last_err == ENOBUFS ? "ENOBUFS" : strerror(io->tx_last_err),
+                 joint_list(io->lost_joints, who, sizeof who), (double)io->lost_step * VSA_RAD_PER_COUNT,
+                 vsa_pos_to_rad(max_step_cmd(io)), (unsigned long long)x->tick);
+    }
+    io->lost_joints = 0;
+    io->lost_step = 0;
     unsigned dups = vx_can_io_dup_periods(io);
     if (dups >= DUP_HOLD_PERIODS && !(x->rt_faults & RT_FAULT_DUPLICATE_NODE)) {
         x->rt_faults |= RT_FAULT_DUPLICATE_NODE;

@@ -15,6 +15,7 @@
  */
 #define _GNU_SOURCE
 #include <errno.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -158,6 +159,11 @@ int main(int argc, char **argv)
     if (vx_can_io_open(&x->io, o->can, &mcfg, o->rate_hz / o->cmd_hz, &x->ev, err, sizeof err) < 0) {
         fprintf(stderr, "vsaexec: %s\n", err);
         return VX_EXIT_RUNTIME;
+    }
+    /* the core's step bound per command period, which no target a drive gets may exceed (can_io.h) */
+    for (unsigned c = 0; c < 6; ++c) {
+        int64_t s = (int64_t)x->ex.step_max[c] * (int64_t)(o->rate_hz / o->cmd_hz);
+        x->io.step_cmd[c] = s > INT32_MAX ? INT32_MAX : (int32_t)s;
     }
     if (vx_rt_small_thread_stacks()) fprintf(stderr, "vsaexec: note: threads keep the default stack size\n");
     rt_snap_buf_init(&x->snap);

@@ -132,7 +132,8 @@ ROWS = [
     Row("tx_full", "TX queue full (ENOBUFS)",
         "`tc qdisc add dev vcan0 root plug limit 160`: the bus takes no frames, 10 queue, then every send fails "
         "with ENOBUFS; removed after 0.2 s",
-        "40 failed sends in a row, each counted in `can_tx_fail`",
+        "a drive's next target beyond the step bound from the one it has (its frames lost), or 40 failed sends "
+        "in a row, whichever first; each failure counted in `can_tx_fail`",
         "freeze, HOLD, each drive sent the target it has (the last the transport took): the set-point the core "
         "reached meanwhile never goes out; exit status 5",
         "ceil(40 / 7) command periods (SYNC, 3 RPDO1, 3 RPDO3 each) + 1 tick after the first failed send "

@@ -1092,31 +1092,45 @@ def test_error_frames_counted_bus_off_freezes(run):
 
 
 def test_tx_queue_full_freezes(run):
-    """ENOBUFS from the kernel (plug qdisc full): a freeze after TX_FAIL_FRAMES failed
-    sends in a row, by the executor's ticks: SYNC, three RPDO1 and three RPDO3 per
-    command period at 125 Hz, so ceil(40 / 7) command periods + 1 tick (plus the
-    ticks a stall skipped, counted as overruns)."""
+    """ENOBUFS from the kernel (plug qdisc full): a freeze with CAN_BUS, by whichever
+    of two rules comes first (executor/linux/README.md "The bus fails"): a drive's
+    next target further than the step bound from the one it has (its frames lost
+    meanwhile), or TX_FAIL_FRAMES failed sends in a row. By the executor's ticks,
+    with SYNC, three RPDO1 and three RPDO3 per command period at 125 Hz, within
+    ceil(40 / 7) command periods + 1 tick of the first failed send (plus the ticks
+    a stall skipped, counted as overruns)."""
     name = "fault_tx_full"
     c = config()
     st = steps(name)
     assert st["run_rc"] == 0 and st["plug_rc"] == 0 and st["unplug_rc"] == 0, st
     held = check_held(name, FAULT_CAN_BUS, STOP_FREEZE)
     log = text(name, "exec.log")
-    m = re.search(r"CAN transmission failing \((\d+) frames in a row since tick (\d+): ([^)]*)\): freeze at tick (\d+)", log)
-    assert m, log[-2000:]
-    n, t0, why, t1 = int(m.group(1)), int(m.group(2)), m.group(3), int(m.group(4))
+    failing = re.search(r"CAN transmission failing \((\d+) frames in a row since tick (\d+): ([^)]*)\): "
+                        r"freeze at tick (\d+)", log)
+    lost = re.search(r"CAN frames lost \((\d+) failed from tick (\d+), ([^)]*)\): joint\(s\) (\S+) step ([\d.]+) > "
+                     r"([\d.]+): freeze at tick (\d+)", log)
+    assert (failing is None) != (lost is None), log[-2000:]
+    m = failing or lost
+    n, t0, why, t1 = int(m.group(1)), int(m.group(2)), m.group(3), int(m.group(m.lastindex))
     b, _d = bus(name)
     per_period = 1 + 3 + (3 if b.periods[-1].vel is not None else 0)
     s = states(name)
     ov = next(x.overruns for x in s if x.tick >= t1) - [x.overruns for x in s if x.tick <= t0][-1]
     bound = math.ceil(TX_FAIL_FRAMES / per_period) * c["ticks"] + 1 + ov
-    print("tx full: %d sends failed (%s) from tick %d, freeze at tick %d: %d ticks = %.1f command periods "
+    # the 40-frame rule: the executor looks at the count once per call, and the calls
+    # that end a command period send per_period frames (+ its heartbeat), so it fires
+    # before per_period + 1 more have failed; the step rule: before that, on a step
+    # beyond the bound
+    if failing:
+        rule = "at failed send %d in a row" % n
+        at_count = TX_FAIL_FRAMES <= n < TX_FAIL_FRAMES + per_period + 1
+    else:
+        rule = "joint(s) %s's next target %s rad from the one it has (step bound %s), at failed send %d in a row" % (
+            lost.group(4), lost.group(5), lost.group(6), n)
+        at_count = 0 < n < TX_FAIL_FRAMES + per_period + 1 and float(lost.group(5)) > float(lost.group(6))
+    print("tx full: %s (%s) from tick %d, freeze at tick %d: %d ticks = %.1f command periods "
           "(bound %d ticks: %d frames per period, %d overruns); can_tx_fail %d"
-          % (n, why, t0, t1, t1 - t0, (t1 - t0) / c["ticks"], bound, per_period, ov, held[-1].can_tx_fail))
-    # the executor looks at the count once per call, and the calls that end a command
-    # period send per_period frames (+ its heartbeat): the freeze comes at the first
-    # look with at least TX_FAIL_FRAMES, so before per_period + 1 more have failed
-    at_count = TX_FAIL_FRAMES <= n < TX_FAIL_FRAMES + per_period + 1
+          % (rule, why, t0, t1, t1 - t0, (t1 - t0) / c["ticks"], bound, per_period, ov, held[-1].can_tx_fail))
     # What the drives saw: the outage is the longest gap between SYNCs after the plug;
     # the core's set-point went on for the calls before the freeze, but the drives
     # keep the targets they had (the last the transport took, the plug's queue
@@ -1134,14 +1148,14 @@ def test_tx_queue_full_freezes(run):
     ok = "ENOBUFS" in why and at_count and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
     ok = ok and across <= sb + 1e-12 and drift < 0.5 * hilcheck.RAD_PER_COUNT
     fault_matrix.record("tx_full", "frozen %d ticks (%.1f command periods, %.0f ms at %d Hz) after the first failed send, "
-                        "at failed send %d in a row (bound %d ticks: %d frames per period); %s; %s"
-                        % (t1 - t0, (t1 - t0) / c["ticks"], (t1 - t0) * 1e3 / c["rate"], c["rate"], n, bound,
+                        "%s (bound %d ticks: %d frames per period); %s; %s"
+                        % (t1 - t0, (t1 - t0) / c["ticks"], (t1 - t0) * 1e3 / c["rate"], c["rate"], rule, bound,
                            per_period, why, outage), ok, t1 - t0)
     assert across <= sb + 1e-12, "a target step after the outage: " + outage
     assert drift < 0.5 * hilcheck.RAD_PER_COUNT, "the drives' targets moved after the outage: " + outage
     assert "ENOBUFS" in why
-    assert at_count, "the freeze at the first call with %d..%d failed sends in a row, not %d" % (
-        TX_FAIL_FRAMES, TX_FAIL_FRAMES + per_period, n)
+    assert at_count, "the freeze: %s (the 40-frame rule fires at %d..%d)" % (
+        rule, TX_FAIL_FRAMES, TX_FAIL_FRAMES + per_period)
     assert 0 < t1 - t0 <= bound
     assert held[-1].can_tx_fail >= n
 
