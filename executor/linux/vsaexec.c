@@ -162,7 +162,7 @@ int main(int argc, char **argv)
     }
     /* the core's step bound per command period, which no target a drive gets may exceed (can_io.h) */
     for (unsigned c = 0; c < 6; ++c) {
-        int64_t s = (int64_t)x->ex.step_max[c] * (int64_t)(o->rate_hz / o->cmd_hz);
+        int64_t s = (int64_t)x->ex.step_max[c] * (int64_t)x->cfg.cmd_period_ticks;
         x->io.step_cmd[c] = s > INT32_MAX ? INT32_MAX : (int32_t)s;
     }
     if (vx_rt_small_thread_stacks()) fprintf(stderr, "vsaexec: note: threads keep the default stack size\n");

@@ -173,9 +173,11 @@ sc_period_change() {
     start_run period_change nominal.bin
     step run ctl wait --mode RUN --cycle-ge 2 --no-fault
     step faster ctl send period 0.7
-    step cycles_fast ctl wait --mode RUN --cycle-ge 5 --no-fault
+    # the slew to it takes 1000 calls (vsa_exec_config slew_ticks): about 5 cycles of
+    # phase from 1.0 to 0.7 s; two more run at 0.7 s
+    step cycles_fast ctl wait --mode RUN --cycle-ge 9 --no-fault
     step slower ctl send period 1.3
-    step cycles_slow ctl wait --mode RUN --cycle-ge 7 --no-fault
+    step cycles_slow ctl wait --mode RUN --cycle-ge 11 --no-fault
     step too_fast ctl send period 0.2
     step state ctl state
     finish

@@ -586,7 +586,10 @@ def test_period_change_mid_run(run):
     proportional) changes by < 0.02 /s per command period (a switch without
     slew would be 0.43). In the command period after a late wake-up the phase
     advances one tick instead of two (one core call per wake-up) and back after
-    it: such pairs are counted against the late wake-ups, not against the slew."""
+    it: such pairs are counted against the late wake-ups, not against the slew.
+    The scenario runs at 0.7 s until the slew (1000 calls) is over, so the rate on
+    the bus reaches 1 / 0.7 (before, the change to 1.3 s came at 60 % of the slew,
+    near the 1 / 0.8 this asserted then; beside two CPU hogs it once fell short)."""
     c = config()
     st = steps("period_change")
     assert st["faster_rc"] == 0 and st["slower_rc"] == 0, st
@@ -609,7 +612,7 @@ def test_period_change_mid_run(run):
           "(%d late wake-ups)" % (targets, len(tr), dev, min(x for x in r if x), max(x for x in r if x),
                                   max(smooth), len(d) - len(smooth), late))
     assert dev < 2e-4
-    assert max(x for x in r if x) > 1 / 0.8, "the period did get shorter"
+    assert max(x for x in r if x) > 1 / 0.7 - 0.005, "the rate did not reach 1 / 0.7 s"
     assert len(smooth) >= 100 and max(smooth) < 0.02
     assert len(d) - len(smooth) <= 2 * late
 
