@@ -519,8 +519,12 @@ static co_mrx on_positions(co_master *m, co_master_node *d, const co_frame *f, u
         r = CO_MRX_LATE;
     } else {
         /* the SYNCs it missed before, up to CO_MASTER_LATE_CARRY, stay to its credit: a
-         * drive one SYNC behind for a while answers one per interval, then two to catch up */
-        uint32_t missed = d->pos_seen ? m->sync_echoed - d->pos_sync - 1u : 0u;
+         * drive one SYNC behind for a while answers one per interval, then two to catch up.
+         * Before its first answer every earlier SYNC is one it may still answer: the first
+         * TPDO1 seen after SYNC 2 is often the answer to SYNC 1, its own follows it */
+        uint32_t missed = d->pos_seen ? m->sync_echoed - d->pos_sync - 1u
+                                      : (m->sync_echoed - 1u < CO_MASTER_LATE_CARRY ? m->sync_echoed - 1u
+                                                                                    : CO_MASTER_LATE_CARRY);
         uint32_t carried = d->pos_late < CO_MASTER_LATE_CARRY ? d->pos_late : CO_MASTER_LATE_CARRY;
         missed += carried;
         d->pos_late = (uint8_t)(missed > 255u ? 255u : missed);

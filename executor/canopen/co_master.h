@@ -59,7 +59,9 @@
  * SYNCs a drive missed stay to its credit (up to CO_MASTER_LATE_CARRY of them
  * carried from interval to interval) until it catches up, so a drive that
  * stays one SYNC behind for a while and then answers two in one interval is
- * late, not a second node;
+ * late, not a second node; before a drive's first TPDO1 the SYNCs echoed
+ * before it count as missed (up to CO_MASTER_LATE_CARRY): its first answer
+ * may be to SYNC 1 and come after SYNC 2;
  * co_master_sync_sent(echo_lost = 1) says an echo will not come, and TPDO1s
  * are then reported STALE until the next echo. Without own_echo the number is
  * that of the last SYNC sent when the TPDO1 is read.
@@ -92,8 +94,10 @@ extern "C" {
 #define CO_MASTER_NMT_UNKNOWN 0xFFu  /* co_master_node.nmt before the first heartbeat */
 /* Missed SYNCs a drive keeps to its credit from one interval to the next: it may
  * catch up that many late answers later (a lost TPDO1 also counts: so a second
- * node is masked for at most this many of its extra frames). */
-#define CO_MASTER_LATE_CARRY 4u
+ * node is masked for at most this many of its extra frames). The firmware
+ * simulator in the HIL VM beside two CPU hogs fell up to 6 SYNCs behind and
+ * caught up over two intervals (tests/hil/README.md); 4 made that a duplicate. */
+#define CO_MASTER_LATE_CARRY 8u
 
 typedef struct {
     uint8_t  master_id;             /* our node id: heartbeat 0x700 + id (default 127) */

@@ -669,6 +669,89 @@ TEST(CoMaster, ADriveOneSyncBehindForAWhileCatchesUpWithoutADuplicate)
     EXPECT_EQ(co_master_on_frame(&b.m, &tp, 0, b.t_us, &b.mq, &k), CO_MRX_DUPLICATE);
 }
 
+TEST(CoMaster, ADriveSixSyncsBehindCatchesUpOverTwoIntervalsWithoutADuplicate)
+{
+    // A drive whose host stalls for six SYNCs answers them in bursts over the next
+    // intervals (seen on vcan in the HIL VM beside two CPU hogs: the firmware
+    // simulator up to 6 SYNCs behind, then caught up in two intervals; with 4 SYNCs
+    // carried a DUPLICATE). The credit carried from one interval to the next covers it.
+    Bus b;
+    ASSERT_TRUE(b.start_all());
+    for (int i = 0; i < 5; ++i) b.period();
+    std::vector<co_frame> held;
+    bool capture = true;
+    b.drop = [&](int j, const co_frame &f) {
+        if (!capture || j != 1 || f.id != CO_ID_TPDO(0, 2)) return false;
+        held.push_back(f);
+        return true;
+    };
+    for (int i = 0; i < 6; ++i) b.period();    // SYNCs 6..11: drive 2 stalled
+    ASSERT_EQ(held.size(), 6u);
+    size_t next = 0, upto = 0;
+    std::vector<co_mrx> got;
+    b.after_drive = [&](int k) {               // right after the SYNC, before the drive's own answer
+        if (k != 1) return;
+        for (unsigned i; next < upto; ++next) got.push_back(co_master_on_frame(&b.m, &held[next], 0, b.t_us, &b.mq, &i));
+    };
+    upto = 2;
+    b.period();                                // SYNC 12: two of the six, its own answer still held
+    capture = false;
+    upto = 7;
+    b.period();                                // SYNC 13: the other five, then its own
+    b.after_drive = nullptr;
+    ASSERT_EQ(got.size(), 7u);
+    EXPECT_EQ(got[0], CO_MRX_POSITION);
+    EXPECT_EQ(got[1], CO_MRX_LATE);
+    EXPECT_EQ(got[2], CO_MRX_POSITION);
+    for (size_t i = 3; i < got.size(); ++i) EXPECT_EQ(got[i], CO_MRX_LATE) << i;
+    EXPECT_EQ(b.m.duplicate, 0u);
+    EXPECT_EQ(b.m.late, 6u);                   // five of the held ones after the first in an interval, and its own
+    EXPECT_EQ(b.m.node[1].pos_sync, 13u);
+    // caught up: a second TPDO1 in one interval is a second node again
+    b.period();
+    unsigned k;
+    EXPECT_EQ(co_master_on_frame(&b.m, &held[0], 0, b.t_us, &b.mq, &k), CO_MRX_DUPLICATE);
+}
+
+TEST(CoMaster, AFirstAnswerAfterTheSecondSyncIsLateNotADuplicate)
+{
+    // A drive's first TPDO1 may answer SYNC 1 and reach the bus only after SYNC 2,
+    // its answer to SYNC 2 right behind it (seen on vcan in the HIL VM: the firmware
+    // simulator slow at the first SYNC, the executor naming a duplicated node). The
+    // SYNCs before a node's first answer are to its credit, as missed ones are later.
+    Bus b;
+    ASSERT_TRUE(b.start_all());
+    ASSERT_EQ(b.m.sync_echoed, 0u);
+    co_frame late{};
+    b.drop = [&](int j, const co_frame &f) {
+        if (j != 1 || f.id != CO_ID_TPDO(0, 2)) return false;
+        late = f;
+        return true;
+    };
+    b.period();                                // SYNC 1: drive 2's answer held back
+    b.drop = nullptr;
+    ASSERT_EQ(late.id, CO_ID_TPDO(0, 2));
+    EXPECT_FALSE(b.m.node[1].pos_seen);
+    co_mrx first = CO_MRX_NONE;
+    bool sent = false;
+    b.after_drive = [&](int k) {               // after SYNC 2 is on the bus, before drive 2 answers it
+        if (k != 1 || sent) return;
+        sent = true;
+        unsigned i;
+        first = co_master_on_frame(&b.m, &late, 0, b.t_us, &b.mq, &i);
+    };
+    b.period();                                // SYNC 2
+    b.after_drive = nullptr;
+    EXPECT_EQ(first, CO_MRX_POSITION);         // taken for SYNC 2, SYNC 1 to its credit
+    EXPECT_EQ(b.m.duplicate, 0u);              // its own answer to SYNC 2: late, taken
+    EXPECT_EQ(b.m.late, 1u);
+    EXPECT_EQ(b.m.node[1].pos_sync, 2u);
+    // the credit used, a second TPDO1 in one interval is a second node again
+    b.period();
+    unsigned k;
+    EXPECT_EQ(co_master_on_frame(&b.m, &late, 0, b.t_us, &b.mq, &k), CO_MRX_DUPLICATE);
+}
+
 TEST(CoMaster, FramesOfAnotherMasterAndMalformedFramesAreNamed)
 {
     Bus b;
