@@ -276,6 +276,12 @@ def step_bound(vmax):
     return c["ticks"] * (math.floor(vcounts * c["tick"]) + 1) * hilcheck.RAD_PER_COUNT
 
 
+def smoothstep(x):
+    """The slews' and stops' s(x) = 3x^2 - 2x^3 (vsa_phase.c): a stop's call i of S
+    advances r0 (1 - s(i / S))."""
+    return 3 * x * x - 2 * x ** 3
+
+
 def quick_stop_ticks(table, rate_per_s, amax):
     """The quick stop's length S in ticks from the phase rate r (cycles/s) it starts at
     (vsa_exec.h "Stops": S = ceil(1.5 max_c slope_c r / (amax_c tick^2)), i.e. 1.5 v / amax)."""
@@ -707,10 +713,15 @@ class Stop:
     does"), so in RUN the phase advances r0 or 2 r0 per SYNC, exactly: the
     targets lie on the table's own samples.
       onset    the first SYNC whose advance is short of a whole number of calls
-               (by more than 0.15 %: the smoothstep's first call takes 0.35 % off),
-               after period `after` when given (the executor's latch_period: on a
+               by more than half the first decelerated call's deficit (the
+               smoothstep's s(1/S) = 3/S^2 - 2/S^3: 0.35 % of a call at S = 29), after
+               period `after` when given (the executor's latch_period: on a
                loaded VM a slipped call in the start slew looked like an onset
-               before the fault)
+               before the fault). A fixed 0.15 % of the period's advance left a
+               period of a full call and the first decelerated one (0.35 % of one
+               call, 0.17 % of the two) 0.025 % from the threshold: beside two CPU
+               hogs the rate's trend missed by that once, the onset came a period
+               late and the stop measured 27.0 calls against 28-30
       stand    the first SYNC from which the targets stand still (10 periods at least)
       length   the decelerated command periods, stand + 1 - onset (0: a freeze)
       s_meas   the stop's length in calls from the phase it covered: a smoothstep
@@ -755,12 +766,16 @@ class Stop:
                 return last[-1][1]
             slope, icpt = np.polyfit([p_[0] for p_ in last], [p_[1] for p_ in last], 1)
             return icpt + slope * n
+        # the deficits of the stop's first two calls, in calls, for S at the rate before
+        # the fault (S within one tick of it: the deficits within 7 % of these)
+        s_est = quick_stop_ticks(table, predict(n_fault) / c["tick"], c["amax"])
+        d1, d2 = smoothstep(1 / s_est), smoothstep(2 / s_est)
         self.onset = None
         for n in range(n_fault, self.stand + 2):
             r_pred = predict(n)
             x = du.get(n, 0.0) / r_pred
             k = min(max(round(x), 1), 2)
-            if x < k * (1 - 0.0015) and (after is None or n > after):
+            if x < k - d1 / 2 and (after is None or n > after):
                 self.onset = n
                 break
             ref.append((n, du[n] / k))
@@ -770,8 +785,8 @@ class Stop:
         self.length = self.stand + 1 - self.onset
         covered = (tr[self.stand] - tr[self.onset - 1]) % 1.0
         x = du[self.onset] / self.r0
-        if x > 1.5 and 2 - x < 0.008:
-            covered -= self.r0      # the onset period's first call was still a full one
+        if x > 1.5 and 2 - x < d1 + d2 / 2:
+            covered -= self.r0      # the onset period's first call was still a full one (2 - d1, not 2 - d1 - d2)
         self.s_meas = 2 * covered / self.r0 + 1
         self.s_pred = quick_stop_ticks(table, self.rate, c["amax"])
         self.s_lo = quick_stop_ticks(table, self.rate * (1 - 1e-3), c["amax"])
