@@ -120,6 +120,62 @@ static void note_in_force(vx_can_io *io, const co_frame *p)
     }
 }
 
+/* The joint whose RPDO1 id this is, or -1. */
+static int rpdo1_joint(const vx_can_io *io, uint32_t id)
+{
+    for (unsigned k = 0; k < io->m.cfg.n_nodes; ++k)
+        if (id == CO_ID_RPDO(0, io->m.node[k].id)) return (int)k;
+    return -1;
+}
+
+/* A SYNC or RPDO1 the transport took waits for its echo; the oldest record is
+ * overwritten when VX_SENT_TRACK are waiting (its joint then falls back to in_force). */
+static void track_sent(vx_can_io *io, const co_frame *p)
+{
+    int k = rpdo1_joint(io, p->id);
+    if (p->id != CO_ID_SYNC && k < 0) return;
+    if (io->sent_head - io->sent_tail == VX_SENT_TRACK) {
+        int old = rpdo1_joint(io, io->sent[io->sent_tail % VX_SENT_TRACK].id);
+        if (old >= 0 && io->rpdo1_seq[old] == io->sent_tail) io->on_bus_seen[old] = 0;
+        io->sent_tail++;
+    }
+    unsigned i = io->sent_head % VX_SENT_TRACK;
+    io->sent[i].id = p->id;
+    io->sent[i].dlc = p->dlc;
+    memcpy(io->sent[i].data, p->data, sizeof io->sent[i].data);
+    if (k >= 0) io->rpdo1_seq[k] = io->sent_head;
+    io->sent_head++;
+}
+
+/* Our own frame came off the bus: it and everything taken before it are
+ * resolved, those passed over dropped. An echo of a frame not waiting (one
+ * overwritten, or not tracked) changes nothing. Identical frames match the
+ * oldest: the same target either way. */
+static void on_echo(vx_can_io *io, const co_frame *p)
+{
+    for (uint32_t s = io->sent_tail; s != io->sent_head; ++s) {
+        const unsigned i = s % VX_SENT_TRACK;
+        if (io->sent[i].id != p->id || io->sent[i].dlc != p->dlc ||
+            memcmp(io->sent[i].data, p->data, p->dlc <= 8u ? p->dlc : 8u) != 0)
+            continue;
+        io->tx_dropped += s - io->sent_tail;
+        io->sent_tail = s + 1u;
+        int k = rpdo1_joint(io, p->id);
+        if (k >= 0 && p->dlc >= 4u * io->m.cfg.axes) {
+            for (unsigned a = 0; a < io->m.cfg.axes; ++a)
+                io->on_bus[(unsigned)k + 3u * a] = (int32_t)co_get_u32(&p->data[4u * a]);
+            io->on_bus_seen[k] = 1;
+        }
+        return;
+    }
+}
+
+/* Joint k's last RPDO1 taken has been echoed or passed over (none taken: resolved). */
+static int rpdo1_resolved(const vx_can_io *io, unsigned k)
+{
+    return !io->in_force_seen[k] || io->sent_head - io->rpdo1_seq[k] > io->sent_head - io->sent_tail;
+}
+
 static int can_send(vx_can_io *io, uint64_t tick, const co_frame *p)
 {
     struct can_frame f;
@@ -129,6 +185,7 @@ static int can_send(vx_can_io *io, uint64_t tick, const co_frame *p)
         io->tx++;
         io->tx_fail_run = 0;
         note_in_force(io, p);
+        track_sent(io, p);
         return 0;
     }
     io->tx_fail++;
@@ -248,7 +305,10 @@ static void on_frame(vx_can_io *io, uint64_t tick, const struct can_frame *cf, i
     }
     unsigned k = 0;
     co_mrx r = co_master_on_frame(&io->m, &p, own, now_us(io), &io->q, &k);
-    if (own) return;
+    if (own) {
+        on_echo(io, &p);
+        return;
+    }
     switch (r) {
     case CO_MRX_NONE:
         io->rx++;
@@ -398,9 +458,10 @@ void vx_can_io_send_targets(vx_can_io *io, uint64_t tick, const vsa_exec_output 
                 io->sent_pos[c] = vsa_pos_to_rad(o->pos[c]);
                 io->sent_vel[c] = vsa_pos_to_rad(o->vel[c]);
             } else if (keep && enabled[a] && io->in_force_seen[k]) {
-                pos[a] = io->in_force[c]; /* its frames do not get through: the drive keeps the target it has */
+                /* its frames do not get through: the drive keeps the target it has */
+                pos[a] = io->on_bus_seen[k] ? io->on_bus[c] : io->in_force[c];
                 vel[a] = 0;
-                io->sent_pos[c] = vsa_pos_to_rad(io->in_force[c]);
+                io->sent_pos[c] = vsa_pos_to_rad(pos[a]);
                 io->sent_vel[c] = 0;
             } else {
                 pos[a] = io->meas_counts[c];
@@ -410,7 +471,8 @@ void vx_can_io_send_targets(vx_can_io *io, uint64_t tick, const vsa_exec_output 
             }
         }
         bits |= (uint8_t)(r << (2 * k));
-        if (io->have_fb[k]) co_master_targets(&io->m, k, pos, vel, &io->q);
+        /* a drive kept at its target gets nothing while its last one may still go out */
+        if (io->have_fb[k] && !(keep && !rpdo1_resolved(io, k))) co_master_targets(&io->m, k, pos, vel, &io->q);
     }
     flush(io, tick);
     for (unsigned kind = 0; kind < 2; ++kind)

@@ -43,6 +43,11 @@
 #include "events.h"
 #include "options.h"
 
+/* Own SYNC and RPDO1 frames awaiting their echo (a power of two): four a
+ * command period, so 16 periods; a CAN controller's queue holds 10 frames by
+ * default (txqueuelen). */
+#define VX_SENT_TRACK 64u
+
 typedef struct {
     vsa_can can;
     vx_events *ev;               /* where events go */
@@ -70,6 +75,22 @@ typedef struct {
     int32_t in_force[6];         /* counts, per channel */
     uint8_t in_force_seen[3];    /* per joint: a target was taken since the start */
     uint8_t bus_hold;
+    /* What reached the bus: a controller that echoes a frame once it is sent
+     * (IFF_ECHO; vcan with echo=1) may still drop frames the transport took,
+     * e.g. its queue at bus-off. Own SYNC and RPDO1 frames the transport took
+     * wait in sent[] (oldest first, sequence numbers sent_tail..sent_head) for
+     * their echo; an echo resolves every frame before it, a frame passed over
+     * was dropped (tx_dropped). on_bus is the last RPDO1 per drive whose echo
+     * came: the target the drive has. While the bus fails an enabled drive is
+     * sent on_bus once its last RPDO1 is resolved, nothing before (it may still
+     * go out: then that is its target), and in_force only when no echo of it was
+     * ever seen or its record was overwritten (an echo that never comes). */
+    struct { uint32_t id; uint8_t dlc, data[8]; } sent[VX_SENT_TRACK];
+    uint32_t sent_head, sent_tail;
+    uint32_t rpdo1_seq[3];       /* per joint: sequence number of its last RPDO1 taken */
+    int32_t on_bus[6];           /* counts, per channel */
+    uint8_t on_bus_seen[3];
+    uint64_t tx_dropped;
     /* The core's step bound per command period, counts (its step_max times the
      * ticks of a period; 0: not checked), and the joints whose next command was
      * further than that from the target they have (lost frames), kept at their

@@ -131,14 +131,17 @@ ROWS = [
         "mode HOLD, `stop_kind` FREEZE, `fault_bits` CAN_BUS, `can_err_frames`, `last_event`"),
     Row("tx_full", "TX queue full (ENOBUFS)",
         "`tc qdisc add dev vcan0 root plug limit 160`: the bus takes no frames, 10 queue, then every send fails "
-        "with ENOBUFS; removed after 0.2 s",
+        "with ENOBUFS; removed after 0.2 s, dropping the queued frames (vcan `echo=1`: echoed, and seen by anyone, "
+        "only once out of the queue)",
         "a drive's next target beyond the step bound from the one it has (its frames lost), or 40 failed sends "
         "in a row, whichever first; each failure counted in `can_tx_fail`",
-        "freeze, HOLD, each drive sent the target it has (the last the transport took): the set-point the core "
-        "reached meanwhile never goes out; exit status 5",
+        "freeze, HOLD, each drive sent the target it has (the last RPDO1 whose own echo came back; nothing while "
+        "its last one may still go out): the set-point the core reached meanwhile and the frames dropped with the "
+        "queue never reach it; exit status 5",
         "ceil(40 / 7) command periods (SYNC, 3 RPDO1, 3 RPDO3 each) + 1 tick after the first failed send "
         "(executor ticks; plus the ticks a stall skipped, counted as overruns); when the bus takes frames again, "
-        "no target step beyond vmax x T, then the drives' targets stand",
+        "each drive's first new target the last it had before the outage, exactly, no target step beyond vmax x T, "
+        "then the drives' targets stand",
         "mode HOLD, `stop_kind` FREEZE, `fault_bits` CAN_BUS, `can_tx_fail`, `last_event`"),
     Row("sdo_refused", "SDO configuration refused",
         "`vsafw --sdo-refuse 2:0x6065:0:0x06090030`: node 2 aborts the write of its following error window",

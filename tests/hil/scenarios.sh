@@ -303,7 +303,8 @@ sc_bus_errors() {
 # The bus takes no frames: a plug qdisc (sch_plug) queues 160 bytes (10 frames),
 # then the kernel refuses every send with ENOBUFS, as a full TX queue does on a
 # controller that cannot get frames out. Removed after 0.2 s (the queued frames
-# are dropped; with tc's own time in the VM the bus took no frames for 400 ms):
+# are dropped, never echoed nor seen by anyone: vcan echo=1, as a controller's
+# queue at bus-off; with tc's own time in the VM the bus took no frames for 400 ms):
 # the drives' RPDO deadline and heartbeat consumer widened to 1 s, so that they
 # keep running and what this measures is the executor's freeze.
 sc_tx_full() {

@@ -1160,15 +1160,29 @@ def test_tx_queue_full_freezes(run):
     en = lambda i: [c for c in range(6) if P[i].enabled[c] and P[i - 1].enabled[c]]
     across = max(abs(P[i].pos[c] - P[i - 1].pos[c]) for i in range(gi, min(gi + 3, len(P))) for c in en(i))
     drift = max(abs(P[i].pos[c] - P[-1].pos[c]) for i in range(gi + 2, len(P)) for c in en(i))
-    outage = "the bus silent for %.0f ms; after it target steps up to %.4f rad (bound %.4f), then standing " \
-             "(%.2g rad over %d SYNCs)" % ((P[gi].t - P[gi - 1].t) * 1e3, across, sb, drift, len(P) - gi - 2)
+    # vcan echoes a frame as it leaves the queue (echo=1, tests/hil/vm/init), and
+    # removing the plug drops what it queued: each drive's first new target after
+    # the outage is the one in force at its first SYNC (the last that came off the
+    # bus before it: the executor holds what was echoed, not what the transport
+    # took), exactly
+    def first_new(j):
+        i = next((i for i in range(gi + 1, len(P)) if j in P[i].new), None)
+        return 0.0 if i is None else max((abs(P[i].pos[c] - P[gi].pos[c]) for c in (j, j + 3)
+                                          if P[i].enabled[c] and P[gi].enabled[c]), default=0.0)
+    first = max(first_new(j) for j in range(3))
+    dropped = int(summary(name).get("tx_dropped", -1))
+    outage = "the bus silent for %.0f ms, %d own SYNC/RPDO1 frames dropped with its queue; the first targets after " \
+             "it %.2g rad from the last before, target steps up to %.4f rad (bound %.4f), then standing " \
+             "(%.2g rad over %d SYNCs)" % ((P[gi].t - P[gi - 1].t) * 1e3, dropped, first, across, sb, drift,
+                                           len(P) - gi - 2)
     print("tx full: " + outage)
     ok = "ENOBUFS" in why and at_count and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
-    ok = ok and across <= sb + 1e-12 and drift < 0.5 * hilcheck.RAD_PER_COUNT
+    ok = ok and across <= sb + 1e-12 and drift < 0.5 * hilcheck.RAD_PER_COUNT and first < 0.5 * hilcheck.RAD_PER_COUNT
     fault_matrix.record("tx_full", "frozen %d ticks (%.1f command periods, %.0f ms at %d Hz) after the first failed send, "
                         "%s (bound %d ticks: %d frames per period); %s; %s"
                         % (t1 - t0, (t1 - t0) / c["ticks"], (t1 - t0) * 1e3 / c["rate"], c["rate"], rule, bound,
                            per_period, why, outage), ok, t1 - t0)
+    assert first < 0.5 * hilcheck.RAD_PER_COUNT, "a target the drives never had, after the outage: " + outage
     assert across <= sb + 1e-12, "a target step after the outage: " + outage
     assert drift < 0.5 * hilcheck.RAD_PER_COUNT, "the drives' targets moved after the outage: " + outage
     assert "ENOBUFS" in why
