@@ -110,7 +110,7 @@ int vx_can_io_open(vx_can_io *io, const char *spec, const co_master_config *cfg,
 
 void vx_can_io_close(vx_can_io *io) { vsa_can_close(&io->can); }
 
-/* A target the transport took is the one its drive will act on (RPDO1: one int32 position per axis). */
+/* The last target the transport took per drive (RPDO1: one int32 position per axis). */
 static void note_in_force(vx_can_io *io, const co_frame *p)
 {
     for (unsigned k = 0; k < io->m.cfg.n_nodes; ++k) {

@@ -66,12 +66,12 @@ typedef struct {
     uint64_t last_stale_tick;
     uint8_t gate;                /* core in IDLE/WAIT_FEEDBACK: feedback counts as fresh only from enabled drives */
     uint8_t follow[6];           /* the axis is Operation enabled and takes the core's command (else: where it is) */
-    /* The target in force at each drive: the last RPDO1 to it that the transport
-     * took (a send that failed never reaches it). While the bus fails (bus_hold,
-     * set by the loop with CAN_BUS latched) an enabled drive is sent this and
-     * nothing else, so that frames going out again after an outage do not step
-     * it to where the core's set-point went meanwhile (executor/linux/README.md
-     * "The bus fails"). */
+    /* The last RPDO1 to each drive that the transport took (a send that failed
+     * never reaches it): the reference of the step rule below, and what a drive
+     * is held at while the bus fails (bus_hold, set by the loop with CAN_BUS
+     * latched) when no echo of its targets is known (on_bus below): so that
+     * frames going out again after an outage do not step it to where the core's
+     * set-point went meanwhile (executor/linux/README.md "The bus fails"). */
     int32_t in_force[6];         /* counts, per channel */
     uint8_t in_force_seen[3];    /* per joint: a target was taken since the start */
     uint8_t bus_hold;

@@ -1151,9 +1151,8 @@ def test_tx_queue_full_freezes(run):
           % (rule, why, t0, t1, t1 - t0, (t1 - t0) / c["ticks"], bound, per_period, ov, held[-1].can_tx_fail))
     # What the drives saw: the outage is the longest gap between SYNCs after the plug;
     # the core's set-point went on for the calls before the freeze, but the drives
-    # keep the targets they had (the last the transport took, the plug's queue
-    # included), so no SYNC after the outage steps them beyond the bound, and from
-    # the third on they stand.
+    # keep the targets they had (the last that came off the bus), so no SYNC after
+    # the outage steps them beyond the bound, and from the third on they stand.
     P, mk = b.periods, marks(b)
     gi = max((i for i in range(1, len(P)) if P[i].n > mk[0x40][0]), key=lambda i: P[i].t - P[i - 1].t)
     sb = step_bound(exec_option(name, "--vmax"))
