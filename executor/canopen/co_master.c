@@ -510,6 +510,7 @@ static co_mrx on_positions(co_master *m, co_master_node *d, const co_frame *f, u
     }
     co_mrx r = CO_MRX_POSITION;
     if (d->pos_seen && d->pos_sync == m->sync_echoed) {
+        if (d->in_interval < 255u) d->in_interval++;
         if (!d->pos_late) {
             m->duplicate++;
             return CO_MRX_DUPLICATE;
@@ -518,14 +519,24 @@ static co_mrx on_positions(co_master *m, co_master_node *d, const co_frame *f, u
         d->pos_late--;
         r = CO_MRX_LATE;
     } else {
-        /* the SYNCs it missed before, up to CO_MASTER_LATE_CARRY, stay to its credit: a
-         * drive one SYNC behind for a while answers one per interval, then two to catch up.
-         * Before its first answer every earlier SYNC is one it may still answer: the first
-         * TPDO1 seen after SYNC 2 is often the answer to SYNC 1, its own follows it */
-        uint32_t missed = d->pos_seen ? m->sync_echoed - d->pos_sync - 1u
-                                      : (m->sync_echoed - 1u < CO_MASTER_LATE_CARRY ? m->sync_echoed - 1u
-                                                                                    : CO_MASTER_LATE_CARRY);
-        uint32_t carried = d->pos_late < CO_MASTER_LATE_CARRY ? d->pos_late : CO_MASTER_LATE_CARRY;
+        /* The SYNCs it missed before stay to its credit: a drive one SYNC behind for a
+         * while answers one per interval, then two to catch up; one whose host stalled
+         * answers the SYNCs it missed in bursts over the next intervals. Once it has
+         * answered once an interval for CO_MASTER_STEADY_INTERVALS, what is left of the
+         * credit is lost frames, carried up to CO_MASTER_LATE_CARRY; until then up to
+         * CO_MASTER_STALL_CARRY. Before its first answer every earlier SYNC is one it
+         * may still answer: the first TPDO1 seen after SYNC 2 is often the answer to
+         * SYNC 1, its own follows it. */
+        uint32_t missed = d->pos_seen ? m->sync_echoed - d->pos_sync - 1u : m->sync_echoed - 1u;
+        if (d->pos_seen && missed == 0u && d->in_interval == 1u) {
+            if (d->steady < 255u) d->steady++;
+        } else {
+            d->steady = 0;
+        }
+        d->in_interval = 1;
+        const uint32_t cap = d->steady >= CO_MASTER_STEADY_INTERVALS ? CO_MASTER_LATE_CARRY : CO_MASTER_STALL_CARRY;
+        uint32_t carried = d->pos_late < cap ? d->pos_late : cap;
+        if (!d->pos_seen && missed > cap) missed = cap;
         missed += carried;
         d->pos_late = (uint8_t)(missed > 255u ? 255u : missed);
     }

@@ -56,11 +56,12 @@
  * a drive that answers k SYNCs late (after the next ones) shows as k intervals
  * without its TPDO1 and one with up to k + 1: the newest is taken (LATE),
  * whereas a TPDO1 beyond that is a second node with its id (DUPLICATE); the
- * SYNCs a drive missed stay to its credit (up to CO_MASTER_LATE_CARRY of them
- * carried from interval to interval) until it catches up, so a drive that
+ * SYNCs a drive missed stay to its credit (up to CO_MASTER_STALL_CARRY of them
+ * carried from interval to interval, CO_MASTER_LATE_CARRY once it has answered
+ * once an interval for a while) until it catches up, so a drive that
  * stays one SYNC behind for a while and then answers two in one interval is
  * late, not a second node; before a drive's first TPDO1 the SYNCs echoed
- * before it count as missed (up to CO_MASTER_LATE_CARRY): its first answer
+ * before it count as missed (up to CO_MASTER_STALL_CARRY): its first answer
  * may be to SYNC 1 and come after SYNC 2;
  * co_master_sync_sent(echo_lost = 1) says an echo will not come, and TPDO1s
  * are then reported STALE until the next echo. Without own_echo the number is
@@ -94,10 +95,15 @@ extern "C" {
 #define CO_MASTER_NMT_UNKNOWN 0xFFu  /* co_master_node.nmt before the first heartbeat */
 /* Missed SYNCs a drive keeps to its credit from one interval to the next: it may
  * catch up that many late answers later (a lost TPDO1 also counts: so a second
- * node is masked for at most this many of its extra frames). The firmware
- * simulator in the HIL VM beside two CPU hogs fell up to 6 SYNCs behind and
- * caught up over two intervals (tests/hil/README.md); 4 made that a duplicate. */
-#define CO_MASTER_LATE_CARRY 8u
+ * node is masked for at most this many of its extra frames). Up to
+ * CO_MASTER_STALL_CARRY while the drive has not answered once an interval for
+ * CO_MASTER_STEADY_INTERVALS: the firmware simulator in the HIL VM beside two
+ * CPU hogs stalled for up to 12 SYNCs, all three drives at once, and caught up in
+ * bursts over the next intervals (tests/hil/README.md); then CO_MASTER_LATE_CARRY,
+ * the bound on a duplicate appearing on a steady bus. */
+#define CO_MASTER_LATE_CARRY 4u
+#define CO_MASTER_STALL_CARRY 32u
+#define CO_MASTER_STEADY_INTERVALS 16u
 
 typedef struct {
     uint8_t  master_id;             /* our node id: heartbeat 0x700 + id (default 127) */
@@ -192,8 +198,10 @@ typedef struct {
     uint32_t pos_sync;              /* the SYNC number (co_master.sync_echoed) that TPDO1 belongs to */
     uint8_t  pos_seen;
     uint8_t  pos_late;              /* SYNCs the node has not answered yet (missed intervals, up to
-                                     * CO_MASTER_LATE_CARRY carried on): as many more TPDO1 in one
-                                     * interval are late answers */
+                                     * CO_MASTER_LATE_CARRY or _STALL_CARRY carried on): as many more
+                                     * TPDO1 in one interval are late answers */
+    uint8_t  in_interval;           /* TPDO1 taken in the interval of pos_sync */
+    uint8_t  steady;                /* intervals in a row with exactly one TPDO1, up to 255 */
     /* start sequence */
     uint8_t  step;                  /* configuration step (CONFIG) */
     uint8_t  reading;               /* 1: the read-back of the step is under way */

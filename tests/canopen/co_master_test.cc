@@ -669,12 +669,14 @@ TEST(CoMaster, ADriveOneSyncBehindForAWhileCatchesUpWithoutADuplicate)
     EXPECT_EQ(co_master_on_frame(&b.m, &tp, 0, b.t_us, &b.mq, &k), CO_MRX_DUPLICATE);
 }
 
-TEST(CoMaster, ADriveSixSyncsBehindCatchesUpOverTwoIntervalsWithoutADuplicate)
+TEST(CoMaster, ADriveTwelveSyncsBehindCatchesUpOverThreeIntervalsWithoutADuplicate)
 {
-    // A drive whose host stalls for six SYNCs answers them in bursts over the next
-    // intervals (seen on vcan in the HIL VM beside two CPU hogs: the firmware
-    // simulator up to 6 SYNCs behind, then caught up in two intervals; with 4 SYNCs
-    // carried a DUPLICATE). The credit carried from one interval to the next covers it.
+    // A drive whose host stalls for twelve SYNCs answers them in bursts over the
+    // next intervals (seen on vcan in the HIL VM beside two CPU hogs: the firmware
+    // simulator up to 12 SYNCs behind, all three drives, then caught up in bursts;
+    // with 4, then 8, SYNCs carried from one interval to the next a DUPLICATE). A
+    // drive that has not answered once an interval for a while keeps up to
+    // CO_MASTER_STALL_CARRY.
     Bus b;
     ASSERT_TRUE(b.start_all());
     for (int i = 0; i < 5; ++i) b.period();
@@ -685,8 +687,8 @@ TEST(CoMaster, ADriveSixSyncsBehindCatchesUpOverTwoIntervalsWithoutADuplicate)
         held.push_back(f);
         return true;
     };
-    for (int i = 0; i < 6; ++i) b.period();    // SYNCs 6..11: drive 2 stalled
-    ASSERT_EQ(held.size(), 6u);
+    for (int i = 0; i < 12; ++i) b.period();   // SYNCs 6..17: drive 2 stalled
+    ASSERT_EQ(held.size(), 12u);
     size_t next = 0, upto = 0;
     std::vector<co_mrx> got;
     b.after_drive = [&](int k) {               // right after the SYNC, before the drive's own answer
@@ -694,23 +696,54 @@ TEST(CoMaster, ADriveSixSyncsBehindCatchesUpOverTwoIntervalsWithoutADuplicate)
         for (unsigned i; next < upto; ++next) got.push_back(co_master_on_frame(&b.m, &held[next], 0, b.t_us, &b.mq, &i));
     };
     upto = 2;
-    b.period();                                // SYNC 12: two of the six, its own answer still held
-    capture = false;
+    b.period();                                // SYNC 18: two of the twelve, its own answer still held
     upto = 7;
-    b.period();                                // SYNC 13: the other five, then its own
+    b.period();                                // SYNC 19: five more, its own still held
+    capture = false;
+    upto = 14;
+    b.period();                                // SYNC 20: the last five, the own answers to 18 and 19, then its own
     b.after_drive = nullptr;
-    ASSERT_EQ(got.size(), 7u);
-    EXPECT_EQ(got[0], CO_MRX_POSITION);
-    EXPECT_EQ(got[1], CO_MRX_LATE);
-    EXPECT_EQ(got[2], CO_MRX_POSITION);
-    for (size_t i = 3; i < got.size(); ++i) EXPECT_EQ(got[i], CO_MRX_LATE) << i;
+    ASSERT_EQ(got.size(), 14u);
+    for (size_t i = 0; i < got.size(); ++i)
+        EXPECT_EQ(got[i], (i == 0 || i == 2 || i == 7) ? CO_MRX_POSITION : CO_MRX_LATE) << i;
     EXPECT_EQ(b.m.duplicate, 0u);
-    EXPECT_EQ(b.m.late, 6u);                   // five of the held ones after the first in an interval, and its own
-    EXPECT_EQ(b.m.node[1].pos_sync, 13u);
+    EXPECT_EQ(b.m.late, 12u);                  // eleven of the held ones after the first in an interval, and its own
+    EXPECT_EQ(b.m.node[1].pos_sync, 20u);
     // caught up: a second TPDO1 in one interval is a second node again
     b.period();
     unsigned k;
     EXPECT_EQ(co_master_on_frame(&b.m, &held[0], 0, b.t_us, &b.mq, &k), CO_MRX_DUPLICATE);
+}
+
+TEST(CoMaster, ASecondNodeOnASteadyBusIsMaskedForAtMostTheLateCarry)
+{
+    // Six TPDO1 of drive 2 lost (six intervals without one), then it answers once an
+    // interval: after CO_MASTER_STEADY_INTERVALS of that, only CO_MASTER_LATE_CARRY of
+    // the six are carried on, so a second node that appears then (one extra TPDO1 an
+    // interval) is late for that many intervals and a duplicate after.
+    Bus b;
+    ASSERT_TRUE(b.start_all());
+    for (int i = 0; i < 5; ++i) b.period();
+    co_frame tp{};
+    for (const Sent &s : b.log)
+        if (s.from == 1 && s.f.id == CO_ID_TPDO(0, 2)) tp = s.f;
+    ASSERT_EQ(tp.id, CO_ID_TPDO(0, 2));
+    b.drop = [](int j, const co_frame &f) { return j == 1 && f.id == CO_ID_TPDO(0, 2); };
+    for (int i = 0; i < 6; ++i) b.period();
+    b.drop = nullptr;
+    for (unsigned i = 0; i < CO_MASTER_STEADY_INTERVALS + 2u; ++i) b.period();
+    EXPECT_GE(b.m.node[1].steady, CO_MASTER_STEADY_INTERVALS);
+    uint32_t late0 = b.m.late, dup0 = b.m.duplicate;
+    unsigned k;
+    std::vector<co_mrx> extra;
+    for (unsigned i = 0; i < CO_MASTER_LATE_CARRY + 2u; ++i) {
+        b.period();
+        extra.push_back(co_master_on_frame(&b.m, &tp, 0, b.t_us, &b.mq, &k));
+    }
+    for (unsigned i = 0; i < extra.size(); ++i)
+        EXPECT_EQ(extra[i], i < CO_MASTER_LATE_CARRY ? CO_MRX_LATE : CO_MRX_DUPLICATE) << i;
+    EXPECT_EQ(b.m.late - late0, CO_MASTER_LATE_CARRY);
+    EXPECT_EQ(b.m.duplicate - dup0, 2u);
 }
 
 TEST(CoMaster, AFirstAnswerAfterTheSecondSyncIsLateNotADuplicate)
