@@ -190,6 +190,15 @@ struct Bus {
         return all_in(s);
     }
 
+    // the last frame drive k sent with this id (id 0: none)
+    co_frame last_sent(int k, uint32_t id) const
+    {
+        co_frame f{};
+        for (const Sent &s : log)
+            if (s.from == k && s.f.id == id) f = s.f;
+        return f;
+    }
+
     int count(std::function<bool(const Sent &)> pred) const
     {
         int n = 0;
@@ -584,6 +593,14 @@ TEST(CoMaster, ADriveThatLosesTheMasterStopsItself)
     }
 }
 
+// The drives started and five SYNCs answered; drive 2's last TPDO1 (id 0: none).
+static co_frame running_five_syncs(Bus &b)
+{
+    EXPECT_TRUE(b.start_all());
+    for (int i = 0; i < 5; ++i) b.period();
+    return b.last_sent(1, CO_ID_TPDO(0, 2));
+}
+
 TEST(CoMaster, FeedbackBelongsToTheSyncBeforeItOnTheBus)
 {
     Bus b;
@@ -645,11 +662,7 @@ TEST(CoMaster, ADriveOneSyncBehindForAWhileCatchesUpWithoutADuplicate)
     // in the HIL VM: vsafw one SYNC behind for a few periods, then caught up,
     // counted a duplicate in 3 of 16 periods: a quick stop with DUPLICATE_NODE).
     Bus b;
-    ASSERT_TRUE(b.start_all());
-    for (int i = 0; i < 5; ++i) b.period();
-    co_frame tp{};
-    for (const Sent &s : b.log)
-        if (s.from == 1 && s.f.id == CO_ID_TPDO(0, 2)) tp = s.f;
+    const co_frame tp = running_five_syncs(b);
     ASSERT_EQ(tp.id, CO_ID_TPDO(0, 2));
     unsigned k;
     uint32_t dup0 = b.m.duplicate;
@@ -722,11 +735,7 @@ TEST(CoMaster, ASecondNodeOnASteadyBusIsMaskedForAtMostTheLateCarry)
     // the six are carried on, so a second node that appears then (one extra TPDO1 an
     // interval) is late for that many intervals and a duplicate after.
     Bus b;
-    ASSERT_TRUE(b.start_all());
-    for (int i = 0; i < 5; ++i) b.period();
-    co_frame tp{};
-    for (const Sent &s : b.log)
-        if (s.from == 1 && s.f.id == CO_ID_TPDO(0, 2)) tp = s.f;
+    const co_frame tp = running_five_syncs(b);
     ASSERT_EQ(tp.id, CO_ID_TPDO(0, 2));
     b.drop = [](int j, const co_frame &f) { return j == 1 && f.id == CO_ID_TPDO(0, 2); };
     for (int i = 0; i < 6; ++i) b.period();
