@@ -318,6 +318,22 @@ sc_tx_full() {
     held
 }
 
+# The same outage, but the plug releases its queue (in order, sch_plug's
+# release_indefinite) before it is removed: every frame the transport took
+# reaches the bus late, none is dropped.
+sc_tx_release() {
+    start_run fault_tx_release nominal.bin -- --drive-timeout-ms 1000
+    step run ctl wait --mode RUN --cycle-ge 2 --no-fault
+    mark plug 40
+    step plug "$TC" qdisc add dev "$IF" root plug limit 160
+    sleep 0.2
+    step release "$TC" qdisc change dev "$IF" root plug release_indefinite
+    sleep 0.05
+    step unplug "$TC" qdisc del dev "$IF" root
+    mark unplug 41
+    held
+}
+
 # A bad table or period is refused, and so is a drive refusing its configuration:
 # nothing runs, nothing is enabled, no SYNC.
 sc_bad_table() {
@@ -397,7 +413,7 @@ sc_stalls() {
     held
 }
 
-ALL="nominal arbitrary_start period_change absolute faults flag duplicate bus_errors tx_full
+ALL="nominal arbitrary_start period_change absolute faults flag duplicate bus_errors tx_full tx_release
  bad_table hot_swap control stalls"
 for s in ${*:-$ALL}; do
     "sc_$s"

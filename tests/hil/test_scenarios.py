@@ -326,7 +326,7 @@ def steps_between(b):
 MOVING = ["nominal", "arbitrary_start", "period_change", "abs_beyond_plus_pi", "abs_beyond_minus_pi",
           "abs_crank_turns", "fault_silent", "fault_delayed", "fault_stuck", "fault_emcy", "fault_nmt_loss",
           "fault_hb_loss", "fault_range", "fault_drop", "fault_flag", "fault_duplicate", "fault_bus_errors",
-          "fault_tx_full", "hot_swap", "control", "stalls"]
+          "fault_tx_full", "fault_tx_release", "hot_swap", "control", "stalls"]
 
 
 @pytest.mark.parametrize("name", MOVING)
@@ -1109,18 +1109,21 @@ def test_error_frames_counted_bus_off_freezes(run):
     freeze_row(name, "bus_off", n_off, "the bus-off error frame", DETECT_PERIODS)
 
 
-def test_tx_queue_full_freezes(run):
+@pytest.mark.parametrize("name", ["fault_tx_full", "fault_tx_release"])
+def test_tx_queue_full_freezes(run, name):
     """ENOBUFS from the kernel (plug qdisc full): a freeze with CAN_BUS, by whichever
     of two rules comes first (executor/linux/README.md "The bus fails"): a drive's
     next target further than the step bound from the one it has (its frames lost
     meanwhile), or TX_FAIL_FRAMES failed sends in a row. By the executor's ticks,
     with SYNC, three RPDO1 and three RPDO3 per command period at 125 Hz, within
     ceil(40 / 7) command periods + 1 tick of the first failed send (plus the ticks
-    a stall skipped, counted as overruns)."""
-    name = "fault_tx_full"
+    a stall skipped, counted as overruns). fault_tx_full removes the plug, dropping
+    what it queued; fault_tx_release first lets the queue out, late and in order."""
     c = config()
     st = steps(name)
+    released = name == "fault_tx_release"
     assert st["run_rc"] == 0 and st["plug_rc"] == 0 and st["unplug_rc"] == 0, st
+    assert st.get("release_rc", 0) == 0, st
     held = check_held(name, FAULT_CAN_BUS, STOP_FREEZE)
     log = text(name, "exec.log")
     failing = re.search(r"CAN transmission failing \((\d+) frames in a row since tick (\d+): ([^)]*)\): "
@@ -1163,7 +1166,8 @@ def test_tx_queue_full_freezes(run):
     # removing the plug drops what it queued: each drive's first new target after
     # the outage is the one in force at its first SYNC (the last that came off the
     # bus before it: the executor holds what was echoed, not what the transport
-    # took), exactly
+    # took), exactly. Released instead, the queue's frames come first (the
+    # targets the transport took, one period of path apart at most), none dropped.
     def first_new(j):
         i = next((i for i in range(gi + 1, len(P)) if j in P[i].new), None)
         return 0.0 if i is None else max((abs(P[i].pos[c] - P[gi].pos[c]) for c in (j, j + 3)
@@ -1176,12 +1180,16 @@ def test_tx_queue_full_freezes(run):
                                            len(P) - gi - 2)
     print("tx full: " + outage)
     ok = "ENOBUFS" in why and at_count and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
-    ok = ok and across <= sb + 1e-12 and drift < 0.5 * hilcheck.RAD_PER_COUNT and first < 0.5 * hilcheck.RAD_PER_COUNT
-    fault_matrix.record("tx_full", "frozen %d ticks (%.1f command periods, %.0f ms at %d Hz) after the first failed send, "
-                        "%s (bound %d ticks: %d frames per period); %s; %s"
-                        % (t1 - t0, (t1 - t0) / c["ticks"], (t1 - t0) * 1e3 / c["rate"], c["rate"], rule, bound,
-                           per_period, why, outage), ok, t1 - t0)
-    assert first < 0.5 * hilcheck.RAD_PER_COUNT, "a target the drives never had, after the outage: " + outage
+    exact = dropped == 0 if released else first < 0.5 * hilcheck.RAD_PER_COUNT
+    ok = ok and across <= sb + 1e-12 and drift < 0.5 * hilcheck.RAD_PER_COUNT and exact
+    if released:
+        assert dropped == 0, "frames counted dropped though the queue went out: " + outage
+    else:
+        fault_matrix.record("tx_full", "frozen %d ticks (%.1f command periods, %.0f ms at %d Hz) after the first "
+                            "failed send, %s (bound %d ticks: %d frames per period); %s; %s"
+                            % (t1 - t0, (t1 - t0) / c["ticks"], (t1 - t0) * 1e3 / c["rate"], c["rate"], rule, bound,
+                                per_period, why, outage), ok, t1 - t0)
+        assert first < 0.5 * hilcheck.RAD_PER_COUNT, "a target the drives never had, after the outage: " + outage
     assert across <= sb + 1e-12, "a target step after the outage: " + outage
     assert drift < 0.5 * hilcheck.RAD_PER_COUNT, "the drives' targets moved after the outage: " + outage
     assert "ENOBUFS" in why
