@@ -307,32 +307,26 @@ sc_bus_errors() {
 # queue at bus-off; with tc's own time in the VM the bus took no frames for 400 ms):
 # the drives' RPDO deadline and heartbeat consumer widened to 1 s, so that they
 # keep running and what this measures is the executor's freeze.
-sc_tx_full() {
-    start_run fault_tx_full nominal.bin -- --drive-timeout-ms 1000
+# plug_outage NAME [release]: the plug for 0.2 s on a running executor, then
+# removed; with `release` its queue first let out (in order, sch_plug's
+# release_indefinite), so every frame the transport took reaches the bus late
+# and none is dropped.
+plug_outage() {
+    start_run "$1" nominal.bin -- --drive-timeout-ms 1000
     step run ctl wait --mode RUN --cycle-ge 2 --no-fault
     mark plug 40
     step plug "$TC" qdisc add dev "$IF" root plug limit 160
     sleep 0.2
+    if [ "${2:-}" = release ]; then
+        step release "$TC" qdisc change dev "$IF" root plug release_indefinite
+        sleep 0.05
+    fi
     step unplug "$TC" qdisc del dev "$IF" root
     mark unplug 41
     held
 }
-
-# The same outage, but the plug releases its queue (in order, sch_plug's
-# release_indefinite) before it is removed: every frame the transport took
-# reaches the bus late, none is dropped.
-sc_tx_release() {
-    start_run fault_tx_release nominal.bin -- --drive-timeout-ms 1000
-    step run ctl wait --mode RUN --cycle-ge 2 --no-fault
-    mark plug 40
-    step plug "$TC" qdisc add dev "$IF" root plug limit 160
-    sleep 0.2
-    step release "$TC" qdisc change dev "$IF" root plug release_indefinite
-    sleep 0.05
-    step unplug "$TC" qdisc del dev "$IF" root
-    mark unplug 41
-    held
-}
+sc_tx_full() { plug_outage fault_tx_full; }
+sc_tx_release() { plug_outage fault_tx_release release; }
 
 # A bad table or period is refused, and so is a drive refusing its configuration:
 # nothing runs, nothing is enabled, no SYNC.
