@@ -110,16 +110,6 @@ int vx_can_io_open(vx_can_io *io, const char *spec, const co_master_config *cfg,
 
 void vx_can_io_close(vx_can_io *io) { vsa_can_close(&io->can); }
 
-/* The last target the transport took per drive (RPDO1: one int32 position per axis). */
-static void note_in_force(vx_can_io *io, const co_frame *p)
-{
-    for (unsigned k = 0; k < io->m.cfg.n_nodes; ++k) {
-        if (p->id != CO_ID_RPDO(0, io->m.node[k].id) || p->dlc < 4u * io->m.cfg.axes) continue;
-        for (unsigned a = 0; a < io->m.cfg.axes; ++a) io->in_force[k + 3u * a] = (int32_t)co_get_u32(&p->data[4u * a]);
-        io->in_force_seen[k] = 1;
-    }
-}
-
 /* The joint whose RPDO1 id this is, or -1. */
 static int rpdo1_joint(const vx_can_io *io, uint32_t id)
 {
@@ -128,11 +118,18 @@ static int rpdo1_joint(const vx_can_io *io, uint32_t id)
     return -1;
 }
 
+/* Joint k's targets from its RPDO1 p (one int32 position per axis) into chan; 0 when too short. */
+static int rpdo1_targets(const vx_can_io *io, unsigned k, const co_frame *p, int32_t chan[6])
+{
+    if (p->dlc < 4u * io->m.cfg.axes) return 0;
+    for (unsigned a = 0; a < io->m.cfg.axes; ++a) chan[k + 3u * a] = (int32_t)co_get_u32(&p->data[4u * a]);
+    return 1;
+}
+
 /* A SYNC or RPDO1 the transport took waits for its echo; the oldest record is
  * overwritten when VX_SENT_TRACK are waiting (its joint then falls back to in_force). */
-static void track_sent(vx_can_io *io, const co_frame *p)
+static void track_sent(vx_can_io *io, int k, const co_frame *p)
 {
-    int k = rpdo1_joint(io, p->id);
     if (p->id != CO_ID_SYNC && k < 0) return;
     if (io->sent_head - io->sent_tail == VX_SENT_TRACK) {
         int old = rpdo1_joint(io, io->sent[io->sent_tail % VX_SENT_TRACK].id);
@@ -156,16 +153,12 @@ static void on_echo(vx_can_io *io, const co_frame *p)
     for (uint32_t s = io->sent_tail; s != io->sent_head; ++s) {
         const unsigned i = s % VX_SENT_TRACK;
         if (io->sent[i].id != p->id || io->sent[i].dlc != p->dlc ||
-            memcmp(io->sent[i].data, p->data, p->dlc <= 8u ? p->dlc : 8u) != 0)
+            memcmp(io->sent[i].data, p->data, p->dlc) != 0)
             continue;
         io->tx_dropped += s - io->sent_tail;
         io->sent_tail = s + 1u;
         int k = rpdo1_joint(io, p->id);
-        if (k >= 0 && p->dlc >= 4u * io->m.cfg.axes) {
-            for (unsigned a = 0; a < io->m.cfg.axes; ++a)
-                io->on_bus[(unsigned)k + 3u * a] = (int32_t)co_get_u32(&p->data[4u * a]);
-            io->on_bus_seen[k] = 1;
-        }
+        if (k >= 0 && rpdo1_targets(io, (unsigned)k, p, io->on_bus)) io->on_bus_seen[k] = 1;
         return;
     }
 }
@@ -184,8 +177,10 @@ static int can_send(vx_can_io *io, uint64_t tick, const co_frame *p)
     if (rc == 0) {
         io->tx++;
         io->tx_fail_run = 0;
-        note_in_force(io, p);
-        track_sent(io, p);
+        /* the last target the transport took per drive, and the frame awaiting its echo */
+        int k = rpdo1_joint(io, p->id);
+        if (k >= 0 && rpdo1_targets(io, (unsigned)k, p, io->in_force)) io->in_force_seen[k] = 1;
+        track_sent(io, k, p);
         return 0;
     }
     io->tx_fail++;
