@@ -307,20 +307,36 @@ sc_bus_errors() {
 # queue at bus-off; with tc's own time in the VM the bus took no frames for 400 ms):
 # the drives' RPDO deadline and heartbeat consumer widened to 1 s, so that they
 # keep running and what this measures is the executor's freeze.
-# plug_outage NAME [release]: the plug for 0.2 s on a running executor, then
-# removed; with `release` its queue first let out (in order, sch_plug's
-# release_indefinite), so every frame the transport took reaches the bus late
-# and none is dropped.
+# Adding or removing a root qdisc parks the device on noop_qdisc while it swaps,
+# which drops what is sent meanwhile and reports it sent (NET_XMIT_CN, which
+# can_send turns into success): frames truly lost, that the executor rightly
+# counts dropped (in this VM 89 of 20,000 frames over 80 swaps, none without).
+# plug_outage NAME [release]: the plug added and removed on the running
+# executor; with `release` the plug is in place before the run, passing
+# everything (release_indefinite, a wide limit), so the outage is only
+# `change`s, which swap nothing: narrowed to 160 bytes and blocked, then after
+# 0.2 s its queue let out in order, and removed once the executor has stopped.
+# Every frame the transport took then reaches the bus, late, and none is dropped.
 plug_outage() {
+    if [ "${2:-}" = release ]; then
+        "$TC" qdisc add dev "$IF" root plug limit 1000000
+        "$TC" qdisc change dev "$IF" root plug release_indefinite
+    fi
     start_run "$1" nominal.bin -- --drive-timeout-ms 1000
     step run ctl wait --mode RUN --cycle-ge 2 --no-fault
     mark plug 40
+    if [ "${2:-}" = release ]; then
+        "$TC" qdisc change dev "$IF" root plug limit 160
+        step plug "$TC" qdisc change dev "$IF" root plug block
+        sleep 0.2
+        step release "$TC" qdisc change dev "$IF" root plug release_indefinite
+        mark unplug 41
+        held
+        step unplug "$TC" qdisc del dev "$IF" root
+        return
+    fi
     step plug "$TC" qdisc add dev "$IF" root plug limit 160
     sleep 0.2
-    if [ "${2:-}" = release ]; then
-        step release "$TC" qdisc change dev "$IF" root plug release_indefinite
-        sleep 0.05
-    fi
     step unplug "$TC" qdisc del dev "$IF" root
     mark unplug 41
     held
