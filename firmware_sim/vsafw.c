@@ -457,6 +457,8 @@ int main(int argc, char **argv)
            "fb_delayed=%llu hb_sent=%llu sdo_requests=%llu rx=%llu rx_other=%llu tx_fail=%llu transitions=%llu",
            t, syncs, rpdos, stale, S.fb_sent, S.fb_dropped, S.fb_delayed, S.hb_sent, sdo, S.rx, S.rx_other,
            S.tx_fail, trans);
+    /* on a loop bus the slot names this node in a sender's per-peer losses (vsaexec's peer_lost_slots) */
+    if (!strncmp(S.can.spec, "loop:", 5)) printf(" slot=%d", S.can.slot);
     const char *sep = " nmt=";
     for (unsigned jj = 0; jj < NJ; ++jj, sep = ",") printf("%s%s", sep, co_nmt_state_name(S.d[jj].dev.nmt));
     sep = " states=";

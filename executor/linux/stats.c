@@ -169,6 +169,12 @@ void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_
                               d->nmt == CO_MASTER_NMT_UNKNOWN ? "NONE" : co_nmt_state_name(d->nmt), d->emcy.code,
                               d->faults);
     }
+    /* the loop bus's losses per peer slot, "slot:count" where any */
+    char lost[16 * 24] = "none";
+    w = 0;
+    for (unsigned k = 0; k < VSA_CAN_LOOP_SLOTS; ++k)
+        if (io->can.tx_peer_full_slot[k] && w < sizeof lost)
+            w += (size_t)snprintf(lost + w, sizeof lost - w, "%s%u:%u", w ? "," : "", k, io->can.tx_peer_full_slot[k]);
     co_bus_plan plan;
     vx_can_io_bus_plan(&x->o, &plan);
     fprintf(f,
@@ -178,7 +184,7 @@ void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_
             "period_err_max_us=%.0f cycles_equiv=%.4f max_track_err=%.6g faults=0x%x core_faults=%s can_tx=%llu "
             "can_tx_fail=%llu can_rx=%llu rx_stale=%llu rx_bad=%llu rx_foreign=%llu rx_filtered=%llu rx_duplicate=%llu "
             "err_frames=%llu ctrl_accepted=%llu ctrl_rejected=%llu swaps=%llu swaps_refused=%llu bus_load=%.4f "
-            "syncs=%u rx_other_master=%llu echo_lost=%llu tx_dropped=%llu nodes=%s run_id=%lld\n",
+            "syncs=%u rx_other_master=%llu echo_lost=%llu peer_lost=%llu peer_lost_slots=%s tx_dropped=%llu nodes=%s run_id=%lld\n",
             exit_code, end_reason, vsa_mode_name(x->out.mode), vsa_stop_name(x->out.stop), (unsigned long long)x->tick,
             (unsigned long long)x->out.cycles, vx_phase_u(&x->out), (unsigned long long)st->overruns,
             st->overrun_events, (unsigned long long)x->ex.diag.slipped_ticks, x->ex.diag.max_slip,
@@ -195,6 +201,7 @@ void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_
             (unsigned long long)x->ex.diag.table_swaps,
             (unsigned long long)(x->swaps_refused + (use_lcm ? bridge_swaps_refused : 0)),
             co_bus_load(&plan, 1000000u, NULL), io->m.sync_sent, (unsigned long long)io->rx_other_master,
-            (unsigned long long)io->can.tx_echo_lost, (unsigned long long)io->tx_dropped, nodes, (long long)x->run_id);
+            (unsigned long long)io->can.tx_echo_lost, (unsigned long long)io->can.tx_peer_full, lost,
+            (unsigned long long)io->tx_dropped, nodes, (long long)x->run_id);
     fflush(f);
 }

@@ -23,7 +23,8 @@ static void usage(FILE *o)
 "usage: vsacan dump SPEC [--count N] [--duration S]\n"
 "       vsacan send SPEC FRAME...\n"
 "SPEC is a SocketCAN interface (vcan0) or the user-space loopback bus loop:NAME.\n"
-"dump prints frames as candump -L does: (SEC.USEC) SPEC ID#DATA\n"
+"dump prints frames as candump -L does: (SEC.USEC) SPEC ID#DATA; on a loop bus\n"
+"it first says its slot on stderr (a node's number in a sender's losses)\n"
 "FRAME is ID#HEXDATA as in cansend: 3 hex digits for a standard ID, 8 for an\n"
 "extended one or an error frame (flag 0x20000000).\n"
 "examples:\n"
@@ -84,6 +85,8 @@ int main(int argc, char **argv)
     }
     int rc = vsa_can_open(&c, spec, NULL, 0, 1, err, sizeof err);
     if (rc < 0) { fprintf(stderr, "vsacan: %s\n", err); return 1; }
+    /* the slot names this node in a sender's per-peer losses (vsaexec's peer_lost_slots) */
+    if (!strncmp(spec, "loop:", 5)) fprintf(stderr, "vsacan: dump on %s, slot %d\n", spec, c.slot);
     signal(SIGINT, on_sig);
     signal(SIGTERM, on_sig);
     /* line by line on a terminal; into a file or pipe in blocks, so that writing never

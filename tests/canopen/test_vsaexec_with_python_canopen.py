@@ -20,6 +20,7 @@ CiA 402-2; PROTOCOL.md "Start-up". The bus comes from VSA_CAN_BUS
 (busfactory.py): loop:NAME here, vcan0 in the VM."""
 import math
 import os
+import re
 import struct
 import subprocess
 import sys
@@ -59,8 +60,15 @@ class Recorder:
         cmd = [str(BIN / "vsacan"), "dump", spec]
         if shutil.which("chrt") and subprocess.run(["chrt", "-f", "60", "true"], capture_output=True).returncode == 0:
             cmd = ["chrt", "-f", "60"] + cmd
-        self.p = subprocess.Popen(cmd, stdout=self.f, text=True)
+        self.e = tempfile.TemporaryFile(mode="w+")
+        self.p = subprocess.Popen(cmd, stdout=self.f, stderr=self.e, text=True)
         time.sleep(0.2)
+
+    def slot(self):
+        """The recorder's slot on a loop bus (vsacan dump says it on stderr), or None."""
+        self.e.seek(0)
+        m = re.search(r"slot (\d+)", self.e.read())
+        return int(m.group(1)) if m else None
 
     def stop(self):
         time.sleep(0.1)
@@ -136,8 +144,17 @@ def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, netw
         shadow[fid - 0x600].sdo.on_request(fid, data, 0)
     aborts = [a for a in answers if a[0] == 0x80]
     assert not aborts, ["0x%04X:%02X abort 0x%08X" % struct.unpack("<xHBI", a) for a in aborts]
-    print("SDO: %d requests on the recording, every one taken by python-canopen's server" % len(reqs))
-    assert len(reqs) >= 0.9 * 3 * 133, "68 steps per node: 65 writes and their reads, 3 checked reads"
+    # 68 steps per node: 65 writes and their reads, 3 checked reads (and any retry).
+    # On the loop bus a node's queue holds 10 frames: when the recorder falls that
+    # far behind (its CPU taken from it: the machine is shared) the executor cannot
+    # hand it a frame and counts it for the recorder's slot (peer_lost_slots), so the
+    # recording holds every request but those.
+    slots = hilcheck.parse_summary(out + err, "vsaexec")["peer_lost_slots"]
+    per_slot = dict(map(int, kv.split(":")) for kv in slots.split(",")) if slots != "none" else {}
+    lost = per_slot.get(rec.slot(), 0)
+    print("SDO: %d requests on the recording (the executor lost %d frames for the recorder: its queue full), every "
+          "one taken by python-canopen's server" % (len(reqs), lost))
+    assert len(reqs) + lost >= 3 * 133, "SDO requests missing from the recording, more than the executor lost for it"
 
     # PDOs: decoded with the mapping the library reads from each drive after the run
     # (vsafw still holds vsaexec's configuration, PRE-OPERATIONAL)
@@ -149,7 +166,18 @@ def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, netw
         maps[n] = [m for m in node.rpdo.values() if m.enabled]
         assert sorted(m.cob_id for m in maps[n]) == [0x200 + n, 0x300 + n]
     fw.stop()
-    assert fw.summary("vsafw")["nmt"] == "PRE-OPERATIONAL,PRE-OPERATIONAL,PRE-OPERATIONAL", "vsaexec's NMT at exit"
+    # vsaexec's NMT at exit: sent to every drive (on the recording), and taken. Its
+    # shutdown is a burst (per drive an RPDO1 and the NMT command), and a drive
+    # simulator 10 frames behind on the loop bus loses what comes next, counted for
+    # its slot: only then may a drive have missed it.
+    fs = fw.summary("vsafw")
+    lost_fw = per_slot.get(int(fs["slot"]), 0) if "slot" in fs else 0
+    preop = {d[1] for _f, d in nmts if d[0] == 0x80}
+    assert preop == {1, 2, 3} or lost > 0, "vsaexec's NMT pre-operational at exit to nodes %s only" % sorted(preop)
+    assert fs["nmt"] == "PRE-OPERATIONAL,PRE-OPERATIONAL,PRE-OPERATIONAL" or lost_fw > 0, \
+        "a drive missed vsaexec's NMT at exit (nmt %s), though the executor lost no frame for it" % fs["nmt"]
+    if lost_fw:
+        print("NMT at exit: drives %s; the executor lost %d frames for the drive simulator" % (fs["nmt"], lost_fw))
     cws, n_pdo = set(), 0
     for _t, fid, data in mine:
         if not (0x201 <= fid <= 0x203 or 0x301 <= fid <= 0x303 or 0x401 <= fid <= 0x403):
