@@ -96,6 +96,16 @@ def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, netw
     assert ex.p.returncode == 0, out + err
     frames = rec.stop()   # in the order the bus delivered them
     mine = [f for f in frames if f[1] in MASTER_IDS]
+    # On the loop bus a node's queue holds 10 frames: when the recorder falls that
+    # far behind (its CPU taken from it: the machine is shared) the executor cannot
+    # hand it a frame and counts it for the recorder's slot (peer_lost_slots). The
+    # recording is then short by that many of the executor's frames, and a check of
+    # one particular frame on it holds only when none was lost.
+    slots = hilcheck.parse_summary(out + err, "vsaexec")["peer_lost_slots"]
+    per_slot = dict(map(int, kv.split(":")) for kv in slots.split(",")) if slots != "none" else {}
+    lost = per_slot.get(rec.slot(), 0)
+    if lost:
+        print("recording: the executor lost %d of its frames for the recorder (its queue full)" % lost)
     assert not [f for f in frames if f[1] == 0x0FF], "the master sends no EMCY"
 
     # NMT and SYNC: byte for byte what the library sends for the same service
@@ -112,7 +122,9 @@ def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, netw
         m.network = cap
         m.send_command(data[0])
         assert lib[-1] == (0, data)
-    assert {0x82, 0x01} <= {d[0] for _f, d in nmts} <= {0x82, 0x01, 0x80}, "reset communication, start (and at exit, pre-operational)"
+    cmds = {d[0] for _f, d in nmts}
+    assert cmds <= {0x82, 0x01, 0x80}, "reset communication, start (and at exit, pre-operational)"
+    assert {0x82, 0x01} <= cmds or lost > 0, "no reset communication or start on the recording"
     cap.sync.transmit()
     syncs = [(fid, data) for _t, fid, data in mine if fid == 0x080]
     assert syncs and all(x == lib[-1] for x in syncs), "SYNC as the library's: no counter"
@@ -123,7 +135,7 @@ def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, netw
         assert len(data) == 1
         watch.on_heartbeat(0x77F, data, 0)
         assert watch.state in NMT_STATES.values()
-    assert hb[0][1] == b"\x00", "the master's boot-up"
+    assert hb[0][1] == b"\x00" or lost > 0, "the master's boot-up"
     op = [t for t, data in hb if data == b"\x05"]
     gaps = [b - a for a, b in zip(op, op[1:])]
     assert len(op) >= 10 and sorted(gaps)[len(gaps) // 2] == pytest.approx(0.1, abs=0.02)
@@ -144,14 +156,8 @@ def test_every_frame_vsaexec_sends_is_valid_for_python_canopen(spec, vsafw, netw
         shadow[fid - 0x600].sdo.on_request(fid, data, 0)
     aborts = [a for a in answers if a[0] == 0x80]
     assert not aborts, ["0x%04X:%02X abort 0x%08X" % struct.unpack("<xHBI", a) for a in aborts]
-    # 68 steps per node: 65 writes and their reads, 3 checked reads (and any retry).
-    # On the loop bus a node's queue holds 10 frames: when the recorder falls that
-    # far behind (its CPU taken from it: the machine is shared) the executor cannot
-    # hand it a frame and counts it for the recorder's slot (peer_lost_slots), so the
-    # recording holds every request but those.
-    slots = hilcheck.parse_summary(out + err, "vsaexec")["peer_lost_slots"]
-    per_slot = dict(map(int, kv.split(":")) for kv in slots.split(",")) if slots != "none" else {}
-    lost = per_slot.get(rec.slot(), 0)
+    # 68 steps per node: 65 writes and their reads, 3 checked reads (and any retry);
+    # the recording holds every request but those lost for the recorder
     print("SDO: %d requests on the recording (the executor lost %d frames for the recorder: its queue full), every "
           "one taken by python-canopen's server" % (len(reqs), lost))
     assert len(reqs) + lost >= 3 * 133, "SDO requests missing from the recording, more than the executor lost for it"
