@@ -108,10 +108,7 @@ static int loop_send(vsa_can *c, const struct can_frame *f)
         ssize_t n = sendto(c->fd, f, sizeof *f, MSG_DONTWAIT | MSG_NOSIGNAL, (struct sockaddr *)&a, al);
         if (n == (ssize_t)sizeof *f) { c->peers_alive |= 1u << s; continue; }
         if (errno == ECONNREFUSED || errno == ENOENT) c->peers_alive &= ~(1u << s);
-        else if (errno == EAGAIN || errno == EWOULDBLOCK || errno == ENOBUFS) {
-            c->tx_peer_full++;
-            c->tx_peer_full_slot[s]++;
-        }
+        else if (errno == EAGAIN || errno == EWOULDBLOCK || errno == ENOBUFS) c->tx_peer_full[s]++;
         else return -errno;
     }
     return 0;

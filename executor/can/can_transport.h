@@ -70,8 +70,7 @@ struct vsa_can {
     /* counters (only go up) */
     uint64_t rx_filtered;           /* frames received but dropped by the user-space filter */
     uint64_t rx_bad;                /* datagrams that are not one can_frame */
-    uint64_t tx_peer_full;          /* loop: a peer's queue was full, frame lost for it */
-    uint32_t tx_peer_full_slot[VSA_CAN_LOOP_SLOTS];  /* loop: the same, per peer's slot */
+    uint64_t tx_peer_full[VSA_CAN_LOOP_SLOTS];  /* loop: per peer's slot, its queue was full, frame lost for it */
     uint64_t tx_echo_lost;          /* loop: our own queue was full, the echo of a sent frame lost */
 };
 

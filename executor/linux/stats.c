@@ -169,12 +169,15 @@ void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_
                               d->nmt == CO_MASTER_NMT_UNKNOWN ? "NONE" : co_nmt_state_name(d->nmt), d->emcy.code,
                               d->faults);
     }
-    /* the loop bus's losses per peer slot, "slot:count" where any */
-    char lost[16 * 24] = "none";
+    /* the loop bus's losses per peer slot, "slot:count" where any, and their sum */
+    char lost[VSA_CAN_LOOP_SLOTS * 24] = "none";
+    unsigned long long lost_sum = 0;
     w = 0;
-    for (unsigned k = 0; k < VSA_CAN_LOOP_SLOTS; ++k)
-        if (io->can.tx_peer_full_slot[k] && w < sizeof lost)
-            w += (size_t)snprintf(lost + w, sizeof lost - w, "%s%u:%u", w ? "," : "", k, io->can.tx_peer_full_slot[k]);
+    for (unsigned k = 0; k < VSA_CAN_LOOP_SLOTS; ++k) {
+        const unsigned long long n = io->can.tx_peer_full[k];
+        lost_sum += n;
+        if (n && w < sizeof lost) w += (size_t)snprintf(lost + w, sizeof lost - w, "%s%u:%llu", w ? "," : "", k, n);
+    }
     co_bus_plan plan;
     vx_can_io_bus_plan(&x->o, &plan);
     fprintf(f,
@@ -201,7 +204,7 @@ void vx_print_summary(const vsaexec *x, FILE *f, int exit_code, const char *end_
             (unsigned long long)x->ex.diag.table_swaps,
             (unsigned long long)(x->swaps_refused + (use_lcm ? bridge_swaps_refused : 0)),
             co_bus_load(&plan, 1000000u, NULL), io->m.sync_sent, (unsigned long long)io->rx_other_master,
-            (unsigned long long)io->can.tx_echo_lost, (unsigned long long)io->can.tx_peer_full, lost,
+            (unsigned long long)io->can.tx_echo_lost, lost_sum, lost,
             (unsigned long long)io->tx_dropped, nodes, (long long)x->run_id);
     fflush(f);
 }

@@ -318,28 +318,27 @@ sc_bus_errors() {
 # 0.2 s its queue let out in order, and removed once the executor has stopped.
 # Every frame the transport took then reaches the bus, late, and none is dropped.
 plug_outage() {
-    if [ "${2:-}" = release ]; then
+    rel=${2:-}
+    if [ "$rel" = release ]; then
         "$TC" qdisc add dev "$IF" root plug limit 1000000
         "$TC" qdisc change dev "$IF" root plug release_indefinite
     fi
     start_run "$1" nominal.bin -- --drive-timeout-ms 1000
     step run ctl wait --mode RUN --cycle-ge 2 --no-fault
     mark plug 40
-    if [ "${2:-}" = release ]; then
+    if [ "$rel" = release ]; then
         "$TC" qdisc change dev "$IF" root plug limit 160
         step plug "$TC" qdisc change dev "$IF" root plug block
         sleep 0.2
         step release "$TC" qdisc change dev "$IF" root plug release_indefinite
-        mark unplug 41
-        held
+    else
+        step plug "$TC" qdisc add dev "$IF" root plug limit 160
+        sleep 0.2
         step unplug "$TC" qdisc del dev "$IF" root
-        return
     fi
-    step plug "$TC" qdisc add dev "$IF" root plug limit 160
-    sleep 0.2
-    step unplug "$TC" qdisc del dev "$IF" root
     mark unplug 41
     held
+    if [ "$rel" = release ]; then step unplug "$TC" qdisc del dev "$IF" root; fi
 }
 sc_tx_full() { plug_outage fault_tx_full; }
 sc_tx_release() { plug_outage fault_tx_release release; }

@@ -1179,12 +1179,11 @@ def test_tx_queue_full_freezes(run, name):
              "(%.2g rad over %d SYNCs)" % ((P[gi].t - P[gi - 1].t) * 1e3, dropped, first, across, sb, drift,
                                            len(P) - gi - 2)
     print("tx full: " + outage)
-    ok = "ENOBUFS" in why and at_count and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
-    exact = dropped == 0 if released else first < 0.5 * hilcheck.RAD_PER_COUNT
-    ok = ok and across <= sb + 1e-12 and drift < 0.5 * hilcheck.RAD_PER_COUNT and exact
     if released:
         assert dropped == 0, "frames counted dropped though the queue went out: " + outage
     else:
+        ok = "ENOBUFS" in why and at_count and 0 < t1 - t0 <= bound and held[-1].can_tx_fail >= n
+        ok = ok and across <= sb + 1e-12 and drift < 0.5 * hilcheck.RAD_PER_COUNT and first < 0.5 * hilcheck.RAD_PER_COUNT
         fault_matrix.record("tx_full", "frozen %d ticks (%.1f command periods, %.0f ms at %d Hz) after the first "
                             "failed send, %s (bound %d ticks: %d frames per period); %s; %s"
                             % (t1 - t0, (t1 - t0) / c["ticks"], (t1 - t0) * 1e3 / c["rate"], c["rate"], rule, bound,
